@@ -1,0 +1,271 @@
+"""The low-level environments: one robot, one task, joint-space actions, Gymnasium-Robotics' GoalEnv contract."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium_robotics.core import GoalEnv
+
+from skill_envs.robots import ARM_DOF, Robot, get_robot_spec
+from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, build_model, table_top
+from skill_envs.tasks import make_task
+
+ACTION_DIM = ARM_DOF + 1
+_PHYSICS_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+class ManipulationEnv(GoalEnv):
+    """Shared machinery of the Reach / Push / Slide environments; see their docstrings for the details.
+
+    Args:
+        robot: ``"Sawyer"``, ``"BaxterLeft"`` or ``"BaxterRight"``.
+        task: ``"Reach"``, ``"Push"`` or ``"Slide"`` (fixed by the subclasses).
+        reward_type: ``"dense"`` (default, the paper's) or ``"sparse"`` (success bonus only).
+        reward_weights: Overrides of the task's reward-term weights, e.g. ``{"reward_success": 5.0}``.
+        distance_threshold: Overrides the task's success distance (m).
+        action_scale: Joint-position change (rad) commanded by an action of 1.
+        init_qpos_noise: Half-width (rad) of the uniform noise added to the home pose at reset.
+        render_mode: ``None`` or ``"rgb_array"``.
+        width, height: Size of rendered frames (pixels).
+        camera_name: robosuite scene camera to render from (``frontview``, ``agentview``, ``birdview``, ``sideview``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
+
+    def __init__(
+        self,
+        robot: str = "Sawyer",
+        task: str = "Reach",
+        reward_type: str = "dense",
+        reward_weights: dict[str, float] | None = None,
+        distance_threshold: float | None = None,
+        action_scale: float = 0.05,
+        init_qpos_noise: float = 0.02,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+        camera_name: str = "frontview",
+    ):
+        self.robot_spec = get_robot_spec(robot)
+        self.task = make_task(task, reward_type=reward_type)
+        if reward_weights:
+            unknown = set(reward_weights) - set(self.task.reward_weights)
+            if unknown:
+                raise ValueError(
+                    f"reward_weights has unknown terms {sorted(unknown)}; {task} has {sorted(self.task.reward_weights)}"
+                )
+            self.task.reward_weights.update(reward_weights)
+        if distance_threshold is not None:
+            self.task.distance_threshold = float(distance_threshold)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r}; expected None or 'rgb_array'")
+        self.render_mode = render_mode
+        self.width, self.height, self.camera_name = width, height, camera_name
+        self.action_scale = float(action_scale)
+        self.init_qpos_noise = float(init_qpos_noise)
+
+        self.model = build_model(self.robot_spec, self.task.boxes)
+        self.data = mujoco.MjData(self.model)
+        self.robot = Robot(self.robot_spec, self.model)
+        self.table_origin = table_top(self.model)
+        self.box_qpos_idx = [self.model.joint(f"{b.name}_joint0").qposadr[0] for b in self.task.boxes]
+        self.box_qvel_idx = [self.model.joint(f"{b.name}_joint0").dofadr[0] for b in self.task.boxes]
+        self.box_body_ids = [self.model.body(f"{b.name}_main").id for b in self.task.boxes]
+        self.box_half_z = [b.half_size[2] for b in self.task.boxes]
+        self.observation_layout = self._make_layout()
+        self.task_obs_dim = self.observation_layout["joint_pos"].start
+        obs_dim = self.observation_layout["eef_quat"].stop
+
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
+        goal_dim = 3
+        self.observation_space = gym.spaces.Dict(
+            {
+                "observation": gym.spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float64),
+                "achieved_goal": gym.spaces.Box(-np.inf, np.inf, shape=(goal_dim,), dtype=np.float64),
+                "desired_goal": gym.spaces.Box(-np.inf, np.inf, shape=(goal_dim,), dtype=np.float64),
+            }
+        )
+        self._renderer = None
+        self._warning_count = 0
+        self._last_obs: dict[str, np.ndarray] | None = None
+        self._broken = False
+
+    # ----------------------------------------------------------------------------------- layout
+    def _make_layout(self) -> dict[str, slice]:
+        sizes = [("eef_pos", 3), ("gripper_opening", 1)]
+        for box in self.task.boxes:
+            sizes += [(f"{box.name}_pos", 3), (f"{box.name}_rel_pos", 3), (f"{box.name}_vel", 3)]
+        sizes += [("joint_pos", ARM_DOF), ("joint_vel", ARM_DOF), ("finger_pos", 2), ("eef_quat", 4)]
+        layout, start = {}, 0
+        for name, size in sizes:
+            layout[name] = slice(start, start + size)
+            start += size
+        return layout
+
+    # ----------------------------------------------------------------------------- observations
+    def eef_pos(self) -> np.ndarray:
+        """End-effector position in the table frame."""
+        return self.robot.ee_pos(self.data) - self.table_origin
+
+    def object_positions(self) -> np.ndarray:
+        """Box centre positions in the table frame, shape ``(n_boxes, 3)``."""
+        return self.data.xpos[self.box_body_ids] - self.table_origin
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        data = self.data
+        eef = self.eef_pos()
+        objects = self.object_positions()
+        parts = [eef, [self.robot.gripper_opening(data)]]
+        for pos, dof in zip(objects, self.box_qvel_idx):
+            parts += [pos, pos - eef, data.qvel[dof : dof + 3]]
+        parts += [
+            self.robot.joint_positions(data),
+            self.robot.joint_velocities(data),
+            self.robot.finger_positions(data),
+            self.robot.ee_quat(data),
+        ]
+        return {
+            "observation": np.concatenate(parts),
+            "achieved_goal": self.task.achieved_goal(eef, objects),
+            "desired_goal": self.task.desired_goal(eef, objects),
+        }
+
+    # ---------------------------------------------------------------------------------- rewards
+    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
+        """Sum of the task's weighted reward terms; batched over leading dimensions of the goals.
+
+        ``info`` is one step's info dict, or a sequence of them (as stable-baselines3's HER passes),
+        from which the end-effector position ``eef_pos`` is read.
+        """
+        terms = self.task.reward_terms(achieved_goal, desired_goal, _eef_from_info(info))
+        total = sum(terms.values())
+        return float(total) if np.ndim(total) == 0 else total
+
+    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
+        """Manipulation episodes never terminate; they are truncated by the time limit."""
+        return False
+
+    def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
+        """Truncation by time is the ``TimeLimit`` wrapper's job; a physics error truncates too."""
+        return "physics_error" in info
+
+    def _info(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
+        eef = obs["observation"][self.observation_layout["eef_pos"]]
+        terms = self.task.reward_terms(obs["achieved_goal"], obs["desired_goal"], eef)
+        info = {name: float(value) for name, value in terms.items()}
+        info["is_success"] = float(self.task.is_success(obs["achieved_goal"], obs["desired_goal"]))
+        info["eef_pos"] = eef.copy()
+        return info
+
+    # ------------------------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Home pose (plus ``init_qpos_noise``), boxes at positions drawn from ``np_random``.
+
+        ``options={"object_xy": array (n_boxes, 2)}`` places the boxes explicitly (table frame).
+        """
+        super().reset(seed=seed)
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        home = self.robot_spec.home + self.np_random.uniform(-1, 1, ARM_DOF) * self.init_qpos_noise
+        self.robot.set_home(data, home)
+        xy = self.task.sample_object_xy(self.np_random, self.robot_spec)
+        if options and "object_xy" in options:
+            xy = np.asarray(options["object_xy"], dtype=np.float64)
+            if xy.shape != (len(self.task.boxes), 2) or not np.isfinite(xy).all():
+                raise ValueError(
+                    f"options['object_xy'] has shape {xy.shape} or non-finite values; "
+                    f"expected finite (x, y) per box, shape ({len(self.task.boxes)}, 2)"
+                )
+        for (x, y), adr, half_z in zip(xy, self.box_qpos_idx, self.box_half_z):
+            yaw = self.np_random.uniform(-np.pi / 4, np.pi / 4)
+            data.qpos[adr : adr + 3] = self.table_origin + (x, y, half_z)
+            data.qpos[adr + 3 : adr + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        mujoco.mj_forward(model, data)
+        self._warning_count = self._physics_warnings()
+        self._broken = False
+        obs = self._get_obs()
+        self._last_obs = obs
+        return obs, self._info(obs)
+
+    def step(self, action):
+        if self._last_obs is None:
+            raise RuntimeError("step() called before reset(); call env.reset() first")
+        if self._broken:
+            raise RuntimeError("the physics diverged in the previous step; call env.reset() before stepping again")
+        action = self._check_action(action)
+        data = self.data
+        self.robot.command_joints(data, self.robot.joint_positions(data) + self.action_scale * action[:ARM_DOF])
+        self.robot.command_gripper(data, action[ARM_DOF])
+        mujoco.mj_step(self.model, data, nstep=N_SUBSTEPS)
+        error = self._physics_error()
+        if error is not None:
+            self._broken = True
+            info = self._info(self._last_obs)
+            info.update({name: 0.0 for name in self.task.reward_weights})
+            info["physics_error"] = error
+            return self._last_obs, 0.0, False, True, info
+        mujoco.mj_kinematics(self.model, data)  # poses at the end of the step, not one substep before
+        obs = self._get_obs()
+        self._last_obs = obs
+        info = self._info(obs)
+        reward = sum(info[name] for name in self.task.reward_weights)
+        return obs, reward, False, False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            os.environ.setdefault("MUJOCO_GL", "osmesa")
+            self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            self._scene_option = mujoco.MjvOption()
+            self._scene_option.geomgroup[0] = 0  # robosuite's collision geoms; its visual meshes are group 1
+            self._scene_option.sitegroup[:] = 0
+        self._renderer.update_scene(self.data, camera=self.camera_name, scene_option=self._scene_option)
+        return self._renderer.render()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --------------------------------------------------------------------------------- helpers
+    def _check_action(self, action) -> np.ndarray:
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (ACTION_DIM,):
+            raise ValueError(
+                f"action has shape {action.shape}; expected ({ACTION_DIM},): 7 joint-position deltas + 1 gripper command"
+            )
+        if not np.isfinite(action).all():
+            raise ValueError(f"action contains NaN or inf: {action.tolist()}; pass finite values in [-1, 1]")
+        return np.clip(action, -1.0, 1.0)
+
+    def _physics_warnings(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in _PHYSICS_WARNINGS)
+
+    def _physics_error(self) -> str | None:
+        count = self._physics_warnings()
+        if count > self._warning_count:
+            self._warning_count = count
+            return "MuJoCo reported unstable simulation (bad qacc/qpos/qvel) and reset the state"
+        if not np.isfinite(self.data.qpos).all() or not np.isfinite(self.data.qvel).all():
+            return "the simulation state contains NaN or inf"
+        return None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # an OpenGL context cannot be pickled; a new one is made on demand
+        return state
+
+
+def _eef_from_info(info) -> np.ndarray:
+    if isinstance(info, dict):
+        return np.asarray(info["eef_pos"])
+    return np.stack([np.asarray(i["eef_pos"]) for i in info])

@@ -1,0 +1,30 @@
+"""Rethink Baxter: one arm is controlled, the other is held at its home pose."""
+
+from skill_envs.robots.base import RobotSpec
+
+# robosuite's half-extended pose, at which the arm that is not controlled is held.
+_RIGHT_HELD = (0.403, -0.636, 0.114, 1.432, 0.735, 1.205, -0.269)
+_LEFT_HELD = (-0.403, -0.636, -0.114, 1.432, -0.735, 1.205, 0.269)
+# Gripper pointing down 0.15 m above the centre of the arm's object range (solved with skill_envs.ik).
+_LEFT_HOME = (-1.43, -0.764, 0.618, 1.647, -0.577, 0.878, -1.363)
+_RIGHT_HOME = (0.831, -0.862, 0.25, 1.665, -0.227, 0.798, -1.174)
+
+BAXTER_LEFT = RobotSpec(
+    name="BaxterLeft",
+    model_name="Baxter",
+    arm="left",
+    home_qpos=_LEFT_HOME,
+    held_arms=(("right", _RIGHT_HELD),),
+    object_x_range=(-0.10, 0.10),
+    object_y_range=(0.0, 0.25),
+)
+
+BAXTER_RIGHT = RobotSpec(
+    name="BaxterRight",
+    model_name="Baxter",
+    arm="right",
+    home_qpos=_RIGHT_HOME,
+    held_arms=(("left", _LEFT_HELD),),
+    object_x_range=(-0.10, 0.10),
+    object_y_range=(-0.25, 0.0),
+)

@@ -1,0 +1,117 @@
+"""Compose a robot, a table and box objects from robosuite's models into one servo-driven MuJoCo model.
+
+robosuite is used only for its models. The composed XML is edited with :class:`mujoco.MjSpec`:
+every arm motor becomes a position servo (fixed gain ``kp``, affine bias ``[0, -kp, -kv]``) whose
+torque limit is the motor's original control range, and the robot's bodies get gravity compensation.
+One ``mujoco.mj_step(model, data, nstep)`` per control step then runs the whole control loop in C.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from skill_envs.robots.base import RobotSpec
+
+TABLE_FULL_SIZE = (0.8, 0.8, 0.05)
+TABLE_OFFSET = (0.0, 0.0, 0.8)
+TIMESTEP = 0.002
+CONTROL_HZ = 20
+N_SUBSTEPS = int(round(1.0 / (CONTROL_HZ * TIMESTEP)))  # 25
+ROBOT_PREFIX = "robot0_"
+GRIPPER_PREFIX = "gripper0_"
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    """A box prop: name, RGBA colour and half extents (m)."""
+
+    name: str
+    rgba: tuple[float, float, float, float]
+    half_size: tuple[float, float, float] = (0.02, 0.02, 0.02)
+
+
+def _quiet_robosuite() -> None:
+    """robosuite warns about optional extras at import; those warnings do not concern us."""
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+
+
+def compose_xml(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> str:
+    """The robosuite MJCF of ``spec``'s robot on a table with ``boxes``, as one XML string."""
+    _quiet_robosuite()
+    import robosuite.models.robots as rs_robots
+    from robosuite.models.arenas import TableArena
+    from robosuite.models.bases import robot_base_factory
+    from robosuite.models.grippers import gripper_factory
+    from robosuite.models.objects import BoxObject
+    from robosuite.models.tasks import ManipulationTask
+
+    robot = getattr(rs_robots, spec.model_name)(idn=0)
+    robot.add_base(base=robot_base_factory(robot.default_base, idn=0))
+    for arm in robot.arms:
+        gripper = gripper_factory(robot.default_gripper[arm], idn=f"0_{arm}")
+        robot.add_gripper(gripper, robot.eef_name[arm])
+    robot.set_base_xpos(robot.base_xpos_offset["table"](TABLE_FULL_SIZE[0]))
+    arena = TableArena(table_full_size=TABLE_FULL_SIZE, table_offset=TABLE_OFFSET)
+    arena.set_origin([0, 0, 0])
+    objects = [
+        BoxObject(name=b.name, size=list(b.half_size), rgba=list(b.rgba), density=500.0, friction=(1.0, 0.005, 0.0001))
+        for b in boxes
+    ]
+    return ManipulationTask(mujoco_arena=arena, mujoco_robots=[robot], mujoco_objects=objects).get_xml()
+
+
+def arm_joint_names(arm: str, model_name: str) -> list[str]:
+    """Names of the 7 arm joints of ``arm`` in the composed model (robosuite's naming)."""
+    if model_name == "Sawyer":
+        return [f"{ROBOT_PREFIX}{arm}_j{i}" for i in range(7)]
+    if model_name == "Baxter":
+        return [f"{ROBOT_PREFIX}{arm}_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+    raise ValueError(f"unknown robosuite model {model_name!r}; expected 'Sawyer' or 'Baxter'")
+
+
+def _to_servos(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
+    """Turn every arm torque motor into a position servo and switch gravity compensation on."""
+    gains = {}
+    for arm in [spec.arm, *(held for held, _ in spec.held_arms)]:
+        for name, kp, kv in zip(arm_joint_names(arm, spec.model_name), spec.kp, spec.kv):
+            gains[name] = (kp, kv)
+    for actuator in mj_spec.actuators:
+        joint = actuator.target
+        if joint not in gains:
+            continue  # gripper fingers are already position servos
+        kp, kv = gains[joint]
+        actuator.forcerange = actuator.ctrlrange.copy()
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.gainprm[0] = kp
+        actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        actuator.biasprm[:3] = [0.0, -kp, -kv]
+        jnt = mj_spec.joint(joint)
+        actuator.ctrlrange = jnt.range.copy()
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for body in mj_spec.bodies:
+        if body.name.startswith((ROBOT_PREFIX, GRIPPER_PREFIX)):
+            body.gravcomp = 1.0
+
+
+@functools.lru_cache(maxsize=None)
+def build_model(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> mujoco.MjModel:
+    """The compiled, servo-driven model of ``spec`` with ``boxes`` (cached per process; never mutate it)."""
+    mj_spec = mujoco.MjSpec.from_string(compose_xml(spec, boxes))
+    _to_servos(mj_spec, spec)
+    mj_spec.option.timestep = TIMESTEP
+    return mj_spec.compile()
+
+
+def table_top(model: mujoco.MjModel) -> np.ndarray:
+    """World position of the table-top centre: the origin of the table frame."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    return data.site("table_top").xpos.copy()

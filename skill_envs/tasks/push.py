@@ -1,0 +1,46 @@
+"""Push (paper appendix A.1.4): push a red block and a green block together."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skill_envs.robots.base import RobotSpec
+from skill_envs.scene import BoxSpec
+from skill_envs.tasks.base import GREEN, RED, Task, distance, pair_xy
+
+
+@dataclass
+class Push(Task):
+    """Push the red block against the green one.
+
+    Shaped reward on the end-effector-to-red distance; bonus when the blocks' centres are within the
+    threshold. ``achieved_goal`` is the red block's position, ``desired_goal`` the green block's.
+
+    Attributes:
+        separation: Range of the blocks' initial centre distance (m).
+    """
+
+    name: str = "Push"
+    boxes: tuple[BoxSpec, ...] = (RED, GREEN)
+    max_episode_steps: int = 100
+    distance_threshold: float = 0.06
+    separation: tuple[float, float] = (0.10, 0.15)
+    reward_weights: dict[str, float] = field(default_factory=lambda: {"reward_reach": 1.0, "reward_success": 1.0})
+
+    def sample_object_xy(self, np_random: np.random.Generator, robot: RobotSpec) -> np.ndarray:
+        return pair_xy(np_random, robot, self.separation)
+
+    def achieved_goal(self, eef_pos, object_pos):
+        return object_pos[0].copy()
+
+    def desired_goal(self, eef_pos, object_pos):
+        return object_pos[1].copy()
+
+    def reward_terms(self, achieved, desired, eef_pos):
+        return {
+            "reward_reach": -self.reward_weights["reward_reach"] * distance(eef_pos, achieved),
+            "reward_success": self.reward_weights["reward_success"]
+            * (distance(achieved, desired) < self.distance_threshold),
+        }
