@@ -69,12 +69,14 @@ def solve_ik(
     target_quat: np.ndarray | None = DOWN_QUAT,
     *,
     initial_qpos: np.ndarray | None = None,
+    posture: np.ndarray | None = None,
     iterations: int = 300,
     tolerance: float = 1e-4,
 ) -> tuple[np.ndarray, float]:
     """Arm joint angles (7,) that put the end effector at the target pose, and the remaining position error.
 
-    Iterates :func:`ik_delta` kinematically on a scratch ``MjData``; no dynamics are simulated.
+    Iterates :func:`ik_delta` kinematically on a scratch ``MjData`` from ``initial_qpos`` (default: home),
+    with the null space pulled toward ``posture`` (default: home); no dynamics, no collision checks.
     """
     data = mujoco.MjData(model)
     robot.set_home(data, robot.spec.home if initial_qpos is None else initial_qpos)
@@ -82,7 +84,7 @@ def solve_ik(
     for _ in range(iterations):
         update_kinematics(model, data)
         q = robot.joint_positions(data)
-        dq = ik_delta(model, data, robot, target_pos, target_quat, damping=0.02)
+        dq = ik_delta(model, data, robot, target_pos, target_quat, damping=0.02, posture=posture)
         data.qpos[robot.qpos_idx] = np.clip(q + dq, limits[:, 0], limits[:, 1])
         if np.linalg.norm(dq) < tolerance:
             break

@@ -107,7 +107,21 @@ def build_model(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> mujoco.MjModel:
     mj_spec = mujoco.MjSpec.from_string(compose_xml(spec, boxes))
     _to_servos(mj_spec, spec)
     mj_spec.option.timestep = TIMESTEP
+    _exclude_static_parents(mj_spec, mj_spec.compile())
     return mj_spec.compile()
+
+
+def _exclude_static_parents(mj_spec: mujoco.MjSpec, model: mujoco.MjModel) -> None:
+    """Exclude contacts between each robot arm's first moving link and the static mount it hangs from.
+
+    MuJoCo filters parent-child contacts except when the parent is welded to the world, as robosuite's
+    robot bases are; Sawyer's first link otherwise rubs on its base and its shoulder joint sticks.
+    """
+    for body in range(1, model.nbody):
+        parent = model.body_parentid[body]
+        name = model.body(body).name
+        if model.body_weldid[parent] == 0 and model.body_jntnum[body] > 0 and name.startswith(ROBOT_PREFIX):
+            mj_spec.add_exclude(bodyname1=model.body(parent).name, bodyname2=name)
 
 
 def table_top(model: mujoco.MjModel) -> np.ndarray:

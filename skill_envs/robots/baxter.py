@@ -5,9 +5,11 @@ from skill_envs.robots.base import RobotSpec
 # robosuite's half-extended pose, at which the arm that is not controlled is held.
 _RIGHT_HELD = (0.403, -0.636, 0.114, 1.432, 0.735, 1.205, -0.269)
 _LEFT_HELD = (-0.403, -0.636, -0.114, 1.432, -0.735, 1.205, 0.269)
-# Gripper pointing down 0.15 m above the centre of the arm's object range (solved with skill_envs.ik).
-_LEFT_HOME = (-1.43, -0.764, 0.618, 1.647, -0.577, 0.878, -1.363)
-_RIGHT_HOME = (0.831, -0.862, 0.25, 1.665, -0.227, 0.798, -1.174)
+# Gripper pointing down 0.15 m above the centre of the arm's object range, clear of Baxter's body
+# (solved with skill_envs.ik.solve_ik from random starts, keeping a collision-free solution; the left
+# pose mirrors the right one).
+_RIGHT_HOME = (0.421, -0.623, 0.886, 1.627, -0.849, 0.994, -0.759)
+_LEFT_HOME = (-0.421, -0.623, -0.886, 1.627, 0.849, 0.994, 0.759)
 
 BAXTER_LEFT = RobotSpec(
     name="BaxterLeft",

@@ -1,0 +1,81 @@
+"""``skill-bench``: the one console script of the benchmark harness, with one subcommand per job.
+
+Implemented: ``speed`` (environment step rates, see :mod:`benchmarks.env_speed`). To add a subcommand,
+write an ``_add_<name>(parser)`` that declares its options and a ``_run_<name>(args, argv) -> int`` that
+does the work, and list them in :data:`SUBCOMMANDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from dataclasses import dataclass
+from typing import Callable
+
+from benchmarks.env_speed import ConfigError
+
+UsageError = ConfigError  # subcommands raise this (or a subclass) for bad option values
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    """A subcommand: its name, one-line help, option declarer and runner (returns the exit status)."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace, list[str]], int]
+
+
+# ------------------------------------------------------------------------------------------ speed
+def _add_speed(parser: argparse.ArgumentParser) -> None:
+    from benchmarks.env_speed import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_speed(args: argparse.Namespace, argv: list[str]) -> int:
+    from benchmarks.env_speed import run_from_args
+
+    return run_from_args(args, command=shlex.join(["skill-bench", *argv]))
+
+
+SUBCOMMANDS: tuple[Subcommand, ...] = (
+    Subcommand(
+        "speed",
+        "env step rates vs robosuite, FetchPush and bare mj_step; writes JSON and the leaderboard section",
+        _add_speed,
+        _run_speed,
+    ),
+)
+
+
+# ------------------------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    """The ``skill-bench`` parser with every subcommand of :data:`SUBCOMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog="skill-bench",
+        description="Benchmarks of skill_envs: cross-robot skill transfer environments.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for sub in SUBCOMMANDS:
+        p = subparsers.add_parser(sub.name, help=sub.help, description=sub.help)
+        sub.add_arguments(p)
+        p.set_defaults(_run=sub.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the chosen subcommand and return its exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args._run(args, argv)
+    except UsageError as err:  # bad option values: a one-line message, not a traceback
+        parser.exit(2, f"skill-bench {args.command}: error: {err}\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,712 @@
+"""Environment step-rate benchmark: our low-level envs against robosuite, FetchPush and bare ``mj_step``.
+
+Everything is measured in **one process run**, interleaved round by round, so that the ratios compare
+numbers taken under the same machine load:
+
+* ``ours``       each selected ``SkillEnvs/<Task>-<Robot>-v0`` via ``gym.make``;
+* ``bare``       ``mujoco.mj_step(model, data, nstep=25)`` on the compiled model of those envs (one per
+                 distinct model), ctrl held at the home targets of a reset env: the ceiling;
+* ``robosuite``  robosuite's own ``Lift`` with ``Sawyer`` and ``TwoArmLift`` with ``Baxter`` (robosuite's
+                 Baxter is a two-arm robot and only runs in its bimanual envs), JOINT_POSITION arm
+                 controllers, 20 Hz control, no renderers, no camera observations;
+* ``fetch``      Gymnasium-Robotics' ``FetchPush-v4``;
+* ``single`` / ``async``  one env against ``gym.make_vec(..., num_envs=2, vectorization_mode="async")``,
+                 counted in total env-steps per second.
+
+Actions are uniform random from a seeded action space (or a seeded ``numpy`` generator for robosuite).
+Envs are reset whenever they terminate or truncate; that reset time is inside the timed window, amortised
+over the episode (50-150 steps for ours, 50 for FetchPush, 1000 for robosuite's default horizon).
+Every measurement runs ``warmup`` untimed steps first. Each round measures every case once; a case's rate
+is the median over rounds and a ratio is the median over rounds of the ratio of the two rates measured in
+that round.
+
+Run ``python -m benchmarks.env_speed --help`` or ``skill-bench speed --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as _dt
+import logging
+import os
+import platform
+import shlex
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+
+SECTION = "env_speed"
+SCHEMA_VERSION = 1
+N_SUBSTEPS = 25  # 20 Hz control at dt = 0.002 s, as in skill_envs.scene
+DEFAULT_OUT = Path("runs/speed/env_speed.json")
+DEFAULT_LEADERBOARD = Path("leaderboard.md")
+DEFAULT_ASYNC_ENV = "SkillEnvs/Push-Sawyer-v0"
+FETCH_ID = "FetchPush-v4"
+ROBOSUITE_REFS = {"Sawyer": ("Lift", "Sawyer"), "Baxter": ("TwoArmLift", "Baxter")}
+
+# Targets from DESIGN.md "Numbers the product must reach".
+TARGETS = {"vs_robosuite": 4.0, "vs_fetch": 2.0, "vs_bare": 0.85, "async_speedup": 1.7}
+TARGET_TEXT = {
+    "vs_robosuite": "ours / robosuite, same robot (JOINT_POSITION, 20 Hz)",
+    "vs_fetch": "ours / FetchPush-v4",
+    "vs_bare": "ours / bare mj_step(nstep=25) on our own model",
+    "async_speedup": "2-env AsyncVectorEnv / one env, total env-steps/s",
+}
+
+
+# ------------------------------------------------------------------------------------------ config
+class ConfigError(ValueError):
+    """A :class:`SpeedConfig` field has a bad value (the CLI prints it as a usage error)."""
+
+
+def _all_env_ids() -> tuple[str, ...]:
+    import skill_envs
+
+    return tuple(skill_envs.LOW_LEVEL_IDS)
+
+
+@dataclass
+class SpeedConfig:
+    """What :func:`run_benchmark` measures and where it writes.
+
+    Attributes:
+        env_ids: Our env ids to measure (default: all 9 low-level ids).
+        steps: Timed steps per measurement for our envs, bare ``mj_step``, FetchPush and single/async
+            (for async: total env-steps, i.e. ``steps // num_envs`` vector steps).
+        robosuite_steps: Timed steps per robosuite measurement (robosuite is slow; Baxter ~50 steps/s).
+        warmup: Untimed steps before every measurement.
+        repeats: Rounds; each round measures every case once, interleaved.
+        seed: Seeds every env, action space and random generator.
+        robosuite: Measure robosuite's Lift-Sawyer / TwoArmLift-Baxter (only the robots among ``env_ids``).
+        fetch: Measure FetchPush-v4.
+        bare: Measure bare ``mj_step`` on our models.
+        async_env_id: Env for the single vs async comparison; ``None`` skips it.
+        num_async_envs: Sub-environments of the async vector env.
+        out: JSON result path.
+        leaderboard: Markdown file whose ``env_speed`` section is rewritten; ``None`` skips it.
+        progress: Show a tqdm progress bar on stderr.
+    """
+
+    env_ids: tuple[str, ...] = field(default_factory=_all_env_ids)
+    steps: int = 2000
+    robosuite_steps: int = 500
+    warmup: int = 100
+    repeats: int = 3
+    seed: int = 0
+    robosuite: bool = True
+    fetch: bool = True
+    bare: bool = True
+    async_env_id: str | None = DEFAULT_ASYNC_ENV
+    num_async_envs: int = 2
+    out: Path = DEFAULT_OUT
+    leaderboard: Path | None = DEFAULT_LEADERBOARD
+    progress: bool = True
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> "SpeedConfig":
+        """A ~1 minute smoke configuration: fewer steps, one round."""
+        base = dict(steps=300, robosuite_steps=100, warmup=20, repeats=1)
+        base.update(overrides)
+        return cls(**base)
+
+    def validate(self) -> "SpeedConfig":
+        """Check the values; raise :class:`ConfigError` naming the bad field."""
+        for name in ("steps", "robosuite_steps", "repeats"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"SpeedConfig.{name}={getattr(self, name)} must be >= 1")
+        if self.warmup < 0:
+            raise ConfigError(f"SpeedConfig.warmup={self.warmup} must be >= 0")
+        if self.num_async_envs < 2:
+            raise ConfigError(f"SpeedConfig.num_async_envs={self.num_async_envs} must be >= 2")
+        if self.async_env_id is not None and self.steps < self.num_async_envs:
+            raise ConfigError(f"SpeedConfig.steps={self.steps} must be >= num_async_envs={self.num_async_envs}")
+        known = set(_all_env_ids())
+        unknown = [e for e in (*self.env_ids, *([self.async_env_id] if self.async_env_id else [])) if e not in known]
+        if unknown:
+            raise ConfigError(f"unknown env ids {unknown}; expected some of {sorted(known)}")
+        if not self.env_ids:
+            raise ConfigError("SpeedConfig.env_ids is empty; name at least one SkillEnvs id")
+        return self
+
+    def to_json(self) -> dict[str, Any]:
+        """The config as JSON-ready values."""
+        out = dataclasses.asdict(self)
+        out["env_ids"] = list(self.env_ids)
+        out["out"] = str(self.out)
+        out["leaderboard"] = None if self.leaderboard is None else str(self.leaderboard)
+        return out
+
+
+# ----------------------------------------------------------------------------------------- steppers
+class Stepper(Protocol):
+    """Something that advances a simulation ``n`` env-steps and reports how many resets it did."""
+
+    def prepare(self) -> None: ...
+
+    def run(self, n: int) -> tuple[int, int]:
+        """Advance ``n`` env-steps; return ``(env_steps_done, resets)``."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class GymStepper:
+    """A Gymnasium env driven by seeded random actions, reset on termination or truncation."""
+
+    def __init__(self, env, seed: int):
+        self.env = env
+        self.env.action_space.seed(seed)
+        self.env.reset(seed=seed)
+
+    def prepare(self) -> None:
+        pass
+
+    def run(self, n: int) -> tuple[int, int]:
+        env, sample, resets = self.env, self.env.action_space.sample, 0
+        for _ in range(n):
+            _, _, terminated, truncated, _ = env.step(sample())
+            if terminated or truncated:
+                env.reset()
+                resets += 1
+        return n, resets
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class VectorStepper:
+    """A Gymnasium vector env (autoreset inside); ``run(n)`` does ``n // num_envs`` vector steps."""
+
+    def __init__(self, vec_env, seed: int):
+        self.env = vec_env
+        self.num_envs = vec_env.num_envs
+        self.env.action_space.seed(seed)
+        self.env.reset(seed=seed)
+
+    def prepare(self) -> None:
+        pass
+
+    def run(self, n: int) -> tuple[int, int]:
+        env, sample, resets = self.env, self.env.action_space.sample, 0
+        n_vec = max(1, n // self.num_envs)
+        for _ in range(n_vec):
+            _, _, terminated, truncated, _ = env.step(sample())
+            resets += int(np.count_nonzero(terminated | truncated))
+        return n_vec * self.num_envs, resets
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class BareStepper:
+    """``mj_step(model, data, nstep=25)`` from a snapshot of a reset env, ctrl held at its home targets."""
+
+    def __init__(self, model, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray):
+        import mujoco
+
+        self._mujoco = mujoco
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.snapshot = (qpos.copy(), qvel.copy(), ctrl.copy())
+
+    @classmethod
+    def from_env(cls, env) -> "BareStepper":
+        """Snapshot the (already reset) env's state and servo targets; simulate on a fresh ``MjData``."""
+        data = env.unwrapped.data
+        return cls(env.unwrapped.model, data.qpos, data.qvel, data.ctrl)
+
+    def prepare(self) -> None:
+        mj, data = self._mujoco, self.data
+        mj.mj_resetData(self.model, data)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = self.snapshot
+        mj.mj_forward(self.model, data)
+
+    def run(self, n: int) -> tuple[int, int]:
+        step, model, data = self._mujoco.mj_step, self.model, self.data
+        for _ in range(n):
+            step(model, data, nstep=N_SUBSTEPS)
+        return n, 0
+
+    def close(self) -> None:
+        pass
+
+
+class RobosuiteStepper:
+    """A robosuite env driven by uniform random actions from a seeded generator, reset when done."""
+
+    def __init__(self, env, seed: int):
+        self.env = env
+        self.low, self.high = env.action_spec
+        self.rng = np.random.default_rng(seed)
+        self.env.reset()
+
+    def prepare(self) -> None:
+        pass
+
+    def run(self, n: int) -> tuple[int, int]:
+        env, resets = self.env, 0
+        actions = self.rng.uniform(self.low, self.high, size=(n, len(self.low)))
+        for action in actions:
+            _, _, done, _ = env.step(action)
+            if done:
+                env.reset()
+                resets += 1
+        return n, resets
+
+    def close(self) -> None:
+        self.env.close()
+
+
+# -------------------------------------------------------------------------------------------- cases
+@dataclass
+class Case:
+    """One measured thing: a name, its kind, how many steps a measurement times, and its stepper."""
+
+    name: str
+    kind: str  # ours | bare | robosuite | fetch | single | async
+    steps: int
+    stepper: Stepper
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+def robot_of(env_id: str) -> str:
+    """``"SkillEnvs/Push-BaxterLeft-v0"`` -> ``"BaxterLeft"``."""
+    try:
+        return env_id.split("/", 1)[1].rsplit("-v", 1)[0].split("-", 1)[1]
+    except IndexError:
+        raise ValueError(f"{env_id!r} is not a SkillEnvs/<Task>-<Robot>-v0 id") from None
+
+
+def robosuite_model_of(robot: str) -> str:
+    """The robosuite robot model behind one of our robots: ``BaxterLeft`` -> ``Baxter``."""
+    return "Baxter" if robot.startswith("Baxter") else robot
+
+
+def _model_label(env) -> str:
+    """A name for an env's compiled model: robot model name plus its boxes, e.g. ``Sawyer[red,green]``."""
+    unwrapped = env.unwrapped
+    boxes = ",".join(b.name for b in unwrapped.task.boxes)
+    return f"mj_step:{unwrapped.robot_spec.name}[{boxes}]"
+
+
+def _quiet_robosuite() -> None:
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+
+
+def joint_position_controller_config() -> dict[str, Any]:
+    """robosuite's BASIC composite controller with every arm part switched to JOINT_POSITION (grippers kept)."""
+    _quiet_robosuite()
+    from robosuite.controllers import load_composite_controller_config, load_part_controller_config
+
+    config = load_composite_controller_config(controller="BASIC")
+    for part in ("right", "left"):
+        arm = load_part_controller_config(default_controller="JOINT_POSITION")
+        arm["gripper"] = config["body_parts"].get(part, {}).get("gripper", {"type": "GRIP"})
+        config["body_parts"][part] = arm
+    return config
+
+
+def make_robosuite_env(env_name: str, robots: str, seed: int):
+    """robosuite's own ``env_name`` with JOINT_POSITION arms at 20 Hz, no rendering, no cameras."""
+    _quiet_robosuite()
+    import robosuite
+
+    env = robosuite.make(
+        env_name,
+        robots=robots,
+        controller_configs=joint_position_controller_config(),
+        control_freq=20,
+        has_renderer=False,
+        has_offscreen_renderer=False,
+        use_camera_obs=False,
+        seed=seed,
+    )
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+    return env
+
+
+def build_cases(config: SpeedConfig, progress: Callable[[str], None] = lambda _: None) -> list[Case]:
+    """Create every env of the run (the slow part of start-up), in measurement order."""
+    import gymnasium as gym
+
+    import skill_envs  # noqa: F401  (registers the SkillEnvs ids)
+
+    cases: list[Case] = []
+    seed = config.seed
+    bare_seen: set[str] = set()
+    for i, env_id in enumerate(config.env_ids):
+        progress(f"make {env_id}")
+        env = gym.make(env_id)
+        robot = robot_of(env_id)
+        label = _model_label(env)
+        cases.append(Case(env_id, "ours", config.steps, GymStepper(env, seed + i), {"robot": robot, "model": label}))
+        if config.bare and label not in bare_seen:
+            bare_seen.add(label)
+            cases.append(Case(label, "bare", config.steps, BareStepper.from_env(env), {"robot": robot}))
+    if config.robosuite:
+        wanted = sorted({robosuite_model_of(robot_of(e)) for e in config.env_ids})
+        for model in wanted:
+            env_name, robots = ROBOSUITE_REFS[model]
+            progress(f"make robosuite {env_name}-{robots}")
+            env = make_robosuite_env(env_name, robots, seed)
+            name = f"robosuite:{env_name}-{robots}"
+            cases.append(Case(name, "robosuite", config.robosuite_steps, RobosuiteStepper(env, seed), {"robot": model}))
+    if config.fetch:
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+        progress(f"make {FETCH_ID}")
+        cases.append(Case(FETCH_ID, "fetch", config.steps, GymStepper(gym.make(FETCH_ID), seed)))
+    if config.async_env_id is not None:
+        env_id, n = config.async_env_id, config.num_async_envs
+        progress(f"make_vec {env_id} x{n}")
+        vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async")
+        cases.append(Case(f"single:{env_id}", "single", config.steps, GymStepper(gym.make(env_id), seed)))
+        cases.append(Case(f"async{n}:{env_id}", "async", config.steps, VectorStepper(vec, seed), {"num_envs": n}))
+    return cases
+
+
+# -------------------------------------------------------------------------------------- measuring
+def measure(stepper: Stepper, steps: int, warmup: int) -> dict[str, float]:
+    """Run ``warmup`` untimed then ``steps`` timed env-steps; return seconds, steps, rate and resets."""
+    stepper.prepare()
+    if warmup:
+        stepper.run(warmup)
+    start = time.perf_counter()
+    done, resets = stepper.run(steps)
+    seconds = time.perf_counter() - start
+    return {"seconds": seconds, "steps": done, "rate": done / seconds, "resets": resets}
+
+
+def run_rounds(cases: list[Case], config: SpeedConfig) -> dict[str, dict[str, Any]]:
+    """Measure every case once per round for ``config.repeats`` rounds; return per-case raw numbers."""
+    from tqdm.auto import tqdm
+
+    raw = {c.name: {"kind": c.kind, **c.meta, "rates": [], "seconds": [], "steps": [], "resets": []} for c in cases}
+    bar = tqdm(total=config.repeats * len(cases), desc="env speed", unit="case", disable=not config.progress)
+    try:
+        for r in range(config.repeats):
+            for case in cases:
+                bar.set_postfix_str(f"round {r + 1}: {case.name}", refresh=False)
+                m = measure(case.stepper, case.steps, config.warmup)
+                entry = raw[case.name]
+                entry["rates"].append(m["rate"])
+                entry["seconds"].append(m["seconds"])
+                entry["steps"].append(m["steps"])
+                entry["resets"].append(m["resets"])
+                bar.update()
+    finally:
+        bar.close()
+    for entry in raw.values():
+        entry["median"] = statistics.median(entry["rates"])
+    return raw
+
+
+def _ratio(raw: dict[str, dict], num: str, den: str, target_key: str) -> dict[str, Any]:
+    per_round = [a / b for a, b in zip(raw[num]["rates"], raw[den]["rates"])]
+    value = statistics.median(per_round)
+    target = TARGETS[target_key]
+    return {"reference": den, "value": value, "per_round": per_round, "target": target, "met": value >= target}
+
+
+def compute_ratios(raw: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Ratios of our envs to their references, and async / single, each the median of per-round ratios."""
+    ratios: dict[str, dict[str, Any]] = {}
+    robosuite = {v["robot"]: k for k, v in raw.items() if v["kind"] == "robosuite"}
+    fetch = next((k for k, v in raw.items() if v["kind"] == "fetch"), None)
+    for name, entry in raw.items():
+        if entry["kind"] != "ours":
+            continue
+        r: dict[str, Any] = {}
+        ref = robosuite.get(robosuite_model_of(entry["robot"]))
+        if ref:
+            r["vs_robosuite"] = _ratio(raw, name, ref, "vs_robosuite")
+        if fetch:
+            r["vs_fetch"] = _ratio(raw, name, fetch, "vs_fetch")
+        if entry["model"] in raw:
+            r["vs_bare"] = _ratio(raw, name, entry["model"], "vs_bare")
+        ratios[name] = r
+    single = next((k for k, v in raw.items() if v["kind"] == "single"), None)
+    vec = next((k for k, v in raw.items() if v["kind"] == "async"), None)
+    if single and vec:
+        ratios[vec] = {"async_speedup": _ratio(raw, vec, single, "async_speedup")}
+    return ratios
+
+
+def summarize(ratios: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per ratio kind: the worst value over envs, which env, the target and whether every env meets it."""
+    summary: dict[str, dict[str, Any]] = {}
+    for key, target in TARGETS.items():
+        values = {env: r[key]["value"] for env, r in ratios.items() if key in r}
+        if not values:
+            continue
+        worst = min(values, key=values.get)
+        summary[key] = {
+            "min": values[worst],
+            "min_env": worst,
+            "max": max(values.values()),
+            "target": target,
+            "met": all(v >= target for v in values.values()),
+        }
+    return summary
+
+
+# ----------------------------------------------------------------------------------- machine info
+def _git(*args: str) -> str | None:
+    repo = Path(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def _cpu_model() -> str | None:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
+def _version(module: str) -> str | None:
+    try:
+        from importlib.metadata import version
+
+        return version(module)
+    except Exception:  # noqa: BLE001 - an absent package is simply reported as None
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """Platform, CPUs, load, library versions and the git commit this run measured."""
+    import mujoco
+
+    status = _git("status", "--porcelain")
+    return {
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "cpu_model": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "load_average_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "gymnasium": _version("gymnasium"),
+        "gymnasium_robotics": _version("gymnasium-robotics"),
+        "robosuite": _version("robosuite"),
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": None if status is None else bool(status),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+NOTES = [
+    "Random actions from a seeded action space; envs reset on termination/truncation, reset time included "
+    "in the timed window (amortised over 50-150 steps for ours, 50 for FetchPush, 1000 for robosuite).",
+    "robosuite's Baxter is a two-arm robot and runs only in its bimanual envs, so Baxter envs are compared "
+    "with TwoArmLift-Baxter (16-D action, both arms controlled); our Baxter envs simulate the same two-arm "
+    "model and hold the other arm with servos.",
+    "Bare mj_step: mujoco.mj_step(model, data, nstep=25) per control step on the env's own compiled model, "
+    "from a reset state with ctrl held at the home targets (the arm stays still, so it is a ceiling).",
+    "A rate is the median over rounds; a ratio is the median over rounds of the ratio of the two rates "
+    "measured in the same round (cases interleaved within each round).",
+    "async: total env-steps/s of gym.make_vec(num_envs=2, vectorization_mode='async') vs one gym.make env; "
+    "autoreset steps are counted as env-steps.",
+]
+
+
+# -------------------------------------------------------------------------------------------- run
+def run_benchmark(config: SpeedConfig, command: str | None = None) -> dict[str, Any]:
+    """Measure, write the JSON (and the leaderboard section), print the table; return the result dict."""
+    config.validate()
+    started = time.perf_counter()
+    info = machine_info()
+    log = (lambda msg: print(f"[env_speed] {msg}", file=sys.stderr, flush=True)) if config.progress else (lambda _: None)
+    cases = build_cases(config, log)
+    try:
+        raw = run_rounds(cases, config)
+    finally:
+        for case in cases:
+            case.stepper.close()
+    ratios = compute_ratios(raw)
+    info["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    result = {
+        "benchmark": SECTION,
+        "schema_version": SCHEMA_VERSION,
+        "command": command if command is not None else shlex.join([sys.executable, *sys.argv]),
+        "config": config.to_json(),
+        "machine": info,
+        "targets": dict(TARGETS),
+        "measurements": raw,
+        "ratios": ratios,
+        "summary": summarize(ratios),
+        "notes": NOTES,
+        "wall_seconds": time.perf_counter() - started,
+    }
+    atomic_write_json(config.out, result)
+    log(f"wrote {config.out}")
+    if config.leaderboard is not None:
+        write_section(config.leaderboard, SECTION, render_markdown(result))
+        log(f"updated section {SECTION!r} of {config.leaderboard}")
+    print(render_table(result))
+    return result
+
+
+# ------------------------------------------------------------------------------------- rendering
+def _fmt_ratio(r: dict[str, Any] | None) -> str:
+    if r is None:
+        return "-"
+    return f"{r['value']:.2f}x {'✓' if r['met'] else '✗'}"
+
+
+def _rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]], str]:
+    raw, ratios = result["measurements"], result["ratios"]
+    header = ["env", "steps/s", "vs robosuite (>=4x)", "vs FetchPush (>=2x)", "vs bare mj_step (>=0.85x)"]
+    rows = []
+    for name, entry in raw.items():
+        if entry["kind"] != "ours":
+            continue
+        r = ratios.get(name, {})
+        rows.append(
+            [name, f"{entry['median']:.0f}", _fmt_ratio(r.get("vs_robosuite")), _fmt_ratio(r.get("vs_fetch")),
+             _fmt_ratio(r.get("vs_bare"))]
+        )
+    return header, rows, "lrrrr"
+
+
+def _reference_rows(result: dict[str, Any]) -> list[list[str]]:
+    labels = {"bare": "ceiling", "robosuite": "robosuite, JOINT_POSITION", "fetch": "gymnasium-robotics",
+              "single": "one env", "async": "total env-steps/s"}
+    rows = []
+    for name, entry in result["measurements"].items():
+        if entry["kind"] == "ours":
+            continue
+        speedup = result["ratios"].get(name, {}).get("async_speedup")
+        note = labels[entry["kind"]] + (f", {_fmt_ratio(speedup)} vs one env (>=1.7x)" if speedup else "")
+        rows.append([name, f"{entry['median']:.0f}", note])
+    return rows
+
+
+def render_table(result: dict[str, Any]) -> str:
+    """The console summary: our envs with their ratios, then the references."""
+    header, rows, align = _rows(result)
+    parts = [markdown_table(header, rows, align)]
+    ref = _reference_rows(result)
+    if ref:
+        parts.append(markdown_table(["reference", "steps/s", "what"], ref, "lrl"))
+    return "\n\n".join(parts)
+
+
+def render_markdown(result: dict[str, Any]) -> str:
+    """The leaderboard section, generated from a result dict (as loaded from the JSON) only."""
+    m, cfg = result["machine"], result["config"]
+    commit = (m.get("git_commit") or "unknown")[:10] + (" (dirty)" if m.get("git_dirty") else "")
+    summary_rows = [
+        [TARGET_TEXT[k], f"{s['min']:.2f}x ({s['min_env']})", f"{s['max']:.2f}x", f">= {s['target']}x",
+         "✓" if s["met"] else "✗"]
+        for k, s in result["summary"].items()
+    ]
+    lines = [
+        "## Environment speed",
+        "",
+        f"Generated by `{result['command']}` on {m['date']} from `{cfg['out']}`.",
+        f"Machine: {m.get('cpu_model') or m['machine']}, {m['cpus_usable']} usable CPUs, Python {m['python']}, "
+        f"MuJoCo {m['mujoco']}, robosuite {m.get('robosuite')}, gymnasium-robotics {m.get('gymnasium_robotics')}; "
+        f"commit {commit}. {cfg['repeats']} interleaved rounds of {cfg['steps']} steps "
+        f"({cfg['robosuite_steps']} for robosuite) after {cfg['warmup']} warm-up steps.",
+        "",
+    ]
+    if summary_rows:
+        lines += [markdown_table(["target", "worst", "best", "target", "met"], summary_rows, "lrrrl"), ""]
+    lines += [render_table(result), "", *[f"- {note}" for note in result["notes"]]]
+    return "\n".join(lines)
+
+
+def write_leaderboard_from_json(json_path: str | os.PathLike, leaderboard: str | os.PathLike) -> Path:
+    """Regenerate the ``env_speed`` section of ``leaderboard`` from a saved result JSON."""
+    import json
+
+    result = json.loads(Path(json_path).read_text(encoding="utf-8"))
+    if result.get("benchmark") != SECTION:
+        raise ValueError(f"{json_path} is not an env_speed result (benchmark={result.get('benchmark')!r})")
+    return write_section(leaderboard, SECTION, render_markdown(result))
+
+
+# -------------------------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``speed`` options (shared by ``skill-bench speed`` and ``python -m benchmarks.env_speed``)."""
+    g = parser.add_argument_group("env speed")
+    g.add_argument("--steps", type=int, help="timed steps per measurement (default 2000; --quick 300)")
+    g.add_argument("--robosuite-steps", type=int, help="timed steps per robosuite measurement (default 500; --quick 100)")
+    g.add_argument("--warmup", type=int, help="untimed steps before each measurement (default 100; --quick 20)")
+    g.add_argument("--repeats", type=int, help="interleaved rounds; rates are medians over rounds (default 3; --quick 1)")
+    g.add_argument("--seed", type=int, default=0, help="seed of every env and action sampler (default 0)")
+    g.add_argument("--envs", nargs="+", metavar="ID", help="our env ids to measure (default: all 9)")
+    g.add_argument("--quick", action="store_true", help="small sizes for a ~1 minute smoke run")
+    g.add_argument("--no-robosuite", action="store_true", help="skip robosuite's Lift / TwoArmLift")
+    g.add_argument("--no-fetch", action="store_true", help="skip FetchPush-v4")
+    g.add_argument("--no-bare", action="store_true", help="skip bare mj_step")
+    g.add_argument("--async-env", default=DEFAULT_ASYNC_ENV, metavar="ID", help=f"env of the async test ({DEFAULT_ASYNC_ENV})")
+    g.add_argument("--no-async", action="store_true", help="skip the single vs async vector env comparison")
+    g.add_argument("--num-async-envs", type=int, default=2, help="sub-envs of the async vector env (default 2)")
+    g.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"result JSON (default {DEFAULT_OUT})")
+    g.add_argument("--leaderboard", type=Path, default=DEFAULT_LEADERBOARD,
+                   help=f"Markdown file whose env_speed section is rewritten (default {DEFAULT_LEADERBOARD})")
+    g.add_argument("--no-leaderboard", action="store_true", help="do not touch the leaderboard")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar or log lines on stderr")
+    g.add_argument("--strict", action="store_true", help="exit with status 1 when a target is missed")
+
+
+def config_from_args(args: argparse.Namespace) -> SpeedConfig:
+    """Turn parsed :func:`add_arguments` options into a validated :class:`SpeedConfig`."""
+    sizes = {k: getattr(args, k) for k in ("steps", "robosuite_steps", "warmup", "repeats") if getattr(args, k) is not None}
+    other: dict[str, Any] = dict(
+        seed=args.seed,
+        robosuite=not args.no_robosuite,
+        fetch=not args.no_fetch,
+        bare=not args.no_bare,
+        async_env_id=None if args.no_async else args.async_env,
+        num_async_envs=args.num_async_envs,
+        out=args.out,
+        leaderboard=None if args.no_leaderboard else args.leaderboard,
+        progress=not args.no_progress,
+    )
+    if args.envs:
+        other["env_ids"] = tuple(args.envs)
+    config = SpeedConfig.quick(**sizes, **other) if args.quick else SpeedConfig(**sizes, **other)
+    return config.validate()
+
+
+def run_from_args(args: argparse.Namespace, command: str) -> int:
+    """Run the benchmark for parsed options; the exit status (1 only with ``--strict`` and a missed target)."""
+    result = run_benchmark(config_from_args(args), command=command)
+    missed = [k for k, s in result["summary"].items() if not s["met"]]
+    if missed:
+        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
+    return 1 if (missed and args.strict) else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.env_speed [options]``."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.env_speed", description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return run_from_args(parser.parse_args(argv), shlex.join(["python", "-m", "benchmarks.env_speed", *argv]))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
