@@ -13,9 +13,9 @@ import sys
 from dataclasses import dataclass
 from typing import Callable
 
-from benchmarks.env_speed import ConfigError
 
-UsageError = ConfigError  # subcommands raise this (or a subclass) for bad option values
+class UsageError(Exception):
+    """A subcommand's options are invalid; :func:`main` prints the message and exits with status 2."""
 
 
 @dataclass(frozen=True)
@@ -36,9 +36,13 @@ def _add_speed(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_speed(args: argparse.Namespace, argv: list[str]) -> int:
-    from benchmarks.env_speed import run_from_args
+    from benchmarks.env_speed import ConfigError, config_from_args, run_and_report
 
-    return run_from_args(args, command=shlex.join(["skill-bench", *argv]))
+    try:
+        config = config_from_args(args)
+    except ConfigError as err:
+        raise UsageError(str(err)) from err
+    return run_and_report(config, command=shlex.join(["skill-bench", *argv]), strict=args.strict)
 
 
 SUBCOMMANDS: tuple[Subcommand, ...] = (
@@ -73,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args._run(args, argv)
-    except UsageError as err:  # bad option values: a one-line message, not a traceback
+    except UsageError as err:  # a one-line message, not a traceback
         parser.exit(2, f"skill-bench {args.command}: error: {err}\n")
 
 

@@ -13,7 +13,8 @@ numbers taken under the same machine load:
 * ``single`` / ``async``  one env against ``gym.make_vec(..., num_envs=2, vectorization_mode="async")``,
                  counted in total env-steps per second.
 
-Actions are uniform random from a seeded action space (or a seeded ``numpy`` generator for robosuite).
+Actions are uniform random from a seeded action space (or a seeded ``numpy`` generator for robosuite),
+drawn before the timer starts.
 Envs are reset whenever they terminate or truncate; that reset time is inside the timed window, amortised
 over the episode (50-150 steps for ours, 50 for FetchPush, 1000 for robosuite's default horizon).
 Every measurement runs ``warmup`` untimed steps first. Each round measures every case once; a case's rate
@@ -38,7 +39,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import numpy as np
 
@@ -147,33 +148,41 @@ class SpeedConfig:
 
 
 # ----------------------------------------------------------------------------------------- steppers
-class Stepper(Protocol):
-    """Something that advances a simulation ``n`` env-steps and reports how many resets it did."""
+class Stepper:
+    """Advances a simulation by env-steps. :func:`measure` calls ``begin()`` once per measurement, then
+    ``prepare(n)`` (untimed: e.g. draws the ``n`` random actions) before each ``run(n)`` (timed)."""
 
-    def prepare(self) -> None: ...
+    def begin(self) -> None:
+        """Called once at the start of every measurement (before the warm-up)."""
+
+    def prepare(self, n: int) -> None:
+        """Untimed work for the next ``run(n)``."""
 
     def run(self, n: int) -> tuple[int, int]:
         """Advance ``n`` env-steps; return ``(env_steps_done, resets)``."""
-        ...
+        raise NotImplementedError
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release the simulation."""
 
 
-class GymStepper:
-    """A Gymnasium env driven by seeded random actions, reset on termination or truncation."""
+class GymStepper(Stepper):
+    """A Gymnasium env driven by random actions from its seeded action space, reset when an episode ends."""
 
     def __init__(self, env, seed: int):
         self.env = env
         self.env.action_space.seed(seed)
         self.env.reset(seed=seed)
+        self.actions: list = []
 
-    def prepare(self) -> None:
-        pass
+    def prepare(self, n: int) -> None:
+        sample = self.env.action_space.sample
+        self.actions = [sample() for _ in range(n)]
 
     def run(self, n: int) -> tuple[int, int]:
-        env, sample, resets = self.env, self.env.action_space.sample, 0
-        for _ in range(n):
-            _, _, terminated, truncated, _ = env.step(sample())
+        env, resets = self.env, 0
+        for action in self.actions[:n]:
+            _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
                 resets += 1
@@ -183,31 +192,25 @@ class GymStepper:
         self.env.close()
 
 
-class VectorStepper:
-    """A Gymnasium vector env (autoreset inside); ``run(n)`` does ``n // num_envs`` vector steps."""
+class VectorStepper(GymStepper):
+    """A Gymnasium vector env (it autoresets itself); ``run(n)`` does ``n // num_envs`` vector steps."""
 
     def __init__(self, vec_env, seed: int):
-        self.env = vec_env
+        super().__init__(vec_env, seed)
         self.num_envs = vec_env.num_envs
-        self.env.action_space.seed(seed)
-        self.env.reset(seed=seed)
 
-    def prepare(self) -> None:
-        pass
+    def prepare(self, n: int) -> None:
+        super().prepare(max(1, n // self.num_envs))
 
     def run(self, n: int) -> tuple[int, int]:
-        env, sample, resets = self.env, self.env.action_space.sample, 0
-        n_vec = max(1, n // self.num_envs)
-        for _ in range(n_vec):
-            _, _, terminated, truncated, _ = env.step(sample())
+        env, resets = self.env, 0
+        for action in self.actions:
+            _, _, terminated, truncated, _ = env.step(action)
             resets += int(np.count_nonzero(terminated | truncated))
-        return n_vec * self.num_envs, resets
-
-    def close(self) -> None:
-        self.env.close()
+        return len(self.actions) * self.num_envs, resets
 
 
-class BareStepper:
+class BareStepper(Stepper):
     """``mj_step(model, data, nstep=25)`` from a snapshot of a reset env, ctrl held at its home targets."""
 
     def __init__(self, model, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray):
@@ -224,7 +227,7 @@ class BareStepper:
         data = env.unwrapped.data
         return cls(env.unwrapped.model, data.qpos, data.qvel, data.ctrl)
 
-    def prepare(self) -> None:
+    def begin(self) -> None:
         mj, data = self._mujoco, self.data
         mj.mj_resetData(self.model, data)
         data.qpos[:], data.qvel[:], data.ctrl[:] = self.snapshot
@@ -236,26 +239,23 @@ class BareStepper:
             step(model, data, nstep=N_SUBSTEPS)
         return n, 0
 
-    def close(self) -> None:
-        pass
 
-
-class RobosuiteStepper:
+class RobosuiteStepper(Stepper):
     """A robosuite env driven by uniform random actions from a seeded generator, reset when done."""
 
     def __init__(self, env, seed: int):
         self.env = env
         self.low, self.high = env.action_spec
         self.rng = np.random.default_rng(seed)
+        self.actions = np.empty((0, len(self.low)))
         self.env.reset()
 
-    def prepare(self) -> None:
-        pass
+    def prepare(self, n: int) -> None:
+        self.actions = self.rng.uniform(self.low, self.high, size=(n, len(self.low)))
 
     def run(self, n: int) -> tuple[int, int]:
         env, resets = self.env, 0
-        actions = self.rng.uniform(self.low, self.high, size=(n, len(self.low)))
-        for action in actions:
+        for action in self.actions[:n]:
             _, _, done, _ = env.step(action)
             if done:
                 env.reset()
@@ -378,10 +378,15 @@ def build_cases(config: SpeedConfig, progress: Callable[[str], None] = lambda _:
 
 # -------------------------------------------------------------------------------------- measuring
 def measure(stepper: Stepper, steps: int, warmup: int) -> dict[str, float]:
-    """Run ``warmup`` untimed then ``steps`` timed env-steps; return seconds, steps, rate and resets."""
-    stepper.prepare()
+    """Run ``warmup`` untimed then ``steps`` timed env-steps; return seconds, steps, rate and resets.
+
+    Random actions are drawn before the timer starts, so the rate is the simulator's, not the sampler's.
+    """
+    stepper.begin()
     if warmup:
+        stepper.prepare(warmup)
         stepper.run(warmup)
+    stepper.prepare(steps)
     start = time.perf_counter()
     done, resets = stepper.run(steps)
     seconds = time.perf_counter() - start
@@ -515,8 +520,9 @@ def machine_info() -> dict[str, Any]:
 
 
 NOTES = [
-    "Random actions from a seeded action space; envs reset on termination/truncation, reset time included "
-    "in the timed window (amortised over 50-150 steps for ours, 50 for FetchPush, 1000 for robosuite).",
+    "Random actions from a seeded action space (drawn before the timer starts); envs reset on "
+    "termination/truncation, reset time included in the timed window (amortised over 50-150 steps for "
+    "ours, 50 for FetchPush, 1000 for robosuite).",
     "robosuite's Baxter is a two-arm robot and runs only in its bimanual envs, so Baxter envs are compared "
     "with TwoArmLift-Baxter (16-D action, both arms controlled); our Baxter envs simulate the same two-arm "
     "model and hold the other arm with servos.",
@@ -530,12 +536,19 @@ NOTES = [
 
 
 # -------------------------------------------------------------------------------------------- run
+def _logger(enabled: bool) -> Callable[[str], None]:
+    """Progress lines on stderr, or nothing."""
+    if not enabled:
+        return lambda _: None
+    return lambda msg: print(f"[env_speed] {msg}", file=sys.stderr, flush=True)
+
+
 def run_benchmark(config: SpeedConfig, command: str | None = None) -> dict[str, Any]:
     """Measure, write the JSON (and the leaderboard section), print the table; return the result dict."""
     config.validate()
     started = time.perf_counter()
     info = machine_info()
-    log = (lambda msg: print(f"[env_speed] {msg}", file=sys.stderr, flush=True)) if config.progress else (lambda _: None)
+    log = _logger(config.progress)
     cases = build_cases(config, log)
     try:
         raw = run_rounds(cases, config)
@@ -631,7 +644,7 @@ def render_markdown(result: dict[str, Any]) -> str:
         "",
     ]
     if summary_rows:
-        lines += [markdown_table(["target", "worst", "best", "target", "met"], summary_rows, "lrrrl"), ""]
+        lines += [markdown_table(["ratio", "worst (env)", "best", "target", "met"], summary_rows, "lrrrl"), ""]
     lines += [render_table(result), "", *[f"- {note}" for note in result["notes"]]]
     return "\n".join(lines)
 
@@ -651,16 +664,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``speed`` options (shared by ``skill-bench speed`` and ``python -m benchmarks.env_speed``)."""
     g = parser.add_argument_group("env speed")
     g.add_argument("--steps", type=int, help="timed steps per measurement (default 2000; --quick 300)")
-    g.add_argument("--robosuite-steps", type=int, help="timed steps per robosuite measurement (default 500; --quick 100)")
+    g.add_argument("--robosuite-steps", type=int, help="timed steps per robosuite measurement (500; --quick 100)")
     g.add_argument("--warmup", type=int, help="untimed steps before each measurement (default 100; --quick 20)")
-    g.add_argument("--repeats", type=int, help="interleaved rounds; rates are medians over rounds (default 3; --quick 1)")
+    g.add_argument("--repeats", type=int, help="interleaved rounds; rates are medians over them (3; --quick 1)")
     g.add_argument("--seed", type=int, default=0, help="seed of every env and action sampler (default 0)")
     g.add_argument("--envs", nargs="+", metavar="ID", help="our env ids to measure (default: all 9)")
     g.add_argument("--quick", action="store_true", help="small sizes for a ~1 minute smoke run")
     g.add_argument("--no-robosuite", action="store_true", help="skip robosuite's Lift / TwoArmLift")
     g.add_argument("--no-fetch", action="store_true", help="skip FetchPush-v4")
     g.add_argument("--no-bare", action="store_true", help="skip bare mj_step")
-    g.add_argument("--async-env", default=DEFAULT_ASYNC_ENV, metavar="ID", help=f"env of the async test ({DEFAULT_ASYNC_ENV})")
+    g.add_argument("--async-env", default=DEFAULT_ASYNC_ENV, metavar="ID",
+                   help=f"env of the single vs async test ({DEFAULT_ASYNC_ENV})")
     g.add_argument("--no-async", action="store_true", help="skip the single vs async vector env comparison")
     g.add_argument("--num-async-envs", type=int, default=2, help="sub-envs of the async vector env (default 2)")
     g.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"result JSON (default {DEFAULT_OUT})")
@@ -673,7 +687,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> SpeedConfig:
     """Turn parsed :func:`add_arguments` options into a validated :class:`SpeedConfig`."""
-    sizes = {k: getattr(args, k) for k in ("steps", "robosuite_steps", "warmup", "repeats") if getattr(args, k) is not None}
+    size_names = ("steps", "robosuite_steps", "warmup", "repeats")
+    sizes = {k: getattr(args, k) for k in size_names if getattr(args, k) is not None}
     other: dict[str, Any] = dict(
         seed=args.seed,
         robosuite=not args.no_robosuite,
@@ -691,13 +706,13 @@ def config_from_args(args: argparse.Namespace) -> SpeedConfig:
     return config.validate()
 
 
-def run_from_args(args: argparse.Namespace, command: str) -> int:
-    """Run the benchmark for parsed options; the exit status (1 only with ``--strict`` and a missed target)."""
-    result = run_benchmark(config_from_args(args), command=command)
+def run_and_report(config: SpeedConfig, command: str, strict: bool = False) -> int:
+    """Run the benchmark; the exit status is 1 only when ``strict`` and a target is missed."""
+    result = run_benchmark(config, command=command)
     missed = [k for k, s in result["summary"].items() if not s["met"]]
     if missed:
-        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
-    return 1 if (missed and args.strict) else 0
+        print(f"targets missed: {', '.join(missed)} (see {config.out})", file=sys.stderr)
+    return 1 if (missed and strict) else 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -705,7 +720,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.env_speed", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     argv = sys.argv[1:] if argv is None else list(argv)
-    return run_from_args(parser.parse_args(argv), shlex.join(["python", "-m", "benchmarks.env_speed", *argv]))
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args)
+    except ConfigError as err:
+        parser.error(str(err))
+    return run_and_report(config, shlex.join(["python", "-m", "benchmarks.env_speed", *argv]), strict=args.strict)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from skill_envs.ik import DOWN_QUAT, ik_delta
+from skill_envs.ik import ik_delta
 
 OPEN, CLOSED = -1.0, 1.0
 
@@ -46,11 +46,11 @@ class ExpertConfig:
     """Distance of the end effector behind the block's centre while pushing."""
     reach_height: float = 0.03
     """Height above the block centre at which Reach stops."""
-    tolerance: float = 0.012
+    tolerance: float = 0.015
     """Waypoint tolerance."""
     joint_gain: float = 2.0
     """Joint displacement commanded per unit of IK displacement (the servos cover about half a step's target)."""
-    max_lateral_error: float = 0.02
+    max_lateral_error: float = 0.03
     """Largest sideways offset from the push line before the expert backs off and re-approaches."""
 
 
@@ -62,14 +62,19 @@ class ScriptedExpert:
         self.config = config or ExpertConfig()
         self.task = self.env.task.name
         self.skill = "reach"
-        self._yaw_quat = DOWN_QUAT.copy()
+
+        self._quat: np.ndarray | None = None
 
     def reset(self) -> None:
+        """Start a new episode (call after ``env.reset``)."""
         self.skill = "reach"
+        self._quat = None
 
     # ---------------------------------------------------------------------------------- control
     def act(self, obs=None) -> np.ndarray:
         """The action for the current state (``obs`` is accepted for policy-like use; the sim is read)."""
+        if self._quat is None:  # gripper down, wrist yaw as at the start of the episode
+            self._quat = self._down_orientation(self._site_axis(0))
         if self.task == "Reach":
             return self._reach()
         return self._push()
@@ -93,7 +98,7 @@ class ScriptedExpert:
         cfg = self.config
         block = self.env.object_positions()[0]
         above = block + (0.0, 0.0, cfg.hover_height)
-        quat = self._down_orientation(self._site_axis(0))
+        quat = self._quat
         if self.skill == "reach":
             action, done = self._move(above, quat, OPEN, cfg.max_speed)
             if done or np.linalg.norm((self.env.eef_pos() - above)[:2]) < cfg.tolerance:
@@ -109,10 +114,7 @@ class ScriptedExpert:
         to_goal = (green - red)[:2]
         u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
         u3 = np.array([u[0], u[1], 0.0])
-        if self.skill in ("reach", "lift"):
-            # finger axis across the push direction: the two fingertips give the wider contact
-            self._yaw_quat = self._down_orientation(np.array([-u[1], u[0], 0.0]))
-        quat = self._yaw_quat
+        quat = self._quat
         start = red - cfg.standoff * u3
         done_dist = self.env.task.distance_threshold - 0.012
         if np.linalg.norm(to_goal) < done_dist and self.skill in ("push", "retreat", "rest"):
@@ -123,7 +125,7 @@ class ScriptedExpert:
                 self.skill = "descend"
             return action
         if self.skill == "descend":
-            action, done = self._move(start + (0, 0, cfg.push_height), quat, OPEN, cfg.max_speed)
+            action, done = self._move(start + (0, 0, cfg.push_height), quat, CLOSED, cfg.max_speed)
             if done:
                 self.skill = "push"
             return action
@@ -133,9 +135,11 @@ class ScriptedExpert:
             behind = -(rel @ u)
             if lateral > cfg.max_lateral_error or behind < 0.01:
                 self.skill = "lift"
-            target = red - cfg.contact_offset * u3 + cfg.push_speed * 3 * u3
+            # aim at the contact point behind the block; advance only once lined up behind it
+            forward = 3 * cfg.push_speed if lateral < 0.5 * cfg.max_lateral_error else 0.0
+            target = red + (forward - cfg.contact_offset) * u3
             target[2] = cfg.push_height
-            action, _ = self._move(target, quat, OPEN, cfg.push_speed)
+            action, _ = self._move(target, quat, CLOSED, cfg.push_speed)
             return action
         if self.skill == "lift":
             action, done = self._move(eef * (1, 1, 0) + (0, 0, cfg.hover_height), quat, OPEN, cfg.max_speed)

@@ -36,7 +36,7 @@ def observation_table(boxes: tuple[str, ...]) -> str:
 COMMON = """
     ## Action Space
     ``Box(-1, 1, (8,), float32)``: indices 0-6 are arm joint-position changes, scaled by
-    ``action_scale`` (0.05 rad by default) and added to the current joint angles as the position
+    ``action_scale`` (0.1 rad by default) and added to the current joint angles as the position
     servos' targets (clipped to the joint limits); index 7 is the gripper command (-1 open, +1 closed).
     An action of the wrong shape or with NaN / inf raises ``ValueError``.
 

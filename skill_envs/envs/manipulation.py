@@ -47,7 +47,7 @@ class ManipulationEnv(GoalEnv):
         reward_type: str = "dense",
         reward_weights: dict[str, float] | None = None,
         distance_threshold: float | None = None,
-        action_scale: float = 0.05,
+        action_scale: float = 0.1,
         init_qpos_noise: float = 0.02,
         render_mode: str | None = None,
         width: int = 320,
@@ -192,7 +192,7 @@ class ManipulationEnv(GoalEnv):
         self._warning_count = self._physics_warnings()
         self._broken = False
         obs = self._get_obs()
-        self._last_obs = obs
+        self._last_obs = _copy_obs(obs)  # private: the caller may modify what it is given
         return obs, self._info(obs)
 
     def step(self, action):
@@ -211,10 +211,10 @@ class ManipulationEnv(GoalEnv):
             info = self._info(self._last_obs)
             info.update({name: 0.0 for name in self.task.reward_weights})
             info["physics_error"] = error
-            return self._last_obs, 0.0, False, True, info
+            return _copy_obs(self._last_obs), 0.0, False, True, info
         mujoco.mj_kinematics(self.model, data)  # poses at the end of the step, not one substep before
         obs = self._get_obs()
-        self._last_obs = obs
+        self._last_obs = _copy_obs(obs)  # private: the caller may modify what it is given
         info = self._info(obs)
         reward = sum(info[name] for name in self.task.reward_weights)
         return obs, reward, False, False, info
@@ -262,7 +262,17 @@ class ManipulationEnv(GoalEnv):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None  # an OpenGL context cannot be pickled; a new one is made on demand
+        state.pop("_scene_option", None)  # nor can an MjvOption; render() makes it with the renderer
+        del state["model"]  # MjData pickles its model; storing it twice doubled the size and the copies
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.model = self.data.model
+
+
+def _copy_obs(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {key: value.copy() for key, value in obs.items()}
 
 
 def _eef_from_info(info) -> np.ndarray:

@@ -1,11 +1,14 @@
-"""Rethink Baxter: one arm is controlled, the other is held at its home pose."""
+"""Rethink Baxter: one arm is controlled, the other is held at its home pose.
+
+Each arm's objects start on its own half of the table, away from the torso its elbow would hit.
+"""
 
 from skill_envs.robots.base import RobotSpec
 
 # robosuite's half-extended pose, at which the arm that is not controlled is held.
 _RIGHT_HELD = (0.403, -0.636, 0.114, 1.432, 0.735, 1.205, -0.269)
 _LEFT_HELD = (-0.403, -0.636, -0.114, 1.432, -0.735, 1.205, 0.269)
-# Gripper pointing down 0.15 m above the centre of the arm's object range, clear of Baxter's body
+# Gripper pointing down 0.15 m above the arm's object range, clear of Baxter's body
 # (solved with skill_envs.ik.solve_ik from random starts, keeping a collision-free solution; the left
 # pose mirrors the right one).
 _RIGHT_HOME = (0.421, -0.623, 0.886, 1.627, -0.849, 0.994, -0.759)
@@ -17,8 +20,8 @@ BAXTER_LEFT = RobotSpec(
     arm="left",
     home_qpos=_LEFT_HOME,
     held_arms=(("right", _RIGHT_HELD),),
-    object_x_range=(-0.10, 0.10),
-    object_y_range=(0.0, 0.25),
+    object_x_range=(-0.05, 0.15),
+    object_y_range=(0.05, 0.28),
 )
 
 BAXTER_RIGHT = RobotSpec(
@@ -27,6 +30,6 @@ BAXTER_RIGHT = RobotSpec(
     arm="right",
     home_qpos=_RIGHT_HOME,
     held_arms=(("left", _LEFT_HELD),),
-    object_x_range=(-0.10, 0.10),
-    object_y_range=(-0.25, 0.0),
+    object_x_range=(-0.05, 0.15),
+    object_y_range=(-0.28, -0.05),
 )

@@ -76,19 +76,26 @@ def uniform_xy(np_random: np.random.Generator, robot: RobotSpec) -> np.ndarray:
 
 
 def pair_xy(
-    np_random: np.random.Generator, robot: RobotSpec, separation: tuple[float, float], margin: float = 0.05
+    np_random: np.random.Generator,
+    robot: RobotSpec,
+    separation: tuple[float, float],
+    margin: float = 0.05,
+    approach: float = 0.07,
 ) -> np.ndarray:
     """Red (x, y) in the robot's range and green (x, y) ``separation`` away from it in a random direction.
 
-    Green may lie up to ``margin`` outside the range; directions are redrawn until it fits.
+    Green, and the point ``approach`` behind red from which red is pushed toward green, may lie up to
+    ``margin`` outside the range; draws are repeated until both fit.
     """
     low = np.array([robot.object_x_range[0], robot.object_y_range[0]]) - margin
     high = np.array([robot.object_x_range[1], robot.object_y_range[1]]) + margin
     red = uniform_xy(np_random, robot)
     for _ in range(1000):
         angle = np_random.uniform(-np.pi, np.pi)
-        green = red + np_random.uniform(*separation) * np.array([np.cos(angle), np.sin(angle)])
-        if np.all(green >= low) and np.all(green <= high):
+        direction = np.array([np.cos(angle), np.sin(angle)])
+        green = red + np_random.uniform(*separation) * direction
+        behind = red - approach * direction
+        if np.all(np.minimum(green, behind) >= low) and np.all(np.maximum(green, behind) <= high):
             return np.stack([red, green])
         red = uniform_xy(np_random, robot)
     raise RuntimeError(f"could not place two boxes {separation} m apart in {robot.name}'s object range")

@@ -24,7 +24,7 @@ class Push(Task):
 
     name: str = "Push"
     boxes: tuple[BoxSpec, ...] = (RED, GREEN)
-    max_episode_steps: int = 100
+    max_episode_steps: int = 120
     distance_threshold: float = 0.06
     separation: tuple[float, float] = (0.10, 0.15)
     reward_weights: dict[str, float] = field(default_factory=lambda: {"reward_reach": 1.0, "reward_success": 1.0})

@@ -15,5 +15,5 @@ class Slide(Push):
     """
 
     name: str = "Slide"
-    max_episode_steps: int = 150
+    max_episode_steps: int = 200
     separation: tuple[float, float] = (0.22, 0.30)

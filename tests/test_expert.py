@@ -1,0 +1,25 @@
+"""The scripted expert solves every low-level env (a small seeded sample; the benchmark runs 100 episodes)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import skill_envs
+from benchmarks.expert_success import run_episode
+
+EPISODES = 6
+
+
+@pytest.mark.parametrize("env_id", skill_envs.LOW_LEVEL_IDS)
+def test_expert_success_rate(env_id):
+    env = gym.make(env_id)
+    episodes = [run_episode(env, seed=1000 + s) for s in range(EPISODES)]
+    successes = sum(e["success"] for e in episodes)
+    assert successes >= EPISODES - 1, f"{env_id}: expert succeeded in {successes}/{EPISODES}: {episodes}"
+
+
+def test_expert_is_deterministic():
+    env = gym.make("SkillEnvs/Push-Sawyer-v0")
+    a, b = run_episode(env, seed=3), run_episode(env, seed=3)
+    assert a == b
+    assert np.isfinite(a["return"])
