@@ -17,7 +17,6 @@ import re
 import warnings
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
@@ -26,6 +25,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import skill_envs
+from skill_envs.registration import low_level_id
 from skill_envs.robots import ROBOTS, SKILL_STATE_DIM
 from skill_envs.tasks import TASKS
 
@@ -50,14 +50,14 @@ def random_actions(n: int, seed: int = 0) -> np.ndarray:
 
 
 def rollout(env, actions, seed: int | None = None) -> list[tuple]:
-    """``[(obs, info)]`` of the reset, then ``(obs, reward, terminated, truncated, info)`` per action."""
+    """With ``seed``, the reset's ``(obs, info)`` first; then each step's 5-tuple."""
     steps = [env.reset(seed=seed)] if seed is not None else []
     steps += [env.step(action) for action in actions]
     return steps
 
 
 def assert_same(a, b, path: str = "") -> None:
-    """Exact (bitwise for floats) equality of nested step outputs: tuples, dicts, arrays, scalars."""
+    """Exact equality (no tolerance, same dtypes and types) of nested step outputs: tuples, dicts, arrays, scalars."""
     if isinstance(a, dict):
         assert a.keys() == b.keys(), path
         for key in a:
@@ -273,7 +273,7 @@ def test_documented_observation_layout(env_id):
 
 @pytest.mark.parametrize("task", list(TASKS))
 def test_task_part_is_robot_agnostic(task):
-    envs = [gym.make(skill_envs.registration.low_level_id(task, robot)).unwrapped for robot in ROBOTS]
+    envs = [gym.make(low_level_id(task, robot)).unwrapped for robot in ROBOTS]
     assert len({e.task_obs_dim for e in envs}) == 1
     layouts = [{k: v for k, v in e.observation_layout.items() if v.stop <= e.task_obs_dim} for e in envs]
     assert all(layout == layouts[0] for layout in layouts)
@@ -282,7 +282,7 @@ def test_task_part_is_robot_agnostic(task):
 @pytest.mark.parametrize("task", list(TASKS))
 def test_documented_constants(task):
     """Numbers written in the docstrings equal the code's defaults (Gymnasium's docs drifted once)."""
-    env = gym.make(skill_envs.registration.low_level_id(task, "Sawyer")).unwrapped
+    env = gym.make(low_level_id(task, "Sawyer")).unwrapped
     doc = type(env).__doc__
     scale = re.search(r"``action_scale`` \(([\d.]+) rad by default\)", doc)
     assert float(scale.group(1)) == env.action_scale
@@ -379,8 +379,8 @@ def test_render_rgb_array():
     no_render = gym.make(RENDER_ID)
     no_render.reset(seed=0)
     assert no_render.render() is None
-    with pytest.raises(ValueError, match="render_mode"):
-        gym.make(RENDER_ID, render_mode="human")
+    with pytest.raises(ValueError, match="render_mode='ansi'"):
+        type(env.unwrapped)(render_mode="ansi")  # gym.make would wrap "human" in HumanRendering instead
 
 
 # ------------------------------------------------------------------------------------- skill state
@@ -404,3 +404,31 @@ def test_skill_state_within_limits(env_id):
             assert 0.0 <= state[7] <= 1.0
             assert np.array_equal(state[:7], obs["observation"][env.unwrapped.observation_layout["joint_pos"]])
             assert state[7] == obs["observation"][env.unwrapped.observation_layout["gripper_opening"]][0]
+
+
+@pytest.mark.parametrize("robot_name", list(ROBOTS))
+def test_joint_limits_hold_when_driven_into_them(robot_name):
+    """Each joint driven to each of its limits in turn (one id per robot: the limits are the robot's).
+
+    ``action_scale=0.3`` gets there in a few dozen steps; the servo targets are clipped to the limits,
+    and the joints may overshoot them only by MuJoCo's soft-constraint give (Sawyer's heavy shoulder
+    pan ``j0`` most: about 4e-3 rad at this scale, 1e-2 rad at ``action_scale=1``).
+    """
+    env = gym.make(low_level_id("Reach", robot_name), action_scale=0.3)
+    robot, data = env.unwrapped.robot, env.unwrapped.data
+    limits = robot.joint_limits
+    reached = 0
+    for joint, (side, sign) in itertools.product(range(7), ((0, -1.0), (1, 1.0))):
+        env.reset(seed=0)
+        action = HOLD.copy()
+        action[joint] = sign
+        for _ in range(50):
+            _, _, _, _, info = env.step(action)
+            assert "physics_error" not in info
+            state = robot.skill_state(data)
+            assert np.all(state[:7] >= limits[:, 0] - 5e-3) and np.all(state[:7] <= limits[:, 1] + 5e-3)
+            assert 0.0 <= state[7] <= 1.0
+            if abs(state[joint] - limits[joint, side]) < 1e-2:
+                reached += 1
+                break
+    assert reached >= 6, f"only {reached} of 14 joint limits were reached; the test no longer exercises them"

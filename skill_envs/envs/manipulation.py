@@ -15,6 +15,8 @@ from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, build_model, table_top
 from skill_envs.tasks import make_task
 
 ACTION_DIM = ARM_DOF + 1
+# Everything mj_step reads: time, qpos, qvel, act, warm start, controls, mocap, user data.
+_PICKLED_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _PHYSICS_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -54,6 +56,19 @@ class ManipulationEnv(GoalEnv):
         height: int = 240,
         camera_name: str = "frontview",
     ):
+        self._init_kwargs = {
+            "robot": robot,
+            "task": task,
+            "reward_type": reward_type,
+            "reward_weights": dict(reward_weights) if reward_weights else None,
+            "distance_threshold": distance_threshold,
+            "action_scale": action_scale,
+            "init_qpos_noise": init_qpos_noise,
+            "render_mode": render_mode,
+            "width": width,
+            "height": height,
+            "camera_name": camera_name,
+        }
         self.robot_spec = get_robot_spec(robot)
         self.task = make_task(task, reward_type=reward_type)
         if reward_weights:
@@ -260,15 +275,30 @@ class ManipulationEnv(GoalEnv):
         return None
 
     def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # an OpenGL context cannot be pickled; a new one is made on demand
-        state.pop("_scene_option", None)  # nor can an MjvOption; render() makes it with the renderer
-        del state["model"]  # MjData pickles its model; storing it twice doubled the size and the copies
-        return state
+        """Constructor arguments + the simulator's integration state: a few KiB, not the ~100 MB model.
+
+        The model is rebuilt from the constructor arguments (cached per process) on unpickling.
+        """
+        physics = np.empty(mujoco.mj_stateSize(self.model, _PICKLED_STATE))
+        mujoco.mj_getState(self.model, self.data, physics, _PICKLED_STATE)
+        return {
+            "init_kwargs": self._init_kwargs,
+            "physics": physics,
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+            "last_obs": self._last_obs,
+            "broken": self._broken,
+        }
 
     def __setstate__(self, state):
-        self.__dict__.update(state)
-        self.model = self.data.model
+        ManipulationEnv.__init__(self, **state["init_kwargs"])
+        mujoco.mj_setState(self.model, self.data, state["physics"], _PICKLED_STATE)
+        mujoco.mj_forward(self.model, self.data)
+        self._np_random = state["np_random"]
+        self._np_random_seed = state["np_random_seed"]
+        self._last_obs = state["last_obs"]
+        self._broken = state["broken"]
+        self._warning_count = self._physics_warnings()
 
 
 def _copy_obs(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
