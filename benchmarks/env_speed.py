@@ -83,7 +83,7 @@ class SpeedConfig:
         env_ids: Our env ids to measure (default: all 9 low-level ids).
         steps: Timed steps per measurement for our envs, bare ``mj_step``, FetchPush and single/async
             (for async: total env-steps, i.e. ``steps // num_envs`` vector steps).
-        robosuite_steps: Timed steps per robosuite measurement (robosuite is slow; Baxter ~50 steps/s).
+        robosuite_steps: Timed steps per robosuite measurement (robosuite is slow: TwoArmLift-Baxter ~140 steps/s here).
         warmup: Untimed steps before every measurement.
         repeats: Rounds; each round measures every case once, interleaved.
         seed: Seeds every env, action space and random generator.
@@ -114,7 +114,7 @@ class SpeedConfig:
 
     @classmethod
     def quick(cls, **overrides: Any) -> "SpeedConfig":
-        """A ~1 minute smoke configuration: fewer steps, one round."""
+        """A smoke configuration (well under a minute): fewer steps, one round."""
         base = dict(steps=300, robosuite_steps=100, warmup=20, repeats=1)
         base.update(overrides)
         return cls(**base)
@@ -162,6 +162,10 @@ class Stepper:
         """Advance ``n`` env-steps; return ``(env_steps_done, resets)``."""
         raise NotImplementedError
 
+    def cpu_seconds(self) -> float:
+        """CPU time used so far by the processes doing the work (here: this one)."""
+        return time.process_time()
+
     def close(self) -> None:
         """Release the simulation."""
 
@@ -202,12 +206,25 @@ class VectorStepper(GymStepper):
     def prepare(self, n: int) -> None:
         super().prepare(max(1, n // self.num_envs))
 
+    def cpu_seconds(self) -> float:
+        """This process's CPU time plus its worker processes' (read from ``/proc``; Linux only)."""
+        return time.process_time() + sum(_proc_cpu_seconds(p.pid) for p in getattr(self.env, "processes", []))
+
     def run(self, n: int) -> tuple[int, int]:
         env, resets = self.env, 0
         for action in self.actions:
             _, _, terminated, truncated, _ = env.step(action)
             resets += int(np.count_nonzero(terminated | truncated))
         return len(self.actions) * self.num_envs, resets
+
+
+def _proc_cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` from ``/proc/<pid>/stat`` (0.0 where unavailable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
 
 
 class BareStepper(Stepper):
@@ -378,7 +395,9 @@ def build_cases(config: SpeedConfig, progress: Callable[[str], None] = lambda _:
 
 # -------------------------------------------------------------------------------------- measuring
 def measure(stepper: Stepper, steps: int, warmup: int) -> dict[str, float]:
-    """Run ``warmup`` untimed then ``steps`` timed env-steps; return seconds, steps, rate and resets.
+    """Run ``warmup`` untimed then ``steps`` timed env-steps; return seconds, steps, rate, resets and
+    ``cpu_fraction``: CPU time of the working processes / wall time. Below 1 for a single process means
+    another process took its core; for the async case it counts the workers too (2.0 = two busy cores).
 
     Random actions are drawn before the timer starts, so the rate is the simulator's, not the sampler's.
     """
@@ -387,28 +406,32 @@ def measure(stepper: Stepper, steps: int, warmup: int) -> dict[str, float]:
         stepper.prepare(warmup)
         stepper.run(warmup)
     stepper.prepare(steps)
-    start = time.perf_counter()
+    cpu_start, start = stepper.cpu_seconds(), time.perf_counter()
     done, resets = stepper.run(steps)
     seconds = time.perf_counter() - start
-    return {"seconds": seconds, "steps": done, "rate": done / seconds, "resets": resets}
+    cpu = stepper.cpu_seconds() - cpu_start
+    return {"seconds": seconds, "steps": done, "rate": done / seconds, "resets": resets, "cpu_fraction": cpu / seconds}
+
+
+def _plural(key: str) -> str:
+    """Field name of the per-round list of ``key``: ``rate`` -> ``rates``; the others keep their name."""
+    return "rates" if key == "rate" else key
 
 
 def run_rounds(cases: list[Case], config: SpeedConfig) -> dict[str, dict[str, Any]]:
     """Measure every case once per round for ``config.repeats`` rounds; return per-case raw numbers."""
     from tqdm.auto import tqdm
 
-    raw = {c.name: {"kind": c.kind, **c.meta, "rates": [], "seconds": [], "steps": [], "resets": []} for c in cases}
+    keys = ("rate", "seconds", "steps", "resets", "cpu_fraction")
+    raw = {c.name: {"kind": c.kind, **c.meta, **{_plural(k): [] for k in keys}} for c in cases}
     bar = tqdm(total=config.repeats * len(cases), desc="env speed", unit="case", disable=not config.progress)
     try:
         for r in range(config.repeats):
             for case in cases:
                 bar.set_postfix_str(f"round {r + 1}: {case.name}", refresh=False)
                 m = measure(case.stepper, case.steps, config.warmup)
-                entry = raw[case.name]
-                entry["rates"].append(m["rate"])
-                entry["seconds"].append(m["seconds"])
-                entry["steps"].append(m["steps"])
-                entry["resets"].append(m["resets"])
+                for key in keys:
+                    raw[case.name][_plural(key)].append(m[key])
                 bar.update()
     finally:
         bar.close()
@@ -444,8 +467,23 @@ def compute_ratios(raw: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     single = next((k for k, v in raw.items() if v["kind"] == "single"), None)
     vec = next((k for k, v in raw.items() if v["kind"] == "async"), None)
     if single and vec:
-        ratios[vec] = {"async_speedup": _ratio(raw, vec, single, "async_speedup")}
+        ratios[vec] = {"async_speedup": _ratio(raw, vec, single, "async_speedup"), **_cpu_efficiency(raw, vec, single)}
     return ratios
+
+
+def _cpu_efficiency(raw: dict[str, dict], vec: str, single: str) -> dict[str, Any]:
+    """Env-steps per CPU-second of the async env relative to one env, and the cores the async env used.
+
+    On a busy machine the async speed-up is capped by the free cores; an efficiency ``e`` means the
+    speed-up would be about ``num_envs * e`` with ``num_envs`` free cores.
+    """
+    pairs = zip(raw[vec]["rates"], raw[vec]["cpu_fraction"], raw[single]["rates"], raw[single]["cpu_fraction"])
+    # CPU time is counted in clock ticks (10 ms); a round too short to register is left out.
+    eff = [(rv / fv) / (rs / fs) for rv, fv, rs, fs in pairs if fv > 0 and fs > 0]
+    return {
+        "cpu_efficiency": statistics.median(eff) if eff else None,
+        "cores_used": statistics.median(raw[vec]["cpu_fraction"]),
+    }
 
 
 def summarize(ratios: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -608,8 +646,12 @@ def _reference_rows(result: dict[str, Any]) -> list[list[str]]:
     for name, entry in result["measurements"].items():
         if entry["kind"] == "ours":
             continue
-        speedup = result["ratios"].get(name, {}).get("async_speedup")
+        ratios = result["ratios"].get(name, {})
+        speedup = ratios.get("async_speedup")
         note = labels[entry["kind"]] + (f", {_fmt_ratio(speedup)} vs one env (>=1.7x)" if speedup else "")
+        if ratios.get("cpu_efficiency") is not None:
+            note += (f"; used {ratios['cores_used']:.2f} cores at {ratios['cpu_efficiency']:.2f}x the "
+                     "env-steps per CPU-second of one env")
         rows.append([name, f"{entry['median']:.0f}", note])
     return rows
 
@@ -622,6 +664,22 @@ def render_table(result: dict[str, Any]) -> str:
     if ref:
         parts.append(markdown_table(["reference", "steps/s", "what"], ref, "lrl"))
     return "\n\n".join(parts)
+
+
+def _contention_line(result: dict[str, Any]) -> str | None:
+    """How busy the machine was: load averages and the lowest CPU share of a single-process measurement."""
+    m = result["machine"]
+    measurements = result["measurements"].values()
+    shares = [f for e in measurements if e["kind"] != "async" for f in e.get("cpu_fraction", [])]
+    load = [x for x in (m.get("load_average_start"), m.get("load_average_end")) if x]
+    if not shares and not load:
+        return None
+    parts = []
+    if len(load) == 2:
+        parts.append(f"1-min load average {load[0][0]:.2f} at start, {load[1][0]:.2f} at end")
+    if shares:
+        parts.append(f"lowest CPU share of a single-process measurement {min(shares):.2f} (1.00: a core to itself)")
+    return "Contention: " + "; ".join(parts) + "."
 
 
 def render_markdown(result: dict[str, Any]) -> str:
@@ -643,6 +701,9 @@ def render_markdown(result: dict[str, Any]) -> str:
         f"({cfg['robosuite_steps']} for robosuite) after {cfg['warmup']} warm-up steps.",
         "",
     ]
+    contention = _contention_line(result)
+    if contention:
+        lines[-1:-1] = [contention]
     if summary_rows:
         lines += [markdown_table(["ratio", "worst (env)", "best", "target", "met"], summary_rows, "lrrrl"), ""]
     lines += [render_table(result), "", *[f"- {note}" for note in result["notes"]]]
@@ -669,7 +730,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--repeats", type=int, help="interleaved rounds; rates are medians over them (3; --quick 1)")
     g.add_argument("--seed", type=int, default=0, help="seed of every env and action sampler (default 0)")
     g.add_argument("--envs", nargs="+", metavar="ID", help="our env ids to measure (default: all 9)")
-    g.add_argument("--quick", action="store_true", help="small sizes for a ~1 minute smoke run")
+    g.add_argument("--quick", action="store_true", help="small sizes for a smoke run (well under a minute)")
     g.add_argument("--no-robosuite", action="store_true", help="skip robosuite's Lift / TwoArmLift")
     g.add_argument("--no-fetch", action="store_true", help="skip FetchPush-v4")
     g.add_argument("--no-bare", action="store_true", help="skip bare mj_step")

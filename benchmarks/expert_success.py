@@ -6,9 +6,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 
 import gymnasium as gym
@@ -16,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 import skill_envs
+from benchmarks.leaderboard_sections import atomic_write_json
 from skill_envs.expert import ScriptedExpert
 
 
@@ -68,15 +66,6 @@ def evaluate(config: ExpertBenchmarkConfig) -> dict:
     return {"config": asdict(config), "results": results}
 
 
-def write_json_atomic(path: str, payload: dict) -> None:
-    """Write ``payload`` to ``path`` through a temporary file and a rename, so no half file is left."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=1)
-    os.replace(tmp, path)
-
-
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=ExpertBenchmarkConfig.episodes)
@@ -87,7 +76,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.env_ids:
         config.env_ids = args.env_ids
     payload = evaluate(config)
-    write_json_atomic(config.out, payload)
+    atomic_write_json(config.out, payload)
     for env_id, result in payload["results"].items():
         print(f"{env_id:34s} success {result['success_rate']:.1%} over {config.episodes} episodes")
     return payload

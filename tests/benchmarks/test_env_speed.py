@@ -103,11 +103,14 @@ def test_json_has_expected_keys_and_positive_rates(tiny_run):
         assert len(m["rates"]) == config.repeats, name
         assert all(r > 0 and math.isfinite(r) for r in m["rates"]), name
         assert m["median"] > 0, name
+        assert len(m["cpu_fraction"]) == config.repeats and all(f >= 0 for f in m["cpu_fraction"]), name
     assert saved["measurements"][f"async2:{ENV}"]["steps"] == [20]  # total env-steps over 2 sub-envs
     ratios = saved["ratios"][ENV]
     assert set(ratios) == {"vs_fetch", "vs_bare"}  # robosuite is off in this run
     assert ratios["vs_bare"]["reference"] == "mj_step:Sawyer[red]" and ratios["vs_bare"]["value"] > 0
-    assert saved["ratios"][f"async2:{ENV}"]["async_speedup"]["target"] == 1.7
+    vec = saved["ratios"][f"async2:{ENV}"]
+    assert vec["async_speedup"]["target"] == 1.7 and vec["async_speedup"]["reference"] == f"single:{ENV}"
+    assert vec["cores_used"] >= 0 and "cpu_efficiency" in vec  # 10 vector steps may not register a CPU tick
     assert set(saved["summary"]) == {"vs_fetch", "vs_bare", "async_speedup"}
 
 
@@ -202,3 +205,14 @@ def test_robosuite_controller_config_is_joint_position():
     finally:
         env.close()
     assert types["right"] == "JointPositionController", types
+
+
+def test_cpu_accounting_helpers():
+    assert env_speed._proc_cpu_seconds(2**22 + 12345) == 0.0  # no such process
+    assert env_speed._proc_cpu_seconds(__import__("os").getpid()) >= 0.0
+    raw = {
+        "v": {"rates": [1500.0, 1000.0], "cpu_fraction": [2.0, 0.0]},  # second round registered no CPU tick
+        "s": {"rates": [1000.0, 1000.0], "cpu_fraction": [1.0, 1.0]},
+    }
+    out = env_speed._cpu_efficiency(raw, "v", "s")
+    assert out == {"cpu_efficiency": 0.75, "cores_used": 1.0}
