@@ -1,6 +1,7 @@
 """``skill-bench``: the one console script of the benchmark harness, with one subcommand per job.
 
-Implemented: ``speed`` (environment step rates, see :mod:`benchmarks.env_speed`). To add a subcommand,
+Implemented: ``speed`` (environment step rates, see :mod:`benchmarks.env_speed`) and ``expert``
+(scripted-expert success rates, see :mod:`benchmarks.expert_success`). To add a subcommand,
 write an ``_add_<name>(parser)`` that declares its options and a ``_run_<name>(args, argv) -> int`` that
 does the work, and list them in :data:`SUBCOMMANDS`.
 """
@@ -45,12 +46,35 @@ def _run_speed(args: argparse.Namespace, argv: list[str]) -> int:
     return run_and_report(config, command=shlex.join(["skill-bench", *argv]), strict=args.strict)
 
 
+# ----------------------------------------------------------------------------------------- expert
+def _add_expert(parser: argparse.ArgumentParser) -> None:
+    from benchmarks.expert_success import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_expert(args: argparse.Namespace, argv: list[str]) -> int:
+    from benchmarks.expert_success import run
+
+    try:
+        run(args)
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+    return 0
+
+
 SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand(
         "speed",
         "env step rates vs robosuite, FetchPush and bare mj_step; writes JSON and the leaderboard section",
         _add_speed,
         _run_speed,
+    ),
+    Subcommand(
+        "expert",
+        "scripted-expert success rate on every low-level env; writes the raw per-episode JSON",
+        _add_expert,
+        _run_expert,
     ),
 )
 

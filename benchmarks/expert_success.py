@@ -66,12 +66,17 @@ def evaluate(config: ExpertBenchmarkConfig) -> dict:
     return {"config": asdict(config), "results": results}
 
 
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=ExpertBenchmarkConfig.episodes)
-    parser.add_argument("--env-ids", nargs="*", default=None)
-    parser.add_argument("--out", default=ExpertBenchmarkConfig.out)
-    args = parser.parse_args(argv)
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``skill-bench expert`` / ``python -m benchmarks.expert_success``."""
+    parser.add_argument("--episodes", type=int, default=ExpertBenchmarkConfig.episodes, help="seeded episodes per env")
+    parser.add_argument("--env-ids", nargs="*", default=None, help="env ids (default: all nine)")
+    parser.add_argument("--out", default=ExpertBenchmarkConfig.out, help="raw results JSON")
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Evaluate, write the raw JSON atomically and print one line per env."""
+    if args.episodes < 1:
+        raise ValueError(f"--episodes={args.episodes}; pass at least 1")
     config = ExpertBenchmarkConfig(episodes=args.episodes, out=args.out)
     if args.env_ids:
         config.env_ids = args.env_ids
@@ -80,6 +85,12 @@ def main(argv: list[str] | None = None) -> dict:
     for env_id, result in payload["results"].items():
         print(f"{env_id:34s} success {result['success_rate']:.1%} over {config.episodes} episodes")
     return payload
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

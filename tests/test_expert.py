@@ -23,3 +23,16 @@ def test_expert_is_deterministic():
     a, b = run_episode(env, seed=3), run_episode(env, seed=3)
     assert a == b
     assert np.isfinite(a["return"])
+
+
+def test_cli_expert_writes_raw_results(tmp_path):
+    import json
+
+    from benchmarks.cli import main
+
+    out = tmp_path / "expert.json"
+    assert main(["expert", "--episodes", "2", "--env-ids", "SkillEnvs/Reach-Sawyer-v0", "--out", str(out)]) == 0
+    payload = json.loads(out.read_text())
+    episodes = payload["results"]["SkillEnvs/Reach-Sawyer-v0"]["episodes"]
+    assert [e["seed"] for e in episodes] == [0, 1]
+    assert payload["results"]["SkillEnvs/Reach-Sawyer-v0"]["success_rate"] == sum(e["success"] for e in episodes) / 2
