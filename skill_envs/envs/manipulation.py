@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -17,10 +18,10 @@ from skill_envs.tasks import make_task
 ACTION_DIM = ARM_DOF + 1
 # Everything mj_step reads: time, qpos, qvel, act, warm start, controls, mocap, user data.
 _PICKLED_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-_PHYSICS_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
+_BADQACC, _BADQPOS, _BADQVEL = (
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
 )
 
 
@@ -97,7 +98,9 @@ class ManipulationEnv(GoalEnv):
         self.box_half_z = [b.half_size[2] for b in self.task.boxes]
         self.observation_layout = self._make_layout()
         self.task_obs_dim = self.observation_layout["joint_pos"].start
-        obs_dim = self.observation_layout["eef_quat"].stop
+        obs_dim = self._obs_dim = self.observation_layout["eef_quat"].stop
+        self._boxes_end = 4 + 9 * len(self.task.boxes)
+        self._box_vel_idx = np.concatenate([np.arange(dof, dof + 3) for dof in self.box_qvel_idx])
 
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
         goal_dim = 3
@@ -135,20 +138,24 @@ class ManipulationEnv(GoalEnv):
         return self.data.xpos[self.box_body_ids] - self.table_origin
 
     def _get_obs(self) -> dict[str, np.ndarray]:
-        data = self.data
-        eef = self.eef_pos()
-        objects = self.object_positions()
-        parts = [eef, [self.robot.gripper_opening(data)]]
-        for pos, dof in zip(objects, self.box_qvel_idx):
-            parts += [pos, pos - eef, data.qvel[dof : dof + 3]]
-        parts += [
-            self.robot.joint_positions(data),
-            self.robot.joint_velocities(data),
-            self.robot.finger_positions(data),
-            self.robot.ee_quat(data),
-        ]
+        # Filled slice by slice into one new array: this runs every step, next to mj_step.
+        data, robot = self.data, self.robot
+        eef = data.site_xpos[robot.ee_site] - self.table_origin
+        objects = data.xpos[self.box_body_ids] - self.table_origin
+        obs = np.empty(self._obs_dim)
+        obs[0:3] = eef
+        obs[3] = robot.gripper_opening(data)
+        boxes = obs[4 : self._boxes_end].reshape(len(objects), 3, 3)
+        boxes[:, 0] = objects
+        boxes[:, 1] = objects - eef
+        boxes[:, 2] = data.qvel[self._box_vel_idx].reshape(-1, 3)
+        proprio = obs[self.task_obs_dim :]  # joint_pos 7, joint_vel 7, finger_pos 2, eef_quat 4
+        proprio[0:7] = data.qpos[robot.qpos_idx]
+        proprio[7:14] = data.qvel[robot.qvel_idx]
+        proprio[14:16] = data.qpos[robot.finger_qpos_idx]
+        mujoco.mju_mat2Quat(proprio[16:20], data.site_xmat[robot.ee_site])
         return {
-            "observation": np.concatenate(parts),
+            "observation": obs,
             "achieved_goal": self.task.achieved_goal(eef, objects),
             "desired_goal": self.task.desired_goal(eef, objects),
         }
@@ -260,17 +267,18 @@ class ManipulationEnv(GoalEnv):
             )
         if not np.isfinite(action).all():
             raise ValueError(f"action contains NaN or inf: {action.tolist()}; pass finite values in [-1, 1]")
-        return np.clip(action, -1.0, 1.0)
+        return np.minimum(np.maximum(action, -1.0), 1.0)
 
     def _physics_warnings(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in _PHYSICS_WARNINGS)
+        warning = self.data.warning
+        return warning[_BADQACC].number + warning[_BADQPOS].number + warning[_BADQVEL].number
 
     def _physics_error(self) -> str | None:
         count = self._physics_warnings()
         if count > self._warning_count:
             self._warning_count = count
             return "MuJoCo reported unstable simulation (bad qacc/qpos/qvel) and reset the state"
-        if not np.isfinite(self.data.qpos).all() or not np.isfinite(self.data.qvel).all():
+        if not math.isfinite(self.data.qpos.sum() + self.data.qvel.sum()):  # a NaN or inf anywhere
             return "the simulation state contains NaN or inf"
         return None
 

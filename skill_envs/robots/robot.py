@@ -32,6 +32,7 @@ class Robot:
         self.qvel_idx = np.array([j.dofadr[0] for j in joints])
         self.dof_idx = self.qvel_idx
         self.joint_limits = np.stack([j.range for j in joints]).astype(np.float64)  # (7, 2)
+        self._lower, self._upper = self.joint_limits[:, 0].copy(), self.joint_limits[:, 1].copy()
         by_joint = {model.actuator_trnid[i, 0]: i for i in range(model.nu)}
         self.arm_act_idx = np.array([by_joint[j.id] for j in joints])
         left = model.joint(f"{GRIPPER_PREFIX}{spec.arm}_l_finger_joint")
@@ -69,9 +70,9 @@ class Robot:
 
     def gripper_opening(self, data: mujoco.MjData) -> float:
         """Gripper opening in ``[0, 1]``: 0 fully closed, 1 fully open."""
-        left, right = data.qpos[self.finger_qpos_idx]
-        width = 0.5 * (left - right)
-        return float(np.clip((width - FINGER_CLOSED) / (FINGER_OPEN - FINGER_CLOSED), 0.0, 1.0))
+        qpos = data.qpos
+        width = 0.5 * (qpos[self.finger_qpos_idx[0]] - qpos[self.finger_qpos_idx[1]])
+        return min(max((width - FINGER_CLOSED) / (FINGER_OPEN - FINGER_CLOSED), 0.0), 1.0)
 
     def skill_state(self, data: mujoco.MjData) -> np.ndarray:
         """The 8-D skill state: 7 arm joint angles + gripper opening."""
@@ -102,7 +103,7 @@ class Robot:
 
     def command_joints(self, data: mujoco.MjData, target: np.ndarray) -> None:
         """Set the arm servos' targets, clipped to the joint limits."""
-        data.ctrl[self.arm_act_idx] = np.clip(target, self.joint_limits[:, 0], self.joint_limits[:, 1])
+        data.ctrl[self.arm_act_idx] = np.minimum(np.maximum(target, self._lower), self._upper)
 
     def command_gripper(self, data: mujoco.MjData, command: float) -> None:
         """Gripper command in ``[-1, 1]``: -1 open, +1 closed, linear in between."""

@@ -20,7 +20,8 @@ GREEN = BoxSpec("green", (0.1, 0.75, 0.1, 1.0))
 
 def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Euclidean distance over the last axis, batched over the leading ones."""
-    return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
+    diff = np.subtract(a, b)
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
 
 
 @dataclass
