@@ -50,8 +50,27 @@ class ExpertConfig:
     """Waypoint tolerance."""
     joint_gain: float = 2.0
     """Joint displacement commanded per unit of IK displacement (the servos cover about half a step's target)."""
-    max_lateral_error: float = 0.03
+    max_lateral_error: float = 0.02
     """Largest sideways offset from the push line before the expert backs off and re-approaches."""
+    stall_steps: int = 20
+    """Push steps without ``stall_progress`` of red-to-green progress after which the expert lifts and
+    re-approaches (e.g. the fingers ride on the block's edge and press it into the table)."""
+    stall_progress: float = 0.004
+    """Progress (m) that resets the stall counter while pushing."""
+    backoff_gain: float = 2.0
+    """While off the push line, the pusher backs away from the block by this many times its sideways
+    offset, so that it corrects the offset out of contact instead of dragging the block sideways."""
+    max_backoff: float = 0.03
+    """Largest such back-off (m)."""
+    posture_gain: float = 0.1
+    """Null-space pull toward the home pose, per step (fraction of the joint-space gap)."""
+    clearance: float = 0.08
+    """Arm-to-torso distance below which the null space pushes the arm away from the robot's body."""
+    clearance_gain: float = 0.5
+    """Strength of that push (radians per metre of Jacobian-mapped displacement at zero distance)."""
+    start_clearance: float = 0.01
+    """Arm/body geom pairs closer than this at the episode's start (neighbours such as a shoulder and the
+    torso it is mounted on) are ignored by the clearance term."""
 
 
 class ScriptedExpert:
@@ -64,11 +83,16 @@ class ScriptedExpert:
         self.skill = "reach"
 
         self._quat: np.ndarray | None = None
+        self._best_dist = np.inf
+        self._stall = 0
+        self._clearance_pairs = self._body_geom_pairs()
 
     def reset(self) -> None:
         """Start a new episode (call after ``env.reset``)."""
         self.skill = "reach"
         self._quat = None
+        self._best_dist = np.inf
+        self._stall = 0
 
     # ---------------------------------------------------------------------------------- control
     def act(self, obs=None) -> np.ndarray:
@@ -86,7 +110,9 @@ class ScriptedExpert:
         norm = np.linalg.norm(error)
         step = error if norm <= speed else error * (speed / norm)
         waypoint = env.eef_pos() + step + env.table_origin
-        dq = ik_delta(env.model, env.data, env.robot, waypoint, quat)
+        q = env.robot.joint_positions(env.data)
+        posture = q + self.config.posture_gain * (env.robot.spec.home - q) + self._clearance_step()
+        dq = ik_delta(env.model, env.data, env.robot, waypoint, quat, posture=posture, posture_gain=1.0)
         joints = self.config.joint_gain * dq / env.action_scale
         largest = np.abs(joints).max()
         if largest > 1.0:
@@ -128,15 +154,23 @@ class ScriptedExpert:
             action, done = self._move(start + (0, 0, cfg.push_height), quat, CLOSED, cfg.max_speed)
             if done:
                 self.skill = "push"
+                self._best_dist, self._stall = np.linalg.norm(to_goal), 0
             return action
         if self.skill == "push":
             rel = (eef - red)[:2]
             lateral = abs(rel[0] * u[1] - rel[1] * u[0])
             behind = -(rel @ u)
-            if lateral > cfg.max_lateral_error or behind < 0.01:
+            # stalled: the block is jammed against the fingers' side (or the arm against its limits)
+            if np.linalg.norm(to_goal) < self._best_dist - cfg.stall_progress:
+                self._best_dist, self._stall = np.linalg.norm(to_goal), 0
+            else:
+                self._stall += 1
+            if lateral > cfg.max_lateral_error or behind < 0.01 or self._stall > cfg.stall_steps:
                 self.skill = "lift"
-            # aim at the contact point behind the block; advance only once lined up behind it
-            forward = 3 * cfg.push_speed if lateral < 0.5 * cfg.max_lateral_error else 0.0
+            # aim at the contact point behind the block; advance only once lined up behind it, and while
+            # off the line back away from the block so that the sideways correction does not drag it along
+            lined_up = lateral < 0.5 * cfg.max_lateral_error
+            forward = 3 * cfg.push_speed if lined_up else -min(cfg.backoff_gain * lateral, cfg.max_backoff)
             target = red + (forward - cfg.contact_offset) * u3
             target[2] = cfg.push_height
             action, _ = self._move(target, quat, CLOSED, cfg.push_speed)
@@ -152,6 +186,66 @@ class ScriptedExpert:
             self.skill = "rest"
         action, _ = self._move(self._retreat_at, quat, OPEN, cfg.max_speed)
         return action
+
+    def _body_geom_pairs(self) -> list[tuple[int, int]]:
+        """(arm link geom, body geom) pairs the clearance term keeps apart.
+
+        Body geoms are the robot's collision geoms that the controlled arm's joints do not move (torso,
+        head, pedestal); pairs already within ``start_clearance`` at the episode's start pose (e.g. the
+        shoulder next to the torso it is mounted on) are left out, as the null space cannot change them.
+        """
+        model, data, robot = self.env.model, self.env.data, self.env.robot
+        arm_prefix = f"robot0_{robot.spec.arm}_"
+        jacp = np.zeros((3, model.nv))
+        arm, body = [], []
+        for g in range(model.ngeom):
+            name = model.geom(g).name
+            if not name.startswith("robot0_") or not (model.geom_contype[g] or model.geom_conaffinity[g]):
+                continue
+            mujoco.mj_jacBody(model, data, jacp, None, model.geom_bodyid[g])
+            moved = np.abs(jacp[:, robot.dof_idx]).max() > 0
+            if name.startswith(arm_prefix) and moved:
+                arm.append(g)
+            elif not name.startswith(("robot0_left_", "robot0_right_")) and not moved:
+                body.append(g)
+        clearance = self.config.clearance
+        return [
+            (a, b)
+            for a in arm
+            for b in body
+            if mujoco.mj_geomDistance(model, data, a, b, clearance, None) >= self.config.start_clearance
+        ]
+
+    def _clearance_step(self) -> np.ndarray:
+        """Joint displacement (7,) that moves the arm's links away from the robot's own body.
+
+        For each arm link closer than ``clearance`` to the torso/head, the closest point is pushed along
+        the separating direction through the transposed Jacobian, weighted by how deep into the margin
+        it is. :func:`ik_delta` applies it in the null space, so the end-effector motion is unchanged.
+        It keeps Baxter's elbow/forearm off the torso; the upper-elbow link next to the shoulder (within
+        ``start_clearance`` at home) is out of its reach, which is why Baxter's object ranges stay
+        away from the table's centre line.
+        """
+        cfg, env = self.config, self.env
+        model, data, robot = env.model, env.data, env.robot
+        step = np.zeros(len(robot.dof_idx))
+        if cfg.clearance_gain <= 0 or not self._clearance_pairs:
+            return step
+        fromto = np.zeros(6)
+        jacp = np.zeros((3, model.nv))
+        for arm_geom, body_geom in self._clearance_pairs:
+            dist = mujoco.mj_geomDistance(model, data, arm_geom, body_geom, cfg.clearance, fromto)
+            if dist >= cfg.clearance:
+                continue
+            away = fromto[:3] - fromto[3:]
+            norm = np.linalg.norm(away)
+            if norm < 1e-9:  # touching/penetrating: push away from the body geom's centre
+                away = fromto[:3] - data.geom_xpos[body_geom]
+                norm = max(np.linalg.norm(away), 1e-9)
+            mujoco.mj_jac(model, data, jacp, None, fromto[:3], model.geom_bodyid[arm_geom])
+            weight = (cfg.clearance - dist) / cfg.clearance
+            step += cfg.clearance_gain * weight * jacp[:, robot.dof_idx].T @ (away / norm)
+        return step
 
     def _site_axis(self, axis: int) -> np.ndarray:
         return self.env.data.site_xmat[self.env.robot.ee_site].reshape(3, 3)[:, axis]

@@ -1,6 +1,7 @@
 """Rethink Baxter: one arm is controlled, the other is held at its home pose.
 
-Each arm's objects start on its own half of the table, away from the torso its elbow would hit.
+Each arm's objects start on its own half of the table, at least 0.10 m off the centre line even with
+pair_xy's margin: closer in, the upper elbow (next to the shoulder) hits the torso whatever the null space.
 """
 
 from skill_envs.robots.base import RobotSpec
@@ -20,8 +21,8 @@ BAXTER_LEFT = RobotSpec(
     arm="left",
     home_qpos=_LEFT_HOME,
     held_arms=(("right", _RIGHT_HELD),),
-    object_x_range=(-0.05, 0.15),
-    object_y_range=(0.05, 0.28),
+    object_x_range=(-0.10, 0.10),
+    object_y_range=(0.15, 0.30),
 )
 
 BAXTER_RIGHT = RobotSpec(
@@ -30,6 +31,6 @@ BAXTER_RIGHT = RobotSpec(
     arm="right",
     home_qpos=_RIGHT_HOME,
     held_arms=(("left", _LEFT_HELD),),
-    object_x_range=(-0.05, 0.15),
-    object_y_range=(-0.28, -0.05),
+    object_x_range=(-0.10, 0.10),
+    object_y_range=(-0.30, -0.15),
 )
