@@ -20,9 +20,11 @@ from skill_envs.robots.base import RobotSpec
 
 TABLE_FULL_SIZE = (0.8, 0.8, 0.05)
 TABLE_OFFSET = (0.0, 0.0, 0.8)
-TIMESTEP = 0.002
+# 15 physics steps of 1/300 s per 20 Hz control step. At 1/500 s (25 substeps) the same scenes step
+# 1.6x slower for no visible gain; at 1/200 s pushes with Baxter's fingertips got unreliable.
+TIMESTEP = 1.0 / 300.0
 CONTROL_HZ = 20
-N_SUBSTEPS = int(round(1.0 / (CONTROL_HZ * TIMESTEP)))  # 25
+N_SUBSTEPS = int(round(1.0 / (CONTROL_HZ * TIMESTEP)))  # 15
 ROBOT_PREFIX = "robot0_"
 GRIPPER_PREFIX = "gripper0_"
 
@@ -101,11 +103,32 @@ def _to_servos(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
             body.gravcomp = 1.0
 
 
+_WORLD_BIT = 1  # robosuite's collision bit of the world, the table, the boxes and the torso
+
+
+def _filter_held_arms(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
+    """A held arm (Baxter's other arm) keeps only its contacts with the controlled arm.
+
+    robosuite gives each Baxter arm its own contype / conaffinity bits (so the arms collide with each
+    other) plus the world bit. A held arm never moves and hangs over its own half of the table, so its
+    world contacts are pure cost (about 10% of Baxter's step time): clearing its world bit removes them
+    while the controlled arm still cannot pass through it.
+    """
+    held = tuple(f"{prefix}{arm}_" for arm, _ in spec.held_arms for prefix in (ROBOT_PREFIX, GRIPPER_PREFIX))
+    if not held:
+        return
+    for geom in mj_spec.geoms:
+        if geom.parent.name.startswith(held):
+            geom.contype &= ~_WORLD_BIT
+            geom.conaffinity &= ~_WORLD_BIT
+
+
 @functools.lru_cache(maxsize=None)
 def build_model(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> mujoco.MjModel:
     """The compiled, servo-driven model of ``spec`` with ``boxes`` (cached per process; never mutate it)."""
     mj_spec = mujoco.MjSpec.from_string(compose_xml(spec, boxes))
     _to_servos(mj_spec, spec)
+    _filter_held_arms(mj_spec, spec)
     mj_spec.option.timestep = TIMESTEP
     _exclude_static_parents(mj_spec, mj_spec.compile())
     return mj_spec.compile()
