@@ -62,6 +62,12 @@ class ExpertConfig:
     offset, so that it corrects the offset out of contact instead of dragging the block sideways."""
     max_backoff: float = 0.03
     """Largest such back-off (m)."""
+    pressed_depth: float = 0.0015
+    """Sinking of the red block below its resting height (m) that means the fingers press it down."""
+    raise_step: float = 0.002
+    """Rise of the push height per step while the block is pressed down."""
+    max_raise: float = 0.012
+    """Largest such rise above ``push_height``."""
     posture_gain: float = 0.1
     """Null-space pull toward the home pose, per step (fraction of the joint-space gap)."""
     clearance: float = 0.08
@@ -155,8 +161,12 @@ class ScriptedExpert:
             if done:
                 self.skill = "push"
                 self._best_dist, self._stall = np.linalg.norm(to_goal), 0
+                self._raise = 0.0
             return action
         if self.skill == "push":
+            # fingers riding on the block's top edge press it into the table: push a little higher
+            if red[2] < self.env.box_half_z[0] - cfg.pressed_depth:
+                self._raise = min(self._raise + cfg.raise_step, cfg.max_raise)
             rel = (eef - red)[:2]
             lateral = abs(rel[0] * u[1] - rel[1] * u[0])
             behind = -(rel @ u)
@@ -172,7 +182,7 @@ class ScriptedExpert:
             lined_up = lateral < 0.5 * cfg.max_lateral_error
             forward = 3 * cfg.push_speed if lined_up else -min(cfg.backoff_gain * lateral, cfg.max_backoff)
             target = red + (forward - cfg.contact_offset) * u3
-            target[2] = cfg.push_height
+            target[2] = cfg.push_height + self._raise
             action, _ = self._move(target, quat, CLOSED, cfg.push_speed)
             return action
         if self.skill == "lift":
