@@ -4,8 +4,8 @@ Everything is measured in **one process run**, interleaved round by round, so th
 numbers taken under the same machine load:
 
 * ``ours``       each selected ``SkillEnvs/<Task>-<Robot>-v0`` via ``gym.make``;
-* ``bare``       ``mujoco.mj_step(model, data, nstep=25)`` on the compiled model of those envs (one per
-                 distinct model), ctrl held at the home targets of a reset env: the ceiling;
+* ``bare``       ``mujoco.mj_step(model, data, nstep=skill_envs.scene.N_SUBSTEPS)`` on the compiled model
+                 of those envs (one per distinct model), ctrl held at the home targets of a reset env: the ceiling;
 * ``robosuite``  robosuite's own ``Lift`` with ``Sawyer`` and ``TwoArmLift`` with ``Baxter`` (robosuite's
                  Baxter is a two-arm robot and only runs in its bimanual envs), JOINT_POSITION arm
                  controllers, 20 Hz control, no renderers, no camera observations;
@@ -44,10 +44,10 @@ from typing import Any, Callable
 import numpy as np
 
 from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.scene import N_SUBSTEPS
 
 SECTION = "env_speed"
 SCHEMA_VERSION = 1
-N_SUBSTEPS = 25  # 20 Hz control at dt = 0.002 s, as in skill_envs.scene
 DEFAULT_OUT = Path("runs/speed/env_speed.json")
 DEFAULT_LEADERBOARD = Path("leaderboard.md")
 DEFAULT_ASYNC_ENV = "SkillEnvs/Push-Sawyer-v0"
@@ -59,7 +59,7 @@ TARGETS = {"vs_robosuite": 4.0, "vs_fetch": 2.0, "vs_bare": 0.85, "async_speedup
 TARGET_TEXT = {
     "vs_robosuite": "ours / robosuite, same robot (JOINT_POSITION, 20 Hz)",
     "vs_fetch": "ours / FetchPush-v4",
-    "vs_bare": "ours / bare mj_step(nstep=25) on our own model",
+    "vs_bare": f"ours / bare mj_step(nstep={N_SUBSTEPS}) on our own model",
     "async_speedup": "2-env AsyncVectorEnv / one env, total env-steps/s",
 }
 
@@ -228,7 +228,7 @@ def _proc_cpu_seconds(pid: int) -> float:
 
 
 class BareStepper(Stepper):
-    """``mj_step(model, data, nstep=25)`` from a snapshot of a reset env, ctrl held at its home targets."""
+    """``mj_step(model, data, nstep=N_SUBSTEPS)`` from a snapshot of a reset env, ctrl held at its home targets."""
 
     def __init__(self, model, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray):
         import mujoco
@@ -564,7 +564,7 @@ NOTES = [
     "robosuite's Baxter is a two-arm robot and runs only in its bimanual envs, so Baxter envs are compared "
     "with TwoArmLift-Baxter (16-D action, both arms controlled); our Baxter envs simulate the same two-arm "
     "model and hold the other arm with servos.",
-    "Bare mj_step: mujoco.mj_step(model, data, nstep=25) per control step on the env's own compiled model, "
+    f"Bare mj_step: mujoco.mj_step(model, data, nstep={N_SUBSTEPS}) per control step on the env's own compiled model, "
     "from a reset state with ctrl held at the home targets (the arm stays still, so it is a ceiling).",
     "A rate is the median over rounds; a ratio is the median over rounds of the ratio of the two rates "
     "measured in the same round (cases interleaved within each round).",
