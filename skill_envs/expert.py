@@ -48,6 +48,9 @@ class ExpertConfig:
     """Height above the block centre at which Reach stops."""
     tolerance: float = 0.015
     """Waypoint tolerance."""
+    descend_tolerance: float = 0.005
+    """Tolerance of the descent to the push height: the push starts only once the fingertips are low
+    enough to meet the block's lower half (pushing its upper edge tips it and presses it into the table)."""
     joint_gain: float = 2.0
     """Joint displacement commanded per unit of IK displacement (the servos cover about half a step's target)."""
     max_lateral_error: float = 0.02
@@ -109,8 +112,11 @@ class ScriptedExpert:
             return self._reach()
         return self._push()
 
-    def _move(self, target: np.ndarray, quat: np.ndarray, gripper: float, speed: float) -> tuple[np.ndarray, bool]:
-        """Action toward ``target`` (table frame) at most ``speed`` away, and whether it is reached."""
+    def _move(
+        self, target: np.ndarray, quat: np.ndarray, gripper: float, speed: float, tolerance: float | None = None
+    ) -> tuple[np.ndarray, bool]:
+        """Action toward ``target`` (table frame) at most ``speed`` away, and whether it is within
+        ``tolerance`` (default ``config.tolerance``) of it."""
         env = self.env
         error = target - env.eef_pos()
         norm = np.linalg.norm(error)
@@ -124,7 +130,7 @@ class ScriptedExpert:
         if largest > 1.0:
             joints /= largest  # scale, don't clip: clipping joints one by one bends the Cartesian path
         action = np.append(joints, gripper)
-        return action, bool(norm < self.config.tolerance)
+        return action, bool(norm < (self.config.tolerance if tolerance is None else tolerance))
 
     def _reach(self) -> np.ndarray:
         cfg = self.config
@@ -157,7 +163,8 @@ class ScriptedExpert:
                 self.skill = "descend"
             return action
         if self.skill == "descend":
-            action, done = self._move(start + (0, 0, cfg.push_height), quat, CLOSED, cfg.max_speed)
+            low = start * (1, 1, 0) + (0, 0, cfg.push_height)  # push height is above the table, as in push
+            action, done = self._move(low, quat, CLOSED, cfg.max_speed, cfg.descend_tolerance)
             if done:
                 self.skill = "push"
                 self._best_dist, self._stall = np.linalg.norm(to_goal), 0

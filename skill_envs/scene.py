@@ -1,8 +1,9 @@
 """Compose a robot, a table and box objects from robosuite's models into one servo-driven MuJoCo model.
 
 robosuite is used only for its models. The composed XML is edited with :class:`mujoco.MjSpec`:
-every arm motor becomes a position servo (fixed gain ``kp``, affine bias ``[0, -kp, -kv]``) whose
-torque limit is the motor's original control range, and the robot's bodies get gravity compensation.
+every motor of the controlled arm becomes a position servo (fixed gain ``kp``, affine bias
+``[0, -kp, -kv]``) whose torque limit is the motor's original control range, the robot's bodies get
+gravity compensation, and any other arm (Baxter's) is welded at its home pose.
 One ``mujoco.mj_step(model, data, nstep)`` per control step then runs the whole control loop in C.
 """
 
@@ -79,15 +80,14 @@ def arm_joint_names(arm: str, model_name: str) -> list[str]:
 
 
 def _to_servos(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
-    """Turn every arm torque motor into a position servo and switch gravity compensation on."""
+    """Turn the controlled arm's torque motors into position servos and switch gravity compensation on."""
     gains = {}
-    for arm in [spec.arm, *(held for held, _ in spec.held_arms)]:
-        for name, kp, kv in zip(arm_joint_names(arm, spec.model_name), spec.kp, spec.kv):
-            gains[name] = (kp, kv)
+    for name, kp, kv in zip(arm_joint_names(spec.arm, spec.model_name), spec.kp, spec.kv):
+        gains[name] = (kp, kv)
     for actuator in mj_spec.actuators:
         joint = actuator.target
         if joint not in gains:
-            continue  # gripper fingers are already position servos
+            continue  # gripper fingers are already position servos; held arms are welded
         kp, kv = gains[joint]
         actuator.forcerange = actuator.ctrlrange.copy()
         actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -103,24 +103,40 @@ def _to_servos(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
             body.gravcomp = 1.0
 
 
-_WORLD_BIT = 1  # robosuite's collision bit of the world, the table, the boxes and the torso
+def _weld_held_arms(mj_spec: mujoco.MjSpec, spec: RobotSpec, model: mujoco.MjModel) -> None:
+    """Hold Baxter's other arm by welding it at its home pose: its joints and actuators are removed.
 
-
-def _filter_held_arms(mj_spec: mujoco.MjSpec, spec: RobotSpec) -> None:
-    """A held arm (Baxter's other arm) keeps only its contacts with the controlled arm.
-
-    robosuite gives each Baxter arm its own contype / conaffinity bits (so the arms collide with each
-    other) plus the world bit. A held arm never moves and hangs over its own half of the table, so its
-    world contacts are pure cost (about 10% of Baxter's step time): clearing its world bit removes them
-    while the controlled arm still cannot pass through it.
+    A servo-held arm never moves, so it costs nine degrees of freedom and its contacts with the torso
+    for nothing. Welded, its links become static geometry (MuJoCo skips static-static contacts) that the
+    controlled arm still collides with; Baxter then steps about 12% faster.
     """
     held = tuple(f"{prefix}{arm}_" for arm, _ in spec.held_arms for prefix in (ROBOT_PREFIX, GRIPPER_PREFIX))
     if not held:
         return
-    for geom in mj_spec.geoms:
-        if geom.parent.name.startswith(held):
-            geom.contype &= ~_WORLD_BIT
-            geom.conaffinity &= ~_WORLD_BIT
+    data = mujoco.MjData(model)
+    for arm, qpos in spec.held_arms:
+        for name, value in zip(arm_joint_names(arm, spec.model_name), qpos):
+            data.qpos[model.joint(name).qposadr[0]] = value
+    mujoco.mj_kinematics(model, data)
+    for body in range(1, model.nbody):
+        name = model.body(body).name
+        if not name.startswith(held):
+            continue
+        parent = model.body_parentid[body]
+        inverse = np.empty(4)
+        mujoco.mju_negQuat(inverse, data.xquat[parent])
+        quat = np.empty(4)
+        mujoco.mju_mulQuat(quat, inverse, data.xquat[body])
+        element = mj_spec.body(name)
+        element.pos = data.xmat[parent].reshape(3, 3).T @ (data.xpos[body] - data.xpos[parent])
+        element.quat = quat
+        element.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+    for actuator in list(mj_spec.actuators):
+        if actuator.target.startswith(held):
+            mj_spec.delete(actuator)
+    for joint in list(mj_spec.joints):
+        if joint.name.startswith(held):
+            mj_spec.delete(joint)
 
 
 @functools.lru_cache(maxsize=None)
@@ -128,9 +144,10 @@ def build_model(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> mujoco.MjModel:
     """The compiled, servo-driven model of ``spec`` with ``boxes`` (cached per process; never mutate it)."""
     mj_spec = mujoco.MjSpec.from_string(compose_xml(spec, boxes))
     _to_servos(mj_spec, spec)
-    _filter_held_arms(mj_spec, spec)
     mj_spec.option.timestep = TIMESTEP
-    _exclude_static_parents(mj_spec, mj_spec.compile())
+    first = mj_spec.compile()
+    _exclude_static_parents(mj_spec, first)
+    _weld_held_arms(mj_spec, spec, first)
     return mj_spec.compile()
 
 

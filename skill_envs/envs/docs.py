@@ -49,7 +49,7 @@ COMMON = """
 {table}
     ## Starting State
     The controlled arm starts at its home pose plus uniform noise of ``init_qpos_noise`` rad (Baxter's
-    other arm is held at its home pose); the gripper is open. Boxes are placed uniformly in the robot's
+    other arm is welded at its home pose); the gripper is open. Boxes are placed uniformly in the robot's
     object range (``RobotSpec.object_x_range`` / ``object_y_range``, the only difference between robots'
     task instances) with a random yaw in [-45, 45] degrees. All draws use ``np_random``;
     ``options={{"object_xy": ...}}`` places the boxes explicitly.

@@ -24,7 +24,7 @@ class RobotSpec:
         model_name: robosuite robot model class name (``Sawyer`` or ``Baxter``).
         arm: Controlled arm of the robosuite model (``right`` or ``left``).
         home_qpos: Home joint angles of the controlled arm (7,), gripper pointing down over the table.
-        held_arms: ``(arm, home_qpos)`` pairs of the model's other arms, each held at that pose by its servos.
+        held_arms: ``(arm, qpos)`` pairs of the model's other arms, each welded at that pose.
         kp: Position-servo stiffness per arm joint (N m / rad).
         kv: Position-servo damping per arm joint (N m s / rad).
         object_x_range: Object initial x range in the table frame (m), per the robot's workspace.

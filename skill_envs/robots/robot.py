@@ -40,19 +40,6 @@ class Robot:
         self.finger_qpos_idx = np.array([left.qposadr[0], right.qposadr[0]])
         self.finger_act_idx = np.array([by_joint[left.id], by_joint[right.id]])
         self.ee_site = model.site(f"{GRIPPER_PREFIX}{spec.arm}_grip_site").id
-        self.held = []
-        for arm, qpos in spec.held_arms:
-            held_joints = [model.joint(n) for n in arm_joint_names(arm, spec.model_name)]
-            other_left = model.joint(f"{GRIPPER_PREFIX}{arm}_l_finger_joint")
-            other_right = model.joint(f"{GRIPPER_PREFIX}{arm}_r_finger_joint")
-            self.held.append(
-                (
-                    np.array([j.qposadr[0] for j in held_joints]),
-                    np.array([by_joint[j.id] for j in held_joints]),
-                    np.asarray(qpos, dtype=np.float64),
-                    np.array([by_joint[other_left.id], by_joint[other_right.id]]),
-                )
-            )
         robot_bodies = [
             i for i in range(model.nbody) if model.body(i).name.startswith(("robot0_", GRIPPER_PREFIX))
         ]
@@ -90,16 +77,15 @@ class Robot:
 
     # -------------------------------------------------------------------------------------- commands
     def set_home(self, data: mujoco.MjData, arm_qpos: np.ndarray | None = None) -> None:
-        """Put every arm at its home pose (or the controlled arm at ``arm_qpos``), servos on target."""
+        """Put the controlled arm at its home pose (or at ``arm_qpos``), servos on target, gripper open.
+
+        Other arms need nothing: they are welded at their home pose (:mod:`skill_envs.scene`).
+        """
         arm_qpos = self.spec.home if arm_qpos is None else arm_qpos
         data.qpos[self.qpos_idx] = arm_qpos
         data.ctrl[self.arm_act_idx] = arm_qpos
         self.command_gripper(data, -1.0)
         data.qpos[self.finger_qpos_idx] = [FINGER_OPEN, -FINGER_OPEN]
-        for qpos_idx, act_idx, qpos, finger_act in self.held:
-            data.qpos[qpos_idx] = qpos
-            data.ctrl[act_idx] = qpos
-            data.ctrl[finger_act] = [FINGER_OPEN, -FINGER_OPEN]
 
     def command_joints(self, data: mujoco.MjData, target: np.ndarray) -> None:
         """Set the arm servos' targets, clipped to the joint limits."""
