@@ -57,7 +57,7 @@ def _run_expert(args: argparse.Namespace, argv: list[str]) -> int:
     from benchmarks.expert_success import run
 
     try:
-        run(args)
+        run(args, command=shlex.join(["skill-bench", *argv]))
     except ValueError as err:
         raise UsageError(str(err)) from err
     return 0

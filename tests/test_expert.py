@@ -30,9 +30,15 @@ def test_cli_expert_writes_raw_results(tmp_path):
 
     from benchmarks.cli import main
 
-    out = tmp_path / "expert.json"
-    assert main(["expert", "--episodes", "2", "--env-ids", "SkillEnvs/Reach-Sawyer-v0", "--out", str(out)]) == 0
+    out, board = tmp_path / "expert.json", tmp_path / "leaderboard.md"
+    board.write_text("# Leaderboard\n\nkept text\n")
+    argv = ["expert", "--episodes", "2", "--env-ids", "SkillEnvs/Reach-Sawyer-v0", "--out", str(out)]
+    assert main([*argv, "--leaderboard", str(board)]) == 0
     payload = json.loads(out.read_text())
+    text = board.read_text()
+    assert "kept text" in text and "## Scripted expert" in text
+    successes = sum(e["success"] for e in payload["results"]["SkillEnvs/Reach-Sawyer-v0"]["episodes"])
+    assert f"| SkillEnvs/Reach-Sawyer-v0 | {successes}/2 |" in text
     episodes = payload["results"]["SkillEnvs/Reach-Sawyer-v0"]["episodes"]
     assert [e["seed"] for e in episodes] == [0, 1]
     assert payload["results"]["SkillEnvs/Reach-Sawyer-v0"]["success_rate"] == sum(e["success"] for e in episodes) / 2
