@@ -39,7 +39,8 @@ class ExpertConfig:
     hover_height: float = 0.10
     """Height of the end effector above the table when travelling over blocks."""
     push_height: float = 0.03
-    """End-effector height while pushing (the fingertips then meet the block's middle)."""
+    """End-effector height above the table while descending to and pushing a block (the fingertips, about
+    1.5 cm lower, then span the block's middle)."""
     standoff: float = 0.065
     """Distance behind the block's centre where a push starts."""
     contact_offset: float = 0.03
@@ -48,9 +49,6 @@ class ExpertConfig:
     """Height above the block centre at which Reach stops."""
     tolerance: float = 0.015
     """Waypoint tolerance."""
-    descend_tolerance: float = 0.005
-    """Tolerance of the descent to the push height: the push starts only once the fingertips are low
-    enough to meet the block's lower half (pushing its upper edge tips it and presses it into the table)."""
     joint_gain: float = 2.0
     """Joint displacement commanded per unit of IK displacement (the servos cover about half a step's target)."""
     max_lateral_error: float = 0.02
@@ -112,11 +110,8 @@ class ScriptedExpert:
             return self._reach()
         return self._push()
 
-    def _move(
-        self, target: np.ndarray, quat: np.ndarray, gripper: float, speed: float, tolerance: float | None = None
-    ) -> tuple[np.ndarray, bool]:
-        """Action toward ``target`` (table frame) at most ``speed`` away, and whether it is within
-        ``tolerance`` (default ``config.tolerance``) of it."""
+    def _move(self, target: np.ndarray, quat: np.ndarray, gripper: float, speed: float) -> tuple[np.ndarray, bool]:
+        """Action toward ``target`` (table frame) at most ``speed`` away, and whether it is reached."""
         env = self.env
         error = target - env.eef_pos()
         norm = np.linalg.norm(error)
@@ -130,7 +125,7 @@ class ScriptedExpert:
         if largest > 1.0:
             joints /= largest  # scale, don't clip: clipping joints one by one bends the Cartesian path
         action = np.append(joints, gripper)
-        return action, bool(norm < (self.config.tolerance if tolerance is None else tolerance))
+        return action, bool(norm < self.config.tolerance)
 
     def _reach(self) -> np.ndarray:
         cfg = self.config
@@ -163,8 +158,10 @@ class ScriptedExpert:
                 self.skill = "descend"
             return action
         if self.skill == "descend":
-            low = start * (1, 1, 0) + (0, 0, cfg.push_height)  # push height is above the table, as in push
-            action, done = self._move(low, quat, CLOSED, cfg.max_speed, cfg.descend_tolerance)
+            # push_height is above the table, as in push (not above the block's centre, which left the
+            # fingertips on the block's top edge: they tipped it and pressed it into the table)
+            low = start * (1, 1, 0) + (0, 0, cfg.push_height)
+            action, done = self._move(low, quat, CLOSED, cfg.max_speed)
             if done:
                 self.skill = "push"
                 self._best_dist, self._stall = np.linalg.norm(to_goal), 0
