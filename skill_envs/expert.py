@@ -37,7 +37,8 @@ class ExpertConfig:
     push_speed: float = 0.012
     """End-effector speed while pushing a block."""
     hover_height: float = 0.10
-    """Height of the end effector above the table when travelling over blocks."""
+    """Travel height of the end effector: above the block centre when approaching it, above the table when
+    lifting off."""
     push_height: float = 0.03
     """End-effector height above the table while descending to and pushing a block (the fingertips, about
     1.5 cm lower, then span the block's middle)."""

@@ -22,7 +22,8 @@ from skill_envs.robots.base import RobotSpec
 TABLE_FULL_SIZE = (0.8, 0.8, 0.05)
 TABLE_OFFSET = (0.0, 0.0, 0.8)
 # 15 physics steps of 1/300 s per 20 Hz control step. At 1/500 s (25 substeps) the same scenes step
-# 1.6x slower for no visible gain; at 1/200 s pushes with Baxter's fingertips got unreliable.
+# 1.6x slower for no visible gain; at 1/240 s and 1/200 s the expert's pushes with Baxter got unreliable
+# (Slide-BaxterRight: 16/30 episodes at 1/240 s, 100/100 at 1/300 s).
 TIMESTEP = 1.0 / 300.0
 CONTROL_HZ = 20
 N_SUBSTEPS = int(round(1.0 / (CONTROL_HZ * TIMESTEP)))  # 15
