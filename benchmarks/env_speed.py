@@ -537,7 +537,7 @@ def machine_info() -> dict[str, Any]:
     """Platform, CPUs, load, library versions and the git commit this run measured."""
     import mujoco
 
-    status = _git("status", "--porcelain")
+    status = _git("status", "--porcelain", "--", ".", ":(exclude)leaderboard.md")  # our own output
     return {
         "platform": platform.platform(),
         "machine": platform.machine(),
