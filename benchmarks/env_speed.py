@@ -5,7 +5,8 @@ numbers taken under the same machine load:
 
 * ``ours``       each selected ``SkillEnvs/<Task>-<Robot>-v0`` via ``gym.make``;
 * ``bare``       ``mujoco.mj_step(model, data, nstep=skill_envs.scene.N_SUBSTEPS)`` on the compiled model
-                 of those envs (one per distinct model), ctrl held at the home targets of a reset env: the ceiling;
+                 of those envs (one per distinct model), the arm driven by random servo targets as the env
+                 drives it: the ceiling;
 * ``robosuite``  robosuite's own ``Lift`` with ``Sawyer`` and ``TwoArmLift`` with ``Baxter`` (robosuite's
                  Baxter is a two-arm robot and only runs in its bimanual envs), JOINT_POSITION arm
                  controllers, 20 Hz control, no renderers, no camera observations;
@@ -228,21 +229,33 @@ def _proc_cpu_seconds(pid: int) -> float:
 
 
 class BareStepper(Stepper):
-    """``mj_step(model, data, nstep=N_SUBSTEPS)`` from a snapshot of a reset env, ctrl held at its home targets."""
+    """``mj_step(model, data, nstep=N_SUBSTEPS)`` on an env's own model, driving the arm like the env does.
 
-    def __init__(self, model, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray):
+    Each step writes the servo targets ``qpos + action_scale * action`` (seeded uniform actions, clipped to
+    the joint limits) and calls ``mj_step`` once: the same physics as the env under random actions, with
+    none of its observation, reward or checking work. The state is restored to the reset snapshot every
+    ``episode_steps`` steps, as the env resets. This is the ceiling the env is compared with.
+    """
+
+    def __init__(self, env, seed: int = 0):
         import mujoco
 
+        unwrapped = env.unwrapped
         self._mujoco = mujoco
-        self.model = model
-        self.data = mujoco.MjData(model)
-        self.snapshot = (qpos.copy(), qvel.copy(), ctrl.copy())
+        self.model = unwrapped.model
+        self.data = mujoco.MjData(self.model)
+        data = unwrapped.data
+        self.snapshot = (data.qpos.copy(), data.qvel.copy(), data.ctrl.copy())
+        robot = unwrapped.robot
+        self.qpos_idx, self.act_idx = robot.qpos_idx, robot.arm_act_idx
+        self.lower, self.upper = robot.joint_limits[:, 0].copy(), robot.joint_limits[:, 1].copy()
+        self.scale = unwrapped.action_scale
+        self.episode_steps = unwrapped.task.max_episode_steps
+        self.rng = np.random.default_rng(seed)
+        self.deltas = np.empty((0, len(self.qpos_idx)))
 
-    @classmethod
-    def from_env(cls, env) -> "BareStepper":
-        """Snapshot the (already reset) env's state and servo targets; simulate on a fresh ``MjData``."""
-        data = env.unwrapped.data
-        return cls(env.unwrapped.model, data.qpos, data.qvel, data.ctrl)
+    def prepare(self, n: int) -> None:
+        self.deltas = self.scale * self.rng.uniform(-1.0, 1.0, size=(n, len(self.qpos_idx)))
 
     def begin(self) -> None:
         mj, data = self._mujoco, self.data
@@ -252,9 +265,15 @@ class BareStepper(Stepper):
 
     def run(self, n: int) -> tuple[int, int]:
         step, model, data = self._mujoco.mj_step, self.model, self.data
-        for _ in range(n):
+        qpos_idx, act_idx, lower, upper = self.qpos_idx, self.act_idx, self.lower, self.upper
+        resets = 0
+        for k, delta in enumerate(self.deltas[:n]):
+            if k and k % self.episode_steps == 0:
+                self.begin()
+                resets += 1
+            data.ctrl[act_idx] = np.minimum(np.maximum(data.qpos[qpos_idx] + delta, lower), upper)
             step(model, data, nstep=N_SUBSTEPS)
-        return n, 0
+        return n, resets
 
 
 class RobosuiteStepper(Stepper):
@@ -369,7 +388,7 @@ def build_cases(config: SpeedConfig, progress: Callable[[str], None] = lambda _:
         cases.append(Case(env_id, "ours", config.steps, GymStepper(env, seed + i), {"robot": robot, "model": label}))
         if config.bare and label not in bare_seen:
             bare_seen.add(label)
-            cases.append(Case(label, "bare", config.steps, BareStepper.from_env(env), {"robot": robot}))
+            cases.append(Case(label, "bare", config.steps, BareStepper(env), {"robot": robot}))
     if config.robosuite:
         wanted = sorted({robosuite_model_of(robot_of(e)) for e in config.env_ids})
         for model in wanted:
@@ -565,7 +584,8 @@ NOTES = [
     "with TwoArmLift-Baxter (16-D action, both arms controlled); our Baxter envs simulate the same two-arm "
     "model and hold the other arm with servos.",
     f"Bare mj_step: mujoco.mj_step(model, data, nstep={N_SUBSTEPS}) per control step on the env's own compiled model, "
-    "from a reset state with ctrl held at the home targets (the arm stays still, so it is a ceiling).",
+    "with the arm's servo targets set to qpos + action_scale * (seeded uniform action) before each call, as the env "
+    "does, and the reset state restored every episode: the same physics without the env's Python work.",
     "A rate is the median over rounds; a ratio is the median over rounds of the ratio of the two rates "
     "measured in the same round (cases interleaved within each round).",
     "async: total env-steps/s of gym.make_vec(num_envs=2, vectorization_mode='async') vs one gym.make env; "
