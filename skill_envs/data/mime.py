@@ -1,0 +1,293 @@
+"""Loaders for the MIME Baxter demonstrations: the raw per-demo text files and the processed array.
+
+Raw layout: ``<root>/Task_<i>/<demo>/joint_angles.txt`` (one Python dict literal per line, joint name ->
+angle), ``left_gripper.txt`` and ``right_gripper.txt`` (one number per line, 0-100, scaled to 0-1).
+
+Processing (from the authors' loader, see REFERENCE.md "Real dataset layouts"):
+
+* keep only joint lines whose key set is the full set (:data:`MIME_JOINT_KEYS`); count the others in
+  ``summary.dropped_lines``;
+* the full state is 16-D: left arm 7 (:data:`LEFT_ARM_JOINTS`), right arm 7, left gripper, right
+  gripper; arms are picked by joint **name**, never by position (the authors' code swaps them in places);
+* downsample by 20; a demo is valid when its largest per-step joint change is < 1.0 rad;
+* one-handed split: a demo is left-handed when the right arm's largest per-step change is < 0.02 (and
+  vice versa); the bimanual tasks 12, 14, 15 are left out. Each one-handed demo gives an 8-D trajectory
+  (7 joints + that arm's gripper) for robot ``"BaxterLeft"`` / ``"BaxterRight"``. A demo where neither arm
+  moves is, read literally, in both sets and gives both trajectories.
+
+Assumptions about the real files (not verified here; no copy of MIME is reachable):
+
+* the 17 keys are the 14 arm joints plus ``head_nod``, ``head_pan`` and ``torso_t0`` (Baxter's
+  ``/robot/joint_states`` names); pass ``expected_keys`` if the real set differs;
+* when a gripper file has a different number of lines than the kept joint lines, it is resampled
+  linearly over normalised time to the joint length (counted as the note "gripper_resampled");
+* task folders ``Task_<i>`` are numbered as in the bimanual list (12, 14, 15).
+
+The processed array ``MIMEDataArray_EEAugmented.npy`` is a pickled object array; see
+:func:`load_mime_processed` for why it needs ``trusted=True``.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+from pathlib import Path
+from typing import Collection, Sequence
+
+import numpy as np
+
+from skill_envs.data.trajectory import (
+    DatasetError,
+    LoadResult,
+    LoadSummary,
+    Trajectory,
+    handle_malformed,
+)
+
+ARM_JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
+LEFT_ARM_JOINTS = tuple(f"left_{j}" for j in ARM_JOINT_SUFFIXES)
+RIGHT_ARM_JOINTS = tuple(f"right_{j}" for j in ARM_JOINT_SUFFIXES)
+MIME_JOINT_KEYS = frozenset(LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS + ("head_nod", "head_pan", "torso_t0"))
+"""Assumed full key set of a ``joint_angles.txt`` line (17 keys); see the module docstring."""
+
+BIMANUAL_TASKS = (12, 14, 15)
+DOWNSAMPLE = 20
+VALID_MAX_STEP = 1.0
+STILL_ARM_MAX_STEP = 0.02
+
+_TASK_FOLDER = re.compile(r"^Task_(\d+)$")
+
+
+def read_joint_angles(path: Path, expected_keys: Collection[str] = MIME_JOINT_KEYS) -> tuple[np.ndarray, int]:
+    """Parse ``joint_angles.txt`` into ``(T, 14)`` angles (left 7, right 7) and the number of dropped lines.
+
+    Lines whose key set is not ``expected_keys`` are dropped (and counted); blank lines are ignored. A
+    line that is not a dict literal of numbers raises :class:`DatasetError` naming the file and line.
+    """
+    expected = frozenset(expected_keys)
+    rows: list[list[float]] = []
+    dropped = 0
+    with open(path, encoding="utf-8") as lines:
+        for number, line in enumerate(lines, start=1):
+            if not line.strip():
+                continue
+            try:
+                entry = ast.literal_eval(line.strip())
+            except (ValueError, SyntaxError, MemoryError, RecursionError) as exc:
+                raise DatasetError(
+                    f"{path}, line {number}: not a Python dict literal ({type(exc).__name__}); "
+                    f"expected e.g. {{'left_s0': 0.1, ...}}"
+                ) from exc
+            if not isinstance(entry, dict):
+                raise DatasetError(
+                    f"{path}, line {number}: got a {type(entry).__name__}; expected a dict joint -> angle"
+                )
+            if frozenset(entry) != expected:
+                dropped += 1
+                continue
+            try:
+                rows.append([float(entry[name]) for name in LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS])
+            except (TypeError, ValueError) as exc:
+                raise DatasetError(f"{path}, line {number}: a joint angle is not a number ({exc})") from exc
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 14), dropped
+
+
+def read_gripper(path: Path) -> np.ndarray:
+    """Parse a gripper file (one number per line, 0-100) into opening in [0, 1]."""
+    values = []
+    with open(path, encoding="utf-8") as lines:
+        for number, line in enumerate(lines, start=1):
+            if not line.strip():
+                continue
+            try:
+                values.append(float(line))
+            except ValueError as exc:
+                raise DatasetError(f"{path}, line {number}: {line.strip()!r} is not a number; expected 0-100") from exc
+    return np.asarray(values, dtype=np.float64) / 100.0
+
+
+def _resample(values: np.ndarray, length: int) -> np.ndarray:
+    if len(values) == length:
+        return values
+    return np.interp(np.linspace(0.0, 1.0, length), np.linspace(0.0, 1.0, len(values)), values)
+
+
+def max_step(states: np.ndarray) -> float:
+    """Largest absolute per-step change over all columns (0 for fewer than two steps)."""
+    return float(np.abs(np.diff(states, axis=0)).max()) if len(states) > 1 else 0.0
+
+
+def split_one_handed(full: np.ndarray, still_max_step: float = STILL_ARM_MAX_STEP) -> dict[str, np.ndarray]:
+    """One-handed split of a 16-D state sequence: ``{"BaxterLeft": (T, 8), "BaxterRight": (T, 8)}`` subsets.
+
+    A side is returned when the *other* arm's largest per-step change is < ``still_max_step``.
+    """
+    left, right = full[:, 0:7], full[:, 7:14]
+    arms = {}
+    if max_step(right) < still_max_step:
+        arms["BaxterLeft"] = np.column_stack([left, full[:, 14]])
+    if max_step(left) < still_max_step:
+        arms["BaxterRight"] = np.column_stack([right, full[:, 15]])
+    return arms
+
+
+def _one_handed_trajectories(full: np.ndarray, task: str, source: str, meta: dict, summary: LoadSummary,
+                             item: str, still_max_step: float) -> list[Trajectory]:
+    arms = split_one_handed(full, still_max_step)
+    if not arms:
+        summary.skip("both_arms_move", item)
+    return [Trajectory(states, task=task, robot=robot, source=source, meta=dict(meta))
+            for robot, states in arms.items()]
+
+
+def _read_raw_demo(folder: Path, expected_keys, summary: LoadSummary, item: str) -> np.ndarray:
+    for name in ("joint_angles.txt", "left_gripper.txt", "right_gripper.txt"):
+        if not (folder / name).is_file():
+            raise DatasetError(f"{folder / name} does not exist; a MIME demo folder needs joint_angles.txt, "
+                               "left_gripper.txt and right_gripper.txt")
+    joints, dropped = read_joint_angles(folder / "joint_angles.txt", expected_keys)
+    summary.dropped_lines += dropped
+    grippers = []
+    for side in ("left", "right"):
+        gripper = read_gripper(folder / f"{side}_gripper.txt")
+        if len(joints) and len(gripper) != len(joints):
+            if len(gripper) < 2:
+                raise DatasetError(f"{folder / f'{side}_gripper.txt'} has {len(gripper)} values; "
+                                   f"expected {len(joints)} (one per kept joint line)")
+            summary.note("gripper_resampled", f"{item}/{side}_gripper.txt")
+            gripper = _resample(gripper, len(joints))
+        grippers.append(gripper[: len(joints)])
+    return np.column_stack([joints, grippers[0], grippers[1]]) if len(joints) else np.zeros((0, 16))
+
+
+def load_mime_raw(
+    root: str | os.PathLike,
+    *,
+    downsample: int = DOWNSAMPLE,
+    one_handed: bool = True,
+    tasks: Sequence[int] | None = None,
+    bimanual_tasks: Sequence[int] = BIMANUAL_TASKS,
+    valid_max_step: float = VALID_MAX_STEP,
+    still_max_step: float = STILL_ARM_MAX_STEP,
+    expected_keys: Collection[str] = MIME_JOINT_KEYS,
+    strict: bool = True,
+) -> LoadResult:
+    """Load raw MIME demos from ``root`` (folders ``Task_<i>/<demo>/``).
+
+    With ``one_handed=True`` (default) returns 8-D ``"BaxterLeft"`` / ``"BaxterRight"`` trajectories of the
+    one-handed demos of the non-bimanual tasks; with ``one_handed=False``, 16-D ``"Baxter"`` trajectories of
+    every valid demo. ``tasks`` restricts to those task numbers. Skipped demos are counted by reason:
+    "bimanual_task", "invalid" (a per-step joint change >= ``valid_max_step``), "both_arms_move",
+    "too_short" (fewer than 2 steps after downsampling), "malformed" (only with ``strict=False``;
+    otherwise a malformed demo raises :class:`DatasetError`).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(f"MIME root folder {root} does not exist; expected folders Task_<i>/<demo>/")
+    task_folders = sorted(
+        ((int(m.group(1)), p) for p in root.iterdir() if p.is_dir() and (m := _TASK_FOLDER.match(p.name))),
+    )
+    if not task_folders:
+        raise DatasetError(f"MIME root folder {root} has no Task_<i> folders")
+    summary = LoadSummary(source="mime")
+    trajectories: list[Trajectory] = []
+    for task_id, task_folder in task_folders:
+        if tasks is not None and task_id not in tasks:
+            continue
+        for demo_folder in sorted(p for p in task_folder.iterdir() if p.is_dir()):
+            item = f"{task_folder.name}/{demo_folder.name}"
+            if one_handed and task_id in bimanual_tasks:
+                summary.skip("bimanual_task", item)
+                continue
+            try:
+                full = _read_raw_demo(demo_folder, expected_keys, summary, item)
+            except DatasetError as exc:
+                handle_malformed(summary, strict, exc, item)
+                continue
+            full = full[::downsample]
+            if len(full) < 2:
+                summary.skip("too_short", item)
+                continue
+            if max_step(full[:, :14]) >= valid_max_step:
+                summary.skip("invalid", item)
+                continue
+            meta = {"file": str(demo_folder), "demo": demo_folder.name, "task_id": task_id, "downsample": downsample}
+            if one_handed:
+                trajectories += _one_handed_trajectories(full, task_folder.name, "mime", meta, summary, item,
+                                                         still_max_step)
+            else:
+                trajectories.append(Trajectory(full, task=task_folder.name, robot="Baxter", source="mime", meta=meta))
+    summary.loaded = len(trajectories)
+    return LoadResult(trajectories, summary)
+
+
+def load_mime_processed(
+    path: str | os.PathLike,
+    *,
+    trusted: bool = False,
+    downsample: int = 1,
+    one_handed: bool = False,
+    bimanual_task_ids: Sequence[int] = (),
+    still_max_step: float = STILL_ARM_MAX_STEP,
+    strict: bool = True,
+) -> LoadResult:
+    """Load ``MIMEDataArray_EEAugmented.npy``: an object array of dicts with ``demo`` (T x 16), ``is_valid``,
+    ``task_id`` (0-19), ``demonstration_date``, ``endeffector_trajectory``.
+
+    **Security:** the file is a pickle (``np.load(..., allow_pickle=True)``), and unpickling runs
+    arbitrary code. Only load a file from a source you trust, and say so by passing ``trusted=True``;
+    without it this function refuses.
+
+    Returns 16-D ``"Baxter"`` trajectories (left 7, right 7, left gripper, right gripper, the layout
+    documented for the array; its columns carry no names to check). ``downsample`` defaults to 1: the
+    array is assumed to hold already processed demos. ``one_handed=True`` applies the one-handed split
+    (8-D per-arm trajectories) after leaving out ``bimanual_task_ids`` (numbered like ``task_id``).
+    Demos with ``is_valid`` false are counted as "invalid".
+    """
+    path = Path(path)
+    if not trusted:
+        raise DatasetError(
+            f"refusing to unpickle {path}: the MIME processed array needs allow_pickle=True, which can run "
+            "arbitrary code; pass trusted=True only for a file from a source you trust"
+        )
+    if not path.is_file():
+        raise DatasetError(f"MIME processed array {path} does not exist; expected MIMEDataArray_EEAugmented.npy")
+    try:
+        array = np.load(path, allow_pickle=True)
+    except (OSError, ValueError, EOFError) as exc:
+        raise DatasetError(f"{path} is not a readable .npy file ({exc}); it may be truncated or corrupt") from exc
+    summary = LoadSummary(source="mime_processed")
+    trajectories: list[Trajectory] = []
+    for index, entry in enumerate(np.asarray(array, dtype=object).reshape(-1)):
+        item = f"{path.name}[{index}]"
+        try:
+            if not isinstance(entry, dict) or "demo" not in entry:
+                raise DatasetError(f"{path}, entry {index}: expected a dict with a 'demo' array")
+            demo = np.asarray(entry["demo"], dtype=np.float64)
+            if demo.ndim != 2 or demo.shape[1] != 16:
+                raise DatasetError(f"{path}, entry {index}: 'demo' has shape {demo.shape}; expected (T, 16) "
+                                   "(left 7, right 7, left gripper, right gripper)")
+        except DatasetError as exc:
+            handle_malformed(summary, strict, exc, item)
+            continue
+        if not bool(entry.get("is_valid", True)):
+            summary.skip("invalid", item)
+            continue
+        task_id = int(entry.get("task_id", -1))
+        if one_handed and task_id in bimanual_task_ids:
+            summary.skip("bimanual_task", item)
+            continue
+        demo = demo[::downsample]
+        if len(demo) < 2:
+            summary.skip("too_short", item)
+            continue
+        meta = {"file": str(path), "demo": str(index), "task_id": task_id,
+                "demonstration_date": str(entry.get("demonstration_date", ""))}
+        task = f"Task_{task_id}"
+        if one_handed:
+            trajectories += _one_handed_trajectories(demo, task, "mime_processed", meta, summary, item, still_max_step)
+        else:
+            trajectories.append(Trajectory(demo, task=task, robot="Baxter", source="mime_processed", meta=meta))
+    summary.loaded = len(trajectories)
+    return LoadResult(trajectories, summary)

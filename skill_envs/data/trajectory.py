@@ -1,0 +1,223 @@
+"""The common currency of every demonstration loader: :class:`Trajectory` and :class:`LoadResult`.
+
+A trajectory is a robot's *skill state* over time (for our robots 8-D: 7 arm joint angles + gripper
+opening; 16-D for two-arm Baxter data: left 7, right 7, left gripper, right gripper), the skill-learning
+*action* (by default the difference of consecutive skill states, ``actions[t] = s[t+1] - s[t]``, so
+``T - 1`` rows; a corpus may instead store the env's own per-step actions, ``T`` rows), optional
+ground-truth skill labels (used only for evaluation), and where it came from.
+
+Every loader returns a :class:`LoadResult`: the trajectories plus a :class:`LoadSummary` that counts
+everything it skipped and why. A loader never drops data silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+SOURCES = ("skill_envs", "mime", "mime_processed", "roboturk")
+"""Where a trajectory came from: our simulator, MIME raw files, the MIME processed array, Roboturk."""
+
+STATE_DIMS = {"Sawyer": 8, "BaxterLeft": 8, "BaxterRight": 8, "Baxter": 16}
+"""Skill-state width per robot name ("Baxter" = both arms of two-arm data)."""
+
+
+class DatasetError(ValueError):
+    """A dataset file or folder is missing, unreadable, or not in the expected layout.
+
+    The message names the file (and line or demo) and says what was expected.
+    """
+
+
+def state_differences(skill_states: np.ndarray) -> np.ndarray:
+    """Default skill-learning actions: ``s[t+1] - s[t]``, shape ``(T - 1, D)``."""
+    states = np.asarray(skill_states, dtype=np.float64)
+    return np.diff(states, axis=0)
+
+
+def _frozen_array(value: Any, dtype: Any) -> np.ndarray:
+    array = np.array(value, dtype=dtype, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """One demonstration in skill-state space.
+
+    Attributes:
+        skill_states: ``(T, D)`` float64, ``D`` = ``STATE_DIMS[robot]`` (8 for one arm, 16 for "Baxter").
+        task: task name (e.g. ``"Push"``, ``"Task_3"``, ``"bins-Bread"``).
+        robot: ``"Sawyer"``, ``"BaxterLeft"``, ``"BaxterRight"`` or ``"Baxter"`` (two-arm data).
+        source: one of :data:`SOURCES`.
+        actions: ``(T - 1, A)`` or ``(T, A)`` float64. ``None`` (the default) means
+            :func:`state_differences` of the skill states, i.e. ``T - 1`` rows.
+        labels: ``(T,)`` int ground-truth skill label per step, or ``None``.
+        meta: a small dict, e.g. ``{"file": ..., "demo": ...}``.
+
+    Arrays are copied and made read-only. Equality compares task, robot, source and the arrays, not meta.
+    """
+
+    skill_states: np.ndarray
+    task: str
+    robot: str
+    source: str
+    actions: np.ndarray | None = None
+    labels: np.ndarray | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        named = [str(self.meta[key]) for key in ("file", "demo") if key in self.meta]
+        where = f" ({', '.join(named)})" if named else ""
+        if self.robot not in STATE_DIMS:
+            raise DatasetError(
+                f"Trajectory robot {self.robot!r}{where} is unknown; expected one of {sorted(STATE_DIMS)}"
+            )
+        if self.source not in SOURCES:
+            raise DatasetError(f"Trajectory source {self.source!r}{where} is unknown; expected one of {SOURCES}")
+        states = _frozen_array(self.skill_states, np.float64)
+        dim = STATE_DIMS[self.robot]
+        if states.ndim != 2 or states.shape[0] < 1 or states.shape[1] != dim:
+            raise DatasetError(
+                f"Trajectory skill_states{where} has shape {states.shape}; "
+                f"expected (T >= 1, {dim}) for robot {self.robot!r}"
+            )
+        if not np.all(np.isfinite(states)):
+            raise DatasetError(f"Trajectory skill_states{where} contains NaN or inf values")
+        steps = states.shape[0]
+        actions = state_differences(states) if self.actions is None else self.actions
+        actions = _frozen_array(actions, np.float64)
+        if actions.ndim != 2 or actions.shape[0] not in (steps - 1, steps):
+            raise DatasetError(
+                f"Trajectory actions{where} have shape {actions.shape}; expected ({steps - 1} or {steps}, A) "
+                f"for {steps} skill states"
+            )
+        labels = self.labels
+        if labels is not None:
+            raw = np.asarray(labels)
+            if raw.shape != (steps,) or not np.issubdtype(raw.dtype, np.integer):
+                raise DatasetError(
+                    f"Trajectory labels{where} have shape {raw.shape} and dtype {raw.dtype}; "
+                    f"expected ({steps},) integers"
+                )
+            labels = _frozen_array(raw, np.int64)
+        object.__setattr__(self, "skill_states", states)
+        object.__setattr__(self, "actions", actions)
+        object.__setattr__(self, "labels", labels)
+        object.__setattr__(self, "task", str(self.task))
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    def __len__(self) -> int:
+        return int(self.skill_states.shape[0])
+
+    @property
+    def state_dim(self) -> int:
+        return int(self.skill_states.shape[1])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Trajectory):
+            return NotImplemented
+        same_labels = (self.labels is None and other.labels is None) or (
+            self.labels is not None and other.labels is not None and np.array_equal(self.labels, other.labels)
+        )
+        return (
+            (self.task, self.robot, self.source) == (other.task, other.robot, other.source)
+            and np.array_equal(self.skill_states, other.skill_states)
+            and self.actions.shape == other.actions.shape
+            and np.array_equal(self.actions, other.actions)
+            and same_labels
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def downsample(traj: Trajectory, factor: int) -> Trajectory:
+    """Keep every ``factor``-th step (``states[::factor]``, starting at step 0).
+
+    Labels are subsampled the same way; actions are recomputed as the differences of the kept states
+    (per-step env actions do not survive subsampling). ``meta["downsample"]`` records the total factor.
+    """
+    if not isinstance(factor, (int, np.integer)) or factor < 1:
+        raise ValueError(f"downsample factor must be an integer >= 1, got {factor!r}")
+    if factor == 1:
+        return traj
+    meta = dict(traj.meta)
+    meta["downsample"] = int(meta.get("downsample", 1)) * int(factor)
+    return Trajectory(
+        skill_states=traj.skill_states[::factor],
+        task=traj.task,
+        robot=traj.robot,
+        source=traj.source,
+        labels=None if traj.labels is None else traj.labels[::factor],
+        meta=meta,
+    )
+
+
+@dataclass
+class LoadSummary:
+    """What a loader read, and everything it left out, with reasons.
+
+    Attributes:
+        source: the loader's source name.
+        loaded: number of trajectories returned.
+        skipped: reason -> number of demos skipped for that reason.
+        dropped_lines: lines of text files left out (e.g. MIME joint lines without the full key set).
+        notes: reason -> count of adjustments that kept the demo (e.g. a resampled gripper signal).
+        examples: reason -> the first few item names (file/demo) skipped or adjusted for that reason.
+    """
+
+    source: str
+    loaded: int = 0
+    skipped: dict[str, int] = field(default_factory=dict)
+    dropped_lines: int = 0
+    notes: dict[str, int] = field(default_factory=dict)
+    examples: dict[str, list[str]] = field(default_factory=dict)
+
+    max_examples = 5
+
+    def skip(self, reason: str, item: str) -> None:
+        """Count one demo skipped for ``reason`` (``item`` names it)."""
+        self.skipped[reason] = self.skipped.get(reason, 0) + 1
+        self._example(reason, item)
+
+    def note(self, reason: str, item: str) -> None:
+        """Count one adjustment that kept the demo."""
+        self.notes[reason] = self.notes.get(reason, 0) + 1
+        self._example(reason, item)
+
+    def _example(self, reason: str, item: str) -> None:
+        kept = self.examples.setdefault(reason, [])
+        if len(kept) < self.max_examples:
+            kept.append(item)
+
+    @property
+    def total_skipped(self) -> int:
+        return sum(self.skipped.values())
+
+    def __str__(self) -> str:
+        parts = [f"{self.source}: loaded {self.loaded}"]
+        parts += [f"skipped {n} ({reason})" for reason, n in sorted(self.skipped.items())]
+        if self.dropped_lines:
+            parts.append(f"dropped {self.dropped_lines} lines")
+        parts += [f"{reason}: {n}" for reason, n in sorted(self.notes.items())]
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class LoadResult:
+    """A loader's answer: the trajectories and the :class:`LoadSummary` of what was left out."""
+
+    trajectories: list[Trajectory]
+    summary: LoadSummary
+
+    def __len__(self) -> int:
+        return len(self.trajectories)
+
+
+def handle_malformed(summary: LoadSummary, strict: bool, error: DatasetError, item: str) -> None:
+    """Raise ``error`` when ``strict``; otherwise count ``item`` as skipped ("malformed")."""
+    if strict:
+        raise error
+    summary.skip("malformed", f"{item}: {error}")
