@@ -63,6 +63,25 @@ def _run_expert(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------- collect
+def _add_collect(parser: argparse.ArgumentParser) -> None:
+    from benchmarks.collect import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_collect(args: argparse.Namespace, argv: list[str]) -> int:
+    from benchmarks.collect import collect, config_from_args
+
+    try:
+        summary = collect(config_from_args(args))
+    except ValueError as err:  # DatasetError is a ValueError
+        raise UsageError(str(err)) from err
+    rates = ", ".join(f"{task} {rate:.1%}" for task, rate in summary["success_rate"].items())
+    print(f"{summary['path']}: {summary['demos']} demos; expert success {rates}")
+    return 0
+
+
 SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand(
         "speed",
@@ -75,6 +94,12 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         "scripted-expert success rate on every low-level env; writes the raw per-episode JSON",
         _add_expert,
         _run_expert,
+    ),
+    Subcommand(
+        "collect",
+        "collect a robot's demonstration corpus with the scripted expert (robomimic-layout HDF5, resumable)",
+        _add_collect,
+        _run_collect,
     ),
 )
 

@@ -51,13 +51,15 @@ FORMAT = "skill_envs-robomimic-v1"
 class CorpusDemo:
     """A trajectory plus what the corpus stores beside it.
 
-    ``rewards`` and ``dones`` default to zeros (``dones[-1] = 1``), one per action.
+    ``rewards`` and ``dones`` default to zeros (``dones[-1] = 1``), one per action; ``attrs`` are scalar
+    attributes of the demo's group (e.g. its env id, seed and success).
     """
 
     trajectory: Trajectory
     obs: Mapping[str, np.ndarray] = field(default_factory=dict)
     rewards: np.ndarray | None = None
     dones: np.ndarray | None = None
+    attrs: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -138,6 +140,8 @@ def _write_demo(data: h5py.Group, index: int, demo: CorpusDemo) -> None:
     group.attrs["num_samples"] = steps
     group.attrs["task"] = traj.task
     group.attrs["source"] = traj.source
+    for key, value in demo.attrs.items():
+        group.attrs[key] = value
     group.create_dataset("states", data=traj.skill_states)
     group.create_dataset("actions", data=traj.actions)
     n_actions = traj.actions.shape[0]

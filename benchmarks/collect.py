@@ -1,0 +1,161 @@
+"""Collect a robot's demonstration corpus with the scripted expert (robomimic-layout HDF5).
+
+    skill-bench collect --robot Sawyer --demos 2000 --out data/sawyer.hdf5
+
+Demo ``i`` runs task ``tasks[i % len(tasks)]`` with env seed ``seed + i``, so the corpus depends only on
+the config, not on the number of workers. Demos are committed in chunks with an atomic rename; an
+interrupted collection resumes after the last committed chunk when run again with the same config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+from dataclasses import asdict, dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+from skill_envs.data import CorpusDemo, CorpusWriter, DatasetError, Trajectory, corpus_info, existing_demo_count
+from skill_envs.demos import SKILL_LABELS, Demo, record_demo
+from skill_envs.registration import low_level_id
+from skill_envs.robots import get_robot_spec
+from skill_envs.tasks import TASKS
+
+
+@dataclass
+class CollectConfig:
+    """What to collect and where."""
+
+    robot: str = "Sawyer"
+    """Robot whose corpus this is (``Sawyer``, ``BaxterLeft``, ``BaxterRight``)."""
+    demos: int = 2000
+    """Number of demonstrations in the finished corpus."""
+    out: str = "data/sawyer.hdf5"
+    """Corpus file (robomimic-layout HDF5)."""
+    seed: int = 0
+    """Demo ``i`` is reset with seed ``seed + i``."""
+    tasks: tuple[str, ...] = field(default_factory=lambda: tuple(TASKS))
+    """Tasks, cycled over the demos."""
+    workers: int = 0
+    """Worker processes (0: one per core)."""
+    chunk: int = 50
+    """Demos committed per atomic write."""
+    valid_every: int = 10
+    """Every ``valid_every``-th demo goes to the ``valid`` split, the others to ``train``."""
+
+
+def demo_plan(config: CollectConfig, index: int) -> tuple[str, int]:
+    """The env id and seed of demo ``index``."""
+    return low_level_id(config.tasks[index % len(config.tasks)], config.robot), config.seed + index
+
+
+_ENVS: dict[str, gym.Env] = {}
+
+
+def _record(job: tuple[str, int]) -> Demo:
+    """Worker body: one demo, reusing this process's env of that id."""
+    env_id, seed = job
+    if env_id not in _ENVS:
+        _ENVS[env_id] = gym.make(env_id)
+    return record_demo(env_id, seed, _ENVS[env_id])
+
+
+def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
+    """A recorded demo as a corpus entry: per-state labels repeat the last action's label at the end."""
+    labels = np.append(demo.labels, demo.labels[-1])
+    trajectory = Trajectory(
+        skill_states=demo.skill_states,
+        actions=demo.actions,
+        labels=labels,
+        task=demo.task,
+        robot=robot,
+        source="skill_envs",
+    )
+    return CorpusDemo(
+        trajectory=trajectory,
+        obs={"observation": demo.observations},
+        rewards=demo.rewards,
+        dones=demo.dones,
+        attrs={"env_id": demo.env_id, "seed": demo.seed, "success": demo.success},
+    )
+
+
+def collect(config: CollectConfig) -> dict:
+    """Collect (or finish collecting) the corpus; returns a summary with the success rate per task."""
+    get_robot_spec(config.robot)  # a clear error for an unknown robot
+    if config.demos < 1 or config.chunk < 1:
+        raise ValueError(f"demos={config.demos}, chunk={config.chunk}; both must be >= 1")
+    os.makedirs(os.path.dirname(os.path.abspath(config.out)), exist_ok=True)
+    done = existing_demo_count(config.out)
+    if done:
+        info = corpus_info(config.out)
+        if info.seed != config.seed or info.env_args.get("tasks") != list(config.tasks):
+            raise DatasetError(
+                f"{config.out} was collected with seed {info.seed} and tasks {info.env_args.get('tasks')}; "
+                f"this run asks for seed {config.seed} and tasks {list(config.tasks)}: pass the same config "
+                "to resume, or a new --out"
+            )
+    writer = CorpusWriter(
+        config.out,
+        robot=config.robot,
+        env_args={"env_ids": [low_level_id(t, config.robot) for t in config.tasks], "tasks": list(config.tasks)},
+        label_names=SKILL_LABELS,
+        seed=config.seed,
+        attrs={"collect_config": str(asdict(config))},
+    )
+    jobs = [demo_plan(config, i) for i in range(done, config.demos)]
+    workers = config.workers or os.cpu_count() or 1
+    with multiprocessing.get_context("spawn").Pool(workers) as pool, tqdm(
+        total=config.demos, initial=done, desc=f"collect {config.robot}", unit="demo"
+    ) as bar:
+        chunk: list[CorpusDemo] = []
+        for demo in pool.imap(_record, jobs, chunksize=4):
+            chunk.append(to_corpus_demo(demo, config.robot))
+            bar.update(1)
+            if len(chunk) == config.chunk:
+                writer.append(chunk)
+                chunk = []
+        if chunk:
+            writer.append(chunk)
+    names = [f"demo_{i}" for i in range(config.demos)]
+    writer.set_masks({
+        "train": [n for i, n in enumerate(names) if i % config.valid_every],
+        "valid": [n for i, n in enumerate(names) if i % config.valid_every == 0],
+    })
+    return summarize(config.out)
+
+
+def summarize(path: str) -> dict:
+    """Success rate per task and demo counts, read back from the corpus file."""
+    import h5py
+
+    per_task: dict[str, list[bool]] = {}
+    with h5py.File(path, "r") as handle:
+        for group in handle["data"].values():
+            per_task.setdefault(str(group.attrs["task"]), []).append(bool(group.attrs["success"]))
+    return {
+        "path": path,
+        "demos": sum(len(v) for v in per_task.values()),
+        "success_rate": {task: float(np.mean(v)) for task, v in per_task.items()},
+    }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``skill-bench collect``."""
+    defaults = CollectConfig()
+    parser.add_argument("--robot", default=defaults.robot)
+    parser.add_argument("--demos", type=int, default=defaults.demos)
+    parser.add_argument("--out", default=None, help="corpus file (default: data/<robot>.hdf5)")
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--tasks", nargs="+", default=list(defaults.tasks), choices=list(TASKS))
+    parser.add_argument("--workers", type=int, default=defaults.workers, help="worker processes (0: one per core)")
+    parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit")
+
+
+def config_from_args(args: argparse.Namespace) -> CollectConfig:
+    out = args.out or f"data/{args.robot.lower()}.hdf5"
+    return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tuple(args.tasks),
+                         workers=args.workers, chunk=args.chunk)

@@ -1,0 +1,54 @@
+"""Corpus collection: deterministic in its config, resumable, labelled, readable by the corpus loader."""
+
+import h5py
+import numpy as np
+import pytest
+
+from benchmarks.collect import CollectConfig, collect
+from skill_envs.data import DatasetError, read_corpus
+from skill_envs.demos import SKILL_LABELS
+
+
+def _states(path):
+    with h5py.File(path, "r") as handle:
+        data = handle["data"]
+        return [data[f"demo_{i}/states"][()] for i in range(int(data.attrs["total"]))]
+
+
+def test_collection_is_resumable_and_independent_of_workers(tmp_path):
+    whole = CollectConfig(robot="BaxterLeft", demos=6, out=str(tmp_path / "whole.hdf5"), workers=2, chunk=4)
+    summary = collect(whole)
+    assert summary["demos"] == 6 and set(summary["success_rate"]) == {"Reach", "Push", "Slide"}
+
+    part = CollectConfig(robot="BaxterLeft", demos=4, out=str(tmp_path / "resumed.hdf5"), workers=1, chunk=3)
+    collect(part)  # as if interrupted after 4 committed demos
+    part.demos = 6
+    collect(part)
+    a, b = _states(whole.out), _states(part.out)
+    assert len(a) == len(b) == 6
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_corpus_content(tmp_path):
+    config = CollectConfig(robot="Sawyer", demos=3, out=str(tmp_path / "sawyer.hdf5"), workers=1)
+    collect(config)
+    result = read_corpus(config.out)
+    assert [t.task for t in result.trajectories] == ["Reach", "Push", "Slide"]
+    for traj in result.trajectories:
+        assert traj.skill_states.shape[1] == 8 and traj.robot == "Sawyer"
+        assert traj.labels is not None and set(np.unique(traj.labels)) <= set(range(len(SKILL_LABELS)))
+        assert len(np.unique(traj.labels)) >= 2  # a task is a sequence of several skills
+    with h5py.File(config.out, "r") as handle:
+        demo = handle["data/demo_1"]
+        assert demo.attrs["env_id"] == "SkillEnvs/Push-Sawyer-v0" and demo.attrs["seed"] == 1
+        assert demo["obs/observation"].shape == (demo["states"].shape[0], 42)
+        assert demo["actions"].shape == (demo["states"].shape[0] - 1, 8)
+        assert list(handle["mask/valid"][()]) == [b"demo_0"]
+
+
+def test_resuming_with_another_seed_is_refused(tmp_path):
+    config = CollectConfig(robot="Sawyer", demos=1, out=str(tmp_path / "c.hdf5"), workers=1, tasks=("Reach",))
+    collect(config)
+    config.seed, config.demos = 7, 2
+    with pytest.raises(DatasetError, match="seed 0"):
+        collect(config)
