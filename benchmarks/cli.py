@@ -82,6 +82,25 @@ def _run_collect(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------------- show-demos
+def _add_show_demos(parser: argparse.ArgumentParser) -> None:
+    from benchmarks.show_demos import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_show_demos(args: argparse.Namespace, argv: list[str]) -> int:
+    from benchmarks.show_demos import config_from_args, show
+
+    try:
+        paths = show(config_from_args(args))
+    except (ValueError, FileNotFoundError) as err:
+        raise UsageError(str(err)) from err
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return 0
+
+
 SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand(
         "speed",
@@ -100,6 +119,12 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         "collect a robot's demonstration corpus with the scripted expert (robomimic-layout HDF5, resumable)",
         _add_collect,
         _run_collect,
+    ),
+    Subcommand(
+        "show-demos",
+        "PNG contact sheet of replayed demos (skill label in the corner) and a skill-label timeline plot",
+        _add_show_demos,
+        _run_show_demos,
     ),
 )
 

@@ -25,7 +25,7 @@ class Demo:
     env_id: str
     seed: int
     skill_states: np.ndarray  # (T + 1, 8): 7 arm joints + gripper opening, before each step and at the end
-    actions: np.ndarray  # (T, 8): the env actions
+    actions: np.ndarray  # (T, 8): the env actions, float64 as stepped
     observations: np.ndarray  # (T + 1, obs_dim)
     rewards: np.ndarray  # (T,)
     dones: np.ndarray  # (T,): 1 at the last step
@@ -62,7 +62,7 @@ def record_demo(env_id: str, seed: int, env: gym.Env | None = None) -> Demo:
         env_id=env_id,
         seed=seed,
         skill_states=np.asarray(states),
-        actions=np.asarray(actions, dtype=np.float32),
+        actions=np.asarray(actions, dtype=np.float64),  # exactly what was stepped: replays reproduce the demo
         observations=np.asarray(observations),
         rewards=np.asarray(rewards),
         dones=dones,

@@ -52,3 +52,17 @@ def test_resuming_with_another_seed_is_refused(tmp_path):
     config.seed, config.demos = 7, 2
     with pytest.raises(DatasetError, match="seed 0"):
         collect(config)
+
+
+def test_show_demos_replays_the_corpus_exactly(tmp_path):
+    from benchmarks.show_demos import ShowConfig, show
+
+    config = CollectConfig(robot="BaxterRight", demos=1, out=str(tmp_path / "br.hdf5"), workers=1, tasks=("Reach",))
+    collect(config)
+    paths = show(ShowConfig(robot="BaxterRight", data=config.out, out=str(tmp_path / "show"), demos=1, frames=2,
+                            width=64, height=48))  # raises if the replay does not match the stored states
+    for path in paths.values():
+        with open(path, "rb") as f:
+            assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="BaxterRight"):
+        show(ShowConfig(robot="Sawyer", data=config.out, out=str(tmp_path / "x")))

@@ -245,7 +245,6 @@ class ManipulationEnv(GoalEnv):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            os.environ.setdefault("MUJOCO_GL", "osmesa")
             self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
             self._scene_option = mujoco.MjvOption()
             self._scene_option.geomgroup[0] = 0  # robosuite's collision geoms; its visual meshes are group 1

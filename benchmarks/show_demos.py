@@ -1,0 +1,171 @@
+"""Look at demonstrations: a PNG contact sheet of replayed frames and a plot of skill-label timelines.
+
+    skill-bench show-demos --robot Sawyer --data data/sawyer.hdf5 --out runs/demos/sawyer
+
+Demos are replayed from the corpus (env id, seed and the stored actions) with offscreen rendering; the
+replayed skill states must match the stored ones exactly, which checks that collection is reproducible.
+Without ``--data`` a few demos are recorded afresh with the scripted expert.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import dataclass
+
+import gymnasium as gym
+import h5py
+import numpy as np
+
+from skill_envs.demos import SKILL_LABELS, record_demo
+from skill_envs.registration import low_level_id
+from skill_envs.tasks import TASKS
+
+
+@dataclass
+class ShowConfig:
+    """Which demos to show and how."""
+
+    robot: str = "Sawyer"
+    data: str | None = None
+    """Corpus to replay demos from (None: record ``demos`` new ones, one per task in turn)."""
+    out: str = "runs/demos/sawyer"
+    """Output folder for ``contact_sheet.png`` and ``label_timelines.png``."""
+    demos: int = 3
+    frames: int = 5
+    """Frames per demo, evenly spaced over the episode."""
+    width: int = 240
+    height: int = 180
+    camera: str = "frontview"
+
+
+@dataclass
+class ShownDemo:
+    env_id: str
+    seed: int
+    actions: np.ndarray
+    labels: np.ndarray
+    states: np.ndarray | None  # stored skill states to check the replay against (None: freshly recorded)
+
+
+def load_demos(config: ShowConfig) -> list[ShownDemo]:
+    """The first ``config.demos`` demos of the corpus, or freshly recorded ones."""
+    if config.data is None:
+        shown = []
+        for i in range(config.demos):
+            demo = record_demo(low_level_id(list(TASKS)[i % len(TASKS)], config.robot), seed=i)
+            shown.append(ShownDemo(demo.env_id, demo.seed, demo.actions, demo.labels, demo.skill_states))
+        return shown
+    if not os.path.exists(config.data):
+        raise FileNotFoundError(f"corpus {config.data} not found; collect it with `skill-bench collect`")
+    with h5py.File(config.data, "r") as handle:
+        robot = str(handle.attrs.get("robot", ""))
+        if robot != config.robot:
+            raise ValueError(f"{config.data} holds {robot!r} demos, not {config.robot!r}; pass --robot {robot}")
+        total = int(handle["data"].attrs["total"])
+        shown = []
+        for i in range(min(config.demos, total)):
+            group = handle[f"data/demo_{i}"]
+            shown.append(ShownDemo(str(group.attrs["env_id"]), int(group.attrs["seed"]), group["actions"][()],
+                                   group["labels"][()], group["states"][()]))
+        return shown
+
+
+def replay(demo: ShownDemo, config: ShowConfig) -> tuple[list[np.ndarray], list[int]]:
+    """Frames at evenly spaced steps (with the step indices); checks the replay against the stored states."""
+    env = gym.make(demo.env_id, render_mode="rgb_array", width=config.width, height=config.height,
+                   camera_name=config.camera)
+    unwrapped = env.unwrapped
+    env.reset(seed=demo.seed)
+    steps = len(demo.actions)
+    wanted = set(np.linspace(0, steps, config.frames).round().astype(int).tolist())
+    frames, at = [], []
+    states = [unwrapped.robot.skill_state(unwrapped.data)]
+    for t in range(steps + 1):
+        if t in wanted:
+            frames.append(env.render())
+            at.append(t)
+        if t < steps:
+            env.step(demo.actions[t])
+            states.append(unwrapped.robot.skill_state(unwrapped.data))
+    env.close()
+    if demo.states is not None and not np.array_equal(np.asarray(states), demo.states[: len(states)]):
+        raise RuntimeError(f"replaying {demo.env_id} seed {demo.seed} did not reproduce the stored skill states")
+    return frames, at
+
+
+def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None:
+    """Rows: demos; columns: frames; the active skill label in each frame's corner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(demos), config.frames, figsize=(2.4 * config.frames, 1.9 * len(demos)),
+                             squeeze=False)
+    for row, demo in enumerate(demos):
+        frames, at = replay(demo, config)
+        for col, ax in enumerate(axes[row]):
+            ax.axis("off")
+            if col >= len(frames):
+                continue
+            ax.imshow(frames[col])
+            label = SKILL_LABELS[int(demo.labels[min(at[col], len(demo.labels) - 1)])]
+            ax.text(4, 14, f"t={at[col]} {label}", color="white", fontsize=8,
+                    bbox={"facecolor": "black", "alpha": 0.6, "pad": 1})
+            if col == 0:
+                ax.set_title(f"{demo.env_id.split('/')[-1]} seed {demo.seed}", fontsize=8, loc="left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def label_timelines(demos: list[ShownDemo], path: str) -> None:
+    """One horizontal bar per demo, coloured by the ground-truth skill label at each step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    cmap = ListedColormap(plt.get_cmap("tab10").colors[: len(SKILL_LABELS)])
+    width = max(len(d.labels) for d in demos)
+    grid = np.full((len(demos), width), np.nan)
+    for row, demo in enumerate(demos):
+        grid[row, : len(demo.labels)] = demo.labels
+    fig, ax = plt.subplots(figsize=(8, 1.0 + 0.4 * len(demos)))
+    ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(SKILL_LABELS) - 0.5, interpolation="nearest")
+    ax.set_yticks(range(len(demos)), [f"{d.env_id.split('/')[-1]} s{d.seed}" for d in demos], fontsize=7)
+    ax.set_xlabel("control step (20 Hz)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
+    ax.legend(handles, SKILL_LABELS, ncol=len(SKILL_LABELS), fontsize=7, loc="upper center",
+              bbox_to_anchor=(0.5, -0.25), bbox_transform=ax.transAxes)
+    fig.savefig(path, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
+    plt.close(fig)
+
+
+def show(config: ShowConfig) -> dict[str, str]:
+    """Write both pictures; returns their paths."""
+    demos = load_demos(config)
+    os.makedirs(config.out, exist_ok=True)
+    paths = {"contact_sheet": os.path.join(config.out, "contact_sheet.png"),
+             "label_timelines": os.path.join(config.out, "label_timelines.png")}
+    contact_sheet(demos, config, paths["contact_sheet"])
+    label_timelines(demos, paths["label_timelines"])
+    return paths
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    defaults = ShowConfig()
+    parser.add_argument("--robot", default=defaults.robot)
+    parser.add_argument("--data", default=None, help="corpus to replay (default: record new demos)")
+    parser.add_argument("--out", default=None, help="output folder (default: runs/demos/<robot>)")
+    parser.add_argument("--demos", type=int, default=defaults.demos)
+    parser.add_argument("--frames", type=int, default=defaults.frames)
+    parser.add_argument("--width", type=int, default=defaults.width)
+    parser.add_argument("--height", type=int, default=defaults.height)
+
+
+def config_from_args(args: argparse.Namespace) -> ShowConfig:
+    return ShowConfig(robot=args.robot, data=args.data, out=args.out or f"runs/demos/{args.robot.lower()}",
+                      demos=args.demos, frames=args.frames, width=args.width, height=args.height)
