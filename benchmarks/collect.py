@@ -45,6 +45,10 @@ class CollectConfig:
     """Demos committed per atomic write."""
     valid_every: int = 10
     """Every ``valid_every``-th demo goes to the ``valid`` split, the others to ``train``."""
+    vary: bool = True
+    """Draw the expert's speeds, heights and arm posture per demo (seeded by the demo's seed)."""
+    action_noise: float = 0.05
+    """Gaussian noise added to the joint part of each expert action (seeded by the demo's seed)."""
 
 
 def demo_plan(config: CollectConfig, index: int) -> tuple[str, int]:
@@ -55,12 +59,12 @@ def demo_plan(config: CollectConfig, index: int) -> tuple[str, int]:
 _ENVS: dict[str, gym.Env] = {}
 
 
-def _record(job: tuple[str, int]) -> Demo:
+def _record(job: tuple[str, int, bool, float]) -> Demo:
     """Worker body: one demo, reusing this process's env of that id."""
-    env_id, seed = job
+    env_id, seed, vary, action_noise = job
     if env_id not in _ENVS:
         _ENVS[env_id] = gym.make(env_id)
-    return record_demo(env_id, seed, _ENVS[env_id])
+    return record_demo(env_id, seed, _ENVS[env_id], vary=vary, action_noise=action_noise)
 
 
 def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
@@ -83,6 +87,11 @@ def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
     )
 
 
+def _recipe(config: CollectConfig) -> dict:
+    """What, besides the seed, decides the demos: a resumed collection must use the same."""
+    return {"tasks": list(config.tasks), "vary": config.vary, "action_noise": config.action_noise}
+
+
 def collect(config: CollectConfig) -> dict:
     """Collect (or finish collecting) the corpus; returns a summary with the success rate per task."""
     get_robot_spec(config.robot)  # a clear error for an unknown robot
@@ -92,21 +101,22 @@ def collect(config: CollectConfig) -> dict:
     done = existing_demo_count(config.out)
     if done:
         info = corpus_info(config.out)
-        if info.seed != config.seed or info.env_args.get("tasks") != list(config.tasks):
+        wanted = _recipe(config)
+        stored = {key: info.env_args.get(key) for key in wanted}
+        if info.seed != config.seed or stored != wanted:
             raise DatasetError(
-                f"{config.out} was collected with seed {info.seed} and tasks {info.env_args.get('tasks')}; "
-                f"this run asks for seed {config.seed} and tasks {list(config.tasks)}: pass the same config "
-                "to resume, or a new --out"
+                f"{config.out} was collected with seed {info.seed} and {stored}; this run asks for seed "
+                f"{config.seed} and {wanted}: pass the same config to resume, or a new --out"
             )
     writer = CorpusWriter(
         config.out,
         robot=config.robot,
-        env_args={"env_ids": [low_level_id(t, config.robot) for t in config.tasks], "tasks": list(config.tasks)},
+        env_args={"env_ids": [low_level_id(t, config.robot) for t in config.tasks], **_recipe(config)},
         label_names=SKILL_LABELS,
         seed=config.seed,
         attrs={"collect_config": str(asdict(config))},
     )
-    jobs = [demo_plan(config, i) for i in range(done, config.demos)]
+    jobs = [(*demo_plan(config, i), config.vary, config.action_noise) for i in range(done, config.demos)]
     workers = config.workers or os.cpu_count() or 1
     with multiprocessing.get_context("spawn").Pool(workers) as pool, tqdm(
         total=config.demos, initial=done, desc=f"collect {config.robot}", unit="demo"
@@ -153,9 +163,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=list(defaults.tasks), choices=list(TASKS))
     parser.add_argument("--workers", type=int, default=defaults.workers, help="worker processes (0: one per core)")
     parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit")
+    parser.add_argument("--no-vary", action="store_true",
+                        help="nominal expert: the same speeds and posture in every demo")
+    parser.add_argument("--action-noise", type=float, default=defaults.action_noise)
 
 
 def config_from_args(args: argparse.Namespace) -> CollectConfig:
     out = args.out or f"data/{args.robot.lower()}.hdf5"
     return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tuple(args.tasks),
-                         workers=args.workers, chunk=args.chunk)
+                         workers=args.workers, chunk=args.chunk, vary=not args.no_vary,
+                         action_noise=args.action_noise)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from skill_envs.expert import ScriptedExpert
+from skill_envs.expert import ScriptedExpert, varied_config
 
 SKILL_LABELS: tuple[str, ...] = ("reach", "descend", "push", "lift", "retreat", "rest")
 """Label vocabulary: index ``i`` in a demo's ``labels`` is the skill ``SKILL_LABELS[i]``."""
@@ -37,17 +37,27 @@ class Demo:
         return self.env_id.split("/")[-1].split("-")[0]
 
 
-def record_demo(env_id: str, seed: int, env: gym.Env | None = None) -> Demo:
-    """Run the expert for one episode of ``env_id`` reset with ``seed`` and record it."""
+def record_demo(
+    env_id: str, seed: int, env: gym.Env | None = None, *, vary: bool = False, action_noise: float = 0.0
+) -> Demo:
+    """Run the expert for one episode of ``env_id`` reset with ``seed`` and record it.
+
+    ``vary`` draws the expert's speeds, heights and arm posture (:func:`varied_config`) and
+    ``action_noise`` adds Gaussian noise of that scale to the joint part of each action, both from a
+    generator seeded with ``seed``: the demo stays a function of its seed.
+    """
     env = env if env is not None else gym.make(env_id)
     unwrapped = env.unwrapped
     obs, info = env.reset(seed=seed)
-    expert = ScriptedExpert(env)
+    rng = np.random.default_rng([seed, 0x5EED])
+    expert = ScriptedExpert(env, varied_config(rng) if vary else None)
     states = [unwrapped.robot.skill_state(unwrapped.data)]
     observations = [obs["observation"]]
     actions, rewards, labels = [], [], []
     while True:
         action = expert.act(obs)
+        if action_noise:
+            action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
         labels.append(SKILL_LABELS.index(expert.skill))
         obs, reward, terminated, truncated, info = env.step(action)
         actions.append(action)

@@ -70,6 +70,9 @@ class ExpertConfig:
     """Rise of the push height per step while the block is pressed down."""
     max_raise: float = 0.012
     """Largest such rise above ``push_height``."""
+    posture_offset: tuple[float, ...] | None = None
+    """Offset (rad, 7 values) of the null-space posture target from the home pose: another arm posture
+    for the same end-effector path (the arm is redundant)."""
     posture_gain: float = 0.1
     """Null-space pull toward the home pose, per step (fraction of the joint-space gap)."""
     clearance: float = 0.08
@@ -81,6 +84,29 @@ class ExpertConfig:
     torso it is mounted on) are ignored by the clearance term."""
 
 
+def varied_config(rng: np.random.Generator, spread: float = 0.2, posture_spread: float = 0.08) -> ExpertConfig:
+    """An :class:`ExpertConfig` with travel speed and hover height scaled by up to ``1 ± spread``, a
+    pushing speed by ``1 - spread`` to 1 and a standoff by 1 to ``1 + spread`` (faster pushes lose the
+    block more often), and a null-space posture offset of up to ``posture_spread`` rad per joint, all
+    drawn from ``rng``.
+
+    Demos of one task then differ in speed, approach and arm posture (the corpus needs directed but
+    varied demonstrations).
+    """
+    base = ExpertConfig()
+
+    def scaled(value: float) -> float:
+        return float(value * rng.uniform(1.0 - spread, 1.0 + spread))
+
+    return ExpertConfig(
+        max_speed=scaled(base.max_speed),
+        push_speed=float(base.push_speed * rng.uniform(1.0 - spread, 1.0)),
+        hover_height=scaled(base.hover_height),
+        standoff=float(base.standoff * rng.uniform(1.0, 1.0 + spread)),
+        posture_offset=tuple(rng.uniform(-posture_spread, posture_spread, 7).tolist()),
+    )
+
+
 class ScriptedExpert:
     """Solves the low-level env it is given (any robot); ``skill`` names the primitive being executed."""
 
@@ -89,6 +115,8 @@ class ScriptedExpert:
         self.config = config or ExpertConfig()
         self.task = self.env.task.name
         self.skill = "reach"
+        offset = self.config.posture_offset
+        self._posture = self.env.robot.spec.home + (0.0 if offset is None else np.asarray(offset))
 
         self._quat: np.ndarray | None = None
         self._best_dist = np.inf
@@ -119,7 +147,7 @@ class ScriptedExpert:
         step = error if norm <= speed else error * (speed / norm)
         waypoint = env.eef_pos() + step + env.table_origin
         q = env.robot.joint_positions(env.data)
-        posture = q + self.config.posture_gain * (env.robot.spec.home - q) + self._clearance_step()
+        posture = q + self.config.posture_gain * (self._posture - q) + self._clearance_step()
         dq = ik_delta(env.model, env.data, env.robot, waypoint, quat, posture=posture, posture_gain=1.0)
         joints = self.config.joint_gain * dq / env.action_scale
         largest = np.abs(joints).max()
