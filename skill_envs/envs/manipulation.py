@@ -262,7 +262,8 @@ class ManipulationEnv(GoalEnv):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (ACTION_DIM,):
             raise ValueError(
-                f"action has shape {action.shape}; expected ({ACTION_DIM},): 7 joint-position deltas + 1 gripper command"
+                f"action has shape {action.shape}; expected ({ACTION_DIM},): "
+                "7 joint-position deltas + 1 gripper command"
             )
         if not np.isfinite(action).all():
             raise ValueError(f"action contains NaN or inf: {action.tolist()}; pass finite values in [-1, 1]")
