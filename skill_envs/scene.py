@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import os
 from dataclasses import dataclass
 
 import mujoco
@@ -40,15 +39,20 @@ class BoxSpec:
     half_size: tuple[float, float, float] = (0.02, 0.02, 0.02)
 
 
-def _quiet_robosuite() -> None:
-    """robosuite warns about optional extras at import; those warnings do not concern us."""
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+def _import_robosuite_quietly() -> None:
+    """Import robosuite with its import-time warnings muted (private macro file, optional robot models,
+    whole-body IK): they concern features we do not use. Warnings after the import are not muted."""
+    previous = logging.root.manager.disable
+    logging.disable(logging.WARNING)
+    try:
+        import robosuite  # noqa: F401
+    finally:
+        logging.disable(previous)
 
 
 def compose_xml(spec: RobotSpec, boxes: tuple[BoxSpec, ...]) -> str:
     """The robosuite MJCF of ``spec``'s robot on a table with ``boxes``, as one XML string."""
-    _quiet_robosuite()
+    _import_robosuite_quietly()
     import robosuite.models.robots as rs_robots
     from robosuite.models.arenas import TableArena
     from robosuite.models.bases import robot_base_factory
