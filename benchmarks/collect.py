@@ -3,7 +3,8 @@
     skill-bench collect --robot Sawyer --demos 2000 --out data/sawyer.hdf5
 
 Demo ``i`` runs task ``tasks[i % len(tasks)]`` with env seed ``seed + i``, so the corpus depends only on
-the config, not on the number of workers. Demos are committed in chunks with an atomic rename; an
+the config, not on the number of workers. A task is Reach / Push / Slide (the scripted expert in its own
+env) or a directed skill program of :data:`skill_envs.directed.ROBOT_TASKS` (default: all of the robot's). Demos are committed in chunks with an atomic rename; an
 interrupted collection resumes after the last committed chunk when run again with the same config.
 """
 
@@ -12,14 +13,15 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
 from skill_envs.data import CorpusDemo, CorpusWriter, DatasetError, Trajectory, corpus_info, existing_demo_count
-from skill_envs.demos import SKILL_LABELS, Demo, record_demo
+from skill_envs.demos import SKILL_LABELS, Demo, record_demo, record_program_demo
+from skill_envs.directed import DIRECTED_TASKS, MAX_PROGRAM_STEPS, ROBOT_TASKS
 from skill_envs.registration import low_level_id
 from skill_envs.robots import get_robot_spec
 from skill_envs.tasks import TASKS
@@ -37,8 +39,8 @@ class CollectConfig:
     """Corpus file (robomimic-layout HDF5)."""
     seed: int = 0
     """Demo ``i`` is reset with seed ``seed + i``."""
-    tasks: tuple[str, ...] = field(default_factory=lambda: tuple(TASKS))
-    """Tasks, cycled over the demos."""
+    tasks: tuple[str, ...] | None = None
+    """Tasks, cycled over the demos (None: Reach, Push, Slide and the robot's directed tasks)."""
     workers: int = 0
     """Worker processes (0: one per core)."""
     chunk: int = 50
@@ -51,20 +53,35 @@ class CollectConfig:
     """Gaussian noise added to the joint part of each expert action (seeded by the demo's seed)."""
 
 
+def robot_tasks(robot: str) -> tuple[str, ...]:
+    """Default task list of ``robot``: the three benchmark tasks, then its directed skill programs."""
+    return (*TASKS, *ROBOT_TASKS[robot])
+
+
 def demo_plan(config: CollectConfig, index: int) -> tuple[str, int]:
-    """The env id and seed of demo ``index``."""
-    return low_level_id(config.tasks[index % len(config.tasks)], config.robot), config.seed + index
+    """The task and env seed of demo ``index``."""
+    return config.tasks[index % len(config.tasks)], config.seed + index
 
 
-_ENVS: dict[str, gym.Env] = {}
+_ENVS: dict[tuple[str, int | None], gym.Env] = {}
 
 
-def _record(job: tuple[str, int, bool, float]) -> Demo:
-    """Worker body: one demo, reusing this process's env of that id."""
-    env_id, seed, vary, action_noise = job
-    if env_id not in _ENVS:
-        _ENVS[env_id] = gym.make(env_id)
-    return record_demo(env_id, seed, _ENVS[env_id], vary=vary, action_noise=action_noise)
+def _env(env_id: str, max_episode_steps: int | None = None) -> gym.Env:
+    """This worker process's env of ``env_id`` with that time limit (made once)."""
+    key = (env_id, max_episode_steps)
+    if key not in _ENVS:
+        _ENVS[key] = gym.make(env_id, max_episode_steps=max_episode_steps)
+    return _ENVS[key]
+
+
+def _record(job: tuple[str, str, int, bool, float]) -> Demo:
+    """Worker body: one demo of ``task`` (benchmark task or directed program)."""
+    robot, task, seed, vary, action_noise = job
+    if task in TASKS:
+        env_id = low_level_id(task, robot)
+        return record_demo(env_id, seed, _env(env_id), vary=vary, action_noise=action_noise)
+    env = _env(DIRECTED_TASKS[task].env_id(robot), MAX_PROGRAM_STEPS)
+    return record_program_demo(task, robot, seed, env, vary=vary, action_noise=action_noise)
 
 
 def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
@@ -87,6 +104,10 @@ def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
     )
 
 
+def _scene_id(task: str, robot: str) -> str:
+    return low_level_id(task, robot) if task in TASKS else DIRECTED_TASKS[task].env_id(robot)
+
+
 def _recipe(config: CollectConfig) -> dict:
     """What, besides the seed, decides the demos: a resumed collection must use the same."""
     return {"tasks": list(config.tasks), "vary": config.vary, "action_noise": config.action_noise}
@@ -95,6 +116,10 @@ def _recipe(config: CollectConfig) -> dict:
 def collect(config: CollectConfig) -> dict:
     """Collect (or finish collecting) the corpus; returns a summary with the success rate per task."""
     get_robot_spec(config.robot)  # a clear error for an unknown robot
+    config.tasks = tuple(config.tasks or robot_tasks(config.robot))
+    unknown = [t for t in config.tasks if t not in TASKS and t not in DIRECTED_TASKS]
+    if unknown:
+        raise ValueError(f"unknown tasks {unknown}; known: {sorted(TASKS) + sorted(DIRECTED_TASKS)}")
     if config.demos < 1 or config.chunk < 1:
         raise ValueError(f"demos={config.demos}, chunk={config.chunk}; both must be >= 1")
     os.makedirs(os.path.dirname(os.path.abspath(config.out)), exist_ok=True)
@@ -111,12 +136,12 @@ def collect(config: CollectConfig) -> dict:
     writer = CorpusWriter(
         config.out,
         robot=config.robot,
-        env_args={"env_ids": [low_level_id(t, config.robot) for t in config.tasks], **_recipe(config)},
+        env_args={"env_ids": [_scene_id(t, config.robot) for t in config.tasks], **_recipe(config)},
         label_names=SKILL_LABELS,
         seed=config.seed,
         attrs={"collect_config": str(asdict(config))},
     )
-    jobs = [(*demo_plan(config, i), config.vary, config.action_noise) for i in range(done, config.demos)]
+    jobs = [(config.robot, *demo_plan(config, i), config.vary, config.action_noise) for i in range(done, config.demos)]
     workers = config.workers or os.cpu_count() or 1
     with multiprocessing.get_context("spawn").Pool(workers) as pool, tqdm(
         total=config.demos, initial=done, desc=f"collect {config.robot}", unit="demo"
@@ -160,7 +185,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--demos", type=int, default=defaults.demos)
     parser.add_argument("--out", default=None, help="corpus file (default: data/<robot>.hdf5)")
     parser.add_argument("--seed", type=int, default=defaults.seed)
-    parser.add_argument("--tasks", nargs="+", default=list(defaults.tasks), choices=list(TASKS))
+    parser.add_argument("--tasks", nargs="+", default=None, choices=[*TASKS, *DIRECTED_TASKS],
+                        help="tasks to cycle over (default: Reach, Push, Slide and the robot's directed tasks)")
     parser.add_argument("--workers", type=int, default=defaults.workers, help="worker processes (0: one per core)")
     parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit")
     parser.add_argument("--no-vary", action="store_true",
@@ -170,6 +196,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> CollectConfig:
     out = args.out or f"data/{args.robot.lower()}.hdf5"
-    return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tuple(args.tasks),
+    tasks = tuple(args.tasks) if args.tasks else None
+    return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tasks,
                          workers=args.workers, chunk=args.chunk, vary=not args.no_vary,
                          action_noise=args.action_noise)

@@ -53,7 +53,7 @@ def load_demos(config: ShowConfig) -> list[ShownDemo]:
     if config.data is None:
         shown = []
         for i in range(config.demos):
-            demo = record_demo(low_level_id(list(TASKS)[i % len(TASKS)], config.robot), seed=i)
+            demo = record_demo(low_level_id(list(TASKS)[i % len(TASKS)], config.robot), seed=i)  # Reach/Push/Slide
             shown.append(ShownDemo(demo.env_id, demo.seed, demo.actions, demo.labels, demo.skill_states))
         return shown
     if not os.path.exists(config.data):
@@ -74,7 +74,7 @@ def load_demos(config: ShowConfig) -> list[ShownDemo]:
 def replay(demo: ShownDemo, config: ShowConfig) -> tuple[list[np.ndarray], list[int]]:
     """Frames at evenly spaced steps (with the step indices); checks the replay against the stored states."""
     env = gym.make(demo.env_id, render_mode="rgb_array", width=config.width, height=config.height,
-                   camera_name=config.camera)
+                   camera_name=config.camera, max_episode_steps=len(demo.actions) + 1)
     unwrapped = env.unwrapped
     env.reset(seed=demo.seed)
     steps = len(demo.actions)
@@ -128,7 +128,7 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    cmap = ListedColormap(plt.get_cmap("tab10").colors[: len(SKILL_LABELS)])
+    cmap = ListedColormap(plt.get_cmap("tab20").colors[: len(SKILL_LABELS)])
     width = max(len(d.labels) for d in demos)
     grid = np.full((len(demos), width), np.nan)
     for row, demo in enumerate(demos):
@@ -138,7 +138,7 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
     ax.set_yticks(range(len(demos)), [f"{d.env_id.split('/')[-1]} s{d.seed}" for d in demos], fontsize=7)
     ax.set_xlabel("control step (20 Hz)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
-    ax.legend(handles, SKILL_LABELS, ncol=len(SKILL_LABELS), fontsize=7, loc="upper center",
+    ax.legend(handles, SKILL_LABELS, ncol=min(len(SKILL_LABELS), 7), fontsize=7, loc="upper center",
               bbox_to_anchor=(0.5, -0.25), bbox_transform=ax.transAxes)
     fig.savefig(path, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
     plt.close(fig)

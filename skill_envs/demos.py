@@ -12,9 +12,14 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from skill_envs.directed import DIRECTED_TASKS, MAX_PROGRAM_STEPS, ProgramRunner, Trace, observe
 from skill_envs.expert import ScriptedExpert, varied_config
 
-SKILL_LABELS: tuple[str, ...] = ("reach", "descend", "push", "lift", "retreat", "rest")
+SKILL_LABELS: tuple[str, ...] = (
+    "reach", "descend", "push", "lift", "retreat", "rest",
+    # directed-task repertoire (skill_envs.repertoire), appended: indices above stay valid
+    "grasp", "place", "push_left", "push_right", "push_forward", "slide", "rotate_wrist", "return_to_rest",
+)
 """Label vocabulary: index ``i`` in a demo's ``labels`` is the skill ``SKILL_LABELS[i]``."""
 
 
@@ -31,9 +36,12 @@ class Demo:
     dones: np.ndarray  # (T,): 1 at the last step
     labels: np.ndarray  # (T,): index into SKILL_LABELS of the skill that chose each action
     success: bool
+    task_name: str | None = None  # directed task (record_program_demo); None: the env id's task
 
     @property
     def task(self) -> str:
+        if self.task_name is not None:
+            return self.task_name
         return self.env_id.split("/")[-1].split("-")[0]
 
 
@@ -79,3 +87,83 @@ def record_demo(
         labels=np.asarray(labels, dtype=np.int16),
         success=bool(info["is_success"]),
     )
+
+
+def record_program_demo(
+    task_name: str,
+    robot: str,
+    seed: int,
+    env: gym.Env | None = None,
+    *,
+    vary: bool = False,
+    action_noise: float = 0.0,
+) -> Demo:
+    """Run the directed task ``task_name`` (:data:`skill_envs.directed.DIRECTED_TASKS`) on ``robot`` for one
+    episode of its scene env reset with ``seed`` and record it as :func:`record_demo` does.
+
+    The episode ends when the program's last skill finishes (or the env truncates: pass an ``env``
+    whose time limit is at least :data:`~skill_envs.directed.MAX_PROGRAM_STEPS`, or none). ``success`` is
+    the program's own test; ``Demo.task`` is ``task_name``. ``vary`` draws the motion backend's arm
+    posture (:func:`varied_config`) and the program's free choices (e.g. the wrist's turning sense), and
+    ``action_noise`` adds Gaussian noise to the joint part of each action, both from a generator seeded
+    with ``seed``.
+    """
+    if task_name not in DIRECTED_TASKS:
+        raise KeyError(f"unknown directed task {task_name!r}; known: {sorted(DIRECTED_TASKS)}")
+    task = DIRECTED_TASKS[task_name]
+    env_id = task.env_id(robot)
+    env = env if env is not None else gym.make(env_id, max_episode_steps=MAX_PROGRAM_STEPS)
+    unwrapped = env.unwrapped
+    scene_task = env_id.split("/")[-1].split("-")[0]
+    if unwrapped.robot.name != robot or unwrapped.task.name != scene_task:
+        raise ValueError(
+            f"{task_name} on {robot} runs in {env_id}; the env given is {unwrapped.task.name} on {unwrapped.robot.name}"
+        )
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng([seed, 0x5EED])
+    runner = ProgramRunner(task, env, varied_config(rng) if vary else None, rng if vary else None)
+    states = [unwrapped.robot.skill_state(unwrapped.data)]
+    observations = [obs["observation"]]
+    traced = [observe(unwrapped)]
+    actions, rewards, labels = [], [], []
+    while True:
+        action = runner.act(obs)
+        if action is None:
+            break
+        if action_noise:
+            action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
+        labels.append(SKILL_LABELS.index(runner.skill))
+        obs, reward, terminated, truncated, info = env.step(action)
+        actions.append(action)
+        rewards.append(reward)
+        states.append(unwrapped.robot.skill_state(unwrapped.data))
+        observations.append(obs["observation"])
+        traced.append(observe(unwrapped))
+        if terminated or truncated:
+            break
+    dones = np.zeros(len(actions), dtype=np.int8)
+    if len(actions):
+        dones[-1] = 1
+    eef, objects, yaw, gap = (np.asarray(column) for column in zip(*traced))
+    trace = Trace(eef=eef, objects=objects, yaw=yaw, home_gap=gap, skills=[SKILL_LABELS[i] for i in labels])
+    return Demo(
+        env_id=env_id,
+        seed=seed,
+        skill_states=np.asarray(states),
+        actions=np.asarray(actions, dtype=np.float64).reshape(len(actions), -1),
+        observations=np.asarray(observations),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        dones=dones,
+        labels=np.asarray(labels, dtype=np.int16),
+        success=bool(task.success(trace)) and "physics_error" not in info,
+        task_name=task_name,
+    )
+
+
+def segment_lengths(labels: np.ndarray) -> list[int]:
+    """Lengths of the runs of equal consecutive labels (one per skill segment)."""
+    labels = np.asarray(labels)
+    if labels.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(labels)) + 1
+    return np.diff(np.concatenate([[0], cuts, [labels.size]])).tolist()

@@ -4,7 +4,7 @@ import h5py
 import numpy as np
 import pytest
 
-from benchmarks.collect import CollectConfig, collect
+from benchmarks.collect import CollectConfig, collect, robot_tasks
 from skill_envs.data import DatasetError, read_corpus
 from skill_envs.demos import SKILL_LABELS
 
@@ -18,7 +18,7 @@ def _states(path):
 def test_collection_is_resumable_and_independent_of_workers(tmp_path):
     whole = CollectConfig(robot="BaxterLeft", demos=6, out=str(tmp_path / "whole.hdf5"), workers=2, chunk=4)
     summary = collect(whole)
-    assert summary["demos"] == 6 and set(summary["success_rate"]) == {"Reach", "Push", "Slide"}
+    assert summary["demos"] == 6 and set(summary["success_rate"]) == set(robot_tasks("BaxterLeft")[:6])
 
     part = CollectConfig(robot="BaxterLeft", demos=4, out=str(tmp_path / "resumed.hdf5"), workers=1, chunk=3)
     collect(part)  # as if interrupted after 4 committed demos
@@ -33,7 +33,7 @@ def test_corpus_content(tmp_path):
     config = CollectConfig(robot="Sawyer", demos=3, out=str(tmp_path / "sawyer.hdf5"), workers=1)
     collect(config)
     result = read_corpus(config.out)
-    assert [t.task for t in result.trajectories] == ["Reach", "Push", "Slide"]
+    assert [t.task for t in result.trajectories] == ["Reach", "Push", "Slide"]  # robot_tasks starts with them
     for traj in result.trajectories:
         assert traj.skill_states.shape[1] == 8 and traj.robot == "Sawyer"
         assert traj.labels is not None and set(np.unique(traj.labels)) <= set(range(len(SKILL_LABELS)))
@@ -66,3 +66,15 @@ def test_show_demos_replays_the_corpus_exactly(tmp_path):
             assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="BaxterRight"):
         show(ShowConfig(robot="Sawyer", data=config.out, out=str(tmp_path / "x")))
+
+
+def test_directed_programs_are_collected_and_replayed(tmp_path):
+    from benchmarks.show_demos import ShowConfig, show
+
+    task = robot_tasks("Sawyer")[3]  # the first directed skill program
+    config = CollectConfig(robot="Sawyer", demos=1, out=str(tmp_path / "p.hdf5"), workers=1, tasks=(task,))
+    collect(config)
+    (traj,) = read_corpus(config.out).trajectories
+    assert traj.task == task and len(np.unique(traj.labels)) >= 2
+    show(ShowConfig(robot="Sawyer", data=config.out, out=str(tmp_path / "show"), demos=1, frames=2,
+                    width=48, height=32))  # the replay must reproduce the stored states
