@@ -46,6 +46,11 @@ class ShownDemo:
     actions: np.ndarray
     labels: np.ndarray
     states: np.ndarray | None  # stored skill states to check the replay against (None: freshly recorded)
+    task: str = ""
+
+    @property
+    def title(self) -> str:
+        return f"{self.task or self.env_id.split('/')[-1]} seed {self.seed}"
 
 
 def load_demos(config: ShowConfig) -> list[ShownDemo]:
@@ -67,7 +72,7 @@ def load_demos(config: ShowConfig) -> list[ShownDemo]:
         for i in range(min(config.demos, total)):
             group = handle[f"data/demo_{i}"]
             shown.append(ShownDemo(str(group.attrs["env_id"]), int(group.attrs["seed"]), group["actions"][()],
-                                   group["labels"][()], group["states"][()]))
+                                   group["labels"][()], group["states"][()], str(group.attrs["task"])))
         return shown
 
 
@@ -114,7 +119,7 @@ def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None
             ax.text(4, 14, f"t={at[col]} {label}", color="white", fontsize=8,
                     bbox={"facecolor": "black", "alpha": 0.6, "pad": 1})
             if col == 0:
-                ax.set_title(f"{demo.env_id.split('/')[-1]} seed {demo.seed}", fontsize=8, loc="left")
+                ax.set_title(demo.title, fontsize=8, loc="left")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -135,7 +140,7 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
         grid[row, : len(demo.labels)] = demo.labels
     fig, ax = plt.subplots(figsize=(8, 1.0 + 0.4 * len(demos)))
     ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(SKILL_LABELS) - 0.5, interpolation="nearest")
-    ax.set_yticks(range(len(demos)), [f"{d.env_id.split('/')[-1]} s{d.seed}" for d in demos], fontsize=7)
+    ax.set_yticks(range(len(demos)), [d.title for d in demos], fontsize=7)
     ax.set_xlabel("control step (20 Hz)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
     ax.legend(handles, SKILL_LABELS, ncol=min(len(SKILL_LABELS), 7), fontsize=7, loc="upper center",
