@@ -45,6 +45,66 @@ class Demo:
         return self.env_id.split("/")[-1].split("-")[0]
 
 
+@dataclass
+class _Rollout:
+    """What one recorded episode collects, step by step."""
+
+    states: list
+    observations: list
+    actions: list
+    rewards: list
+    labels: list
+    info: dict
+
+
+def _roll_out(env: gym.Env, obs: dict, policy, rng: np.random.Generator, action_noise: float, on_step=None) -> _Rollout:
+    """Step ``env`` with ``policy()`` -> ``(action or None, skill name)`` until it ends or the policy stops.
+
+    ``action_noise`` adds seeded Gaussian noise to the joint part of each action; ``on_step()`` runs
+    after every step (and once before the first), e.g. to trace the state for a success test.
+    """
+    unwrapped = env.unwrapped
+    out = _Rollout([unwrapped.robot.skill_state(unwrapped.data)], [obs["observation"]], [], [], [], {})
+    if on_step:
+        on_step()
+    while True:
+        action, skill = policy(obs)
+        if action is None:
+            break
+        if action_noise:
+            action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
+        out.labels.append(SKILL_LABELS.index(skill))
+        obs, reward, terminated, truncated, out.info = env.step(action)
+        out.actions.append(action)
+        out.rewards.append(reward)
+        out.states.append(unwrapped.robot.skill_state(unwrapped.data))
+        out.observations.append(obs["observation"])
+        if on_step:
+            on_step()
+        if terminated or truncated:
+            break
+    return out
+
+
+def _demo(env_id: str, seed: int, rollout: _Rollout, success: bool, task_name: str | None = None) -> Demo:
+    steps = len(rollout.actions)
+    dones = np.zeros(steps, dtype=np.int8)
+    dones[-1:] = 1
+    return Demo(
+        env_id=env_id,
+        seed=seed,
+        skill_states=np.asarray(rollout.states),
+        # float64, exactly what was stepped: replaying the actions reproduces the demo
+        actions=np.asarray(rollout.actions, dtype=np.float64).reshape(steps, -1),
+        observations=np.asarray(rollout.observations),
+        rewards=np.asarray(rollout.rewards, dtype=np.float64),
+        dones=dones,
+        labels=np.asarray(rollout.labels, dtype=np.int16),
+        success=success,
+        task_name=task_name,
+    )
+
+
 def record_demo(
     env_id: str, seed: int, env: gym.Env | None = None, *, vary: bool = False, action_noise: float = 0.0
 ) -> Demo:
@@ -59,34 +119,13 @@ def record_demo(
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng([seed, 0x5EED])
     expert = ScriptedExpert(env, varied_config(rng) if vary else None)
-    states = [unwrapped.robot.skill_state(unwrapped.data)]
-    observations = [obs["observation"]]
-    actions, rewards, labels = [], [], []
-    while True:
+
+    def policy(obs):
         action = expert.act(obs)
-        if action_noise:
-            action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
-        labels.append(SKILL_LABELS.index(expert.skill))
-        obs, reward, terminated, truncated, info = env.step(action)
-        actions.append(action)
-        rewards.append(reward)
-        states.append(unwrapped.robot.skill_state(unwrapped.data))
-        observations.append(obs["observation"])
-        if terminated or truncated:
-            break
-    dones = np.zeros(len(actions), dtype=np.int8)
-    dones[-1] = 1
-    return Demo(
-        env_id=env_id,
-        seed=seed,
-        skill_states=np.asarray(states),
-        actions=np.asarray(actions, dtype=np.float64),  # exactly what was stepped: replays reproduce the demo
-        observations=np.asarray(observations),
-        rewards=np.asarray(rewards),
-        dones=dones,
-        labels=np.asarray(labels, dtype=np.int16),
-        success=bool(info["is_success"]),
-    )
+        return action, expert.skill
+
+    rollout = _roll_out(env, obs, policy, rng, action_noise)
+    return _demo(env_id, seed, rollout, bool(rollout.info.get("is_success", False)))
 
 
 def record_program_demo(
@@ -122,42 +161,13 @@ def record_program_demo(
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng([seed, 0x5EED])
     runner = ProgramRunner(task, env, varied_config(rng) if vary else None, rng if vary else None)
-    states = [unwrapped.robot.skill_state(unwrapped.data)]
-    observations = [obs["observation"]]
-    traced = [observe(unwrapped)]
-    actions, rewards, labels = [], [], []
-    while True:
-        action = runner.act(obs)
-        if action is None:
-            break
-        if action_noise:
-            action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
-        labels.append(SKILL_LABELS.index(runner.skill))
-        obs, reward, terminated, truncated, info = env.step(action)
-        actions.append(action)
-        rewards.append(reward)
-        states.append(unwrapped.robot.skill_state(unwrapped.data))
-        observations.append(obs["observation"])
-        traced.append(observe(unwrapped))
-        if terminated or truncated:
-            break
-    dones = np.zeros(len(actions), dtype=np.int8)
-    if len(actions):
-        dones[-1] = 1
+    traced = []
+    rollout = _roll_out(env, obs, lambda obs: (runner.act(obs), runner.skill), rng, action_noise,
+                        on_step=lambda: traced.append(observe(unwrapped)))
     eef, objects, yaw, gap = (np.asarray(column) for column in zip(*traced))
-    trace = Trace(eef=eef, objects=objects, yaw=yaw, home_gap=gap, skills=[SKILL_LABELS[i] for i in labels])
-    return Demo(
-        env_id=env_id,
-        seed=seed,
-        skill_states=np.asarray(states),
-        actions=np.asarray(actions, dtype=np.float64).reshape(len(actions), -1),
-        observations=np.asarray(observations),
-        rewards=np.asarray(rewards, dtype=np.float64),
-        dones=dones,
-        labels=np.asarray(labels, dtype=np.int16),
-        success=bool(task.success(trace)) and "physics_error" not in info,
-        task_name=task_name,
-    )
+    trace = Trace(eef=eef, objects=objects, yaw=yaw, home_gap=gap, skills=[SKILL_LABELS[i] for i in rollout.labels])
+    success = bool(task.success(trace)) and "physics_error" not in rollout.info
+    return _demo(env_id, seed, rollout, success, task_name)
 
 
 def segment_lengths(labels: np.ndarray) -> list[int]:
