@@ -119,6 +119,7 @@ class ScriptedExpert:
         self._posture = self.env.robot.spec.home + (0.0 if offset is None else np.asarray(offset))
 
         self._quat: np.ndarray | None = None
+        self._retreat_at: np.ndarray | None = None
         self._best_dist = np.inf
         self._stall = 0
         self._clearance_pairs = self._body_geom_pairs()
@@ -127,6 +128,7 @@ class ScriptedExpert:
         """Start a new episode (call after ``env.reset``)."""
         self.skill = "reach"
         self._quat = None
+        self._retreat_at = None
         self._best_dist = np.inf
         self._stall = 0
 
@@ -223,11 +225,12 @@ class ScriptedExpert:
             if done:
                 self.skill = "reach"
             return action
-        # retreat: rise straight up from the blocks and stay there
-        if self.skill == "retreat":
+        # retreat: rise straight up from the blocks, then rest there
+        if self._retreat_at is None:
             self._retreat_at = eef * (1, 1, 0) + (0, 0, cfg.hover_height)
+        action, reached = self._move(self._retreat_at, quat, OPEN, cfg.max_speed)
+        if reached:
             self.skill = "rest"
-        action, _ = self._move(self._retreat_at, quat, OPEN, cfg.max_speed)
         return action
 
     def _body_geom_pairs(self) -> list[tuple[int, int]]:
