@@ -1,18 +1,28 @@
 """``skill-bench``: the one console script of the benchmark harness, with one subcommand per job.
 
-Implemented: ``speed`` (environment step rates, see :mod:`benchmarks.env_speed`) and ``expert``
-(scripted-expert success rates, see :mod:`benchmarks.expert_success`). To add a subcommand,
-write an ``_add_<name>(parser)`` that declares its options and a ``_run_<name>(args, argv) -> int`` that
-does the work, and list them in :data:`SUBCOMMANDS`.
+Implemented: ``speed`` (:mod:`benchmarks.env_speed`), ``expert`` (:mod:`benchmarks.expert_success`),
+``collect`` (:mod:`benchmarks.collect`) and ``show-demos`` (:mod:`benchmarks.show_demos`). To add a subcommand,
+give its module an ``add_arguments(parser)`` that declares its options, write a
+``_run_<name>(args, argv) -> int`` here that does the work, and list both in :data:`SUBCOMMANDS`.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import shlex
 import sys
 from dataclasses import dataclass
 from typing import Callable
+
+
+def _arguments_of(module: str) -> Callable[[argparse.ArgumentParser], None]:
+    """Declares a subcommand's options with ``benchmarks.<module>.add_arguments`` (imported when called)."""
+
+    def add_arguments(parser: argparse.ArgumentParser) -> None:
+        importlib.import_module(f"benchmarks.{module}").add_arguments(parser)
+
+    return add_arguments
 
 
 class UsageError(Exception):
@@ -30,12 +40,6 @@ class Subcommand:
 
 
 # ------------------------------------------------------------------------------------------ speed
-def _add_speed(parser: argparse.ArgumentParser) -> None:
-    from benchmarks.env_speed import add_arguments
-
-    add_arguments(parser)
-
-
 def _run_speed(args: argparse.Namespace, argv: list[str]) -> int:
     from benchmarks.env_speed import ConfigError, config_from_args, run_and_report
 
@@ -47,12 +51,6 @@ def _run_speed(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 # ----------------------------------------------------------------------------------------- expert
-def _add_expert(parser: argparse.ArgumentParser) -> None:
-    from benchmarks.expert_success import add_arguments
-
-    add_arguments(parser)
-
-
 def _run_expert(args: argparse.Namespace, argv: list[str]) -> int:
     from benchmarks.expert_success import run
 
@@ -64,12 +62,6 @@ def _run_expert(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 # ---------------------------------------------------------------------------------------- collect
-def _add_collect(parser: argparse.ArgumentParser) -> None:
-    from benchmarks.collect import add_arguments
-
-    add_arguments(parser)
-
-
 def _run_collect(args: argparse.Namespace, argv: list[str]) -> int:
     from benchmarks.collect import collect, config_from_args
 
@@ -83,12 +75,6 @@ def _run_collect(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 # ------------------------------------------------------------------------------------- show-demos
-def _add_show_demos(parser: argparse.ArgumentParser) -> None:
-    from benchmarks.show_demos import add_arguments
-
-    add_arguments(parser)
-
-
 def _run_show_demos(args: argparse.Namespace, argv: list[str]) -> int:
     from benchmarks.show_demos import config_from_args, show
 
@@ -105,25 +91,25 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand(
         "speed",
         "env step rates vs robosuite, FetchPush and bare mj_step; writes JSON and the leaderboard section",
-        _add_speed,
+        _arguments_of("env_speed"),
         _run_speed,
     ),
     Subcommand(
         "expert",
         "scripted-expert success rate on every low-level env; writes the raw per-episode JSON",
-        _add_expert,
+        _arguments_of("expert_success"),
         _run_expert,
     ),
     Subcommand(
         "collect",
         "collect a robot's demonstration corpus with the scripted expert (robomimic-layout HDF5, resumable)",
-        _add_collect,
+        _arguments_of("collect"),
         _run_collect,
     ),
     Subcommand(
         "show-demos",
         "PNG contact sheet of replayed demos (skill label in the corner) and a skill-label timeline plot",
-        _add_show_demos,
+        _arguments_of("show_demos"),
         _run_show_demos,
     ),
 )
