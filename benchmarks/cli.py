@@ -1,9 +1,11 @@
 """``skill-bench``: the one console script of the benchmark harness, with one subcommand per job.
 
 Implemented: ``speed`` (:mod:`benchmarks.env_speed`), ``expert`` (:mod:`benchmarks.expert_success`),
-``collect`` (:mod:`benchmarks.collect`) and ``show-demos`` (:mod:`benchmarks.show_demos`). To add a subcommand,
-give its module an ``add_arguments(parser)`` that declares its options, write a
-``_run_<name>(args, argv) -> int`` here that does the work, and list both in :data:`SUBCOMMANDS`.
+``collect`` (:mod:`benchmarks.collect`), ``show-demos`` (:mod:`benchmarks.show_demos`), ``train-skills``
+(:mod:`benchmarks.train_skills`) and ``skill-quality`` (:mod:`benchmarks.skill_quality`). To add a
+subcommand, give its module an ``add_arguments(parser)`` that declares its options and a
+``run_from_args(args, argv) -> int`` that does the work, and list it in :data:`SUBCOMMANDS` with
+:func:`_module_runner`.
 """
 
 from __future__ import annotations
@@ -87,6 +89,19 @@ def _run_show_demos(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------ run_from_args modules
+def _module_runner(module: str) -> Callable[[argparse.Namespace, list[str]], int]:
+    """Runs ``benchmarks.<module>.run_from_args(args, argv)``; its ValueErrors become usage errors."""
+
+    def run(args: argparse.Namespace, argv: list[str]) -> int:
+        try:
+            return importlib.import_module(f"benchmarks.{module}").run_from_args(args, argv)
+        except (ValueError, FileNotFoundError) as err:
+            raise UsageError(str(err)) from err
+
+    return run
+
+
 SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand(
         "speed",
@@ -111,6 +126,24 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         "PNG contact sheet of replayed demos (skill label in the corner) and a skill-label timeline plot",
         _arguments_of("show_demos"),
         _run_show_demos,
+    ),
+    Subcommand(
+        "train-skills",
+        "train a robot's TVI skill model (encoder + low-level policy) on its corpus; resumable",
+        _arguments_of("train_skills"),
+        _module_runner("train_skills"),
+    ),
+    Subcommand(
+        "skill-quality",
+        "evaluate skill models: reconstruction in simulation, segmentation, label purity; plot and leaderboard",
+        _arguments_of("skill_quality"),
+        _module_runner("skill_quality"),
+    ),
+    Subcommand(
+        "skill-speed",
+        "skill-latent env step cost: the frozen policy's overhead over the low-level steps it drives",
+        _arguments_of("skill_env_speed"),
+        _module_runner("skill_env_speed"),
     ),
 )
 

@@ -1,0 +1,378 @@
+"""Temporal Variational Inference (Shankar & Gupta 2020): train one robot's skill model on its corpus.
+
+Two stages, as in REFERENCE.md:
+
+1. **Pre-training** on random 12-16 step segments: the bidirectional :class:`SegmentEncoder` emits one
+   ``z`` per segment, the :class:`LowLevelPolicy` reconstructs the segment's actions from
+   ``[s_t, a_{t-1}, z]``. Loss: action NLL + ``kl_weight * KL(q(z) || N(0, I))``.
+2. **Joint stage** on whole trajectories: the :class:`VariationalSegmenter` emits per-step termination
+   logits ``b_t``; ``b_0 = 1``, ``b_t`` is forced to 0 within ``min_skill_length`` steps of the last
+   switch and to 1 at ``max_skill_length``. Each segment it cuts is encoded by the pre-trained segment
+   encoder (reparameterised Gaussian ``z``, fine-tuned here, KL as above), and the (frozen by default)
+   policy, its hidden state reset per segment, scores the actions. The discrete ``b`` is trained by
+   REINFORCE (reward: minus the trajectory's per-step NLL) with a moving-average baseline and
+   epsilon-greedy exploration decaying from 0.3 to 0.1.
+
+   Deviation from the paper, on purpose: TVI's joint-stage network emits ``z_t`` itself. Trained from
+   scratch against the frozen policy it started (our first Sawyer run) at a per-step NLL of ~3,500, still
+   there after 100 iterations, where the pre-trained encoder's is about -4; taking each segment's ``z``
+   from the pre-trained encoder keeps the skill space the policy was trained in, and leaves the joint
+   stage to learn where skills start.
+
+Every iteration's randomness derives from ``(seed, stage, iteration)``, and a checkpoint (written
+atomically every ``checkpoint_every`` iterations) holds the networks and optimisers, so a killed run
+resumes where it stopped and ends with the same model as an uninterrupted one.
+
+Entry point: :func:`train` with a :class:`TVIConfig`; CLI ``skill-bench train-skills``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from agents.tvi.data import (
+    Prepared,
+    fit_action_mapping,
+    fit_normaliser,
+    length_batches,
+    pad_trajectories,
+    prepare,
+    segment_batch,
+)
+from skill_envs.data import read_corpus
+from skill_envs.skills.model import SkillModel, SkillModelConfig
+from skill_envs.skills.networks import (
+    LowLevelPolicy,
+    SegmentEncoder,
+    VariationalSegmenter,
+    gaussian_nll,
+    kl_to_standard_normal,
+)
+
+
+@dataclass
+class TVIConfig:
+    """Everything a TVI run depends on; the run folder's checkpoint is only resumed with the same config."""
+
+    corpus: str
+    """Demonstration corpus (HDF5 written by ``skill-bench collect``)."""
+    out: str
+    """Where the trained skill model file is written."""
+    run_dir: str = "runs/tvi"
+    """Checkpoints and tensorboard logs."""
+    seed: int = 0
+    """Seed of every random choice (segments, batches, noise, initial weights)."""
+    z_dim: int = 16
+    """Skill latent width."""
+    hidden: int = 48
+    """LSTM hidden size."""
+    encoder_layers: int = 4
+    """Layers of the bidirectional encoders."""
+    policy_layers: int = 3
+    """Layers of the low-level policy LSTM."""
+    min_skill_length: int = 12
+    """Shortest skill in the joint stage."""
+    max_skill_length: int = 16
+    """Longest skill in the joint stage."""
+    skill_length: int = 14
+    """``H`` of the skill-latent envs (and the segment length of a pre-training-only model)."""
+    kl_weight: float = 1e-3
+    """Weight of KL(q(z) || N(0, I)) (paper: 1e-3 MIME, 1e-4 Roboturk)."""
+    lr: float = 1e-4
+    """Adam learning rate of pre-training (paper: 1e-4)."""
+    joint_lr: float = 1e-4
+    """Adam learning rate of the joint stage."""
+    batch_size: int = 32
+    """Segments (pre-training) or trajectories (joint stage) per batch."""
+    pretrain_iterations: int = 12000
+    """Pre-training iterations."""
+    joint_iterations: int = 3000
+    """Joint-stage iterations (0: ship the pre-training model, fixed-length segments)."""
+    epsilon_start: float = 0.3
+    """Epsilon-greedy probability of a random free ``b_t`` at the joint stage's start."""
+    epsilon_end: float = 0.1
+    """... and after ``epsilon_epochs`` epochs."""
+    epsilon_epochs: int = 200
+    """Epochs over which epsilon decays linearly (clipped to the run's length)."""
+    baseline_beta: float = 0.9
+    """Moving-average factor of the REINFORCE baseline."""
+    train_policy_in_joint: bool = False
+    """Also update the low-level policy in the joint stage (frozen by default)."""
+    threads: int = 1
+    """torch intra-op threads (1 is fastest for these small LSTMs; run robots in parallel instead)."""
+    checkpoint_every: int = 500
+    """Iterations between checkpoints."""
+    log_every: int = 50
+    """Iterations between tensorboard scalars."""
+    valid_every: int = 500
+    """Iterations between validation NLLs."""
+
+
+def _atomic_torch_save(obj, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _generator(seed: int, stage: int, iteration: int) -> tuple[np.random.Generator, torch.Generator]:
+    rng = np.random.default_rng([seed, stage, iteration])
+    gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
+    return rng, gen
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+# ------------------------------------------------------------------------------------------ losses
+def pretrain_loss(encoder, policy, batch, kl_weight: float, gen: torch.Generator):
+    """Segment NLL + KL; returns (loss, per-step NLL, KL) with the last two detached for logging."""
+    states, actions, prev, mask = batch
+    mean, log_std = encoder(states, actions, mask)
+    z = mean + log_std.exp() * torch.randn(mean.shape, generator=gen)
+    steps = states.shape[1]
+    a_mean, a_log_std, _ = policy(states, prev, z.unsqueeze(1).expand(-1, steps, -1))
+    nll = (gaussian_nll(a_mean, a_log_std, actions) * mask).sum(1)
+    kl = kl_to_standard_normal(mean, log_std)
+    loss = (nll + kl_weight * kl).mean()
+    return loss, float(nll.detach().sum() / mask.sum()), float(kl.detach().mean())
+
+
+def sample_boundaries(probs: np.ndarray, lengths: np.ndarray, cfg: TVIConfig, epsilon: float,
+                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Sample ``b`` (B, T) under the forced lengths; ``free`` marks the steps whose choice was sampled."""
+    batch, steps = probs.shape
+    draws, explore, coin = rng.random((batch, steps)), rng.random((batch, steps)) < epsilon, rng.random((batch, steps)) < 0.5
+    b = np.zeros((batch, steps), np.float32)
+    free = np.zeros((batch, steps), np.float32)
+    for row in range(batch):
+        since = 0
+        for t in range(int(lengths[row])):
+            if t == 0 or since >= cfg.max_skill_length:
+                b[row, t] = 1.0
+            elif since >= cfg.min_skill_length:
+                free[row, t] = 1.0
+                b[row, t] = float(coin[row, t] if explore[row, t] else draws[row, t] < probs[row, t])
+            since = 1 if b[row, t] else since + 1
+    return b, free
+
+
+def _segments(b: np.ndarray, lengths: np.ndarray) -> list[tuple[int, int, int]]:
+    out = []
+    for row in range(b.shape[0]):
+        starts = list(np.flatnonzero(b[row, : int(lengths[row])])) + [int(lengths[row])]
+        out.extend((row, int(s), int(e)) for s, e in zip(starts[:-1], starts[1:]))
+    return out
+
+
+def joint_loss(segmenter, encoder, policy, batch, cfg: TVIConfig, epsilon: float, baseline: float,
+               rng: np.random.Generator, gen: torch.Generator):
+    """Joint-stage loss (reparameterised segment z + REINFORCE on b). Returns (loss, stats, mean reward)."""
+    states, actions, mask = batch
+    logits = segmenter(states, actions)
+    lengths = mask.sum(1).numpy().astype(int)
+    b, free = sample_boundaries(torch.sigmoid(logits).detach().numpy(), lengths, cfg, epsilon, rng)
+    b_t, free_t = torch.from_numpy(b), torch.from_numpy(free)
+    log_p_b = ((b_t * torch.nn.functional.logsigmoid(logits) + (1 - b_t) * torch.nn.functional.logsigmoid(-logits))
+               * free_t).sum(1)
+
+    segs = _segments(b, lengths)
+    rows = torch.tensor([s[0] for s in segs])
+    starts = torch.tensor([s[1] for s in segs])
+    ends = torch.tensor([s[2] for s in segs])
+    width = cfg.max_skill_length
+    times = starts.unsqueeze(1) + torch.arange(width).unsqueeze(0)
+    seg_mask = (times < ends.unsqueeze(1)).float()
+    times = times.clamp_max(states.shape[1] - 1)
+    seg_states = states[rows.unsqueeze(1), times]
+    seg_actions = actions[rows.unsqueeze(1), times] * seg_mask.unsqueeze(-1)
+    seg_prev = torch.zeros_like(seg_actions)
+    seg_prev[:, 1:] = seg_actions[:, :-1]
+    mean, log_std = encoder(seg_states, seg_actions, seg_mask)
+    z = mean + log_std.exp() * torch.randn(mean.shape, generator=gen)
+    a_mean, a_log_std, _ = policy(seg_states, seg_prev, z.unsqueeze(1).expand(-1, width, -1))
+    seg_nll = (gaussian_nll(a_mean, a_log_std, seg_actions) * seg_mask).sum(1)
+    seg_kl = kl_to_standard_normal(mean, log_std)
+    n_rows = states.shape[0]
+    nll_row = torch.zeros(n_rows).index_add(0, rows, seg_nll)
+    kl_row = torch.zeros(n_rows).index_add(0, rows, seg_kl)
+    steps = torch.from_numpy(lengths).float()
+    reward = -(nll_row / steps).detach()
+    reinforce = -((reward - baseline) * log_p_b).mean()
+    loss = (nll_row.sum() + cfg.kl_weight * kl_row.sum()) / steps.sum() + reinforce
+    stats = {"nll": float(nll_row.detach().sum() / steps.sum()), "kl_per_skill": float(seg_kl.detach().mean()),
+             "skill_length": float(steps.sum() / len(segs)), "switch_prob": float((torch.sigmoid(logits.detach()) * free_t).sum() / free_t.sum().clamp_min(1))}
+    return loss, stats, float(reward.mean())
+
+
+# ------------------------------------------------------------------------------------------ training
+def _load_data(cfg: TVIConfig):
+    result = read_corpus(cfg.corpus)
+    trajectories = result.trajectories
+    if not trajectories:
+        raise ValueError(f"corpus {cfg.corpus} holds no demonstrations")
+    robots = {t.robot for t in trajectories}
+    if len(robots) != 1:
+        raise ValueError(f"corpus {cfg.corpus} mixes robots {sorted(robots)}; train one skill model per robot")
+    try:
+        valid_names = {t.meta["demo"] for t in read_corpus(cfg.corpus, split="valid").trajectories}
+    except ValueError:
+        valid_names = set()
+    train = [t for t in trajectories if t.meta.get("demo") not in valid_names] or trajectories
+    valid = [t for t in trajectories if t.meta.get("demo") in valid_names]
+    return robots.pop(), train, valid
+
+
+def _model_config(cfg: TVIConfig, robot: str, state_dim: int) -> SkillModelConfig:
+    return SkillModelConfig(robot=robot, state_dim=state_dim, z_dim=cfg.z_dim, hidden=cfg.hidden,
+                            encoder_layers=cfg.encoder_layers, policy_layers=cfg.policy_layers,
+                            min_skill_length=cfg.min_skill_length, max_skill_length=cfg.max_skill_length,
+                            skill_length=cfg.skill_length)
+
+
+@torch.no_grad()
+def validation_nll(encoder, policy, data: list[Prepared], cfg: TVIConfig, batches: int = 8) -> float:
+    """Per-step action NLL of held-out segments with z = the encoder's mean (fixed seeded segments)."""
+    total, steps = 0.0, 0.0
+    for i in range(batches):
+        rng = np.random.default_rng([cfg.seed, 99, i])
+        states, actions, prev, mask = segment_batch(data, cfg.batch_size, rng)
+        mean, _ = encoder(states, actions, mask)
+        a_mean, a_log_std, _ = policy(states, prev, mean.unsqueeze(1).expand(-1, states.shape[1], -1))
+        total += float((gaussian_nll(a_mean, a_log_std, actions) * mask).sum())
+        steps += float(mask.sum())
+    return total / steps
+
+
+def skill_bound(model: SkillModel, trajectories, max_trajectories: int = 300) -> float:
+    """Bound of the skill-latent action space: 1.1 x the 99.5th percentile of |z| over encoded demos."""
+    z = np.concatenate([model.encode(t.skill_states)[0] for t in trajectories[:max_trajectories] if len(t) > 2])
+    return float(max(1.0, round(1.1 * np.percentile(np.abs(z), 99.5), 1)))
+
+
+def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
+    """Train (or resume) a skill model; returns the path of the written model file."""
+    torch.set_num_threads(max(1, cfg.threads))
+    run_dir = Path(cfg.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    robot, train_trajs, valid_trajs = _load_data(cfg)
+    normaliser = fit_normaliser(train_trajs)
+    mapping = fit_action_mapping(train_trajs)
+    train_data = prepare(train_trajs, normaliser)
+    valid_data = prepare(valid_trajs, normaliser) or train_data
+    state_dim = train_data[0].states.shape[1]
+    model_cfg = _model_config(cfg, robot, state_dim)
+
+    torch.manual_seed(cfg.seed)
+    encoder = SegmentEncoder(state_dim, cfg.z_dim, cfg.hidden, cfg.encoder_layers)
+    policy = LowLevelPolicy(state_dim, cfg.z_dim, cfg.hidden, cfg.policy_layers)
+    segmenter = VariationalSegmenter(state_dim, cfg.hidden, cfg.encoder_layers)
+    pre_opt = torch.optim.Adam([*encoder.parameters(), *policy.parameters()], lr=cfg.lr)
+    joint_params = [*segmenter.parameters(), *encoder.parameters(),
+                    *(policy.parameters() if cfg.train_policy_in_joint else [])]
+    joint_opt = torch.optim.Adam(joint_params, lr=cfg.joint_lr)
+    state = {"iteration": 0, "baseline": 0.0, "elapsed": 0.0, "history": []}
+
+    checkpoint = run_dir / "checkpoint.pt"
+    config_dict = asdict(cfg)
+    if checkpoint.exists():
+        blob = torch.load(checkpoint, map_location="cpu", weights_only=False)
+        if blob["config"] != config_dict:
+            changed = sorted(k for k in config_dict if blob["config"].get(k) != config_dict[k])
+            raise ValueError(f"{checkpoint} was written by a run with a different config (fields {changed}); "
+                             f"use another --run-dir or delete the checkpoint")
+        for module, key in ((encoder, "encoder"), (policy, "policy"), (segmenter, "segmenter"),
+                            (pre_opt, "pre_opt"), (joint_opt, "joint_opt")):
+            module.load_state_dict(blob[key])
+        state = blob["state"]
+
+    def save_checkpoint():
+        _atomic_torch_save({"config": config_dict, "encoder": encoder.state_dict(), "policy": policy.state_dict(),
+                            "segmenter": segmenter.state_dict(), "pre_opt": pre_opt.state_dict(),
+                            "joint_opt": joint_opt.state_dict(), "state": state}, checkpoint)
+
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(run_dir / "tb"))
+    total = cfg.pretrain_iterations + cfg.joint_iterations
+    batches_per_epoch = math.ceil(len(train_data) / cfg.batch_size)
+    decay = max(1, min(cfg.epsilon_epochs * batches_per_epoch, cfg.joint_iterations))
+    bar = tqdm(total=total, initial=state["iteration"], desc=f"TVI {robot}", disable=not progress, unit="it")
+    started = time.perf_counter() - state["elapsed"]
+    while state["iteration"] < total:
+        it = state["iteration"]
+        if it < cfg.pretrain_iterations:
+            rng, gen = _generator(cfg.seed, 1, it)
+            encoder.train(), policy.train()
+            loss, nll, kl = pretrain_loss(encoder, policy, segment_batch(train_data, cfg.batch_size, rng),
+                                          cfg.kl_weight, gen)
+            pre_opt.zero_grad()
+            loss.backward()
+            pre_opt.step()
+            stats = {"pretrain/nll": nll, "pretrain/kl": kl}
+        else:
+            j = it - cfg.pretrain_iterations
+            epoch, position = divmod(j, batches_per_epoch)
+            index = length_batches(train_data, cfg.batch_size, np.random.default_rng([cfg.seed, 2, epoch]))[position]
+            rng, gen = _generator(cfg.seed, 3, j)
+            epsilon = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * min(1.0, j / decay)
+            segmenter.train(), encoder.train(), policy.train(cfg.train_policy_in_joint)
+            loss, joint_stats, reward = joint_loss(segmenter, encoder, policy, pad_trajectories(train_data, index), cfg,
+                                                   epsilon, state["baseline"], rng, gen)
+            joint_opt.zero_grad()
+            loss.backward()
+            joint_opt.step()
+            state["baseline"] = (cfg.baseline_beta * state["baseline"] + (1 - cfg.baseline_beta) * reward
+                                 if j else reward)
+            stats = {f"joint/{k}": v for k, v in joint_stats.items()} | {"joint/epsilon": epsilon}
+        state["iteration"] = it = it + 1
+        bar.update(1)
+        if it % cfg.log_every == 0:
+            for key, value in stats.items():
+                writer.add_scalar(key, value, it)
+            bar.set_postfix({k.split("/")[1]: f"{v:.3g}" for k, v in stats.items() if "nll" in k})
+        if it % cfg.valid_every == 0 or it == cfg.pretrain_iterations:
+            encoder.eval(), policy.eval()
+            valid = validation_nll(encoder, policy, valid_data, cfg)
+            writer.add_scalar("valid/segment_nll", valid, it)
+            state["history"].append({"iteration": it, "valid_segment_nll": valid, **stats})
+        if it % cfg.checkpoint_every == 0 or it == total:
+            state["elapsed"] = time.perf_counter() - started
+            save_checkpoint()
+    bar.close()
+    writer.close()
+    provenance = {
+        "command": command, "commit": _commit(), "seed": cfg.seed, "corpus": str(cfg.corpus),
+        "train_demos": len(train_data), "valid_demos": len(valid_trajs), "iterations": total,
+        "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cpus", "tvi_config": config_dict, "history": state["history"][-5:],
+    }
+    model = SkillModel(model_cfg, normaliser, mapping, encoder=encoder, policy=policy,
+                       segmenter=segmenter if cfg.joint_iterations > 0 else None, provenance=provenance)
+    model.config.z_bound = skill_bound(model, train_trajs)
+    path = model.save(cfg.out)
+    (run_dir / "provenance.json").write_text(json.dumps(provenance, indent=2, default=str))
+    return path

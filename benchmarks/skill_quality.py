@@ -1,0 +1,319 @@
+"""How good is a robot's learned skill space? Reconstruction in simulation, segmentation, label purity.
+
+``skill-bench skill-quality --robot Sawyer --data data/sawyer.hdf5 [--model FILE]`` evaluates on the
+corpus's ``valid`` split (demos the model never trained on):
+
+* **reconstruction** — encode a held-out demo into its skill sequence with ``q``, reset the demo's env
+  with the demo's seed, and run ``pi`` closed loop with that sequence (hidden state reset at each skill);
+  report the mean absolute joint error against the demo (rad), the task success of the rollout (the
+  env's ``is_success`` for Reach/Push/Slide, the directed task's own test otherwise), and, for scale,
+  the error of holding the start pose;
+* **segmentation** — boundary precision / recall / F1 (within +-2 steps) of the learned skill starts
+  against the ground-truth skill boundaries, beside the same scores of fixed ``H``-step segments;
+* **purity** — each learned skill takes its segment's majority ground-truth label; k-NN (k = 5) label
+  accuracy of held-out skills among the training demos' skills, beside the majority-class rate.
+
+Ground-truth labels are used here only. Results go to JSON (raw) and the ``skill_quality`` section of
+``leaderboard.md``; ``--plot`` writes a PCA picture of the skill space coloured by label.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import shlex
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from benchmarks.env_speed import machine_info
+from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.data import read_corpus
+from skill_envs.demos import SKILL_LABELS
+from skill_envs.directed import DIRECTED_TASKS, Trace, observe
+from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.skills.model import SkillModel, load_skill_model
+
+BOUNDARY_TOLERANCE = 2
+
+
+def demo_attrs(path: str, names: list[str]) -> dict[str, dict]:
+    """The env id and seed of each named demo (``data/<name>`` attrs)."""
+    with h5py.File(path, "r") as handle:
+        return {n: {k: handle["data"][n].attrs[k] for k in ("env_id", "seed") if k in handle["data"][n].attrs}
+                for n in names}
+
+
+def true_starts(labels: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1])
+
+
+def boundary_scores(predicted: np.ndarray, truth: np.ndarray, tolerance: int = BOUNDARY_TOLERANCE):
+    """Precision, recall (as matched counts) of interior boundaries within ``tolerance`` steps."""
+    predicted, truth = predicted[predicted > 0], truth[truth > 0]
+    hit_p = sum(bool(truth.size and np.abs(truth - p).min() <= tolerance) for p in predicted)
+    hit_t = sum(bool(predicted.size and np.abs(predicted - t).min() <= tolerance) for t in truth)
+    return hit_p, len(predicted), hit_t, len(truth)
+
+
+def _f1(hit_p, n_p, hit_t, n_t) -> dict:
+    precision = hit_p / max(n_p, 1)
+    recall = hit_t / max(n_t, 1)
+    f1 = 2 * precision * recall / max(precision + recall, 1e-12)
+    return {"precision": precision, "recall": recall, "f1": f1}
+
+
+def reconstruct(model: SkillModel, traj, env_id: str, seed: int, z: np.ndarray, starts: np.ndarray) -> dict:
+    """Roll ``pi`` out with the encoded skills from the demo's start state; joint error and success."""
+    parts = env_id.split("/")[-1].split("-")
+    env = ManipulationEnv(robot=parts[1], task=parts[0])
+    obs, info = env.reset(seed=int(seed))
+    states = [env.robot.skill_state(env.data)]
+    traced = [observe(env)]
+    success = bool(info["is_success"])
+    gripper, hidden, prev = -1.0, None, np.zeros(model.config.state_dim)
+    start_set = set(int(s) for s in starts)
+    for t in range(len(z)):
+        if t in start_set:
+            hidden, prev = None, np.zeros(model.config.state_dim)
+        delta, hidden = model.act(states[-1], prev, z[t], hidden)
+        action, gripper = model.mapping.env_action(delta, gripper)
+        obs, _, _, broken, info = env.step(action)
+        states.append(env.robot.skill_state(env.data))
+        traced.append(observe(env))
+        prev = states[-1] - states[-2]
+        success = success or bool(info["is_success"])
+        if broken:
+            break
+    env.close()
+    states = np.asarray(states)
+    demo = traj.skill_states[: len(states)]
+    error = float(np.abs(states[:, :7] - demo[:, :7]).mean())
+    hold = float(np.abs(traj.skill_states[:, :7] - traj.skill_states[0, :7]).mean())
+    if traj.task in DIRECTED_TASKS:
+        eef, objects, yaw, gap = (np.asarray(c) for c in zip(*traced))
+        success = bool(DIRECTED_TASKS[traj.task].success(Trace(eef, objects, yaw, gap)))
+    return {"joint_error": error, "hold_error": hold, "success": success}
+
+
+def knn_accuracy(train_z, train_y, query_z, query_y, k: int = 5) -> float:
+    import torch
+
+    distances = torch.cdist(torch.as_tensor(query_z, dtype=torch.float32), torch.as_tensor(train_z, dtype=torch.float32))
+    nearest = distances.topk(min(k, len(train_z)), largest=False).indices.numpy()
+    votes = np.asarray(train_y)[nearest]
+    predicted = np.array([np.bincount(row, minlength=len(SKILL_LABELS)).argmax() for row in votes])
+    return float((predicted == np.asarray(query_y)).mean())
+
+
+def skills_of(model: SkillModel, trajectories) -> tuple[np.ndarray, np.ndarray, list]:
+    """Distinct skills (one per learned segment), their majority true label, and per-trajectory encodings."""
+    zs, labels, encoded = [], [], []
+    for traj in trajectories:
+        z, starts = model.encode(traj.skill_states)
+        encoded.append((z, starts))
+        if traj.labels is None:
+            continue
+        bounds = list(starts) + [len(z)]
+        for s, e in zip(bounds[:-1], bounds[1:]):
+            zs.append(z[s])
+            labels.append(int(np.bincount(traj.labels[s:e]).argmax()))
+    return np.asarray(zs), np.asarray(labels), encoded
+
+
+def evaluate(model: SkillModel, corpus: str, demos: int = 30, seed: int = 0) -> dict:
+    train = read_corpus(corpus, split="train").trajectories
+    valid = read_corpus(corpus, split="valid").trajectories
+    rng = np.random.default_rng(seed)
+    chosen = [valid[i] for i in sorted(rng.choice(len(valid), min(demos, len(valid)), replace=False))]
+    attrs = demo_attrs(corpus, [t.meta["demo"] for t in chosen])
+
+    train_z, train_y, _ = skills_of(model, train)
+    valid_z, valid_y, valid_enc = skills_of(model, valid)
+    counts = np.bincount(train_y, minlength=len(SKILL_LABELS))
+    purity = {"knn5_label_accuracy": knn_accuracy(train_z, train_y, valid_z, valid_y),
+              "majority_rate": float((valid_y == counts.argmax()).mean()), "valid_skills": int(len(valid_z))}
+
+    learned, fixed = np.zeros(4), np.zeros(4)
+    lengths = []
+    for traj, (z, starts) in zip(valid, valid_enc):
+        if traj.labels is None:
+            continue
+        truth = true_starts(np.asarray(traj.labels[:-1]))
+        learned += boundary_scores(starts, truth)
+        fixed += boundary_scores(np.arange(0, len(z), model.skill_length), truth)
+        lengths.extend(np.diff(list(starts) + [len(z)]).tolist())
+    segmentation = {"learned": _f1(*learned), "fixed_length": _f1(*fixed),
+                    "mean_skill_length": float(np.mean(lengths)), "tolerance_steps": BOUNDARY_TOLERANCE}
+
+    rows = []
+    for traj in chosen:
+        a = attrs[traj.meta["demo"]]
+        z, starts = model.encode(traj.skill_states)
+        rows.append({"demo": traj.meta["demo"], "task": traj.task,
+                     **reconstruct(model, traj, str(a["env_id"]), int(a["seed"]), z, starts)})
+    reconstruction = {
+        "joint_error_rad": float(np.mean([r["joint_error"] for r in rows])),
+        "hold_error_rad": float(np.mean([r["hold_error"] for r in rows])),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
+        "demos": rows,
+    }
+    return {"robot": model.robot, "segmenter": model.segmenter is not None, "reconstruction": reconstruction,
+            "segmentation": segmentation, "purity": purity, "skills": (valid_z, valid_y)}
+
+
+def plot_skill_space(results: list[dict], out: Path) -> Path:
+    """PCA of each robot's held-out skills, coloured by true label."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4.5), squeeze=False)
+    cmap = plt.get_cmap("tab20")
+    for ax, res in zip(axes[0], results):
+        z, y = res["skills"]
+        centred = z - z.mean(0)
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
+        xy = centred @ vt[:2].T
+        for label in np.unique(y):
+            pick = y == label
+            ax.scatter(xy[pick, 0], xy[pick, 1], s=6, color=cmap(label % 20), label=SKILL_LABELS[label])
+        ax.set_title(f"{res['robot']} skill space (PCA of held-out skills)")
+        ax.set_xlabel("PC 1")
+        ax.set_ylabel("PC 2")
+    axes[0][-1].legend(fontsize=7, markerscale=2, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def decoded_skill_strip(model: SkillModel, corpus: str, out: Path, n_skills: int = 4, frames: int = 4,
+                        seed: int = 0) -> Path:
+    """PNG: ``n_skills`` held-out skills (labelled by their true label) decoded by ``pi`` from the demo's
+    state where the skill starts, ``frames`` snapshots each (the first row is the demo, the second pi)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    valid = [t for t in read_corpus(corpus, split="valid").trajectories if t.labels is not None]
+    rng = np.random.default_rng(seed)
+    picks = [valid[i] for i in rng.choice(len(valid), min(n_skills, len(valid)), replace=False)]
+    attrs = demo_attrs(corpus, [t.meta["demo"] for t in picks])
+    fig, axes = plt.subplots(2 * len(picks), frames, figsize=(2.2 * frames, 2.0 * 2 * len(picks)), squeeze=False)
+    for k, traj in enumerate(picks):
+        a = attrs[traj.meta["demo"]]
+        z, starts = model.encode(traj.skill_states)
+        which = int(rng.integers(len(starts)))
+        begin = int(starts[which])
+        end = int(starts[which + 1]) if which + 1 < len(starts) else len(z)
+        label = SKILL_LABELS[int(np.bincount(traj.labels[begin:end]).argmax())]
+        parts = str(a["env_id"]).split("/")[-1].split("-")
+        for row, decoded in ((2 * k, False), (2 * k + 1, True)):
+            env = ManipulationEnv(robot=parts[1], task=parts[0], render_mode="rgb_array", width=200, height=150)
+            env.reset(seed=int(a["seed"]))
+            gripper = -1.0
+            for action in traj.actions[:begin]:  # exact replay of the demo up to the skill's start
+                env.step(action)
+                gripper = float(action[7])
+            shots = np.linspace(0, end - begin, frames).round().astype(int)
+            hidden, prev, state = None, np.zeros(8), env.robot.skill_state(env.data)
+            for t in range(end - begin + 1):
+                if t in shots:
+                    ax = axes[row][int(np.flatnonzero(shots == t)[0])]
+                    ax.imshow(env.render())
+                    ax.set_xticks([]), ax.set_yticks([])
+                if t == end - begin:
+                    break
+                if decoded:
+                    delta, hidden = model.act(state, prev, z[begin], hidden)
+                    action, gripper = model.mapping.env_action(delta, gripper)
+                else:
+                    action = traj.actions[begin + t]
+                env.step(action)
+                new = env.robot.skill_state(env.data)
+                prev, state = new - state, new
+            env.close()
+            axes[row][0].set_ylabel(f"{'pi(z)' if decoded else 'demo'}\n{label}", fontsize=8)
+    fig.suptitle(f"{model.robot}: held-out skills, demo (top) vs decoded by pi (bottom)", fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", action="append", required=True, help="robot (repeat for several)")
+    parser.add_argument("--data", action="append", required=True, help="its corpus (same order as --robot)")
+    parser.add_argument("--model", action="append", help="model file (default: the shipped one)")
+    parser.add_argument("--demos", type=int, default=30, help="held-out demos reconstructed in simulation")
+    parser.add_argument("--out", default="runs/skill_quality", help="folder for the JSON results and the plot")
+    parser.add_argument("--leaderboard", default="leaderboard.md", help="leaderboard file ('' to skip)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--strip", action=argparse.BooleanOptionalAction, default=True,
+                        help="also render a PNG strip of decoded held-out skills per robot")
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    if len(args.data) != len(args.robot) or (args.model and len(args.model) != len(args.robot)):
+        raise ValueError(f"give one --data (and --model) per --robot: {args.robot}, {args.data}, {args.model}")
+    out = Path(args.out)
+    results = []
+    for i, robot in enumerate(args.robot):
+        started = time.perf_counter()
+        model = load_skill_model(args.model[i], robot) if args.model else load_skill_model(robot)
+        res = evaluate(model, args.data[i], args.demos, args.seed)
+        res["seconds"] = round(time.perf_counter() - started, 1)
+        res["model"] = args.model[i] if args.model else f"shipped {robot}"
+        results.append(res)
+        if model.segmenter is not None:  # the same model, encoding fixed H-step segments instead
+            fixed = copy.copy(model)
+            fixed.segmenter = None
+            res["fixed_segments"] = {k: v for k, v in evaluate(fixed, args.data[i], args.demos, args.seed).items()
+                                     if k != "skills"}
+        raw = {k: v for k, v in res.items() if k != "skills"}
+        if args.strip:
+            raw["strip"] = str(decoded_skill_strip(model, args.data[i], out / f"{robot}_skills.png", seed=args.seed))
+        atomic_write_json(out / f"{robot}.json", raw)
+        r, s, p = res["reconstruction"], res["segmentation"], res["purity"]
+        print(f"{robot}: joint error {r['joint_error_rad']:.3f} rad (hold {r['hold_error_rad']:.3f}), "
+              f"success {r['success_rate']:.2f}; boundary F1 {s['learned']['f1']:.2f} "
+              f"(fixed {s['fixed_length']['f1']:.2f}); kNN {p['knn5_label_accuracy']:.2f} "
+              f"(majority {p['majority_rate']:.2f})")
+    plot = plot_skill_space(results, out / "skill_space.png")
+    if args.leaderboard:
+        header = ["robot", "joint err (rad)", "hold err (rad)", "recon. success", "boundary F1 (fixed-H)",
+                  "mean skill len", "kNN-5 label acc. (majority)"]
+        def row(name, res):
+            return [name, f"{res['reconstruction']['joint_error_rad']:.3f}",
+                 f"{res['reconstruction']['hold_error_rad']:.3f}", f"{res['reconstruction']['success_rate']:.2f}",
+                 f"{res['segmentation']['learned']['f1']:.2f} ({res['segmentation']['fixed_length']['f1']:.2f})",
+                 f"{res['segmentation']['mean_skill_length']:.1f}",
+                 f"{res['purity']['knn5_label_accuracy']:.2f} ({res['purity']['majority_rate']:.2f})"]
+
+        rows = []
+        for res in results:
+            rows.append(row(f"{res['robot']} (learned segments)" if res["segmenter"] else res["robot"], res))
+            if "fixed_segments" in res:
+                rows.append(row(f"{res['robot']} (fixed H-step segments)", res["fixed_segments"]))
+        machine = machine_info()
+        commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+        body = (
+            "## Skill quality (TVI)\n\n"
+            f"Generated by `{shlex.join(['skill-bench', *argv])}` on {machine.get('date', '?')}; commit {commit}; "
+            f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs. Models: "
+            + ", ".join(f"{r['robot']}: {r['model']}" for r in results)
+            + f". Held-out (valid-split) demos: {args.demos} per robot reconstructed in simulation; all of them "
+            f"for segmentation (boundaries within +-{BOUNDARY_TOLERANCE} steps) and label purity.\n\n"
+            + markdown_table(header, rows) + f"\n\n![skill spaces]({plot.as_posix()})\n"
+        )
+        write_section(args.leaderboard, "skill_quality", body)
+    return 0

@@ -1,0 +1,322 @@
+"""A frozen TVI skill model: encode demonstrations into skills, execute a skill with its low-level policy.
+
+A :class:`SkillModel` bundles the networks of :mod:`skill_envs.skills.networks`, the robot it was trained
+for, its :class:`SkillModelConfig`, the corpus's min-max :class:`Normaliser` and the
+:class:`ActionMapping` that turns the policy's skill-state deltas into the low-level env's 8-D actions.
+One file (``save`` / ``load``) holds all of it, versioned.
+
+Example::
+
+    model = load_skill_model("Sawyer")            # the model shipped with the package
+    z, starts = model.encode(trajectory.skill_states)
+    hidden, prev = None, np.zeros(8)
+    delta, hidden = model.act(state, prev, z[0], hidden)   # one low-level step of skill z[0]
+
+Training lives in :mod:`agents.tvi`; this module needs only torch.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skill_envs.skills.networks import FastPolicyStep, LowLevelPolicy, SegmentEncoder, VariationalSegmenter
+
+FORMAT = "skill_envs.skill_model"
+VERSION = 1
+SHIPPED_DIR = Path(__file__).resolve().parent / "models"
+ROBOTS = ("Sawyer", "BaxterLeft", "BaxterRight")
+
+
+class SkillModelError(ValueError):
+    """A skill model file is missing, corrupt, of another format or version, or for another robot."""
+
+
+@dataclass
+class SkillModelConfig:
+    """Architecture and skill-length constants of a skill model (the paper's appendix sizes)."""
+
+    robot: str
+    """Robot whose corpus the model was trained on."""
+    state_dim: int = 8
+    """Skill-state width: 7 arm joints + gripper opening."""
+    z_dim: int = 16
+    """Skill latent width."""
+    hidden: int = 48
+    """LSTM hidden size of every network."""
+    encoder_layers: int = 4
+    """Layers of the (bidirectional) encoders."""
+    policy_layers: int = 3
+    """Layers of the low-level policy LSTM."""
+    min_skill_length: int = 12
+    """A skill lasts at least this many steps (``b_t`` forced to 0 before)."""
+    max_skill_length: int = 16
+    """A skill lasts at most this many steps (``b_t`` forced to 1 there)."""
+    skill_length: int = 14
+    """``H``: low-level steps one skill-latent env step runs the policy for."""
+    z_bound: float = 3.0
+    """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
+
+
+@dataclass
+class Normaliser:
+    """Min-max normalisation of skill states (to ``[0, 1]`` per dimension) and the policy's action scale.
+
+    The skill-learning action is the difference of consecutive *normalised* states, divided by
+    ``action_scale`` (its per-dimension standard deviation over the corpus) so the policy's Gaussian
+    head works on unit-scale targets.
+    """
+
+    state_min: np.ndarray
+    state_max: np.ndarray
+    action_scale: np.ndarray
+
+    def __post_init__(self):
+        self.state_min = np.asarray(self.state_min, dtype=np.float64)
+        self.state_max = np.asarray(self.state_max, dtype=np.float64)
+        self.action_scale = np.asarray(self.action_scale, dtype=np.float64)
+        self.span = np.maximum(self.state_max - self.state_min, 1e-6)
+
+    def state(self, states: np.ndarray) -> np.ndarray:
+        return (np.asarray(states, dtype=np.float64) - self.state_min) / self.span
+
+    def action(self, raw_deltas: np.ndarray) -> np.ndarray:
+        """Raw skill-state deltas -> the policy's action units."""
+        return np.asarray(raw_deltas, dtype=np.float64) / self.span / self.action_scale
+
+    def raw_action(self, actions: np.ndarray) -> np.ndarray:
+        """The policy's action units -> raw skill-state deltas (radians, gripper opening)."""
+        return np.asarray(actions, dtype=np.float64) * self.action_scale * self.span
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k).tolist() for k in ("state_min", "state_max", "action_scale")}
+
+
+@dataclass
+class ActionMapping:
+    """Skill-state delta -> low-level env action (8-D: 7 scaled joint deltas + gripper command).
+
+    The env's servos move a joint about ``joint_gain`` of a commanded change within one step, so a
+    wanted change ``d`` is commanded as ``d / (joint_gain * env_action_scale)``. The gripper command
+    switches to closed (+1) when the wanted opening change is below ``-gripper_threshold``, to open (-1)
+    above ``+gripper_threshold``, and otherwise holds.
+    """
+
+    joint_gain: np.ndarray = field(default_factory=lambda: np.full(7, 0.5))
+    env_action_scale: float = 0.1
+    gripper_threshold: float = 0.01
+
+    def __post_init__(self):
+        self.joint_gain = np.asarray(self.joint_gain, dtype=np.float64)
+
+    def env_action(self, delta: np.ndarray, gripper_command: float) -> tuple[np.ndarray, float]:
+        """``delta`` (8,) raw skill-state change -> (env action (8,), the gripper command now held)."""
+        joints = np.clip(delta[:7] / (self.joint_gain * self.env_action_scale), -1.0, 1.0)
+        if delta[7] < -self.gripper_threshold:
+            gripper_command = 1.0
+        elif delta[7] > self.gripper_threshold:
+            gripper_command = -1.0
+        return np.append(joints, gripper_command), gripper_command
+
+    def to_dict(self) -> dict:
+        return {"joint_gain": self.joint_gain.tolist(), "env_action_scale": self.env_action_scale,
+                "gripper_threshold": self.gripper_threshold}
+
+
+class SkillModel:
+    """A robot's frozen skill space: ``encode`` trajectories into skills, ``act`` to execute one.
+
+    ``segmenter`` (the joint stage's termination network) may be ``None`` for a pre-training-only model;
+    :meth:`encode` then cuts trajectories into fixed ``skill_length`` segments.
+    """
+
+    def __init__(self, config: SkillModelConfig, normaliser: Normaliser, mapping: ActionMapping | None = None,
+                 *, encoder: SegmentEncoder | None = None, policy: LowLevelPolicy | None = None,
+                 segmenter: VariationalSegmenter | None = None, provenance: dict | None = None):
+        c = config
+        self.config = config
+        self.normaliser = normaliser
+        self.mapping = mapping or ActionMapping()
+        self.encoder = encoder or SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
+        self.policy = policy or LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
+        self.segmenter = segmenter
+        self.provenance = dict(provenance or {})
+        for module in self.modules():
+            module.eval()
+        self._fast_policy = FastPolicyStep(self.policy)
+
+    # ------------------------------------------------------------------------------ properties
+    @property
+    def robot(self) -> str:
+        return self.config.robot
+
+    @property
+    def z_dim(self) -> int:
+        return self.config.z_dim
+
+    @property
+    def skill_length(self) -> int:
+        return self.config.skill_length
+
+    def modules(self) -> list[torch.nn.Module]:
+        return [m for m in (self.encoder, self.policy, self.segmenter) if m is not None]
+
+    # -------------------------------------------------------------------------------- encoding
+    def _inputs(self, skill_states: np.ndarray):
+        states = np.asarray(skill_states, dtype=np.float64)
+        if states.ndim != 2 or states.shape[1] != self.config.state_dim or len(states) < 2:
+            raise ValueError(
+                f"skill_states of shape {states.shape}; expected (T >= 2, {self.config.state_dim}) for {self.robot}"
+            )
+        if not np.all(np.isfinite(states)):
+            raise ValueError("skill_states contain NaN or inf values")
+        norm = self.normaliser.state(states)
+        actions = self.normaliser.action(np.diff(states, axis=0))
+        as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float32).unsqueeze(0)  # noqa: E731
+        return as_tensor(norm[:-1]), as_tensor(actions)
+
+    @torch.no_grad()
+    def encode(self, skill_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Skills of one trajectory (``(T, state_dim)`` raw skill states, ``T - 1`` actions).
+
+        The segmenter's termination logits cut the trajectory into skills (``b_t = logit > 0`` under the
+        forced 12-16 step lengths; fixed ``skill_length`` segments for a pre-training-only model), and the
+        segment encoder's mean gives each skill's ``z``. Returns ``z`` ``(T - 1, z_dim)``, the skill
+        active at each step, and ``starts``, the step indices where a new skill begins
+        (``starts[0] == 0``). The distinct skills are ``z[starts]``.
+        """
+        states, actions = self._inputs(skill_states)
+        steps = actions.shape[1]
+        if self.segmenter is None:
+            starts = np.arange(0, steps, self.skill_length)
+        else:
+            logits = self.segmenter(states, actions)[0].numpy()
+            starts = np.flatnonzero(
+                greedy_boundaries(logits > 0.0, self.config.min_skill_length, self.config.max_skill_length)
+            )
+        bounds = np.append(starts, steps)
+        z = np.empty((steps, self.z_dim), dtype=np.float32)
+        for begin, end in zip(bounds[:-1], bounds[1:]):
+            mean, _ = self.encoder(states[:, begin:end], actions[:, begin:end], torch.ones(1, end - begin))
+            z[begin:end] = mean.numpy()
+        return z, starts
+
+    @torch.no_grad()
+    def encode_segment(self, skill_states: np.ndarray) -> np.ndarray:
+        """One skill ``z`` (z_dim,) for a whole segment of raw skill states (segment encoder, mean)."""
+        states, actions = self._inputs(skill_states)
+        mean, _ = self.encoder(states, actions, torch.ones(1, actions.shape[1]))
+        return mean[0].numpy()
+
+    # -------------------------------------------------------------------------------- acting
+    def act(self, state: np.ndarray, prev_action: np.ndarray, z: np.ndarray, hidden=None):
+        """One step of skill ``z``: the raw skill-state change to make from ``state``.
+
+        ``state`` and ``prev_action`` (the previous raw change; zeros at a skill's start) are
+        ``(state_dim,)`` or batched ``(B, state_dim)``; ``z`` ``(z_dim,)`` or ``(B, z_dim)``. ``hidden`` is
+        ``None`` at a skill's first step, then what the previous call returned. Returns ``(delta, hidden)``
+        with the policy's mean action (computed in numpy: see :class:`FastPolicyStep`).
+        """
+        state = np.asarray(state, dtype=np.float64)
+        single = state.ndim == 1
+        z = np.asarray(z, dtype=np.float64)
+        if z.shape[-1] != self.z_dim:
+            raise ValueError(f"z has shape {z.shape}; expected (..., {self.z_dim}) for the {self.robot} skill model")
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"z contains NaN or inf values: {z}")
+        x = np.concatenate([np.atleast_2d(self.normaliser.state(state)),
+                            np.atleast_2d(self.normaliser.action(prev_action)), np.atleast_2d(z)], axis=1)
+        mean, hidden = self._fast_policy(x, hidden)
+        delta = self.normaliser.raw_action(mean)
+        return (delta[0] if single else delta), hidden
+
+    # ------------------------------------------------------------------------------ save / load
+    def state_dict(self) -> dict:
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "config": asdict(self.config),
+            "normaliser": self.normaliser.to_dict(),
+            "mapping": self.mapping.to_dict(),
+            "provenance": self.provenance,
+            "encoder": self.encoder.state_dict(),
+            "policy": self.policy.state_dict(),
+            "segmenter": None if self.segmenter is None else self.segmenter.state_dict(),
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write weights, config, normalisation and action mapping to one file (atomically)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        os.close(fd)
+        try:
+            torch.save(self.state_dict(), tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, robot: str | None = None) -> "SkillModel":
+        """Read a file written by :meth:`save`; ``robot`` checks it is that robot's model."""
+        path = Path(path)
+        if not path.is_file():
+            raise SkillModelError(f"skill model file {path} does not exist")
+        try:
+            blob = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as exc:  # torch raises several types for corrupt files
+            raise SkillModelError(f"skill model file {path} is unreadable ({exc}); corrupt or truncated?") from exc
+        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+            raise SkillModelError(f"{path} is not a skill_envs skill model (no format {FORMAT!r})")
+        if blob.get("version") != VERSION:
+            raise SkillModelError(
+                f"skill model file {path} has format version {blob.get('version')}; this skill_envs reads "
+                f"version {VERSION}: retrain it with `skill-bench train-skills`"
+            )
+        config = SkillModelConfig(**blob["config"])
+        if robot is not None and config.robot != robot:
+            raise SkillModelError(f"skill model file {path} is for robot {config.robot!r}, not {robot!r}")
+        c = config
+        encoder = SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
+        policy = LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
+        encoder.load_state_dict(blob["encoder"])
+        policy.load_state_dict(blob["policy"])
+        segmenter = None
+        if blob.get("segmenter") is not None:
+            segmenter = VariationalSegmenter(c.state_dim, c.hidden, c.encoder_layers)
+            segmenter.load_state_dict(blob["segmenter"])
+        mapping = blob["mapping"]
+        return cls(config, Normaliser(**blob["normaliser"]), ActionMapping(**mapping), encoder=encoder,
+                   policy=policy, segmenter=segmenter, provenance=blob.get("provenance"))
+
+
+def greedy_boundaries(wants_switch: np.ndarray, min_length: int, max_length: int) -> np.ndarray:
+    """``b`` (0/1 per step) from the wanted switches, with ``b_0 = 1`` and the forced skill lengths."""
+    b = np.zeros(len(wants_switch), dtype=np.int64)
+    since = 0
+    for t, wants in enumerate(wants_switch):
+        if t == 0 or since >= max_length or (wants and since >= min_length):
+            b[t], since = 1, 0
+        since += 1
+    return b
+
+
+def shipped_model_path(robot: str) -> Path:
+    """Path of the skill model shipped with the package for ``robot``."""
+    if robot not in ROBOTS:
+        raise SkillModelError(f"no shipped skill model for robot {robot!r}; shipped: {list(ROBOTS)}")
+    return SHIPPED_DIR / f"{robot}.pt"
+
+
+def load_skill_model(robot_or_path: str | os.PathLike, robot: str | None = None) -> SkillModel:
+    """The shipped model of a robot (``"Sawyer"``) or a model file path; ``robot`` checks the file's robot."""
+    if isinstance(robot_or_path, str) and robot_or_path in ROBOTS:
+        return SkillModel.load(shipped_model_path(robot_or_path), robot or robot_or_path)
+    return SkillModel.load(robot_or_path, robot)

@@ -1,0 +1,123 @@
+"""Network definitions of a TVI skill model (inference side; training lives in :mod:`agents.tvi`).
+
+Three modules, sized as in the paper's appendix (hidden 48, z dim 16):
+
+* :class:`SegmentEncoder` — pre-training stage: a bidirectional LSTM reads one segment of
+  ``[s_t, a_t]`` and emits one diagonal Gaussian over ``z``.
+* :class:`VariationalSegmenter` — joint stage: a bidirectional LSTM over a whole trajectory emits, per
+  step, the logit of the termination variable ``b_t`` (a new skill starts there).
+* :class:`LowLevelPolicy` — the latent-conditioned policy ``pi(a_t | s_t, a_{t-1}, z)``: an LSTM over
+  ``[s_t, a_{t-1}, z]`` with a diagonal Gaussian head. Its hidden state starts at zero with every skill.
+
+All inputs are normalised (see :class:`skill_envs.skills.model.Normaliser`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -7.0, 2.0
+
+
+class SegmentEncoder(nn.Module):
+    """``q(z | segment)``: bidirectional LSTM over ``[s_t, a_t]``; the mean over valid steps -> Gaussian."""
+
+    def __init__(self, state_dim: int, z_dim: int, hidden: int = 48, layers: int = 4):
+        super().__init__()
+        self.lstm = nn.LSTM(2 * state_dim, hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.head = nn.Linear(2 * hidden, 2 * z_dim)
+
+    def forward(self, states: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor):
+        """``states``/``actions`` (B, L, D), ``mask`` (B, L) 1 on valid steps -> ``(mean, log_std)`` (B, z)."""
+        out, _ = self.lstm(torch.cat([states, actions], dim=-1))
+        weights = mask.unsqueeze(-1)
+        pooled = (out * weights).sum(1) / weights.sum(1).clamp_min(1.0)
+        mean, log_std = self.head(pooled).chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+
+class VariationalSegmenter(nn.Module):
+    """Joint-stage ``q(b_{1:T} | trajectory)``: per-step logit of the termination variable ``b_t``.
+
+    The skill ``z`` of each segment it cuts comes from the :class:`SegmentEncoder` applied to that
+    segment (see :mod:`agents.tvi.train` for why).
+    """
+
+    def __init__(self, state_dim: int, hidden: int = 48, layers: int = 4):
+        super().__init__()
+        self.lstm = nn.LSTM(2 * state_dim, hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.head = nn.Linear(2 * hidden, 1)
+
+    def forward(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """(B, T, D) each -> ``b_logits`` (B, T)."""
+        out, _ = self.lstm(torch.cat([states, actions], dim=-1))
+        return self.head(out)[..., 0]
+
+
+class LowLevelPolicy(nn.Module):
+    """``pi(a_t | s_t, a_{t-1}, z)``: 3-layer LSTM, diagonal Gaussian over the (normalised) action."""
+
+    def __init__(self, state_dim: int, z_dim: int, hidden: int = 48, layers: int = 3):
+        super().__init__()
+        self.lstm = nn.LSTM(2 * state_dim + z_dim, hidden, num_layers=layers, batch_first=True)
+        self.mean = nn.Linear(hidden, state_dim)
+        self.log_std = nn.Linear(hidden, state_dim)
+
+    def forward(self, states, prev_actions, z, hidden=None):
+        """(B, L, D), (B, L, D), (B, L, z) -> ``(mean, log_std)`` (B, L, D) and the LSTM's hidden state."""
+        out, hidden = self.lstm(torch.cat([states, prev_actions, z], dim=-1), hidden)
+        return self.mean(out), self.log_std(out).clamp(LOG_STD_MIN, LOG_STD_MAX), hidden
+
+
+def gaussian_nll(mean: torch.Tensor, log_std: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Negative log-likelihood of ``target`` under a diagonal Gaussian, summed over the last dim."""
+    return torch.distributions.Normal(mean, log_std.exp()).log_prob(target).neg().sum(-1)
+
+
+def kl_to_standard_normal(mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """``KL(N(mean, std) || N(0, I))`` summed over the last dim."""
+    posterior = torch.distributions.Normal(mean, log_std.exp())
+    prior = torch.distributions.Normal(torch.zeros_like(mean), torch.ones_like(mean))
+    return torch.distributions.kl_divergence(posterior, prior).sum(-1)
+
+
+class FastPolicyStep:
+    """One step of a :class:`LowLevelPolicy` in numpy (the mean action only), for acting in an env loop.
+
+    A torch call per control step costs more than the simulation step; these few small matrix products
+    do not. ``hidden`` is ``None`` (a skill's start) or the ``(h, c)`` arrays, each ``(layers, B, hidden)``.
+    """
+
+    def __init__(self, policy: LowLevelPolicy):
+        lstm = policy.lstm
+        self.layers = []
+        for k in range(lstm.num_layers):
+            w_ih = getattr(lstm, f"weight_ih_l{k}").detach().double().numpy()
+            w_hh = getattr(lstm, f"weight_hh_l{k}").detach().double().numpy()
+            bias = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().double().numpy()
+            self.layers.append((np.ascontiguousarray(w_ih.T), np.ascontiguousarray(w_hh.T), bias))
+        self.hidden_size = lstm.hidden_size
+        self.w_mean = np.ascontiguousarray(policy.mean.weight.detach().double().numpy().T)
+        self.b_mean = policy.mean.bias.detach().double().numpy()
+
+    def __call__(self, x: np.ndarray, hidden=None):
+        """``x`` (B, input) -> ``(mean (B, out), (h, c))``."""
+        n = self.hidden_size
+        if hidden is None:
+            h = np.zeros((len(self.layers), x.shape[0], n))
+            c = np.zeros_like(h)
+        else:
+            h, c = hidden[0].copy(), hidden[1].copy()
+        for k, (w_ih, w_hh, bias) in enumerate(self.layers):
+            # einsum, not @: OpenBLAS threads these tiny products, which costs milliseconds on a busy machine
+            gates = np.einsum("bi,ij->bj", x, w_ih) + np.einsum("bi,ij->bj", h[k], w_hh) + bias
+            i, f, g, o = (gates[:, j * n:(j + 1) * n] for j in range(4))
+            c[k] = _sigmoid(f) * c[k] + _sigmoid(i) * np.tanh(g)
+            h[k] = x = _sigmoid(o) * np.tanh(c[k])
+        return np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean, (h, c)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
