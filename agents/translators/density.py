@@ -1,0 +1,236 @@
+"""The paper's density-matching translator (section 3.4, eq. 1-5, Algorithm 1).
+
+Maximise ``L = L_f + L_b`` over a source->target :class:`~skill_envs.translators.MLPTranslator`:
+
+* ``L_f = E[log p_T(x_{S->T})]``: translated source skill tuples under the *fixed* target GMM (one
+  equal-weight isotropic kernel per sampled target tuple, at most ``n_kernels``).
+* ``L_b = E[log p_{S->T}(x_T)]``: target tuples under the translated-source GMM, whose kernels are the
+  ``n_kernels`` sampled source tuples translated *afresh every iteration*, so ``L_b`` is differentiable.
+
+Epsilon noise (appendix A.1.5: "epsilon noise ... during sampling from the learnt networks", 0.3 -> 0.1 over
+200 epochs): we read it as extra Gaussian noise of std ``epsilon`` added to the translated batch samples
+``x_{S->T}`` (on top of the network's fixed ``output_std``), decaying linearly over the first
+``epsilon_decay_iterations`` iterations: exploration in the target space while fitting ``L_f``. It is not
+epsilon-greedy (the translator has no discrete choice) and not input noise; ``epsilon_on="input"`` adds it
+to the source batch instead and ``"none"`` turns it off. The paper's "epochs" are iterations here (its 8,000
+"epochs" are the 8,000 iterations of batch 32).
+
+Restarts: ``n_restarts`` runs with seeds ``seed, seed + 1, ...``; the one with the highest unsupervised
+objective (:func:`density_objective`, full data, no noise, no labels) is returned, and every restart's
+objective is kept in the result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import torch
+
+from agents.translators.common import (
+    RestartRecord,
+    SkillSpace,
+    TrainResult,
+    best_index,
+    check_pair,
+    choose,
+    linear_schedule,
+    skill_space,
+    translate_items,
+)
+from agents.translators.gmm import AUTHORS_KERNEL_STD, gmm_log_density
+from agents.translators.tuples import SkillCorpus
+from skill_envs.translators import MLPTranslator
+
+
+@dataclass(frozen=True)
+class DensityConfig:
+    """Density-matching translator training (defaults: the paper / the authors' code)."""
+
+    iterations: int = 8000
+    """Gradient steps (the paper's "8000 epochs")."""
+    batch_size: int = 32
+    """Source and target tuples per step."""
+    learning_rate: float = 1e-4
+    """Adam learning rate (paper 1e-4; on synthetic data 1e-3 converges within 2,000 steps)."""
+    n_kernels: int = 500
+    """Kernels per GMM (target and translated source), sampled once per restart from the tuples."""
+    kernel_std: float = AUTHORS_KERNEL_STD
+    """Kernel standard deviation: the authors' code uses 0.5; the paper's variance 0.5 is std ~0.707."""
+    use_forward: bool = True
+    """Include ``L_f`` (off: the "without L_f" ablation)."""
+    use_backward: bool = True
+    """Include ``L_b`` (off: the "without L_b" ablation)."""
+    use_sequence: bool = True
+    """Match skill-tuple GMMs (off: single-skill GMMs, the "without sequence information" ablation)."""
+    epsilon_start: float = 0.3
+    """Initial std of the epsilon noise added to the translated batch samples."""
+    epsilon_end: float = 0.1
+    """Final epsilon noise std."""
+    epsilon_decay_iterations: int = 200
+    """Iterations over which epsilon decays linearly (the paper's "200 epochs")."""
+    epsilon_on: Literal["output", "input", "none"] = "output"
+    """Where epsilon noise goes: translated samples (default), source inputs, or nowhere."""
+    hidden: int = 48
+    """Translator hidden units."""
+    layers: int = 4
+    """Translator ReLU layers."""
+    output_std: float = 0.05
+    """Translator's fixed output std (the authors' code)."""
+    n_restarts: int = 1
+    """Independent runs (seeds ``seed + i``); the best by the unsupervised objective is kept."""
+    seed: int = 0
+    """Seed of restart 0."""
+    eval_points: int = 2000
+    """At most this many tuples per side (and kernels) for the selection objective."""
+    log_every: int = 100
+    """Record batch losses every this many iterations (0: never)."""
+
+    def __post_init__(self) -> None:
+        if not (self.use_forward or self.use_backward):
+            raise ValueError("DensityConfig: at least one of use_forward / use_backward must be on")
+        if self.epsilon_on not in ("output", "input", "none"):
+            raise ValueError(f"DensityConfig: epsilon_on must be output, input or none, got {self.epsilon_on!r}")
+        for name in ("iterations", "batch_size", "n_kernels", "n_restarts", "hidden", "layers", "eval_points"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"DensityConfig: {name} must be >= 1, got {getattr(self, name)}")
+        if self.kernel_std <= 0 or self.learning_rate <= 0:
+            raise ValueError(
+                f"DensityConfig: kernel_std and learning_rate must be > 0, got {self.kernel_std}, {self.learning_rate}"
+            )
+
+
+def log_likelihood_forward(
+    translator: MLPTranslator, source: SkillSpace, target_kernels: torch.Tensor, kernel_std: float
+) -> torch.Tensor:
+    """Mean log-density of the translated (mean) source items under the target GMM (``L_f``)."""
+    return gmm_log_density(translate_items(translator, source.items, source.keep), target_kernels, kernel_std).mean()
+
+
+def log_likelihood_backward(
+    translator: MLPTranslator, source_kernels: SkillSpace, target_points: torch.Tensor, kernel_std: float
+) -> torch.Tensor:
+    """Mean log-density of target items under the GMM of translated source kernels (``L_b``)."""
+    kernels = translate_items(translator, source_kernels.items, source_kernels.keep)
+    return gmm_log_density(target_points, kernels, kernel_std).mean()
+
+
+def density_objective(
+    translator: MLPTranslator, source: SkillSpace, target: SkillSpace, config: DensityConfig
+) -> dict[str, float]:
+    """The unsupervised selection objective on (up to ``eval_points`` of) the full data, without noise.
+
+    Subsets are drawn with the fixed seed ``config.seed`` so every restart is scored on the same points.
+    """
+    generator = torch.Generator().manual_seed(config.seed)
+    src = _subset(source, choose(len(source), config.eval_points, generator))
+    tgt = _subset(target, choose(len(target), config.eval_points, generator))
+    with torch.no_grad():
+        lf = float(log_likelihood_forward(translator, src, tgt.flat, config.kernel_std))
+        lb = float(log_likelihood_backward(translator, src, tgt.flat, config.kernel_std))
+    objective = (lf if config.use_forward else 0.0) + (lb if config.use_backward else 0.0)
+    return {"objective": objective, "log_likelihood_forward": lf, "log_likelihood_backward": lb}
+
+
+def _subset(space: SkillSpace, index: torch.Tensor) -> SkillSpace:
+    return SkillSpace(space.items[index], space.keep[index])
+
+
+def train_density_once(source: SkillSpace, target: SkillSpace, config: DensityConfig, seed: int,
+                       source_robot: str, target_robot: str) -> RestartRecord:
+    """One restart of Algorithm 1 with ``seed`` (network init, kernels, batches, noise)."""
+    start = time.perf_counter()
+    generator = torch.Generator().manual_seed(seed)
+    z_dim = source.items.shape[-1]
+    translator = MLPTranslator(
+        source_robot, target_robot, z_dim, config.hidden, config.layers, config.output_std, seed=seed
+    )
+    optimizer = torch.optim.Adam(translator.parameters(), lr=config.learning_rate, fused=True)
+    target_kernels = target.flat[choose(len(target), config.n_kernels, generator)]  # fixed p_T
+    source_kernels = _subset(source, choose(len(source), config.n_kernels, generator))
+    history: list[dict[str, float]] = []
+    for iteration in range(config.iterations):
+        epsilon = linear_schedule(config.epsilon_start, config.epsilon_end, config.epsilon_decay_iterations, iteration)
+        lf, lb = density_step(translator, source, target, source_kernels, target_kernels, config, epsilon, generator)
+        loss = -(lf + lb)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        if config.log_every and iteration % config.log_every == 0:
+            history.append({
+                "iteration": iteration,
+                "epsilon": epsilon,
+                "log_likelihood_forward": float(lf.detach()),
+                "log_likelihood_backward": float(lb.detach()),
+            })
+    translator.eval()
+    scores = density_objective(translator, source, target, config)
+    return RestartRecord(
+        seed=seed,
+        objective=scores.pop("objective"),
+        translator=translator,
+        terms=scores,
+        history=history,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def density_step(
+    translator: MLPTranslator,
+    source: SkillSpace,
+    target: SkillSpace,
+    source_kernels: SkillSpace,
+    target_kernels: torch.Tensor,
+    config: DensityConfig,
+    epsilon: float,
+    generator: torch.Generator,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Batch ``L_f`` and ``L_b`` of one iteration (a disabled term is a zero tensor).
+
+    ``L_f``: sample ``x_{S->T} ~ T(.|x_S)`` for a source batch, plus epsilon noise, under the fixed ``p_T``.
+    ``L_b``: a target batch under the GMM of the freshly translated source kernels. The batch and the
+    kernels go through the network in one call.
+    """
+    parts: list[tuple[torch.Tensor, torch.Tensor]] = []
+    if config.use_forward:
+        index = torch.randint(len(source), (config.batch_size,), generator=generator)
+        items, keep = source.items[index], source.keep[index]
+        if config.epsilon_on == "input":
+            items = items + epsilon * torch.randn(items.shape, generator=generator) * keep
+        parts.append((items, keep))
+    if config.use_backward:
+        parts.append((source_kernels.items, source_kernels.keep))
+    items = torch.cat([p[0] for p in parts])
+    keep = torch.cat([p[1] for p in parts])
+    n, k, d = items.shape
+    mean = translator(items.reshape(n * k, d)).reshape(n, k, d)
+    lf = lb = torch.zeros(())
+    if config.use_forward:
+        b = config.batch_size
+        sample = mean[:b] + config.output_std * torch.randn((b, k, d), generator=generator)
+        if config.epsilon_on == "output":
+            sample = sample + epsilon * torch.randn((b, k, d), generator=generator)
+        translated = (sample * keep[:b]).reshape(b, k * d)
+        lf = gmm_log_density(translated, target_kernels, config.kernel_std).mean()
+        mean, keep = mean[b:], keep[b:]
+    if config.use_backward:
+        kernels = (mean * keep).reshape(len(mean), k * d)
+        points = target.flat[torch.randint(len(target), (config.batch_size,), generator=generator)]
+        lb = gmm_log_density(points, kernels, config.kernel_std).mean()
+    return lf, lb
+
+
+def train_density(source: SkillCorpus, target: SkillCorpus, config: DensityConfig = DensityConfig()) -> TrainResult:
+    """Trains ``source.robot -> target.robot`` by density matching; returns the best of ``n_restarts``.
+
+    Reads only the corpora's robots and skill sequences (labels are for metrics).
+    """
+    check_pair(source, target)
+    src, tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
+    restarts = [
+        train_density_once(src, tgt, config, config.seed + i, source.robot, target.robot)
+        for i in range(config.n_restarts)
+    ]
+    best = best_index([r.objective for r in restarts])
+    return TrainResult("density", restarts[best].translator, best, restarts, asdict(config))

@@ -1,0 +1,97 @@
+"""Wrappers of the transfer harness: :class:`TranslatedSkillWrapper` lets source-robot skills drive a target robot."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from skill_envs.translators import Translator, TranslatorError
+
+
+class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
+    """Makes a target robot's skill-latent env accept the *source* robot's skills.
+
+    Each action is a source skill ``z_S``; the wrapper passes ``clip(translator.translate(z_S))`` to the
+    target env, clipped to the target env's action bounds. The action space is the source robot's skill
+    space: a ``Box`` with the target env's bounds and ``translator.z_dim`` dimensions.
+
+    The target env must expose ``env.unwrapped.skill_model`` with ``.robot`` (str) and ``.z_dim`` (int) and
+    have a 1-D ``Box`` action space of size ``z_dim``. A translator for another target robot or another z dim
+    fails at construction; a non-finite action or translation fails at :meth:`step`.
+
+    Args:
+        env: the target robot's skill-latent env, e.g. ``gym.make("SkillEnvs/Push-Sawyer-Skill-v0")``.
+        translator: a :class:`skill_envs.translators.Translator` with ``target_robot`` equal to the env's robot.
+
+    Example::
+
+        import gymnasium as gym
+        import skill_envs
+        from skill_envs.translators import load_translator
+        from skill_envs.wrappers import TranslatedSkillWrapper
+
+        target = gym.make("SkillEnvs/Push-Sawyer-Skill-v0")
+        translator = load_translator("baxterleft_to_sawyer.pt", target_robot="Sawyer")
+        env = TranslatedSkillWrapper(target, translator)
+        obs, info = env.reset(seed=0)
+        obs, reward, terminated, truncated, info = env.step(source_policy(obs))  # a BaxterLeft skill
+    """
+
+    def __init__(self, env: gym.Env, translator: Translator):
+        gym.utils.RecordConstructorArgs.__init__(self, translator=translator)
+        gym.ActionWrapper.__init__(self, env)
+        if not isinstance(translator, Translator):
+            raise TranslatorError(f"TranslatedSkillWrapper: translator must be a Translator, got {type(translator)!r}")
+        skill_model = getattr(env.unwrapped, "skill_model", None)
+        if skill_model is None:
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: {env.unwrapped!r} has no skill_model; wrap a skill-latent env "
+                "(SkillEnvs/<Task>-<Robot>-Skill-v0), not a low-level one"
+            )
+        robot, z_dim = getattr(skill_model, "robot", None), getattr(skill_model, "z_dim", None)
+        if translator.target_robot != robot:
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: translator targets robot {translator.target_robot!r} but the env's "
+                f"skill model is for robot {robot!r}; use a {translator.source_robot}->{robot} translator"
+            )
+        if translator.z_dim != z_dim:
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: translator z_dim {translator.z_dim} != the env skill model's "
+                f"z_dim {z_dim!r}"
+            )
+        target_space = env.action_space
+        if not isinstance(target_space, spaces.Box) or target_space.shape != (z_dim,):
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: the env's action space must be Box(shape=({z_dim},)), got {target_space}"
+            )
+        self.translator = translator
+        self.action_space = spaces.Box(
+            low=target_space.low.copy(),
+            high=target_space.high.copy(),
+            shape=(translator.z_dim,),
+            dtype=target_space.dtype,
+        )
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        """Translates one source skill into the target env's (clipped) skill."""
+        source = np.asarray(action, dtype=np.float64)
+        if source.shape != self.action_space.shape:
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: expected a source skill of shape {self.action_space.shape}, "
+                f"got shape {source.shape}"
+            )
+        if not np.all(np.isfinite(source)):
+            raise TranslatorError(f"TranslatedSkillWrapper: source skill has non-finite values: {source}")
+        target = np.asarray(self.translator.translate(source.astype(np.float32)), dtype=np.float64)
+        if not np.all(np.isfinite(target)):
+            raise TranslatorError(
+                f"TranslatedSkillWrapper: {type(self.translator).__name__} "
+                f"({self.translator.source_robot}->{self.translator.target_robot}) returned a non-finite "
+                f"translation {target} for source skill {source}"
+            )
+        space = self.env.action_space
+        return np.clip(target, space.low, space.high).astype(space.dtype)
+
+
+__all__ = ["TranslatedSkillWrapper"]

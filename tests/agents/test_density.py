@@ -1,0 +1,125 @@
+"""The density translator: GMM maths, the objective's pieces, determinism, restarts, recovering a known map."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from agents.translators import DensityConfig, train_density, train_translator
+from agents.translators.common import skill_space
+from agents.translators.density import density_step
+from agents.translators.gmm import gmm_distribution, gmm_log_density
+from agents.translators.synthetic import synthetic_pair
+from benchmarks.translation_metrics import evaluate_translator
+from skill_envs.translators import MLPTranslator, load_translator, make_translator
+
+FAST = DensityConfig(iterations=400, learning_rate=3e-3, n_kernels=300, log_every=100)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """Training tests run on one thread (the CI machine has 2 shared cores); restored afterwards."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return synthetic_pair(n_trajectories=100, seed=0)
+
+
+@pytest.fixture(scope="module")
+def trained(pair):
+    return train_density(pair.source.without_labels(), pair.target.without_labels(), FAST)
+
+
+def test_gmm_log_density_matches_mixture_same_family():
+    g = torch.Generator().manual_seed(0)
+    means, x = torch.randn(50, 8, generator=g), 3 * torch.randn(20, 8, generator=g)
+    for std in (0.5, math.sqrt(0.5)):
+        expected = gmm_distribution(means.double(), std).log_prob(x.double())
+        np.testing.assert_allclose(gmm_log_density(x.double(), means.double(), std), expected, rtol=1e-9)
+    far = gmm_log_density(x + 100.0, means, 0.5)  # no underflow to -inf far from every kernel
+    assert torch.isfinite(far).all()
+
+
+def test_backward_term_is_differentiable_through_translated_kernels(pair):
+    src, tgt = skill_space(pair.source), skill_space(pair.target)
+    t = MLPTranslator("a", "b", 16)
+    cfg = dataclasses.replace(FAST, use_forward=False)
+    _, lb = density_step(t, src, tgt, src, tgt.flat[:50], cfg, 0.1, torch.Generator().manual_seed(0))
+    lb.backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in t.parameters())
+    assert sum(float(p.grad.abs().sum()) for p in t.parameters()) > 0
+
+
+def test_padding_stays_zero_after_translation(pair):
+    src = skill_space(pair.source)
+    from agents.translators.common import translate_items
+
+    out = translate_items(MLPTranslator("a", "b", 16), src.items, src.keep).reshape(len(src), 2, 16)
+    pad = src.keep[..., 0] == 0
+    assert pad.any() and float(out[pad].detach().abs().max()) == 0.0
+
+
+def test_density_recovers_a_known_map_well_above_chance_identity_and_random(pair, trained):
+    metrics = evaluate_translator(trained.translator, pair.source, pair.target)
+    robots = dict(source_robot=pair.source.robot, target_robot=pair.target.robot, z_dim=16)
+    identity = evaluate_translator(make_translator("identity", **robots), pair.source, pair.target)
+    random = evaluate_translator(make_translator("random", **robots, seed=0), pair.source, pair.target)
+    chance = 1 / 6
+    assert metrics["label_accuracy"] >= 0.9, metrics
+    assert metrics["label_accuracy"] > max(identity["label_accuracy"], random["label_accuracy"]) + 0.4
+    assert metrics["forward_nll"] < identity["forward_nll"] and metrics["backward_nll"] < identity["backward_nll"]
+    assert identity["label_accuracy"] < chance + 0.25 and random["label_accuracy"] < chance + 0.25
+
+
+def test_training_is_deterministic_and_ignores_labels(pair, trained):
+    cfg = dataclasses.replace(FAST, iterations=60)
+    a = train_density(pair.source, pair.target, cfg)  # labels attached: must not matter
+    b = train_density(pair.source.without_labels(), pair.target.without_labels(), cfg)
+    z = pair.source.skills()[:20]
+    np.testing.assert_array_equal(a.translator.translate(z), b.translator.translate(z))
+    assert trained.restarts[0].history and trained.restarts[0].history[0]["iteration"] == 0
+
+
+def test_restarts_are_chosen_by_the_unsupervised_objective():
+    bad_init_pair = synthetic_pair(n_trajectories=100, seed=2)  # restart seed 2 lands in a wrong optimum here
+    result = train_density(bad_init_pair.source.without_labels(), bad_init_pair.target.without_labels(),
+                           dataclasses.replace(FAST, n_restarts=3, log_every=0))
+    objectives = [r.objective for r in result.restarts]
+    assert result.best_restart == int(np.argmax(objectives)) and len(set(objectives)) == 3
+    accuracies = [evaluate_translator(r.translator, bad_init_pair.source, bad_init_pair.target)["label_accuracy"]
+                  for r in result.restarts]
+    assert accuracies[result.best_restart] == max(accuracies)
+    assert result.summary()["objectives"] == objectives
+
+
+@pytest.mark.parametrize("ablation", [{"use_forward": False}, {"use_backward": False}, {"use_sequence": False},
+                                      {"epsilon_on": "input"}, {"epsilon_on": "none"}])
+def test_ablations_run(pair, ablation):
+    result = train_translator("density", pair.source, pair.target, FAST, iterations=30, **ablation)
+    assert math.isfinite(result.restarts[0].objective)
+    assert result.config[next(iter(ablation))] == next(iter(ablation.values()))
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="at least one"):
+        DensityConfig(use_forward=False, use_backward=False)
+    with pytest.raises(ValueError, match="epsilon_on"):
+        DensityConfig(epsilon_on="everywhere")
+    with pytest.raises(ValueError, match="iterations"):
+        DensityConfig(iterations=0)
+
+
+def test_trained_translator_saves_and_loads_without_agents(tmp_path, trained):
+    path = trained.translator.save(tmp_path / "density.pt", metadata=trained.summary())
+    loaded = load_translator(path, source_robot="SourceBot", target_robot="TargetBot")
+    z = np.random.default_rng(0).standard_normal((5, 16)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.translate(z), trained.translator.translate(z))
