@@ -4,8 +4,11 @@
 
 Demo ``i`` runs task ``tasks[i % len(tasks)]`` with env seed ``seed + i``, so the corpus depends only on
 the config, not on the number of workers. A task is Reach / Push / Slide (the scripted expert in its own
-env) or a directed skill program of :data:`skill_envs.directed.ROBOT_TASKS` (default: all of the robot's). Demos are committed in chunks with an atomic rename; an
-interrupted collection resumes after the last committed chunk when run again with the same config.
+env) or a directed skill program of :data:`skill_envs.directed.ROBOT_TASKS` (default: all of the robot's).
+Each demo stores per state its skill label and skill-instance (segment) index. Demos are committed in
+chunks with an atomic rename; an interrupted collection resumes after the last committed chunk when run
+again with the same config. A commit copies the file, so chunks grow with the corpus (at least a quarter
+of what is committed): the copying stays proportional to the corpus size instead of its square.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ class CollectConfig:
     workers: int = 0
     """Worker processes (0: one per core)."""
     chunk: int = 50
-    """Demos committed per atomic write."""
+    """Demos committed per atomic write (at least; later chunks grow to a quarter of the committed demos)."""
     valid_every: int = 10
     """Every ``valid_every``-th demo goes to the ``valid`` split, the others to ``train``."""
     vary: bool = True
@@ -85,12 +88,15 @@ def _record(job: tuple[str, str, int, bool, float]) -> Demo:
 
 
 def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
-    """A recorded demo as a corpus entry: per-state labels repeat the last action's label at the end."""
+    """A recorded demo as a corpus entry: per-state labels and segment indices repeat the last action's at
+    the end."""
     labels = np.append(demo.labels, demo.labels[-1])
+    segments = None if demo.segments is None else np.append(demo.segments, demo.segments[-1])
     trajectory = Trajectory(
         skill_states=demo.skill_states,
         actions=demo.actions,
         labels=labels,
+        segments=segments,
         task=demo.task,
         robot=robot,
         source="skill_envs",
@@ -102,6 +108,12 @@ def to_corpus_demo(demo: Demo, robot: str) -> CorpusDemo:
         dones=demo.dones,
         attrs={"env_id": demo.env_id, "seed": demo.seed, "success": demo.success},
     )
+
+
+def chunk_size(chunk: int, committed: int) -> int:
+    """Demos in the next commit: ``chunk``, or a quarter of the ``committed`` ones when that is more
+    (each commit copies the file, so fixed chunks would copy a quadratic amount)."""
+    return max(chunk, committed // 4)
 
 
 def _scene_id(task: str, robot: str) -> str:
@@ -147,11 +159,12 @@ def collect(config: CollectConfig) -> dict:
         total=config.demos, initial=done, desc=f"collect {config.robot}", unit="demo"
     ) as bar:
         chunk: list[CorpusDemo] = []
+        committed = done
         for demo in pool.imap(_record, jobs, chunksize=4):
             chunk.append(to_corpus_demo(demo, config.robot))
             bar.update(1)
-            if len(chunk) == config.chunk:
-                writer.append(chunk)
+            if len(chunk) >= chunk_size(config.chunk, committed):
+                committed = writer.append(chunk)
                 chunk = []
         if chunk:
             writer.append(chunk)
@@ -188,7 +201,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=None, choices=[*TASKS, *DIRECTED_TASKS],
                         help="tasks to cycle over (default: Reach, Push, Slide and the robot's directed tasks)")
     parser.add_argument("--workers", type=int, default=defaults.workers, help="worker processes (0: one per core)")
-    parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit")
+    parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit (at least; chunks grow to a quarter of the committed demos)")
     parser.add_argument("--no-vary", action="store_true",
                         help="nominal expert: the same speeds and posture in every demo")
     parser.add_argument("--action-noise", type=float, default=defaults.action_noise)

@@ -47,6 +47,7 @@ class ShownDemo:
     labels: np.ndarray
     states: np.ndarray | None  # stored skill states to check the replay against (None: freshly recorded)
     task: str = ""
+    segments: np.ndarray | None = None  # skill-instance index per step (None: a corpus without them)
 
     @property
     def title(self) -> str:
@@ -59,7 +60,8 @@ def load_demos(config: ShowConfig) -> list[ShownDemo]:
         shown = []
         for i in range(config.demos):
             demo = record_demo(low_level_id(list(TASKS)[i % len(TASKS)], config.robot), seed=i)  # Reach/Push/Slide
-            shown.append(ShownDemo(demo.env_id, demo.seed, demo.actions, demo.labels, demo.skill_states))
+            shown.append(ShownDemo(demo.env_id, demo.seed, demo.actions, demo.labels, demo.skill_states,
+                                   segments=demo.segments))
         return shown
     if not os.path.exists(config.data):
         raise FileNotFoundError(f"corpus {config.data} not found; collect it with `skill-bench collect`")
@@ -71,8 +73,9 @@ def load_demos(config: ShowConfig) -> list[ShownDemo]:
         shown = []
         for i in range(min(config.demos, total)):
             group = handle[f"data/demo_{i}"]
+            segments = group["segments"][()] if "segments" in group else None
             shown.append(ShownDemo(str(group.attrs["env_id"]), int(group.attrs["seed"]), group["actions"][()],
-                                   group["labels"][()], group["states"][()], str(group.attrs["task"])))
+                                   group["labels"][()], group["states"][()], str(group.attrs["task"]), segments))
         return shown
 
 
@@ -126,7 +129,8 @@ def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None
 
 
 def label_timelines(demos: list[ShownDemo], path: str) -> None:
-    """One horizontal bar per demo, coloured by the ground-truth skill label at each step."""
+    """One horizontal bar per demo, coloured by the ground-truth skill label at each step, with a white
+    tick at each skill-instance (segment) boundary."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,6 +144,10 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
         grid[row, : len(demo.labels)] = demo.labels
     fig, ax = plt.subplots(figsize=(8, 1.0 + 0.4 * len(demos)))
     ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(SKILL_LABELS) - 0.5, interpolation="nearest")
+    for row, demo in enumerate(demos):
+        if demo.segments is not None:
+            for cut in np.flatnonzero(np.diff(demo.segments)) + 1:
+                ax.plot([cut - 0.5, cut - 0.5], [row - 0.4, row + 0.4], color="white", linewidth=1.2)
     ax.set_yticks(range(len(demos)), [d.title for d in demos], fontsize=7)
     ax.set_xlabel("control step (20 Hz)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]

@@ -1,8 +1,11 @@
-"""Record scripted-expert demonstrations: per step the skill state, action, observation, reward and skill label.
+"""Record scripted-expert demonstrations: per step the skill state, action, observation, reward, skill label
+and skill-instance (segment) index.
 
-A demonstration is one seeded episode of :class:`~skill_envs.expert.ScriptedExpert` in a low-level env.
-The per-step skill label is the name of the expert's primitive that chose the action; it is ground
-truth for evaluation only (no learner sees it).
+A demonstration is one seeded episode of :class:`~skill_envs.expert.ScriptedExpert` in a low-level env
+(or of a directed skill program, :func:`record_program_demo`). The per-step skill label is the name of
+the primitive that chose the action, the segment index counts the skill instances (a new one at every
+skill start, also where two instances of one skill follow each other); both are ground truth for
+evaluation only (no learner sees them).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class Demo:
     labels: np.ndarray  # (T,): index into SKILL_LABELS of the skill that chose each action
     success: bool
     task_name: str | None = None  # directed task (record_program_demo); None: the env id's task
+    segments: np.ndarray | None = None  # (T,): skill-instance index of each action, 0, 1, ... in order
 
     @property
     def task(self) -> str:
@@ -54,26 +58,30 @@ class _Rollout:
     actions: list
     rewards: list
     labels: list
+    instances: list  # the policy's skill-instance id per step (renumbered 0, 1, ... by _demo)
     info: dict
 
 
-def _roll_out(env: gym.Env, obs: dict, policy, rng: np.random.Generator, action_noise: float, on_step=None) -> _Rollout:
-    """Step ``env`` with ``policy()`` -> ``(action or None, skill name)`` until it ends or the policy stops.
+def _roll_out(env: gym.Env, obs: dict, policy, rng: np.random.Generator, action_noise: float, on_step=None,
+              stop=None) -> _Rollout:
+    """Step ``env`` with ``policy()`` -> ``(action or None, skill name, skill-instance id)`` until it ends,
+    the policy stops, or ``stop(info)`` (checked after each step) says so.
 
     ``action_noise`` adds seeded Gaussian noise to the joint part of each action; ``on_step()`` runs
     after every step (and once before the first), e.g. to trace the state for a success test.
     """
     unwrapped = env.unwrapped
-    out = _Rollout([unwrapped.robot.skill_state(unwrapped.data)], [obs["observation"]], [], [], [], {})
+    out = _Rollout([unwrapped.robot.skill_state(unwrapped.data)], [obs["observation"]], [], [], [], [], {})
     if on_step:
         on_step()
     while True:
-        action, skill = policy(obs)
+        action, skill, instance = policy(obs)
         if action is None:
             break
         if action_noise:
             action[:-1] = np.clip(action[:-1] + rng.normal(0.0, action_noise, action.shape[0] - 1), -1.0, 1.0)
         out.labels.append(SKILL_LABELS.index(skill))
+        out.instances.append(instance)
         obs, reward, terminated, truncated, out.info = env.step(action)
         out.actions.append(action)
         out.rewards.append(reward)
@@ -81,9 +89,18 @@ def _roll_out(env: gym.Env, obs: dict, policy, rng: np.random.Generator, action_
         out.observations.append(obs["observation"])
         if on_step:
             on_step()
-        if terminated or truncated:
+        if terminated or truncated or (stop is not None and stop(out.info)):
             break
     return out
+
+
+def segment_indices(labels, instances) -> np.ndarray:
+    """Per-step segment index 0, 1, ...: a new segment wherever the instance id or the label changes."""
+    labels, instances = np.asarray(labels), np.asarray(instances)
+    if labels.size == 0:
+        return np.zeros(0, dtype=np.int32)
+    change = (np.diff(labels) != 0) | (np.diff(instances) != 0)
+    return np.concatenate([[0], np.cumsum(change)]).astype(np.int32)
 
 
 def _demo(env_id: str, seed: int, rollout: _Rollout, success: bool, task_name: str | None = None) -> Demo:
@@ -102,29 +119,59 @@ def _demo(env_id: str, seed: int, rollout: _Rollout, success: bool, task_name: s
         labels=np.asarray(rollout.labels, dtype=np.int16),
         success=success,
         task_name=task_name,
+        segments=segment_indices(rollout.labels, rollout.instances),
     )
 
 
+POST_SUCCESS_STEPS = 4
+"""Steps :func:`record_demo` keeps recording after the task is first solved (if the expert's motion is
+finished by then; otherwise until it is)."""
+
+
 def record_demo(
-    env_id: str, seed: int, env: gym.Env | None = None, *, vary: bool = False, action_noise: float = 0.0
+    env_id: str,
+    seed: int,
+    env: gym.Env | None = None,
+    *,
+    vary: bool = False,
+    action_noise: float = 0.0,
+    full_episode: bool = False,
+    post_success_steps: int = POST_SUCCESS_STEPS,
 ) -> Demo:
     """Run the expert for one episode of ``env_id`` reset with ``seed`` and record it.
+
+    The recording ends at the first step that is at least ``post_success_steps`` after the task was
+    first solved (``info["is_success"]``) and at which the task is solved and the expert's motion is
+    finished (:attr:`ScriptedExpert.finished`: at the block in Reach, risen off the blocks in Push and
+    Slide), or at the env's time limit; ``full_episode`` records up to the time limit instead (the
+    expert then holds its last pose, in repeated instances of its last skill). ``success`` is
+    ``info["is_success"]`` at the last recorded step.
 
     ``vary`` draws the expert's speeds, heights and arm posture (:func:`varied_config`) and
     ``action_noise`` adds Gaussian noise of that scale to the joint part of each action, both from a
     generator seeded with ``seed``: the demo stays a function of its seed.
     """
+    if post_success_steps < 0:
+        raise ValueError(f"post_success_steps={post_success_steps}; pass 0 or more")
     env = env if env is not None else gym.make(env_id)
-    unwrapped = env.unwrapped
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng([seed, 0x5EED])
     expert = ScriptedExpert(env, varied_config(rng) if vary else None)
+    solved_at: list[int] = []  # step count when the task was first solved
+    steps = [0]
 
     def policy(obs):
         action = expert.act(obs)
-        return action, expert.skill
+        return action, expert.step_skill, expert.segment
 
-    rollout = _roll_out(env, obs, policy, rng, action_noise)
+    def stop(info) -> bool:
+        steps[0] += 1
+        solved = bool(info.get("is_success", False))
+        if solved and not solved_at:
+            solved_at.append(steps[0])
+        return solved and expert.finished and steps[0] >= solved_at[0] + post_success_steps
+
+    rollout = _roll_out(env, obs, policy, rng, action_noise, stop=None if full_episode else stop)
     return _demo(env_id, seed, rollout, bool(rollout.info.get("is_success", False)))
 
 
@@ -162,7 +209,7 @@ def record_program_demo(
     rng = np.random.default_rng([seed, 0x5EED])
     runner = ProgramRunner(task, env, varied_config(rng) if vary else None, rng if vary else None)
     traced = []
-    rollout = _roll_out(env, obs, lambda obs: (runner.act(obs), runner.skill), rng, action_noise,
+    rollout = _roll_out(env, obs, lambda obs: (runner.act(obs), runner.skill, runner.segment), rng, action_noise,
                         on_step=lambda: traced.append(observe(unwrapped)))
     eef, objects, yaw, gap = (np.asarray(column) for column in zip(*traced))
     trace = Trace(eef=eef, objects=objects, yaw=yaw, home_gap=gap, skills=[SKILL_LABELS[i] for i in rollout.labels])
@@ -171,7 +218,8 @@ def record_program_demo(
 
 
 def segment_lengths(labels: np.ndarray) -> list[int]:
-    """Lengths of the runs of equal consecutive labels (one per skill segment)."""
+    """Lengths of the runs of equal consecutive values: of a demo's ``segments`` (one per skill instance),
+    or of its ``labels`` (two instances of one skill in a row then count as one run)."""
     labels = np.asarray(labels)
     if labels.size == 0:
         return []

@@ -68,7 +68,9 @@ class DirectedTask:
 
 
 class ProgramRunner:
-    """Runs a directed task's skill program; ``skill`` is the name of the skill that chose the last action."""
+    """Runs a directed task's skill program; ``skill`` is the name of the skill that chose the last action
+    and ``segment`` the index of its skill instance (each skill of the program is one or more instances,
+    :class:`~skill_envs.repertoire.Skill`)."""
 
     def __init__(self, task: DirectedTask, env, config: ExpertConfig | None = None, rng=None):
         self.task = task
@@ -76,6 +78,8 @@ class ProgramRunner:
         self.skills = list(task.build(self.ctx, rng))
         self._index = -1
         self.skill = self.skills[0].name
+        self.segment = 0
+        self._instance: tuple[int, int] | None = None  # (program position, instance) of the last step
         self._current: Skill | None = None
 
     def act(self, obs=None) -> np.ndarray | None:
@@ -86,8 +90,12 @@ class ProgramRunner:
                 return None
             self._current = self.skills[self._index]
             self._current.start(self.ctx)
-        self.skill = self._current.name
-        return self._current.step_action(self.ctx)
+        action = self._current.step_action(self.ctx)
+        instance = (self._index, self._current.instance)
+        if self._instance is not None and instance != self._instance:
+            self.segment += 1
+        self.skill, self._instance = self._current.name, instance
+        return action
 
 
 def observe(env) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -203,17 +211,27 @@ def _twice(name: str):
     return build
 
 
+TURN_DEGREES = {"Sawyer": 30.0}
+"""Wrist turn of the rotate_wrist programs per robot (default 40): the wrist-roll servo turns about 2
+degrees per step, so Sawyer's turn fits one 12-16-step skill instance; Baxter's (slower) turns 40 degrees
+in two."""
+
+
+def _turn(ctx, rng) -> RotateWrist:
+    return RotateWrist(_sign(rng) * math.radians(TURN_DEGREES.get(ctx.env.robot.name, 40.0)))
+
+
 def _build_reach_and_twist(ctx, rng):
-    return [Reach(0, height=0.08, align=False), RotateWrist(_sign(rng) * math.radians(40)), ReturnToRest()]
+    return [Reach(0, height=0.08, align=False), _turn(ctx, rng), ReturnToRest()]
 
 
 def _build_rotate_and_reach(ctx, rng):
-    return [RotateWrist(_sign(rng) * math.radians(40)), Reach(0, height=0.05, align=False), ReturnToRest()]
+    return [_turn(ctx, rng), Reach(0, height=0.05, align=False), ReturnToRest()]
 
 
 def _build_rotate_and_lift(ctx, rng):
     start = ctx.objects()[0][:2].copy()
-    return [*_pick(), RotateWrist(_sign(rng) * math.radians(40)), Place(lambda c: start), Retreat(), ReturnToRest()]
+    return [*_pick(), _turn(ctx, rng), Place(lambda c: start), Retreat(), ReturnToRest()]
 
 
 def _build_push_to_green(ctx, rng):

@@ -5,6 +5,13 @@ the skill it performs (``reach``, ``descend``, ``push``, ``lift``, ...). Every c
 Cartesian waypoint into joint-position deltas with damped least squares (:func:`skill_envs.ik.ik_delta`)
 and emits the env's normalised 8-D action. It seeds the demonstration corpora.
 
+A primitive that lasts longer than a skill (a long push, a long reach, holding a pose) is executed as a
+chain of skill *instances* of about 12-16 steps (``ExpertConfig.instance_steps``): each instance
+re-plans from the state at its start (it re-estimates the rest of the motion from the remaining distance
+and, for a push, the progress rate so far, and takes an equal share of it), while the primitive keeps
+re-aiming at its goal every step. ``segment`` counts the instances, ``step_skill`` names the primitive
+that chose the last action (its label).
+
 Example::
 
     env = gym.make("SkillEnvs/Push-Sawyer-v0")
@@ -18,6 +25,7 @@ Example::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -82,6 +90,13 @@ class ExpertConfig:
     start_clearance: float = 0.01
     """Arm/body geom pairs closer than this at the episode's start (neighbours such as a shoulder and the
     torso it is mounted on) are ignored by the clearance term."""
+    instance_steps: tuple[int, int] = (12, 16)
+    """Shortest and longest skill instance (steps): a primitive expected to last longer than the longest
+    is split into repeated instances of equal share, each between the two where the estimate allows."""
+    push_rate: float = 0.004
+    """Expected red-to-green progress per push step (m) before a push has measured its own."""
+    lag_steps: int = 3
+    """Steps the servos lag behind a commanded motion (added to a motion's duration estimate)."""
 
 
 def varied_config(rng: np.random.Generator, spread: float = 0.2, posture_spread: float = 0.08) -> ExpertConfig:
@@ -108,7 +123,8 @@ def varied_config(rng: np.random.Generator, spread: float = 0.2, posture_spread:
 
 
 class ScriptedExpert:
-    """Solves the low-level env it is given (any robot); ``skill`` names the primitive being executed."""
+    """Solves the low-level env it is given (any robot); ``skill`` names the primitive being executed,
+    ``step_skill`` the one that chose the last action, ``segment`` the index of its skill instance."""
 
     def __init__(self, env, config: ExpertConfig | None = None):
         self.env = env.unwrapped
@@ -123,6 +139,7 @@ class ScriptedExpert:
         self._best_dist = np.inf
         self._stall = 0
         self._clearance_pairs = self._body_geom_pairs()
+        self._reset_instances()
 
     def reset(self) -> None:
         """Start a new episode (call after ``env.reset``)."""
@@ -131,15 +148,111 @@ class ScriptedExpert:
         self._retreat_at = None
         self._best_dist = np.inf
         self._stall = 0
+        self._reset_instances()
+
+    def _reset_instances(self) -> None:
+        self.step_skill = self.skill
+        self.segment = 0
+        self._acting = self.skill
+        self._instance_skill: str | None = None
+        self._instance_steps = 0
+        self._instance_budget = 0
+        self._steps = 0
+        self._phase_start = (0, 0.0)  # (step, red-to-green distance) when the current primitive began
+        self._target: np.ndarray | None = None  # last commanded target and speed (for duration estimates)
+        self._speed = self.config.max_speed
+        self._reached = False
+        self._extended = False
+
+    @property
+    def finished(self) -> bool:
+        """Whether the expert's motion is over: at the block (Reach) or risen off the blocks (Push, Slide);
+        from then on it holds its pose."""
+        if self.task == "Reach":
+            return self.skill == "descend" and self._reached
+        return self.skill == "rest"
 
     # ---------------------------------------------------------------------------------- control
     def act(self, obs=None) -> np.ndarray:
         """The action for the current state (``obs`` is accepted for policy-like use; the sim is read)."""
         if self._quat is None:  # gripper down, wrist yaw as at the start of the episode
             self._quat = self._down_orientation(self._site_axis(0))
+        action = self._reach() if self.task == "Reach" else self._push()
+        self._count_instance(self._acting)
+        return action
+
+    # -------------------------------------------------------------------------------- instances
+    def _count_instance(self, skill: str) -> None:
+        """Book the step just chosen by ``skill``: a new instance when the primitive changes or the
+        current instance has used its step budget (then the budget is re-planned)."""
+        if skill != self._instance_skill:
+            self._phase_start = (self._steps, self._progress_measure(skill))
+            self._extended = False
+        elif self._instance_steps >= self._instance_budget and not self._extended:
+            # about to split: if the primitive should end within a few steps, let this instance finish it
+            # instead of leaving a stub instance (the first estimate of a motion runs short)
+            remaining = self._remaining_steps(skill)
+            if remaining <= self.config.instance_steps[0] / 2:
+                self._instance_budget += math.ceil(remaining) + 1
+                self._extended = True
+        if skill != self._instance_skill or self._instance_steps >= self._instance_budget:
+            if self._instance_skill is not None:
+                self.segment += 1
+            self._instance_skill, self._instance_steps = skill, 0
+            self._instance_budget = self._plan_instance(skill)
+            self._extended = False
+        self._instance_steps += 1
+        self._steps += 1
+        self.step_skill = skill
+
+    def _plan_instance(self, skill: str) -> int:
+        """Step budget of an instance of ``skill`` starting now: an equal share of the primitive's
+        expected remaining duration, between ``instance_steps`` where it allows (the longest when the
+        primitive should end within it)."""
+        low, high = self.config.instance_steps
+        remaining = self._remaining_steps(skill)
+        if remaining <= high:
+            return high
+        if not np.isfinite(remaining):
+            return (low + high) // 2
+        share = remaining / math.ceil(remaining / high)
+        return int(np.clip(round(share), low, high))
+
+    def _remaining_steps(self, skill: str) -> float:
+        """Expected remaining steps of the current primitive (inf: it holds a pose until the episode ends)."""
+        cfg = self.config
+        start_step, start_measure = self._phase_start
+        elapsed = self._steps - start_step
+        measure = self._progress_measure(skill)
+        if skill == "push":
+            left = max(measure - self._push_done_distance(), 0.0)
+            rate = cfg.push_rate
+            if elapsed >= 2 * cfg.lag_steps:
+                rate = max((start_measure - measure) / elapsed, 0.25 * cfg.push_rate)
+            return left / rate + cfg.lag_steps
+        if self._target is None or (self.finished and self._reached):
+            return np.inf  # holding a pose
+        if elapsed >= cfg.lag_steps and start_measure - measure > 0.25 * self._speed * elapsed:
+            return measure / ((start_measure - measure) / elapsed)  # at the rate measured so far
+        return measure / max(self._speed, 1e-6) + cfg.lag_steps
+
+    def _progress_measure(self, skill: str) -> float:
+        """What the current primitive reduces: red-to-green distance (push), else distance to its target."""
+        if skill == "push":
+            return self._goal_distance()
+        if self._target is None:
+            return 0.0
+        return float(np.linalg.norm(self._target - self.env.eef_pos()))
+
+    def _goal_distance(self) -> float:
+        """Red-to-green distance in the table plane (0 in Reach)."""
         if self.task == "Reach":
-            return self._reach()
-        return self._push()
+            return 0.0
+        red, green = self.env.object_positions()[:2]
+        return float(np.linalg.norm((green - red)[:2]))
+
+    def _push_done_distance(self) -> float:
+        return self.env.task.distance_threshold - 0.012
 
     def _move(self, target: np.ndarray, quat: np.ndarray, gripper: float, speed: float) -> tuple[np.ndarray, bool]:
         """Action toward ``target`` (table frame) at most ``speed`` away, and whether it is reached."""
@@ -156,13 +269,16 @@ class ScriptedExpert:
         if largest > 1.0:
             joints /= largest  # scale, don't clip: clipping joints one by one bends the Cartesian path
         action = np.append(joints, gripper)
-        return action, bool(norm < self.config.tolerance)
+        self._target, self._speed = np.array(target, dtype=np.float64), speed
+        self._reached = bool(norm < self.config.tolerance)
+        return action, self._reached
 
     def _reach(self) -> np.ndarray:
         cfg = self.config
         block = self.env.object_positions()[0]
         above = block + (0.0, 0.0, cfg.hover_height)
         quat = self._quat
+        self._acting = self.skill
         if self.skill == "reach":
             action, done = self._move(above, quat, OPEN, cfg.max_speed)
             if done or np.linalg.norm((self.env.eef_pos() - above)[:2]) < cfg.tolerance:
@@ -180,9 +296,10 @@ class ScriptedExpert:
         u3 = np.array([u[0], u[1], 0.0])
         quat = self._quat
         start = red - cfg.standoff * u3
-        done_dist = self.env.task.distance_threshold - 0.012
+        done_dist = self._push_done_distance()
         if np.linalg.norm(to_goal) < done_dist and self.skill in ("push", "retreat", "rest"):
             self.skill = "retreat" if self.skill == "push" else self.skill
+        self._acting = self.skill  # the primitive that chooses this step's action
         if self.skill == "reach":
             action, done = self._move(start + (0, 0, cfg.hover_height), quat, OPEN, cfg.max_speed)
             if done:

@@ -4,7 +4,11 @@ Each :class:`Skill` reads the simulator (it is privileged, like :class:`~skill_e
 fixes its targets when it starts (:meth:`Skill.start`), then emits the env's 8-D action every step
 (:meth:`Skill.act`) until its termination test holds (:meth:`Skill.done`) or ``max_steps`` pass. Its
 ``name`` is the ground-truth skill label of the steps it chose. Speeds and distances are chosen so that a
-skill typically lasts 12-16 control steps at 20 Hz; longer motions are split into repeated skills.
+skill typically lasts 12-16 control steps at 20 Hz; longer motions are split into repeated skills, in the
+program (two pushes) or by the skill itself: a skill whose motion is limited by a slow joint (a large
+wrist turn, a long joint-space return) estimates after a few steps how long it will take
+(:meth:`Skill.remaining_steps`, from its progress so far) and, when that is well over 16 steps, runs as
+two or more *instances* of equal share (``Skill.instance`` counts them; each is a ground-truth segment).
 
 Cartesian motion goes through :func:`skill_envs.ik.ik_delta` with the scripted expert's null-space
 posture and body-clearance terms (the :class:`ScriptedExpert` instance is used as the motion backend):
@@ -123,8 +127,15 @@ class SkillContext:
         return np.append(joints, gripper)
 
 
+INSTANCE_STEPS = (12, 16)
+"""Shortest and longest skill instance (steps) when a skill splits itself."""
+ESTIMATE_AFTER = 5
+"""Steps of an instance after which a skill estimates its remaining duration (the servos' lag is over)."""
+
+
 class Skill:
-    """Base class. Subclasses set ``name`` / ``max_steps`` and implement ``_start``, ``act`` and ``done``."""
+    """Base class. Subclasses set ``name`` / ``max_steps`` and implement ``_start``, ``act`` and ``done``
+    (and :meth:`remaining_steps` to split a long motion into instances)."""
 
     name: str = ""
     max_steps: int = 25
@@ -132,7 +143,30 @@ class Skill:
 
     def start(self, ctx: SkillContext) -> None:
         self.steps = 0
+        self.instance = 0
+        self._instance_steps = 0
+        self._instance_budget: int | None = None
         self._start(ctx)
+        self._mark(ctx)
+
+    def remaining_steps(self, ctx: SkillContext) -> float | None:
+        """Expected steps until :meth:`done`, from the progress since :meth:`_mark` (None: unknown, the
+        skill is not split)."""
+        return None
+
+    def _mark(self, ctx: SkillContext) -> None:
+        """Record what :meth:`remaining_steps` measures progress from (at each instance's start)."""
+
+    def _plan_split(self, ctx: SkillContext) -> None:
+        """After ``ESTIMATE_AFTER`` steps of an instance: a step budget that splits the rest of the skill
+        into instances of equal share, when it should last well over ``INSTANCE_STEPS[1]``."""
+        remaining = self.remaining_steps(ctx)
+        if remaining is None:
+            return
+        low, high = INSTANCE_STEPS
+        total = self._instance_steps + min(remaining, self.max_steps - self.steps)
+        if total > high + 2:
+            self._instance_budget = int(np.clip(round(total / math.ceil(total / high)), low, high))
 
     def _start(self, ctx: SkillContext) -> None:
         pass
@@ -150,7 +184,18 @@ class Skill:
         return self.steps >= self.min_steps and self.done(ctx)
 
     def step_action(self, ctx: SkillContext) -> np.ndarray:
+        if self._instance_budget is not None and self._instance_steps >= self._instance_budget:
+            remaining = self.remaining_steps(ctx)
+            if remaining is not None and remaining <= INSTANCE_STEPS[0] / 2:
+                self._instance_budget = self.max_steps  # nearly done: finish in this instance, no stub
+            else:
+                self.instance += 1  # the next instance re-measures its progress from here
+                self._instance_steps, self._instance_budget = 0, None
+                self._mark(ctx)
+        elif self._instance_steps == ESTIMATE_AFTER and self._instance_budget is None:
+            self._plan_split(ctx)
         self.steps += 1
+        self._instance_steps += 1
         return self.act(ctx)
 
     def __repr__(self) -> str:
@@ -179,6 +224,15 @@ class MoveTo(Skill):
     def done(self, ctx):
         motion = np.linalg.norm(ctx.eef() - self._prev) if self.steps else np.inf
         return np.linalg.norm(ctx.eef() - self._target) < self.tolerance and motion < self.settle
+
+    def _mark(self, ctx):
+        self._mark_gap = float(np.linalg.norm(ctx.eef() - self._target))
+
+    def remaining_steps(self, ctx):
+        """The rest of the way at the rate so far, plus settling."""
+        gap = float(np.linalg.norm(ctx.eef() - self._target))
+        rate = (self._mark_gap - gap) / self._instance_steps
+        return max(gap - self.tolerance, 0.0) / max(rate, 0.1 * self.speed) + 3.0
 
 
 class Reach(MoveTo):
@@ -219,6 +273,18 @@ class Reach(MoveTo):
     def done(self, ctx):
         yaw_ok = abs(wrap(ctx.eef_yaw() - self._yaw_target)) < math.radians(6)
         return super().done(ctx) and yaw_ok
+
+    def _mark(self, ctx):
+        super()._mark(ctx)
+        self._mark_yaw = abs(wrap(ctx.eef_yaw() - self._yaw_target))
+
+    def remaining_steps(self, ctx):
+        """The longer of the way and the wrist's turn, each at its rate so far (the turn limits a reach
+        that turns far)."""
+        left = abs(wrap(ctx.eef_yaw() - self._yaw_target)) - math.radians(6)
+        rate = (self._mark_yaw - abs(wrap(ctx.eef_yaw() - self._yaw_target))) / self._instance_steps
+        turn = max(left, 0.0) / max(rate, math.radians(0.5)) + 3.0  # + settling at the target
+        return max(turn, super().remaining_steps(ctx))
 
 
 class Descend(MoveTo):
@@ -281,15 +347,16 @@ class Place(Skill):
     ``height`` (grip site above the table) and open the gripper (then :class:`Retreat`).
 
     The grip site is steered so that the held block, not the site, ends over ``xy`` (it may sit off-centre
-    between the fingers)."""
+    between the fingers). A carry of ``split_carry`` steps or more is one instance and the lowering and
+    release a second (the whole place would last well over 16 steps)."""
 
     name = "place"
     max_steps = 34
 
     def __init__(self, goal, height: float = 0.035, carry: float = 0.10, speed: float = 0.022, open_steps: int = 4,
-                 block: int = 0):
+                 block: int = 0, split_carry: int = 8):
         self.goal, self.height, self.carry, self.speed, self.open_steps = goal, height, carry, speed, open_steps
-        self.block = block
+        self.block, self.split_carry = block, split_carry
 
     def _start(self, ctx):
         self._xy = np.asarray(self.goal(ctx), dtype=np.float64)[:2]
@@ -307,6 +374,8 @@ class Place(Skill):
         on_spot = np.linalg.norm(eef[:2] - xy) < 0.01
         if self._phase == 0 and on_spot and motion < 0.008:  # lower only once the carry has come to rest
             self._phase = 1
+            if self._instance_steps > self.split_carry:  # the carry was this instance: lower in the next
+                self._instance_budget = self._instance_steps - 1
         if self._phase == 1 and eef[2] < self.height + 0.008 and on_spot:
             self._phase = 2
         if self._phase == 2:
@@ -409,7 +478,7 @@ class RotateWrist(Skill):
     """``rotate_wrist``: yaw the gripper by ``angle`` (rad) in place, ``rate`` rad per step."""
 
     name = "rotate_wrist"
-    max_steps = 22
+    max_steps = 30
 
     def __init__(self, angle: float = math.radians(40), rate: float = math.radians(4)):
         self.angle, self.rate = angle, rate
@@ -432,12 +501,21 @@ class RotateWrist(Skill):
     def done(self, ctx):
         return abs(wrap(self._goal - ctx.eef_yaw())) < math.radians(5)
 
+    def _mark(self, ctx):
+        self._mark_yaw = abs(wrap(self._goal - ctx.eef_yaw()))
+
+    def remaining_steps(self, ctx):
+        """The rest of the turn at the rate so far (the wrist-roll servo limits it)."""
+        left = abs(wrap(self._goal - ctx.eef_yaw())) - math.radians(5)
+        rate = (self._mark_yaw - abs(wrap(self._goal - ctx.eef_yaw()))) / self._instance_steps
+        return max(left, 0.0) / max(rate, math.radians(0.5)) + 1.0
+
 
 class ReturnToRest(Skill):
     """``return_to_rest``: joint-space move back to the robot's home pose, gripper open."""
 
     name = "return_to_rest"
-    max_steps = 30
+    max_steps = 45  # a long return (after a far wrist turn) runs as up to three instances
 
     def __init__(self, rate: float = 0.08, tolerance: float = 0.05):
         self.rate, self.tolerance = rate, tolerance
@@ -457,8 +535,19 @@ class ReturnToRest(Skill):
         return np.append(joints, OPEN)
 
     def done(self, ctx):
+        return self._gap(ctx) < self.tolerance
+
+    def _gap(self, ctx) -> float:
         env = ctx.env
-        return np.abs(env.robot.spec.home - env.robot.joint_positions(env.data)).max() < self.tolerance
+        return float(np.abs(env.robot.spec.home - env.robot.joint_positions(env.data)).max())
+
+    def _mark(self, ctx):
+        self._mark_gap = self._gap(ctx)
+
+    def remaining_steps(self, ctx):
+        """The largest joint gap to home at the rate so far."""
+        rate = (self._mark_gap - self._gap(ctx)) / self._instance_steps
+        return max(self._gap(ctx) - self.tolerance, 0.0) / max(rate, 0.1 * self.rate) + 1.0
 
 
 # Skill names (labels) the repertoire uses, in a fixed order.

@@ -38,12 +38,23 @@ def test_corpus_content(tmp_path):
         assert traj.skill_states.shape[1] == 8 and traj.robot == "Sawyer"
         assert traj.labels is not None and set(np.unique(traj.labels)) <= set(range(len(SKILL_LABELS)))
         assert len(np.unique(traj.labels)) >= 2  # a task is a sequence of several skills
+        # per-state skill-instance indices: 0, 1, ... with a new one at every label change
+        assert traj.segments is not None and traj.segments.shape == traj.labels.shape
+        assert traj.segments[0] == 0 and set(np.diff(traj.segments).tolist()) <= {0, 1}
+        assert np.all(np.diff(traj.segments)[np.diff(traj.labels) != 0] == 1)
     with h5py.File(config.out, "r") as handle:
         demo = handle["data/demo_1"]
         assert demo.attrs["env_id"] == "SkillEnvs/Push-Sawyer-v0" and demo.attrs["seed"] == 1
         assert demo["obs/observation"].shape == (demo["states"].shape[0], 42)
         assert demo["actions"].shape == (demo["states"].shape[0] - 1, 8)
         assert list(handle["mask/valid"][()]) == [b"demo_0"]
+        assert demo["segments"].shape == demo["labels"].shape
+
+
+def test_chunks_grow_with_the_corpus():
+    from benchmarks.collect import chunk_size
+
+    assert [chunk_size(50, n) for n in (0, 50, 200, 400, 1000)] == [50, 50, 50, 100, 250]
 
 
 def test_resuming_with_another_seed_is_refused(tmp_path):

@@ -44,7 +44,7 @@ def test_directed_task_succeeds_with_several_skills(robot, task):
         assert np.isfinite(d.actions).all() and np.abs(d.actions).max() <= 1.0
         assert len(set(d.labels.tolist())) >= 2
         assert {SKILL_LABELS[i] for i in d.labels} <= set(SKILL_NAMES)
-        lengths += segment_lengths(d.labels)
+        lengths += segment_lengths(d.segments)  # skill instances (two turns in a row are two)
     assert 8 <= np.median(lengths) <= 25, f"{robot}/{task}: median skill segment {np.median(lengths)} steps"
 
 
@@ -99,3 +99,22 @@ def test_wrong_scene_env_is_refused():
         record_program_demo("stack", "Sawyer", 0, _env("SkillEnvs/Reach-Sawyer-v0"))
     with pytest.raises(KeyError, match="unknown directed task"):
         record_program_demo("juggle", "Sawyer", 0)
+
+
+@pytest.mark.parametrize("robot", ["Sawyer", "BaxterLeft"])
+def test_program_segments_follow_labels_and_split_long_skills(robot):
+    """Every label change starts a segment; a turn of the slow wrist is split into instances of <= 16 steps."""
+    lengths: dict[str, list[int]] = {}
+    for task in ("rotate_and_lift", "pick_place"):
+        env = _env(DIRECTED_TASKS[task].env_id(robot))
+        for seed in range(3):
+            demo = record_program_demo(task, robot, seed, env, vary=True, action_noise=0.05)
+            seg = demo.segments
+            assert seg.shape == demo.labels.shape and seg[0] == 0 and set(np.diff(seg).tolist()) <= {0, 1}
+            assert np.all(np.diff(seg)[np.diff(demo.labels) != 0] == 1)
+            for k, n in enumerate(np.bincount(seg)):
+                lengths.setdefault(SKILL_LABELS[demo.labels[np.flatnonzero(seg == k)[0]]], []).append(int(n))
+    assert max(lengths["rotate_wrist"]) <= 16, lengths["rotate_wrist"]
+    assert np.median(lengths["place"]) <= 16 and np.median(lengths["reach"]) <= 16, lengths
+    every = [n for v in lengths.values() for n in v]
+    assert 12 <= np.median(every) <= 16 and max(every) <= 34, lengths

@@ -10,6 +10,9 @@ Layout (``h5py``)::
         actions           (T - 1 or T, A)
         rewards, dones    (len(actions),)
         labels            (T,) int, only when the trajectory has labels
+        segments          (T,) int skill-instance index per state (non-decreasing), only when the
+                          trajectory has them (corpora written before it existed have none: they load
+                          with ``Trajectory.segments = None``)
         obs/<key>         (T, ...) e.g. obs/observation, the env observation
     /mask/<split>         demo names (bytes), e.g. mask/train, mask/valid
 
@@ -159,6 +162,8 @@ def _write_demo(data: h5py.Group, index: int, demo: CorpusDemo) -> None:
         group.create_dataset(name, data=values)
     if traj.labels is not None:
         group.create_dataset("labels", data=traj.labels)
+    if traj.segments is not None:
+        group.create_dataset("segments", data=traj.segments.astype(np.int32))
     obs = group.create_group("obs")
     for key, values in demo.obs.items():
         values = np.asarray(values)
@@ -321,6 +326,7 @@ def _read_demo(group: h5py.Group, path: Path, name: str, robot: str) -> Trajecto
             skill_states=group["states"][()],
             actions=group["actions"][()],
             labels=group["labels"][()] if "labels" in group else None,
+            segments=group["segments"][()] if "segments" in group else None,
             task=str(group.attrs.get("task", "")),
             robot=robot,
             source=str(group.attrs.get("source", "skill_envs")),

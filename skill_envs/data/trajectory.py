@@ -4,7 +4,8 @@ A trajectory is a robot's *skill state* over time (for our robots 8-D: 7 arm joi
 opening; 16-D for two-arm Baxter data: left 7, right 7, left gripper, right gripper), the skill-learning
 *action* (by default the difference of consecutive skill states, ``actions[t] = s[t+1] - s[t]``, so
 ``T - 1`` rows; a corpus may instead store the env's own per-step actions, ``T`` rows), optional
-ground-truth skill labels (used only for evaluation), and where it came from.
+ground-truth skill labels and skill-instance (segment) indices (used only for evaluation), and where it
+came from.
 
 Every loader returns a :class:`LoadResult`: the trajectories plus a :class:`LoadSummary` that counts
 everything it skipped and why. A loader never drops data silently.
@@ -56,6 +57,9 @@ class Trajectory:
             :func:`state_differences` of the skill states, i.e. ``T - 1`` rows.
         labels: ``(T,)`` int ground-truth skill label per step, or ``None``.
         meta: a small dict, e.g. ``{"file": ..., "demo": ...}``.
+        segments: ``(T,)`` int ground-truth skill-instance index per step (non-decreasing), or ``None``.
+            It marks the skill boundaries where two consecutive instances share a label (two pushes in a
+            row); with labels, a label change is always a segment change.
 
     Arrays are copied and made read-only. Equality compares task, robot, source and the arrays, not meta.
     """
@@ -67,6 +71,7 @@ class Trajectory:
     actions: np.ndarray | None = None
     labels: np.ndarray | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
+    segments: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         named = [str(self.meta[key]) for key in ("file", "demo") if key in self.meta]
@@ -103,9 +108,13 @@ class Trajectory:
                     f"expected ({steps},) integers"
                 )
             labels = _frozen_array(raw, np.int64)
+        segments = self.segments
+        if segments is not None:
+            segments = _checked_segments(segments, labels, steps, where)
         object.__setattr__(self, "skill_states", states)
         object.__setattr__(self, "actions", actions)
         object.__setattr__(self, "labels", labels)
+        object.__setattr__(self, "segments", segments)
         object.__setattr__(self, "task", str(self.task))
         object.__setattr__(self, "meta", dict(self.meta))
 
@@ -119,24 +128,47 @@ class Trajectory:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Trajectory):
             return NotImplemented
-        same_labels = (self.labels is None and other.labels is None) or (
-            self.labels is not None and other.labels is not None and np.array_equal(self.labels, other.labels)
-        )
         return (
             (self.task, self.robot, self.source) == (other.task, other.robot, other.source)
             and np.array_equal(self.skill_states, other.skill_states)
             and self.actions.shape == other.actions.shape
             and np.array_equal(self.actions, other.actions)
-            and same_labels
+            and _same_optional(self.labels, other.labels)
+            and _same_optional(self.segments, other.segments)
         )
 
     __hash__ = None  # type: ignore[assignment]
 
 
+def _same_optional(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+
+def _checked_segments(segments: Any, labels: np.ndarray | None, steps: int, where: str) -> np.ndarray:
+    """``segments`` as a read-only int64 array, after checking its shape, order and agreement with labels."""
+    raw = np.asarray(segments)
+    if raw.shape != (steps,) or not np.issubdtype(raw.dtype, np.integer):
+        raise DatasetError(
+            f"Trajectory segments{where} have shape {raw.shape} and dtype {raw.dtype}; expected ({steps},) integers"
+        )
+    if np.any(np.diff(raw) < 0):
+        step = int(np.flatnonzero(np.diff(raw) < 0)[0]) + 1
+        raise DatasetError(f"Trajectory segments{where} decrease at step {step}; expected non-decreasing indices")
+    if labels is not None:
+        unmarked = np.flatnonzero((np.diff(labels) != 0) & (np.diff(raw) == 0))
+        if unmarked.size:
+            step = int(unmarked[0]) + 1
+            raise DatasetError(
+                f"Trajectory segments{where}: the label changes at step {step} but the segment index does not; "
+                "expected a new segment at every label change"
+            )
+    return _frozen_array(raw, np.int64)
+
+
 def downsample(traj: Trajectory, factor: int) -> Trajectory:
     """Keep every ``factor``-th step (``states[::factor]``, starting at step 0).
 
-    Labels are subsampled the same way; actions are recomputed as the differences of the kept states
+    Labels and segments are subsampled the same way; actions are recomputed as the differences of the kept states
     (per-step env actions do not survive subsampling). ``meta["downsample"]`` records the total factor.
     """
     if not isinstance(factor, (int, np.integer)) or factor < 1:
@@ -152,6 +184,7 @@ def downsample(traj: Trajectory, factor: int) -> Trajectory:
         source=traj.source,
         labels=None if traj.labels is None else traj.labels[::factor],
         meta=meta,
+        segments=None if traj.segments is None else traj.segments[::factor],
     )
 
 

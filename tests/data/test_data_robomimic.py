@@ -29,6 +29,7 @@ def make_demo(index: int, steps: int = 6, env_actions: bool = False) -> CorpusDe
         states,
         actions=np.full((steps, 8), 0.1 * index) if env_actions else None,
         labels=np.arange(steps) % 3,
+        segments=np.arange(steps),
         task="Push",
         robot="Sawyer",
         source="skill_envs",
@@ -65,6 +66,7 @@ def test_file_layout_follows_robomimic_plus_labels_and_stats(tmp_path):
         np.testing.assert_array_equal(demo["rewards"][()], -np.arange(5.0))
         np.testing.assert_array_equal(demo["dones"][()], [0, 0, 0, 0, 1])
         np.testing.assert_array_equal(demo["labels"][()], [0, 1, 2, 0, 1, 2])
+        np.testing.assert_array_equal(demo["segments"][()], np.arange(6))
     info = corpus_info(path)
     all_states = np.concatenate([d.trajectory.skill_states for d in demos])
     np.testing.assert_allclose(info.state_min, all_states.min(axis=0))
@@ -170,3 +172,25 @@ def test_malformed_demo_raises_or_is_counted(tmp_path):
     assert str(path) in message and "demo_1" in message and "expected (T >= 1, 8)" in message
     lenient = read_corpus(path, strict=False)
     assert len(lenient) == 1 and lenient.summary.skipped == {"malformed": 1}
+
+
+def test_segments_round_trip_where_instances_share_a_label(tmp_path):
+    traj = Trajectory(np.zeros((6, 8)), labels=[2, 2, 2, 2, 5, 5], segments=[0, 0, 1, 1, 2, 2], task="Push",
+                      robot="Sawyer", source="skill_envs")
+    (back,) = read_corpus(write(tmp_path / "corpus.hdf5", [traj])).trajectories
+    assert back == traj
+    np.testing.assert_array_equal(back.segments, [0, 0, 1, 1, 2, 2])
+
+
+def test_corpus_written_before_segments_existed_still_loads(tmp_path):
+    path = write(tmp_path / "old.hdf5", [make_demo(0), make_demo(1)])
+    with h5py.File(path, "a") as handle:  # the older layout: labels, no segments
+        for name in ("demo_0", "demo_1"):
+            del handle[f"data/{name}/segments"]
+    result = read_corpus(path)
+    assert len(result) == 2 and result.summary.total_skipped == 0
+    assert all(t.segments is None for t in result.trajectories)
+    np.testing.assert_array_equal(result.trajectories[1].labels, [0, 1, 2, 0, 1, 2])
+    # appending new demos (with segments) to an old corpus keeps both readable
+    CorpusWriter(path, robot="Sawyer", env_args=ENV_ARGS, label_names=LABELS).append([make_demo(2)])
+    assert [t.segments is None for t in read_corpus(path).trajectories] == [True, True, False]

@@ -105,3 +105,30 @@ def test_summary_counts_skips_and_keeps_examples():
     assert summary.examples["invalid"] == [f"demo_{i}" for i in range(5)]
     text = str(summary)
     assert "skipped 7 (invalid)" in text and "dropped 3 lines" in text and "gripper_resampled: 1" in text
+
+
+def test_segments_are_validated_against_labels():
+    def make(segments, labels=(0, 0, 1, 1)):
+        return Trajectory(ramp(4), labels=None if labels is None else np.array(labels), segments=segments,
+                          task="Push", robot="Sawyer", source="skill_envs")
+
+    traj = make(np.array([0, 1, 2, 2]))  # a new instance of the same skill at step 1
+    np.testing.assert_array_equal(traj.segments, [0, 1, 2, 2])
+    assert traj.segments.dtype == np.int64 and not traj.segments.flags.writeable
+    assert make(None).segments is None and make(np.array([0, 0, 0, 1]), labels=None).segments is not None
+    with pytest.raises(DatasetError, match=r"segments have shape \(3,\)"):
+        make(np.array([0, 0, 1]))
+    with pytest.raises(DatasetError, match="decrease at step 2"):
+        make(np.array([0, 1, 0, 1]))
+    with pytest.raises(DatasetError, match="label changes at step 2 but the segment index does not"):
+        make(np.array([0, 0, 0, 0]))
+
+
+def test_segments_take_part_in_equality_and_downsampling():
+    def make(segments):
+        return Trajectory(ramp(6), labels=np.array([0, 0, 0, 1, 1, 1]), segments=np.array(segments),
+                          task="Push", robot="Sawyer", source="skill_envs")
+
+    assert make([0, 0, 0, 1, 1, 1]) == make([0, 0, 0, 1, 1, 1])
+    assert make([0, 0, 0, 1, 1, 1]) != make([0, 1, 1, 2, 2, 2])
+    np.testing.assert_array_equal(downsample(make([0, 1, 1, 2, 2, 3]), 2).segments, [0, 1, 2])
