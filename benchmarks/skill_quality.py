@@ -48,8 +48,12 @@ def demo_attrs(path: str, names: list[str]) -> dict[str, dict]:
                 for n in names}
 
 
-def true_starts(labels: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1])
+def true_starts(traj) -> np.ndarray:
+    """Ground-truth skill starts per action step: the recorded skill instances where the corpus has them
+    (two instances of one skill in a row are two skills), else the changes of label."""
+    marks = traj.segments if getattr(traj, "segments", None) is not None else traj.labels
+    marks = np.asarray(marks[: len(traj) - 1])
+    return np.concatenate([[0], np.flatnonzero(np.diff(marks)) + 1])
 
 
 def boundary_scores(predicted: np.ndarray, truth: np.ndarray, tolerance: int = BOUNDARY_TOLERANCE):
@@ -112,10 +116,9 @@ def knn_accuracy(train_z, train_y, query_z, query_y, k: int = 5) -> float:
 
 def skills_of(model: SkillModel, trajectories) -> tuple[np.ndarray, np.ndarray, list]:
     """Distinct skills (one per learned segment), their majority true label, and per-trajectory encodings."""
-    zs, labels, encoded = [], [], []
-    for traj in trajectories:
-        z, starts = model.encode(traj.skill_states)
-        encoded.append((z, starts))
+    zs, labels = [], []
+    encoded = model.encode_many([t.skill_states for t in trajectories])
+    for traj, (z, starts) in zip(trajectories, encoded):
         if traj.labels is None:
             continue
         bounds = list(starts) + [len(z)]
@@ -143,7 +146,7 @@ def evaluate(model: SkillModel, corpus: str, demos: int = 30, seed: int = 0) -> 
     for traj, (z, starts) in zip(valid, valid_enc):
         if traj.labels is None:
             continue
-        truth = true_starts(np.asarray(traj.labels[:-1]))
+        truth = true_starts(traj)
         learned += boundary_scores(starts, truth)
         fixed += boundary_scores(np.arange(0, len(z), model.skill_length), truth)
         lengths.extend(np.diff(list(starts) + [len(z)]).tolist())

@@ -15,10 +15,10 @@ import os
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "osmesa"
 
-from skill_envs.registration import LOW_LEVEL_IDS, register_envs  # noqa: E402
+from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS, register_envs  # noqa: E402
 
 __version__ = "0.1.0"
 
 register_envs()
 
-__all__ = ["LOW_LEVEL_IDS", "__version__", "register_envs"]
+__all__ = ["LOW_LEVEL_IDS", "SKILL_IDS", "__version__", "register_envs"]

@@ -77,6 +77,8 @@ def test_save_load_round_trip(tmp_path):
     loaded = SkillModel.load(path, robot="Sawyer")
     s, z = np.full(8, 0.2), np.full(16, 0.5)
     np.testing.assert_array_equal(loaded.act(s, np.zeros(8), z)[0], model.act(s, np.zeros(8), z)[0])
+    np.testing.assert_array_equal(loaded.encode(np.ones((20, 8)))[0], model.encode(np.ones((20, 8)))[0])
+    assert all(t.dtype == torch.float16 for t in torch.load(path, weights_only=False)["policy"].values())
     assert loaded.provenance == {"seed": 3} and loaded.config == model.config
     np.testing.assert_array_equal(loaded.mapping.joint_gain, model.mapping.joint_gain)
 
@@ -124,3 +126,17 @@ def test_action_mapping_gripper_hysteresis():
     delta[:7] = 0.01
     action, _ = mapping.env_action(delta, grip)
     np.testing.assert_allclose(action[:7], 0.01 / (0.5 * 0.1))
+
+
+@pytest.mark.parametrize("segmenter", [True, False], ids=["joint", "pretrain_only"])
+def test_batched_encoding_equals_one_by_one(segmenter):
+    model = make_model(segmenter=segmenter)
+    rng = np.random.default_rng(2)
+    trajectories = [np.cumsum(rng.normal(0, 0.01, (n, 8)), 0) for n in (20, 61, 33, 2)]
+    batched = model.encode_many(trajectories, batch_size=3)
+    for states, (z, starts) in zip(trajectories, batched):
+        z1, starts1 = model.encode(states)
+        np.testing.assert_array_equal(starts, starts1)
+        np.testing.assert_allclose(z, z1, atol=1e-5)
+        segment = model.encode_segment(states[: (starts1[1] if len(starts1) > 1 else len(states) - 1) + 1])
+        np.testing.assert_allclose(z1[0], segment, atol=1e-5)

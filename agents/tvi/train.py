@@ -28,6 +28,7 @@ Entry point: :func:`train` with a :class:`TVIConfig`; CLI ``skill-bench train-sk
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -88,10 +89,18 @@ class TVIConfig:
     """Longest skill in the joint stage."""
     skill_length: int = 14
     """``H`` of the skill-latent envs (and the segment length of a pre-training-only model)."""
+    segmenter_hidden: int = 32
+    """Hidden size of the joint stage's termination network (not in the paper: its encoder is also this
+    network; see the module docstring)."""
+    segmenter_layers: int = 2
+    """Layers of the termination network."""
     kl_weight: float = 1e-3
     """Weight of KL(q(z) || N(0, I)) (paper: 1e-3 MIME, 1e-4 Roboturk)."""
     lr: float = 1e-4
     """Adam learning rate of pre-training (paper: 1e-4)."""
+    grad_clip: float = 1.0
+    """Largest gradient norm per update (0: no clipping). Without it, lr 1e-3 spiked the validation NLL
+    from -7.5 to +3.0 within 1,000 iterations in our Sawyer run."""
     joint_lr: float = 1e-4
     """Adam learning rate of the joint stage."""
     batch_size: int = 32
@@ -192,7 +201,7 @@ def joint_loss(segmenter, encoder, policy, batch, cfg: TVIConfig, epsilon: float
                rng: np.random.Generator, gen: torch.Generator):
     """Joint-stage loss (reparameterised segment z + REINFORCE on b). Returns (loss, stats, mean reward)."""
     states, actions, mask = batch
-    logits = segmenter(states, actions)
+    logits = segmenter(states, actions, mask)
     lengths = mask.sum(1).numpy().astype(int)
     b, free = sample_boundaries(torch.sigmoid(logits).detach().numpy(), lengths, cfg, epsilon, rng)
     b_t, free_t = torch.from_numpy(b), torch.from_numpy(free)
@@ -250,7 +259,8 @@ def _model_config(cfg: TVIConfig, robot: str, state_dim: int) -> SkillModelConfi
     return SkillModelConfig(robot=robot, state_dim=state_dim, z_dim=cfg.z_dim, hidden=cfg.hidden,
                             encoder_layers=cfg.encoder_layers, policy_layers=cfg.policy_layers,
                             min_skill_length=cfg.min_skill_length, max_skill_length=cfg.max_skill_length,
-                            skill_length=cfg.skill_length)
+                            skill_length=cfg.skill_length, segmenter_hidden=cfg.segmenter_hidden,
+                            segmenter_layers=cfg.segmenter_layers)
 
 
 @torch.no_grad()
@@ -289,12 +299,12 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
     torch.manual_seed(cfg.seed)
     encoder = SegmentEncoder(state_dim, cfg.z_dim, cfg.hidden, cfg.encoder_layers)
     policy = LowLevelPolicy(state_dim, cfg.z_dim, cfg.hidden, cfg.policy_layers)
-    segmenter = VariationalSegmenter(state_dim, cfg.hidden, cfg.encoder_layers)
+    segmenter = VariationalSegmenter(state_dim, cfg.segmenter_hidden, cfg.segmenter_layers)
     pre_opt = torch.optim.Adam([*encoder.parameters(), *policy.parameters()], lr=cfg.lr)
     joint_params = [*segmenter.parameters(), *encoder.parameters(),
                     *(policy.parameters() if cfg.train_policy_in_joint else [])]
     joint_opt = torch.optim.Adam(joint_params, lr=cfg.joint_lr)
-    state = {"iteration": 0, "baseline": 0.0, "elapsed": 0.0, "history": []}
+    state = {"iteration": 0, "baseline": 0.0, "elapsed": 0.0, "history": [], "best": None}
 
     checkpoint = run_dir / "checkpoint.pt"
     config_dict = asdict(cfg)
@@ -331,6 +341,8 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
                                           cfg.kl_weight, gen)
             pre_opt.zero_grad()
             loss.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_([*encoder.parameters(), *policy.parameters()], cfg.grad_clip)
             pre_opt.step()
             stats = {"pretrain/nll": nll, "pretrain/kl": kl}
         else:
@@ -344,6 +356,8 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
                                                    epsilon, state["baseline"], rng, gen)
             joint_opt.zero_grad()
             loss.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(joint_params, cfg.grad_clip)
             joint_opt.step()
             state["baseline"] = (cfg.baseline_beta * state["baseline"] + (1 - cfg.baseline_beta) * reward
                                  if j else reward)
@@ -359,6 +373,13 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
             valid = validation_nll(encoder, policy, valid_data, cfg)
             writer.add_scalar("valid/segment_nll", valid, it)
             state["history"].append({"iteration": it, "valid_segment_nll": valid, **stats})
+            if it <= cfg.pretrain_iterations and (state["best"] is None or valid < state["best"]["valid"]):
+                state["best"] = {"valid": valid, "iteration": it, "encoder": copy.deepcopy(encoder.state_dict()),
+                                 "policy": copy.deepcopy(policy.state_dict())}
+            if it == cfg.pretrain_iterations and state["best"] is not None:
+                # the joint stage starts from the pre-training weights of lowest held-out NLL
+                encoder.load_state_dict(state["best"]["encoder"])
+                policy.load_state_dict(state["best"]["policy"])
         if it % cfg.checkpoint_every == 0 or it == total:
             state["elapsed"] = time.perf_counter() - started
             save_checkpoint()
@@ -369,10 +390,12 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
         "train_demos": len(train_data), "valid_demos": len(valid_trajs), "iterations": total,
         "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cpus", "tvi_config": config_dict, "history": state["history"][-5:],
+        "pretrain_best": None if state["best"] is None else {k: state["best"][k] for k in ("valid", "iteration")},
     }
     model = SkillModel(model_cfg, normaliser, mapping, encoder=encoder, policy=policy,
                        segmenter=segmenter if cfg.joint_iterations > 0 else None, provenance=provenance)
     model.config.z_bound = skill_bound(model, train_trajs)
     path = model.save(cfg.out)
-    (run_dir / "provenance.json").write_text(json.dumps(provenance, indent=2, default=str))
+    (run_dir / "provenance.json").write_text(json.dumps({**provenance, "history": state["history"]}, indent=2,
+                                                         default=str))
     return path

@@ -59,6 +59,10 @@ class SkillModelConfig:
     """A skill lasts at most this many steps (``b_t`` forced to 1 there)."""
     skill_length: int = 14
     """``H``: low-level steps one skill-latent env step runs the policy for."""
+    segmenter_hidden: int = 48
+    """LSTM hidden size of the joint stage's termination network."""
+    segmenter_layers: int = 4
+    """Layers of the termination network (bidirectional)."""
     z_bound: float = 3.0
     """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
 
@@ -167,19 +171,6 @@ class SkillModel:
         return [m for m in (self.encoder, self.policy, self.segmenter) if m is not None]
 
     # -------------------------------------------------------------------------------- encoding
-    def _inputs(self, skill_states: np.ndarray):
-        states = np.asarray(skill_states, dtype=np.float64)
-        if states.ndim != 2 or states.shape[1] != self.config.state_dim or len(states) < 2:
-            raise ValueError(
-                f"skill_states of shape {states.shape}; expected (T >= 2, {self.config.state_dim}) for {self.robot}"
-            )
-        if not np.all(np.isfinite(states)):
-            raise ValueError("skill_states contain NaN or inf values")
-        norm = self.normaliser.state(states)
-        actions = self.normaliser.action(np.diff(states, axis=0))
-        as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float32).unsqueeze(0)  # noqa: E731
-        return as_tensor(norm[:-1]), as_tensor(actions)
-
     @torch.no_grad()
     def encode(self, skill_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Skills of one trajectory (``(T, state_dim)`` raw skill states, ``T - 1`` actions).
@@ -190,26 +181,68 @@ class SkillModel:
         active at each step, and ``starts``, the step indices where a new skill begins
         (``starts[0] == 0``). The distinct skills are ``z[starts]``.
         """
-        states, actions = self._inputs(skill_states)
-        steps = actions.shape[1]
-        if self.segmenter is None:
-            starts = np.arange(0, steps, self.skill_length)
-        else:
-            logits = self.segmenter(states, actions)[0].numpy()
-            starts = np.flatnonzero(
-                greedy_boundaries(logits > 0.0, self.config.min_skill_length, self.config.max_skill_length)
+        return self.encode_many([skill_states])[0]
+
+    @torch.no_grad()
+    def encode_many(self, trajectories: list[np.ndarray], batch_size: int = 64) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`encode` of many trajectories, batched (same results as one by one)."""
+        prepared = [self._normalised(s) for s in trajectories]
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        for first in range(0, len(prepared), batch_size):
+            chunk = prepared[first:first + batch_size]
+            starts = self._boundaries(chunk)
+            rows, begins, ends = [], [], []
+            for i, (st, (states, _)) in enumerate(zip(starts, chunk)):
+                bounds = np.append(st, len(states))
+                rows += [i] * len(st)
+                begins += bounds[:-1].tolist()
+                ends += bounds[1:].tolist()
+            width = max(e - b for b, e in zip(begins, ends))
+            index = np.minimum(np.asarray(begins)[:, None] + np.arange(width)[None], [[len(chunk[r][0]) - 1] for r in rows])
+            seg_mask = (np.arange(width)[None] < (np.asarray(ends) - np.asarray(begins))[:, None]).astype(np.float32)
+            seg_states = np.stack([chunk[r][0][index[k]] for k, r in enumerate(rows)])
+            seg_actions = np.stack([chunk[r][1][index[k]] for k, r in enumerate(rows)])
+            mean, _ = self.encoder(torch.from_numpy(seg_states), torch.from_numpy(seg_actions), torch.from_numpy(seg_mask))
+            mean = mean.numpy()
+            k = 0
+            for st, (states, _) in zip(starts, chunk):
+                bounds = np.append(st, len(states))
+                z = np.repeat(mean[k:k + len(st)], np.diff(bounds), axis=0)
+                out.append((z, st))
+                k += len(st)
+        return out
+
+    def _normalised(self, skill_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        states = np.asarray(skill_states, dtype=np.float64)
+        if states.ndim != 2 or states.shape[1] != self.config.state_dim or len(states) < 2:
+            raise ValueError(
+                f"skill_states of shape {states.shape}; expected (T >= 2, {self.config.state_dim}) for {self.robot}"
             )
-        bounds = np.append(starts, steps)
-        z = np.empty((steps, self.z_dim), dtype=np.float32)
-        for begin, end in zip(bounds[:-1], bounds[1:]):
-            mean, _ = self.encoder(states[:, begin:end], actions[:, begin:end], torch.ones(1, end - begin))
-            z[begin:end] = mean.numpy()
-        return z, starts
+        if not np.all(np.isfinite(states)):
+            raise ValueError("skill_states contain NaN or inf values")
+        norm = self.normaliser.state(states)[:-1].astype(np.float32)
+        return norm, self.normaliser.action(np.diff(states, axis=0)).astype(np.float32)
+
+    def _boundaries(self, chunk: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        lengths = [len(states) for states, _ in chunk]
+        if self.segmenter is None:
+            return [np.arange(0, n, self.skill_length) for n in lengths]
+        width = max(lengths)
+        dim = chunk[0][0].shape[1]
+        states = np.zeros((len(chunk), width, dim), np.float32)
+        actions = np.zeros_like(states)
+        mask = np.zeros((len(chunk), width), np.float32)
+        for i, (s, a) in enumerate(chunk):
+            states[i, : len(s)], actions[i, : len(a)], mask[i, : len(s)] = s, a, 1.0
+        logits = self.segmenter(torch.from_numpy(states), torch.from_numpy(actions), torch.from_numpy(mask)).numpy()
+        cfg = self.config
+        return [np.flatnonzero(greedy_boundaries(logits[i, :n] > 0.0, cfg.min_skill_length, cfg.max_skill_length))
+                for i, n in enumerate(lengths)]
 
     @torch.no_grad()
     def encode_segment(self, skill_states: np.ndarray) -> np.ndarray:
         """One skill ``z`` (z_dim,) for a whole segment of raw skill states (segment encoder, mean)."""
-        states, actions = self._inputs(skill_states)
+        states, actions = (torch.from_numpy(a).unsqueeze(0) for a in self._normalised(skill_states))
         mean, _ = self.encoder(states, actions, torch.ones(1, actions.shape[1]))
         return mean[0].numpy()
 
@@ -237,6 +270,7 @@ class SkillModel:
 
     # ------------------------------------------------------------------------------ save / load
     def state_dict(self) -> dict:
+        """Everything :meth:`load` needs; weights in float16 (half the file; see :meth:`save`)."""
         return {
             "format": FORMAT,
             "version": VERSION,
@@ -244,13 +278,23 @@ class SkillModel:
             "normaliser": self.normaliser.to_dict(),
             "mapping": self.mapping.to_dict(),
             "provenance": self.provenance,
-            "encoder": self.encoder.state_dict(),
-            "policy": self.policy.state_dict(),
-            "segmenter": None if self.segmenter is None else self.segmenter.state_dict(),
+            "encoder": _as_float16(self.encoder.state_dict()),
+            "policy": _as_float16(self.policy.state_dict()),
+            "segmenter": None if self.segmenter is None else _as_float16(self.segmenter.state_dict()),
         }
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write weights, config, normalisation and action mapping to one file (atomically)."""
+        """Write weights, config, normalisation and action mapping to one file (atomically).
+
+        Weights are stored as float16; this model's own weights are rounded to float16 precision first,
+        so it acts exactly as the loaded file does.
+        """
+        with torch.no_grad():
+            for module in self.modules():
+                for tensor in module.state_dict().values():
+                    if tensor.is_floating_point():
+                        tensor.copy_(tensor.half().float())
+        self._fast_policy = FastPolicyStep(self.policy)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -286,15 +330,23 @@ class SkillModel:
         c = config
         encoder = SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
         policy = LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
-        encoder.load_state_dict(blob["encoder"])
-        policy.load_state_dict(blob["policy"])
+        encoder.load_state_dict(_as_float32(blob["encoder"]))
+        policy.load_state_dict(_as_float32(blob["policy"]))
         segmenter = None
         if blob.get("segmenter") is not None:
-            segmenter = VariationalSegmenter(c.state_dim, c.hidden, c.encoder_layers)
-            segmenter.load_state_dict(blob["segmenter"])
+            segmenter = VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers)
+            segmenter.load_state_dict(_as_float32(blob["segmenter"]))
         mapping = blob["mapping"]
         return cls(config, Normaliser(**blob["normaliser"]), ActionMapping(**mapping), encoder=encoder,
                    policy=policy, segmenter=segmenter, provenance=blob.get("provenance"))
+
+
+def _as_float16(state: dict) -> dict:
+    return {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
+
+
+def _as_float32(state: dict) -> dict:
+    return {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
 
 
 def greedy_boundaries(wants_switch: np.ndarray, min_length: int, max_length: int) -> np.ndarray:

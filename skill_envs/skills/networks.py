@@ -18,7 +18,17 @@ import numpy as np
 import torch
 from torch import nn
 
-LOG_STD_MIN, LOG_STD_MAX = -7.0, 2.0
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+def run_packed(lstm: nn.LSTM, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``lstm`` over the valid prefix of each row of ``x`` (B, L, in); padded outputs are zeros."""
+    lengths = mask.sum(1).long().clamp_min(1).cpu()
+    if bool((lengths == x.shape[1]).all()):
+        return lstm(x)[0]
+    packed = nn.utils.rnn.pack_padded_sequence(x, lengths, batch_first=True, enforce_sorted=False)
+    out, _ = lstm(packed)
+    return nn.utils.rnn.pad_packed_sequence(out, batch_first=True, total_length=x.shape[1])[0]
 
 
 class SegmentEncoder(nn.Module):
@@ -30,8 +40,10 @@ class SegmentEncoder(nn.Module):
         self.head = nn.Linear(2 * hidden, 2 * z_dim)
 
     def forward(self, states: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor):
-        """``states``/``actions`` (B, L, D), ``mask`` (B, L) 1 on valid steps -> ``(mean, log_std)`` (B, z)."""
-        out, _ = self.lstm(torch.cat([states, actions], dim=-1))
+        """``states``/``actions`` (B, L, D), ``mask`` (B, L) 1 on a prefix of valid steps -> ``(mean, log_std)``
+        (B, z). Padding never reaches the valid steps (packed sequences), so a padded segment encodes as
+        the same segment unpadded."""
+        out = run_packed(self.lstm, torch.cat([states, actions], dim=-1), mask)
         weights = mask.unsqueeze(-1)
         pooled = (out * weights).sum(1) / weights.sum(1).clamp_min(1.0)
         mean, log_std = self.head(pooled).chunk(2, dim=-1)
@@ -50,9 +62,10 @@ class VariationalSegmenter(nn.Module):
         self.lstm = nn.LSTM(2 * state_dim, hidden, num_layers=layers, batch_first=True, bidirectional=True)
         self.head = nn.Linear(2 * hidden, 1)
 
-    def forward(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """(B, T, D) each -> ``b_logits`` (B, T)."""
-        out, _ = self.lstm(torch.cat([states, actions], dim=-1))
+    def forward(self, states: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, T, D) each (``mask`` (B, T): valid prefix, default all) -> ``b_logits`` (B, T)."""
+        x = torch.cat([states, actions], dim=-1)
+        out = self.lstm(x)[0] if mask is None else run_packed(self.lstm, x, mask)
         return self.head(out)[..., 0]
 
 

@@ -1,0 +1,177 @@
+"""Skill-latent environments: the action is a skill ``z``, executed by the robot's frozen low-level policy.
+
+Registered as ``SkillEnvs/<Task>-<Robot>-Skill-v0``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.skills.model import SkillModel, load_skill_model
+from skill_envs.tasks import TASKS
+
+
+class SkillEnv(gym.Env):
+    """A low-level Reach / Push / Slide env driven in the robot's learned skill space.
+
+    ## Description
+    Same scene, task, observation and goals as ``SkillEnvs/<Task>-<Robot>-v0``. One step takes a skill
+    latent ``z`` and runs the robot's frozen TVI low-level policy ``pi(a | s, a_prev, z)`` closed loop for
+    ``H`` low-level steps (``H = skill_model.skill_length``, 14 for the shipped models), or until the
+    low-level episode ends.
+
+    ## Action Space
+    ``Box(-z_bound, z_bound, (z_dim,), float32)``: ``z_dim`` 16 and ``z_bound`` from the skill model
+    (the range its encoder uses on its corpus).
+
+    ## Observation Space
+    The low-level env's ``Dict(observation, achieved_goal, desired_goal)``, unchanged.
+
+    ## Rewards
+    The sum of the ``H`` low-level rewards. ``info["achieved_goals"]`` and ``info["eef_positions"]`` hold
+    each low-level step's achieved goal and end-effector position, so ``compute_reward`` re-sums them for
+    any desired goal (hindsight relabelling stays exact); ``info["low_level_steps"]`` is the number of
+    low-level steps this step ran and ``info["total_low_level_steps"]`` the episode's so far.
+
+    ## Starting State
+    As the low-level env's (``reset(seed=...)`` is passed through).
+
+    ## Episode End
+    Truncated when the low-level episode's time limit (Reach 50, Push 120, Slide 200 steps) is used up;
+    the registered ``max_episode_steps`` is that limit over ``H``, rounded up. A physics blow-up in the
+    low-level env truncates too.
+
+    ## Arguments
+    ``robot``, ``task``; ``skill_model``: ``None`` (the model shipped for the robot), a model file path, or
+    a :class:`~skill_envs.skills.SkillModel`; every other keyword goes to the low-level env
+    (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = ManipulationEnv.metadata
+
+    def __init__(self, robot: str = "Sawyer", task: str = "Reach",
+                 skill_model: SkillModel | str | os.PathLike | None = None, **low_level_kwargs: Any):
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
+        self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, **low_level_kwargs}
+        if skill_model is None:
+            model = load_skill_model(robot)
+        elif isinstance(skill_model, SkillModel):
+            model = skill_model
+        else:
+            model = load_skill_model(skill_model)
+        if model.robot != robot:
+            raise ValueError(
+                f"skill_model is trained for robot {model.robot!r}, but this env's robot is {robot!r}: "
+                f"pass the {robot} model (or skill_model=None for the shipped one)"
+            )
+        self.skill_model = model
+        self.low_level = ManipulationEnv(robot=robot, task=task, **low_level_kwargs)
+        self.render_mode = self.low_level.render_mode
+        self.skill_length = int(model.skill_length)
+        self.episode_low_level_steps = int(TASKS[task].max_episode_steps)
+        self.max_skill_steps = math.ceil(self.episode_low_level_steps / self.skill_length)
+        bound = float(model.config.z_bound)
+        self.action_space = gym.spaces.Box(-bound, bound, shape=(model.z_dim,), dtype=np.float32)
+        self.observation_space = self.low_level.observation_space
+        self._low_level_steps = 0
+        self._gripper_command = -1.0
+        self._started = False
+
+    @property
+    def robot(self):
+        return self.low_level.robot
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs, info = self.low_level.reset(seed=seed, options=options)
+        self._low_level_steps = 0
+        self._gripper_command = -1.0  # the gripper is open after a reset
+        self._started = True
+        info["total_low_level_steps"] = 0
+        return obs, info
+
+    def _check_z(self, z) -> np.ndarray:
+        z = np.asarray(z, dtype=np.float64)
+        if z.shape != self.action_space.shape:
+            raise ValueError(
+                f"skill action has shape {z.shape}; expected {self.action_space.shape}: one "
+                f"{self.skill_model.z_dim}-D skill latent of the {self.skill_model.robot} skill model"
+            )
+        if not np.isfinite(z).all():
+            raise ValueError(f"skill action contains NaN or inf: {z.tolist()}; pass finite values")
+        return np.clip(z, self.action_space.low, self.action_space.high)
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("step() called before reset(); call env.reset() first")
+        z = self._check_z(action)
+        env, model = self.low_level, self.skill_model
+        hidden, prev = None, np.zeros(model.config.state_dim)
+        state = env.robot.skill_state(env.data)
+        total, achieved, eefs = 0.0, [], []
+        steps = min(self.skill_length, self.episode_low_level_steps - self._low_level_steps)
+        truncated = False
+        for _ in range(steps):
+            delta, hidden = model.act(state, prev, z, hidden)
+            low_action, self._gripper_command = model.mapping.env_action(delta, self._gripper_command)
+            obs, reward, _, broken, info = env.step(low_action)
+            total += reward
+            self._low_level_steps += 1
+            achieved.append(obs["achieved_goal"])
+            eefs.append(info["eef_pos"])
+            new_state = env.robot.skill_state(env.data)
+            prev, state = new_state - state, new_state
+            if broken:
+                truncated = True
+                break
+        truncated = truncated or self._low_level_steps >= self.episode_low_level_steps
+        info = dict(info)
+        info["low_level_steps"] = len(achieved)
+        info["total_low_level_steps"] = self._low_level_steps
+        info["achieved_goals"] = np.asarray(achieved)
+        info["eef_positions"] = np.asarray(eefs)
+        return obs, float(total), False, truncated, info
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        """Sum of the low-level rewards of the step(s) ``info`` describes, for ``desired_goal``.
+
+        ``achieved_goal`` is the step's final achieved goal (it equals ``info["achieved_goals"][-1]``);
+        batched over a sequence of infos as stable-baselines3's HER passes them.
+        """
+        task = self.low_level.task
+        if isinstance(info, dict):
+            terms = task.reward_terms(info["achieved_goals"], np.asarray(desired_goal)[None], info["eef_positions"])
+            return float(sum(np.sum(v) for v in terms.values()))
+        desired = np.asarray(desired_goal)
+        return np.array([self.compute_reward(None, desired[i], one) for i, one in enumerate(info)])
+
+    def render(self):
+        return self.low_level.render()
+
+    def close(self):
+        self.low_level.close()
+
+    def __getstate__(self):
+        return {"init_kwargs": self._init_kwargs, "low_level": self.low_level,
+                "low_level_steps": self._low_level_steps, "gripper_command": self._gripper_command,
+                "started": self._started, "np_random": self._np_random, "np_random_seed": self._np_random_seed}
+
+    def __setstate__(self, state):
+        kwargs = dict(state["init_kwargs"])
+        SkillEnv.__init__(self, **kwargs)
+        self.low_level = state["low_level"]
+        self._low_level_steps = state["low_level_steps"]
+        self._gripper_command = state["gripper_command"]
+        self._started = state["started"]
+        self._np_random = state["np_random"]
+        self._np_random_seed = state["np_random_seed"]
