@@ -145,6 +145,18 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _arguments_of("skill_env_speed"),
         _module_runner("skill_env_speed"),
     ),
+    Subcommand(
+        "translator-speed",
+        "density-translator training speed (iterations/s) against a bare MLP anchor, same run",
+        _arguments_of("translator_speed"),
+        _module_runner("translator_speed"),
+    ),
+    Subcommand(
+        "transfer",
+        "task-strategy transfer (Table 2): one (pair, task, seed) cell, every method through one evaluation",
+        _arguments_of("transfer"),
+        _module_runner("transfer"),
+    ),
 )
 
 

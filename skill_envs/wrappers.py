@@ -14,7 +14,10 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
 
     Each action is a source skill ``z_S``; the wrapper passes ``clip(translator.translate(z_S))`` to the
     target env, clipped to the target env's action bounds. The action space is the source robot's skill
-    space: a ``Box`` with the target env's bounds and ``translator.z_dim`` dimensions.
+    space: ``Box(-source_bound, source_bound, (translator.z_dim,))``.
+
+    ``source_bound`` is the source skill space's bound (``SkillModel.config.z_bound`` of the source robot's
+    model); by default the shipped source model's, or, for a robot without one, the target env's bounds.
 
     The target env must expose ``env.unwrapped.skill_model`` with ``.robot`` (str) and ``.z_dim`` (int) and
     have a 1-D ``Box`` action space of size ``z_dim``. A translator for another target robot or another z dim
@@ -38,8 +41,8 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
         obs, reward, terminated, truncated, info = env.step(source_policy(obs))  # a BaxterLeft skill
     """
 
-    def __init__(self, env: gym.Env, translator: Translator):
-        gym.utils.RecordConstructorArgs.__init__(self, translator=translator)
+    def __init__(self, env: gym.Env, translator: Translator, source_bound: float | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self, translator=translator, source_bound=source_bound)
         gym.ActionWrapper.__init__(self, env)
         if not isinstance(translator, Translator):
             raise TranslatorError(f"TranslatedSkillWrapper: translator must be a Translator, got {type(translator)!r}")
@@ -66,12 +69,16 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
                 f"TranslatedSkillWrapper: the env's action space must be Box(shape=({z_dim},)), got {target_space}"
             )
         self.translator = translator
-        self.action_space = spaces.Box(
-            low=target_space.low.copy(),
-            high=target_space.high.copy(),
-            shape=(translator.z_dim,),
-            dtype=target_space.dtype,
-        )
+        if source_bound is None:
+            source_bound = _shipped_bound(translator.source_robot)
+        if source_bound is None:
+            low, high = target_space.low.copy(), target_space.high.copy()
+        else:
+            if not np.isfinite(source_bound) or source_bound <= 0:
+                raise TranslatorError(f"TranslatedSkillWrapper: source_bound {source_bound!r} must be a positive number")
+            low = np.full(z_dim, -source_bound, dtype=target_space.dtype)
+            high = np.full(z_dim, source_bound, dtype=target_space.dtype)
+        self.action_space = spaces.Box(low=low, high=high, shape=(translator.z_dim,), dtype=target_space.dtype)
 
     def action(self, action: np.ndarray) -> np.ndarray:
         """Translates one source skill into the target env's (clipped) skill."""
@@ -95,3 +102,15 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
 
 
 __all__ = ["TranslatedSkillWrapper"]
+
+
+def _shipped_bound(robot: str) -> float | None:
+    """``z_bound`` of the skill model shipped for ``robot``, or ``None`` when there is none."""
+    from skill_envs.skills.model import ROBOTS, SkillModelError, load_skill_model
+
+    if robot not in ROBOTS:
+        return None
+    try:
+        return float(load_skill_model(robot).config.z_bound)
+    except SkillModelError:
+        return None

@@ -1,0 +1,683 @@
+"""Task-strategy transfer (the paper's Table 2): one cell = (domain pair, task, seed) per run.
+
+``skill-bench transfer --pair BaxterRight->Sawyer --task Push --seed 0 [--translator density]`` runs, for the
+source robot S, target robot T and task:
+
+* **Source** -- a high-level PPO policy (:mod:`agents.hrl`) trained on S for ``--source-episodes`` episodes,
+  evaluated on S (the task strategy; its skill sequences are recorded);
+* **HRL** -- the same training on T from scratch for ``--hrl-episodes`` episodes (the baseline);
+* **Zero-shot** -- the Source policy acting on T through the translator (closed loop, observing T's
+  robot-agnostic task observation) and **open loop** (S's recorded skill sequences replayed through the
+  translator on the same evaluation seeds);
+* **Fine-tune** -- PPO from the Source policy's weights on T through the translator, ``--finetune-episodes``.
+
+Every method is scored by :func:`agents.hrl.evaluate` on the same ``--eval-episodes`` fixed seeds
+(``10_000 + i``; the deterministic mean action of the policy). Learning curves of HRL and Fine-tune (the
+same evaluation at fixed episode counts) give the number of target episodes each needs to reach the HRL
+baseline's final return.
+
+Files (``--out-dir``, default ``runs/transfer``)::
+
+    policies/<Robot>/<Task>/ep<N>-seed<k>/   a trained policy (policy.zip, result.json, checkpoint, tb/);
+                                            shared: Source of one cell can be HRL of another
+    cells/<S>-to-<T>/<Task>/<translator>/seed<k>/
+        results.json    raw per-episode results of every method, curves, timings, provenance
+        finetune/       the fine-tuning run (checkpoint, progress, policy.zip, tb/)
+        curves.png      HRL vs Fine-tune learning curves
+        transfer.gif    (--gif) Source on S beside Zero-shot on T
+
+Reruns skip every method whose stored fingerprint (skill models, translator, budgets, PPO settings,
+evaluation seeds) matches, and resume unfinished training from its last checkpoint. ``--leaderboard``
+rebuilds the ``table2`` section from every ``results.json`` under ``--out-dir``; ``--table-only`` does only that.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import re
+import shlex
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skill_envs.robots import ROBOTS
+from skill_envs.tasks import TASKS
+
+PAIRS = ("BaxterRight->BaxterLeft", "BaxterLeft->Sawyer", "BaxterRight->Sawyer")
+"""The paper's domain pairs (source->target)."""
+METHODS = ("source", "hrl", "zero_shot", "zero_shot_open_loop", "finetune")
+EVAL_SEED_BASE = 10_000
+"""Evaluation episode ``i`` of every method and cell is ``reset(seed=EVAL_SEED_BASE + i)``."""
+BUILTIN_UNTRAINED = ("identity", "random")
+"""Translator names built on the fly (no file): references, not learned correspondences."""
+
+# The paper's Table 2 (average reward over 10 episodes): source, HRL (500 ep), zero-shot, fine-tune (50 ep).
+PAPER_TABLE2: dict[tuple[str, str], dict[str, float]] = {
+    ("BaxterRight->BaxterLeft", "Reach"): {"source": 16.4, "hrl": 12.2, "zero_shot": 19.2, "finetune": 20.1},
+    ("BaxterRight->BaxterLeft", "Push"): {"source": 30.1, "hrl": 12.6, "zero_shot": 17.2, "finetune": 19.1},
+    ("BaxterRight->BaxterLeft", "Slide"): {"source": 21.3, "hrl": 10.7, "zero_shot": 13.4, "finetune": 18.9},
+    ("BaxterLeft->Sawyer", "Reach"): {"source": 14.6, "hrl": 13.2, "zero_shot": 18.6, "finetune": 19.1},
+    ("BaxterLeft->Sawyer", "Push"): {"source": 33.4, "hrl": 11.3, "zero_shot": 34.5, "finetune": 37.1},
+    ("BaxterLeft->Sawyer", "Slide"): {"source": 20.4, "hrl": 17.2, "zero_shot": 24.6, "finetune": 38.1},
+    ("BaxterRight->Sawyer", "Reach"): {"source": 16.4, "hrl": 15.2, "zero_shot": 20.8, "finetune": 29.7},
+    ("BaxterRight->Sawyer", "Push"): {"source": 30.1, "hrl": 12.6, "zero_shot": 28.5, "finetune": 32.5},
+    ("BaxterRight->Sawyer", "Slide"): {"source": 21.3, "hrl": 10.7, "zero_shot": 29.1, "finetune": 30.5},
+}
+
+
+# ------------------------------------------------------------------------------------------- config
+@dataclass
+class CellConfig:
+    """One Table 2 cell and its budgets."""
+
+    source: str
+    """Source robot (the one the task strategy is learned on)."""
+    target: str
+    """Target robot."""
+    task: str
+    """Reach, Push or Slide."""
+    seed: int = 0
+    """Training seed of every policy of the cell (evaluation seeds are fixed, see EVAL_SEED_BASE)."""
+    translator: str = "density"
+    """Translator: identity, random, a name looked up as <translator_dir>/<name>/<S>_to_<T>.pt, or a file."""
+    translator_dir: str = "runs/translators"
+    """Where named trained translators are looked up."""
+    skill_models: dict[str, str] = field(default_factory=dict)
+    """Robot -> skill model file overriding the shipped one."""
+    source_episodes: int = 500
+    """Training episodes of the source strategy on the source robot."""
+    hrl_episodes: int = 500
+    """Training episodes of the HRL baseline on the target robot (paper: 500)."""
+    finetune_episodes: int = 50
+    """Fine-tuning episodes on the target robot (paper: 50)."""
+    eval_episodes: int = 10
+    """Evaluation episodes per method (paper: 10)."""
+    episodes_per_update: int = 10
+    """Whole episodes per PPO rollout."""
+    hrl_curve_every: int = 50
+    """HRL learning-curve evaluation every this many episodes (plus every finetune_curve_every up to the
+    fine-tuning budget, so both curves share their first points)."""
+    finetune_curve_every: int = 10
+    """Fine-tuning learning-curve evaluation every this many episodes."""
+    out_dir: str = "runs/transfer"
+    """Root of policies/ and cells/."""
+    methods: tuple[str, ...] = METHODS
+    """Methods to run (the ones they need are run too)."""
+    gif: bool = False
+    """Write transfer.gif (Source on S beside Zero-shot on T, eval seed 0)."""
+
+    def __post_init__(self) -> None:
+        for name, robot in (("source", self.source), ("target", self.target)):
+            if robot not in ROBOTS:
+                raise ValueError(f"{name} robot {robot!r} is unknown; expected one of {list(ROBOTS)}")
+        if self.task not in TASKS:
+            raise ValueError(f"task {self.task!r} is unknown; expected one of {sorted(TASKS)}")
+        for name in ("source_episodes", "hrl_episodes", "finetune_episodes"):
+            value = getattr(self, name)
+            if value < 0 or value % self.episodes_per_update:
+                raise ValueError(f"--{name.replace('_', '-')} {value} must be >= 0 and a multiple of "
+                                 f"--episodes-per-update {self.episodes_per_update}")
+        if self.eval_episodes < 1:
+            raise ValueError(f"--eval-episodes {self.eval_episodes} must be >= 1")
+        unknown = set(self.methods) - set(METHODS)
+        if unknown:
+            raise ValueError(f"unknown methods {sorted(unknown)}; expected some of {list(METHODS)}")
+
+    @property
+    def pair(self) -> str:
+        return f"{self.source}->{self.target}"
+
+    @property
+    def eval_seeds(self) -> list[int]:
+        return [EVAL_SEED_BASE + i for i in range(self.eval_episodes)]
+
+
+def parse_pair(text: str) -> tuple[str, str]:
+    """``"BaxterRight->Sawyer"`` -> ``("BaxterRight", "Sawyer")``."""
+    parts = text.split("->")
+    if len(parts) != 2 or not all(parts):
+        raise ValueError(f"--pair {text!r} must look like SOURCE->TARGET, e.g. {PAIRS[2]}")
+    return parts[0], parts[1]
+
+
+# ---------------------------------------------------------------------------------- fingerprints
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()[:16]
+
+
+def translator_fingerprint(translator) -> str:
+    """Hash of a translator's class, config and weights."""
+    digest = hashlib.sha256(type(translator).__qualname__.encode())
+    digest.update(json.dumps(translator.config(), sort_keys=True, default=str).encode())
+    for key, value in sorted(translator.state_dict().items()):
+        digest.update(key.encode())
+        digest.update(value.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def skill_model_path(robot: str, overrides: dict[str, str]) -> Path:
+    from skill_envs.skills.model import shipped_model_path
+
+    path = Path(overrides[robot]) if robot in overrides else shipped_model_path(robot)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no skill model for {robot} at {path}: train one (skill-bench train-skills) or pass "
+            f"--skill-model {robot}=PATH"
+        )
+    return path
+
+
+def resolve_translator(spec: str, source: str, target: str, z_dim: int, translator_dir: str | Path):
+    """``(translator, label)`` for a ``--translator`` value (see :class:`CellConfig.translator`)."""
+    from skill_envs.translators import available_translators, load_translator, make_translator
+
+    path = Path(spec)
+    if path.suffix == ".pt" or path.is_file():
+        translator = load_translator(path, source_robot=source, target_robot=target, z_dim=z_dim)
+        return translator, _safe_label(path.stem)
+    if spec in BUILTIN_UNTRAINED:
+        return make_translator(spec, source_robot=source, target_robot=target, z_dim=z_dim), spec
+    candidate = Path(translator_dir) / spec / f"{source}_to_{target}.pt"
+    if candidate.is_file():
+        return load_translator(candidate, source_robot=source, target_robot=target, z_dim=z_dim), _safe_label(spec)
+    raise FileNotFoundError(
+        f"--translator {spec!r}: no file {candidate} for {source}->{target}. Pass a translator file path, "
+        f"put the trained file there (or set --translator-dir), or use one of {list(BUILTIN_UNTRAINED)} "
+        f"(registered translator classes: {available_translators()})"
+    )
+
+
+def _safe_label(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text) or "translator"
+
+
+# ------------------------------------------------------------------------------------------ a cell
+class Cell:
+    """Runs the methods of one cell, storing each in ``results.json`` as it finishes."""
+
+    def __init__(self, config: CellConfig, command: str = "", machine: dict | None = None):
+        from agents.hrl import HRLConfig
+        from agents.transfer import task_skill_env
+
+        self.config = c = config
+        self.out = Path(c.out_dir)
+        self.models = {r: skill_model_path(r, c.skill_models) for r in {c.source, c.target}}
+        self.model_hashes = {r: file_sha256(p) for r, p in self.models.items()}
+        probe = task_skill_env(c.target, c.task, str(self.models[c.target]))
+        self.z_dim = int(probe.unwrapped.skill_model.z_dim)
+        probe.close()
+        self.translator, self.translator_label = resolve_translator(
+            c.translator, c.source, c.target, self.z_dim, c.translator_dir)
+        self.translator_hash = translator_fingerprint(self.translator)
+        self.dir = self.out / "cells" / f"{c.source}-to-{c.target}" / c.task / self.translator_label / f"seed{c.seed}"
+        self.results_path = self.dir / "results.json"
+        self.hrl_base = HRLConfig(seed=c.seed, episodes_per_update=c.episodes_per_update)
+        self.results = self._load_results()
+        self.results.update({
+            "cell": {"pair": c.pair, "source": c.source, "target": c.target, "task": c.task, "seed": c.seed,
+                     "translator": self.translator_label, "translator_spec": c.translator},
+            "config": {**asdict(c), "methods": list(c.methods)},
+            "hrl_config": self.hrl_base.to_dict(),
+            "skill_models": {r: {"path": str(p), "sha256": self.model_hashes[r]} for r, p in self.models.items()},
+            "translator": {"class": type(self.translator).__name__, "config": self.translator.config(),
+                           "sha256": self.translator_hash},
+            "eval_seeds": c.eval_seeds,
+            "command": command,
+            "machine": machine or {},
+        })
+        self.results.setdefault("methods", {})
+        self.skipped: list[str] = []
+
+    # --------------------------------------------------------------------------------- bookkeeping
+    def _load_results(self) -> dict[str, Any]:
+        if self.results_path.is_file():
+            return json.loads(self.results_path.read_text())
+        return {}
+
+    def _save(self) -> None:
+        from benchmarks.leaderboard_sections import atomic_write_json
+
+        atomic_write_json(self.results_path, self.results)
+
+    def _done(self, method: str, fingerprint: dict) -> dict | None:
+        stored = self.results["methods"].get(method)
+        if stored is not None and stored.get("fingerprint") == json.loads(json.dumps(fingerprint)):
+            return stored
+        return None
+
+    def _record(self, method: str, fingerprint: dict, result: dict) -> dict:
+        entry = {"fingerprint": fingerprint, **result}
+        self.results["methods"][method] = json.loads(json.dumps(entry))
+        self._save()
+        return self.results["methods"][method]
+
+    def curve_points(self, episodes: int, every: int) -> list[int]:
+        c = self.config
+        points = {0, episodes}
+        points |= set(range(0, min(episodes, c.finetune_episodes) + 1, c.finetune_curve_every or episodes or 1))
+        points |= set(range(0, episodes + 1, every or episodes or 1))
+        return sorted(p for p in points if p <= episodes)
+
+    # ------------------------------------------------------------------------------------ policies
+    def policy(self, robot: str, episodes: int) -> dict:
+        """Trains (or loads) the HRL policy of ``robot`` on the task: shared between cells."""
+        from agents.hrl import evaluate, policy_actor, save_policy, train_hrl
+        from agents.transfer import task_skill_env
+        from benchmarks.leaderboard_sections import atomic_write_json
+
+        c = self.config
+        store = self.out / "policies" / robot / c.task / f"ep{episodes}-seed{c.seed}"
+        points = self.curve_points(episodes, c.hrl_curve_every)
+        config = self._hrl_config(episodes, store)
+        key = {"robot": robot, "task": c.task, "skill_model": self.model_hashes[robot],
+               "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points}
+        key = json.loads(json.dumps(key))
+        done_file = store / "result.json"
+        if done_file.is_file() and (store / "policy.zip").is_file():
+            saved = json.loads(done_file.read_text())
+            if saved.get("key") == key:
+                return {**saved, "path": str(store / "policy.zip"), "trained_now": False}
+        model_path = str(self.models[robot])
+        env, eval_env = task_skill_env(robot, c.task, model_path), task_skill_env(robot, c.task, model_path)
+        start = time.perf_counter()
+        run = train_hrl(env, config, run_dir=store, identity={"skill_model": self.model_hashes[robot]},
+                        eval_env=eval_env, eval_seeds=c.eval_seeds, evaluate_at=points,
+                        run_name=f"{c.task}-{robot}__hrl__{c.seed}")
+        save_policy(run.model, store / "policy.zip")
+        final = evaluate(eval_env, policy_actor(run.model), c.eval_seeds)
+        saved = {"key": key, "episodes": run.episodes, "final": final, "curve": run.curve,
+                 "episode_returns": run.episode_returns, "episode_successes": run.episode_successes,
+                 "train_wall_s": run.wall_s, "wall_s_this_run": time.perf_counter() - start,
+                 "resumed_from": run.resumed_from, "skill_steps": int(run.model.num_timesteps)}
+        atomic_write_json(done_file, saved)
+        env.close()
+        eval_env.close()
+        return {**saved, "path": str(store / "policy.zip"), "trained_now": True}
+
+    def _hrl_config(self, episodes: int, tb_root: Path):
+        from dataclasses import replace
+
+        return replace(self.hrl_base, episodes=episodes, tensorboard_log=str(tb_root / "tb"))
+
+    # ------------------------------------------------------------------------------------- methods
+    def run(self) -> dict:
+        c = self.config
+        wanted = set(c.methods)
+        need_source = wanted & {"source", "zero_shot", "zero_shot_open_loop", "finetune"}
+        timings = self.results.setdefault("timings", {})
+        source = self._source() if need_source else None
+        if "hrl" in wanted or "finetune" in wanted:
+            self._hrl()
+        if "zero_shot" in wanted:
+            self._zero_shot(source)
+        if "zero_shot_open_loop" in wanted:
+            self._open_loop(source)
+        if "finetune" in wanted:
+            self._finetune(source)
+        self._episodes_to_reach()
+        timings["last_run_skipped"] = self.skipped
+        self._save()
+        self._plot()
+        if c.gif and source is not None:
+            self._gif(source)
+        return self.results
+
+    def _method(self, name: str, fingerprint: dict, compute) -> dict:
+        done = self._done(name, fingerprint)
+        if done is not None:
+            self.skipped.append(name)
+            return done
+        start = time.perf_counter()
+        result = compute()
+        result["wall_s"] = time.perf_counter() - start
+        return self._record(name, fingerprint, result)
+
+    def _policy_fingerprint(self, robot: str, episodes: int) -> dict:
+        return {"robot": robot, "skill_model": self.model_hashes[robot], "episodes": episodes,
+                "config": self._hrl_config(episodes, Path(".")).learning_key(), "eval_seeds": self.config.eval_seeds,
+                "curve": self.curve_points(episodes, self.config.hrl_curve_every)}
+
+    def _source(self) -> dict:
+        c = self.config
+        fp = self._policy_fingerprint(c.source, c.source_episodes)
+
+        def compute():
+            trained = self.policy(c.source, c.source_episodes)
+            return {"policy": trained["path"], "trained_now": trained["trained_now"],
+                    "train_wall_s": trained["train_wall_s"], "train_episodes": trained["episodes"],
+                    "curve": trained["curve"], **trained["final"]}
+
+        result = self._method("source", fp, compute)
+        if not Path(result["policy"]).is_file():  # policy store deleted: retrain
+            self.results["methods"].pop("source")
+            self.skipped.remove("source")
+            result = self._method("source", fp, compute)
+        return result
+
+    def _hrl(self) -> dict:
+        c = self.config
+        fp = self._policy_fingerprint(c.target, c.hrl_episodes)
+
+        def compute():
+            trained = self.policy(c.target, c.hrl_episodes)
+            return {"policy": trained["path"], "trained_now": trained["trained_now"],
+                    "train_wall_s": trained["train_wall_s"], "train_episodes": trained["episodes"],
+                    "curve": trained["curve"], "episode_returns": trained["episode_returns"],
+                    "episode_successes": trained["episode_successes"], **trained["final"]}
+
+        return self._method("hrl", fp, compute)
+
+    def _translated_fingerprint(self, source: dict, **extra) -> dict:
+        return {"source": source["fingerprint"], "translator": self.translator_hash,
+                "target_skill_model": self.model_hashes[self.config.target], "eval_seeds": self.config.eval_seeds,
+                **extra}
+
+    def _translated_env(self, source_policy):
+        from agents.transfer import translated_task_env
+
+        c = self.config
+        return translated_task_env(c.target, c.task, self.translator, str(self.models[c.target]),
+                                   source_action_space=source_policy.action_space)
+
+    def _zero_shot(self, source: dict) -> dict:
+        from stable_baselines3 import PPO
+
+        from agents.hrl import evaluate, policy_actor
+
+        def compute():
+            model = PPO.load(source["policy"], device="cpu")
+            return evaluate(self._translated_env(model), policy_actor(model), self.config.eval_seeds)
+
+        return self._method("zero_shot", self._translated_fingerprint(source), compute)
+
+    def _open_loop(self, source: dict) -> dict:
+        from stable_baselines3 import PPO
+
+        from agents.hrl import evaluate
+        from agents.transfer import open_loop_actor
+
+        def compute():
+            model = PPO.load(source["policy"], device="cpu")
+            return evaluate(self._translated_env(model), open_loop_actor(source["skills"]), self.config.eval_seeds)
+
+        return self._method("zero_shot_open_loop", self._translated_fingerprint(source), compute)
+
+    def _finetune(self, source: dict) -> dict:
+        from stable_baselines3 import PPO
+
+        from agents.hrl import evaluate, policy_actor, save_policy, train_hrl
+
+        c = self.config
+        run_dir = self.dir / "finetune"
+        config = self._hrl_config(c.finetune_episodes, run_dir)
+        points = self.curve_points(c.finetune_episodes, c.finetune_curve_every)
+        fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points)
+
+        def compute():
+            model = PPO.load(source["policy"], device="cpu")
+            env, eval_env = self._translated_env(model), self._translated_env(model)
+            run = train_hrl(env, config, init=source["policy"], run_dir=run_dir,
+                            identity={"translated": self._translated_fingerprint(source)},
+                            eval_env=eval_env, eval_seeds=c.eval_seeds, evaluate_at=points,
+                            run_name=f"{c.task}-{c.pair.replace('->', '-to-')}__finetune__{c.seed}")
+            save_policy(run.model, run_dir / "policy.zip")
+            final = evaluate(eval_env, policy_actor(run.model), c.eval_seeds)
+            return {"policy": str(run_dir / "policy.zip"), "train_wall_s": run.wall_s, "train_episodes": run.episodes,
+                    "resumed_from": run.resumed_from, "curve": run.curve, "episode_returns": run.episode_returns,
+                    "episode_successes": run.episode_successes, **final}
+
+        return self._method("finetune", fp, compute)
+
+    def _episodes_to_reach(self) -> None:
+        from agents.hrl import episodes_to_reach
+
+        methods = self.results["methods"]
+        if "hrl" not in methods:
+            return
+        threshold = methods["hrl"]["mean_return"]
+        reach = {"threshold_hrl_final_return": threshold, "hrl_budget": self.config.hrl_episodes,
+                 "finetune_budget": self.config.finetune_episodes}
+        for name in ("hrl", "finetune"):
+            if name in methods:
+                reach[name] = episodes_to_reach(methods[name]["curve"], threshold)
+        self.results["episodes_to_reach_hrl_final"] = reach
+
+    # ------------------------------------------------------------------------------------ pictures
+    def _plot(self) -> Path | None:
+        methods = self.results["methods"]
+        if "hrl" not in methods and "finetune" not in methods:
+            return None
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        c = self.config
+        fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
+        for name, color, label in (("hrl", "tab:blue", "HRL (from scratch)"),
+                                   ("finetune", "tab:red", "Fine-tune (from translated source)")):
+            if name not in methods:
+                continue
+            curve = sorted(methods[name]["curve"], key=lambda p: p["episodes"])
+            x = [p["episodes"] for p in curve]
+            y = np.array([p["mean_return"] for p in curve])
+            sd = np.array([p["std_return"] for p in curve])
+            ax.plot(x, y, "o-", color=color, label=label, ms=3)
+            ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.15)
+        if "zero_shot" in methods:
+            ax.axhline(methods["zero_shot"]["mean_return"], color="tab:red", ls=":", lw=1, label="Zero-shot")
+        if "source" in methods:
+            ax.axhline(methods["source"]["mean_return"], color="gray", ls="--", lw=1, label=f"Source ({c.source})")
+        ax.set_xlabel(f"target-robot ({c.target}) training episodes")
+        ax.set_ylabel(f"mean return, {c.eval_episodes} eval episodes")
+        ax.set_title(f"{c.task}, {c.pair}, seed {c.seed}, translator {self.translator_label}", fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = self.dir / "curves.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(".curves.tmp.png")
+        fig.savefig(tmp)
+        plt.close(fig)
+        tmp.replace(path)
+        self.results["curves_png"] = str(path)
+        self._save()
+        return path
+
+    def _gif(self, source: dict) -> Path:
+        from benchmarks.transfer_gif import write_transfer_gif
+
+        c = self.config
+        path = write_transfer_gif(source["policy"], c.source, c.target, c.task, self.translator,
+                                  self.dir / "transfer.gif", seed=c.eval_seeds[0],
+                                  skill_models={r: str(p) for r, p in self.models.items()})
+        self.results["gif"] = str(path)
+        self._save()
+        return path
+
+
+def run_cell(config: CellConfig, command: str = "", machine: dict | None = None) -> dict:
+    """Runs (or resumes) one cell and returns its ``results.json`` content."""
+    return Cell(config, command, machine).run()
+
+
+# ------------------------------------------------------------------------------------------ table 2
+def load_cells(out_dir: str | Path) -> list[dict]:
+    """Every cell's ``results.json`` under ``out_dir/cells``."""
+    return [json.loads(p.read_text()) for p in sorted(Path(out_dir).glob("cells/*/*/*/*/results.json"))]
+
+
+def _mean_std(values: list[float]) -> str:
+    if not values:
+        return "–"
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+
+
+def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
+    """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task)."""
+    from benchmarks.leaderboard_sections import markdown_table
+
+    cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for r in cells:
+        groups.setdefault((r["cell"]["translator"], r["cell"]["pair"], r["cell"]["task"]), []).append(r)
+    pair_order = {p: i for i, p in enumerate(PAIRS)}
+    task_order = {t: i for i, t in enumerate(("Reach", "Push", "Slide"))}
+    rows, zs_ok, ft_ok, budgets, commits = [], [], [], set(), set()
+    def order(key):
+        return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
+
+    for (tr, pair, task) in sorted(groups, key=order):
+        runs = sorted(groups[(tr, pair, task)], key=lambda r: r["cell"]["seed"])
+        values = {m: [r["methods"][m]["mean_return"] for r in runs if m in r["methods"]] for m in METHODS}
+        success = {m: [r["methods"][m]["success_rate"] for r in runs if m in r["methods"]] for m in METHODS}
+        reach = [r.get("episodes_to_reach_hrl_final", {}) for r in runs]
+        for r in runs:
+            cfg = r["config"]
+            budgets.add((cfg["source_episodes"], cfg["hrl_episodes"], cfg["finetune_episodes"], cfg["eval_episodes"]))
+            commit = (r.get("machine", {}).get("git_commit") or "unknown")[:10]
+            commits.add(commit + (" (dirty)" if r.get("machine", {}).get("git_dirty") else ""))
+        means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
+        check_zs = check_ft = "–"
+        if means["zero_shot"] is not None and means["hrl"] is not None:
+            zs_ok.append(means["zero_shot"] >= means["hrl"])
+            check_zs = "✓" if zs_ok[-1] else "✗"
+        if means["finetune"] is not None and means["zero_shot"] is not None:
+            ft_ok.append(means["finetune"] >= means["zero_shot"])
+            check_ft = "✓" if ft_ok[-1] else "✗"
+        paper = PAPER_TABLE2.get((pair, task))
+        paper_text = (" / ".join(f"{paper[m]:.1f}" for m in ("source", "hrl", "zero_shot", "finetune"))
+                      if paper else "–")
+        ft_reach = [x.get("finetune") for x in reach if "finetune" in x]
+        hrl_reach = [x.get("hrl") for x in reach if "hrl" in x]
+        rows.append([
+            pair, task, tr, str(len(runs)),
+            _mean_std(values["source"]), _mean_std(values["hrl"]), _mean_std(values["zero_shot"]),
+            _mean_std(values["zero_shot_open_loop"]), _mean_std(values["finetune"]),
+            " / ".join(f"{np.mean(success[m]):.0%}" if success[m] else "–" for m in ("hrl", "zero_shot", "finetune")),
+            _reach_text(hrl_reach, runs[0]["config"]["hrl_episodes"]) + " / "
+            + _reach_text(ft_reach, runs[0]["config"]["finetune_episodes"]),
+            check_zs, check_ft, paper_text,
+        ])
+    header = ["pair", "task", "translator", "seeds", "Source", "HRL", "Zero-shot", "Zero-shot (open loop)",
+              "Fine-tune", "success HRL / ZS / FT", "episodes to HRL final (HRL / FT)", "ZS ≥ HRL", "FT ≥ ZS",
+              "paper S / HRL / ZS / FT"]
+    budget_text = "; ".join(f"source {s}, HRL {h}, fine-tune {f} episodes, {e} eval episodes"
+                            for s, h, f, e in sorted(budgets))
+    lines = [
+        "## Task-strategy transfer (Table 2)",
+        "",
+        f"Generated from `{out_dir}/cells/*/*/*/*/results.json` by `skill-bench transfer --table-only` (or after a "
+        f"cell); commits {', '.join(sorted(commits)) or '–'}. Budgets: {budget_text or '–'} "
+        "(paper: 500 / 50 / 10). "
+        "Mean ± std over seeds of each seed's mean return over the fixed evaluation seeds; success = final-step "
+        "`is_success`. Our rewards are the shaped rewards of our Reach/Push/Slide tasks, so their scale is not the "
+        "paper's (its numbers are beside ours for the pattern, not the value). 'episodes to HRL final' = target "
+        "episodes until the learning curve first reaches the HRL baseline's final return (median over seeds; "
+        "'>N' = never within the budget).",
+        "",
+        markdown_table(header, rows, "llllrrrrrrrrrl") if rows else "(no cells yet)",
+        "",
+        f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
+        f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _reach_text(values: list, budget: int) -> str:
+    """Median episodes over seeds; a seed that never reached counts as ``>budget``."""
+    if not values:
+        return "–"
+    never = sum(v is None for v in values)
+    if never * 2 >= len(values) + (len(values) % 2 == 0):  # the median is a 'never'
+        return f">{budget}"
+    known = sorted(v for v in values if v is not None) + [float("inf")] * never
+    return str(int(known[(len(known) - 1) // 2]))
+
+
+def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None) -> Path:
+    from benchmarks.leaderboard_sections import write_section
+
+    return write_section(leaderboard, "table2", table2_section(out_dir, translator))
+
+
+# ----------------------------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--pair", help=f"SOURCE->TARGET, e.g. {PAIRS[2]} (paper pairs: {', '.join(PAIRS)})")
+    parser.add_argument("--task", choices=sorted(TASKS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--translator", default="density",
+                        help="identity | random | NAME (file TRANSLATOR_DIR/NAME/<S>_to_<T>.pt) | a translator file")
+    parser.add_argument("--translator-dir", default="runs/translators")
+    parser.add_argument("--skill-model", action="append", default=[], metavar="ROBOT=PATH",
+                        help="skill model file for a robot instead of the shipped one (repeatable)")
+    parser.add_argument("--source-episodes", type=int, default=500)
+    parser.add_argument("--hrl-episodes", type=int, default=500)
+    parser.add_argument("--finetune-episodes", type=int, default=50)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--episodes-per-update", type=int, default=10, help="whole episodes per PPO rollout")
+    parser.add_argument("--hrl-curve-every", type=int, default=50)
+    parser.add_argument("--finetune-curve-every", type=int, default=10)
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--out-dir", default="runs/transfer")
+    parser.add_argument("--gif", action="store_true", help="write transfer.gif (Source on S beside Zero-shot on T)")
+    parser.add_argument("--leaderboard", default="leaderboard.md", help="write the table2 section here ('' to skip)")
+    parser.add_argument("--table-only", action="store_true", help="only rebuild the table2 section from the JSONs")
+    parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+
+
+def config_from_args(args: argparse.Namespace) -> CellConfig:
+    if not args.pair or not args.task:
+        raise ValueError("--pair and --task are required (unless --table-only)")
+    source, target = parse_pair(args.pair)
+    overrides = {}
+    for item in args.skill_model:
+        robot, sep, path = item.partition("=")
+        if not sep or robot not in ROBOTS:
+            raise ValueError(f"--skill-model {item!r} must be ROBOT=PATH with ROBOT one of {list(ROBOTS)}")
+        overrides[robot] = path
+    return CellConfig(
+        source=source, target=target, task=args.task, seed=args.seed, translator=args.translator,
+        translator_dir=args.translator_dir, skill_models=overrides, source_episodes=args.source_episodes,
+        hrl_episodes=args.hrl_episodes, finetune_episodes=args.finetune_episodes, eval_episodes=args.eval_episodes,
+        episodes_per_update=args.episodes_per_update, hrl_curve_every=args.hrl_curve_every,
+        finetune_curve_every=args.finetune_curve_every, out_dir=args.out_dir, methods=tuple(args.methods),
+        gif=args.gif,
+    )
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    import torch
+
+    from benchmarks.env_speed import machine_info
+
+    torch.set_num_threads(max(1, args.threads))
+    command = shlex.join(["skill-bench", *argv])
+    if not args.table_only:
+        config = config_from_args(args)
+        start = time.perf_counter()
+        results = run_cell(config, command=command, machine=machine_info())
+        for name in METHODS:
+            m = results["methods"].get(name)
+            if m is not None:
+                print(f"{name:>20}: return {m['mean_return']:8.2f} ± {m['std_return']:.2f}  "
+                      f"success {m['success_rate']:.0%}  ({m.get('wall_s', 0):.1f} s)")
+        reach = results.get("episodes_to_reach_hrl_final")
+        if reach:
+            print(f"episodes to reach HRL final return {reach['threshold_hrl_final_return']:.2f}: "
+                  f"HRL {reach.get('hrl')}, fine-tune {reach.get('finetune')}")
+        print(f"{results.get('curves_png', '')}  ({time.perf_counter() - start:.1f} s; skipped "
+              f"{results['timings']['last_run_skipped']})")
+    if args.leaderboard:
+        path = write_table2(args.out_dir, args.leaderboard, args.table_translator)
+        print(f"table2 -> {path}")
+    return 0
