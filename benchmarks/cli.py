@@ -152,6 +152,18 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _module_runner("translator_speed"),
     ),
     Subcommand(
+        "train-translator",
+        "train one translator (density / domain-adversarial / cyclegan / ...) between two robots' skill spaces",
+        _arguments_of("train_translator"),
+        _module_runner("train_translator"),
+    ),
+    Subcommand(
+        "evaluate",
+        "Table 1: every translator on the paper's three robot pairs, all metrics, ablations; raw JSON + leaderboard",
+        _arguments_of("table1"),
+        _module_runner("table1"),
+    ),
+    Subcommand(
         "transfer",
         "task-strategy transfer (Table 2): one (pair, task, seed) cell, every method through one evaluation",
         _arguments_of("transfer"),

@@ -82,10 +82,27 @@ def backward_nll(
         return -float(gmm_log_density(tgt.flat, kernels, config.kernel_std).mean())
 
 
+CHUNK = 2048
+"""Query rows per ``torch.cdist`` block: real skill spaces have ~15k skills a side, and one full 15k x 15k
+distance matrix (plus masks) would take gigabytes."""
+
+
+def _nearest(query: torch.Tensor, reference: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """For each query row: the distance to, and index of, its nearest reference row (blockwise)."""
+    values, indices = [], []
+    for first in range(0, len(query), CHUNK):
+        best = torch.cdist(query[first:first + CHUNK], reference).min(1)
+        values.append(best.values)
+        indices.append(best.indices)
+    if not values:
+        return torch.zeros(0), torch.zeros(0, dtype=torch.long)
+    return torch.cat(values), torch.cat(indices)
+
+
 def chamfer_distance(a: np.ndarray | torch.Tensor, b: np.ndarray | torch.Tensor) -> float:
     """Symmetric Chamfer distance between point sets ``a`` (N, D) and ``b`` (M, D), Euclidean."""
-    distances = torch.cdist(_as_tensor(a), _as_tensor(b))
-    return float(distances.min(1).values.mean() + distances.min(0).values.mean())
+    a, b = _as_tensor(a), _as_tensor(b)
+    return float(_nearest(a, b)[0].mean() + _nearest(b, a)[0].mean())
 
 
 def cycle_error(translator: Translator, source_skills: np.ndarray) -> float | None:
@@ -100,7 +117,7 @@ def cycle_error(translator: Translator, source_skills: np.ndarray) -> float | No
 
 def nearest_labels(query: np.ndarray, reference: np.ndarray, reference_labels: np.ndarray) -> np.ndarray:
     """The label of each query point's nearest reference point."""
-    return np.asarray(reference_labels)[torch.cdist(_as_tensor(query), _as_tensor(reference)).argmin(1).numpy()]
+    return np.asarray(reference_labels)[_nearest(_as_tensor(query), _as_tensor(reference))[1].numpy()]
 
 
 def label_accuracy(translated: np.ndarray, source_labels: np.ndarray, target_skills: np.ndarray,
@@ -122,11 +139,14 @@ def supervised_z_error(translated: np.ndarray, source_labels: np.ndarray, target
                        target_labels: np.ndarray) -> float:
     """Mean distance from each translated skill to the nearest target skill of its own true label (NaN if none)."""
     source_labels, target_labels = np.asarray(source_labels), np.asarray(target_labels)
-    distances = torch.cdist(_as_tensor(translated), _as_tensor(target_skills))
-    same = torch.as_tensor(source_labels[:, None] == target_labels[None, :])
-    masked = torch.where(same, distances, torch.full_like(distances, math.inf)).min(1).values
-    finite = masked[torch.isfinite(masked)]
-    return float(finite.mean()) if len(finite) else math.nan
+    translated, target_skills = _as_tensor(translated), _as_tensor(target_skills)
+    distances = []
+    for label in np.unique(source_labels):
+        same = target_labels == label
+        if not same.any():
+            continue  # the target has no skill with this label
+        distances.append(_nearest(translated[source_labels == label], target_skills[same])[0])
+    return float(torch.cat(distances).mean()) if distances else math.nan
 
 
 def evaluate_translator(translator: Translator, source: SkillCorpus, target: SkillCorpus,

@@ -12,6 +12,12 @@ Built-in names (:func:`make_translator`):
 * ``random``: a fixed random linear map drawn from a seed, orthogonal or Gaussian (reference: chance).
 * ``mlp``: :class:`MLPTranslator`, the paper's network (4 ReLU layers of 48 units, Gaussian output with a
   fixed std); the density-matching, domain-adversarial and CycleGAN trainers all produce one.
+* ``density``: not a class but the *trained* density-matching translator shipped with the package for a
+  robot pair (``make_translator("density", source_robot="BaxterLeft", target_robot="Sawyer")`` is
+  :func:`load_shipped_translator`); it exists for the pairs in ``skill_envs/translators_data/``
+  (:func:`shipped_translators`), written by ``skill-bench evaluate --table 1 --ship``. Train one for another
+  pair with ``skill-bench train-translator`` (``benchmarks.train_translator``) and load it with
+  :func:`load_translator`.
 
 Third-party translators: subclass :class:`Translator`, implement :meth:`Translator.forward` (and
 :meth:`Translator.config` if the constructor takes more than the three fixed arguments), then either call
@@ -45,6 +51,7 @@ import torch
 from torch import nn
 
 ENTRY_POINT_GROUP = "skill_envs.translators"
+SHIPPED_DIR = Path(__file__).resolve().parent / "translators_data"
 FILE_FORMAT = "skill_envs.translator"
 FILE_VERSION = 1
 
@@ -291,8 +298,9 @@ def get_translator_class(name: str) -> type[Translator]:
 
 
 def available_translators() -> list[str]:
-    """Registered names plus names declared through entry points (not imported until used)."""
-    return sorted(set(_REGISTRY) | set(_entry_points()))
+    """Registered names, ``density`` (the shipped trained translators) and entry-point names (not imported
+    until used)."""
+    return sorted(set(_REGISTRY) | set(_FACTORIES) | set(_entry_points()))
 
 
 def registered_name(cls: type[Translator]) -> str:
@@ -307,8 +315,54 @@ def registered_name(cls: type[Translator]) -> str:
 
 
 def make_translator(name: str, **kwargs: Any) -> Translator:
-    """Builds the translator registered as ``name`` with constructor keyword arguments ``kwargs``."""
+    """Builds the translator registered as ``name`` with constructor keyword arguments ``kwargs``.
+
+    ``"density"`` (unless a class was registered under that name) loads the shipped trained translator
+    of ``source_robot`` -> ``target_robot`` (:func:`load_shipped_translator`); ``z_dim`` is checked if given.
+    """
+    if name in _FACTORIES and name not in _REGISTRY:
+        return _FACTORIES[name](**kwargs)
     return get_translator_class(name)(**kwargs)
+
+
+# ----------------------------------------------------------------------------------- shipped files
+def shipped_translator_path(source_robot: str, target_robot: str) -> Path:
+    """Where the package keeps the trained density translator of a pair: ``translators_data/<S>-<T>.pt``."""
+    return SHIPPED_DIR / f"{source_robot}-{target_robot}.pt"
+
+
+def shipped_translators() -> list[tuple[str, str]]:
+    """The ``(source_robot, target_robot)`` pairs with a shipped translator file."""
+    if not SHIPPED_DIR.is_dir():
+        return []
+    return sorted(tuple(p.stem.split("-", 1)) for p in SHIPPED_DIR.glob("*-*.pt"))  # type: ignore[misc]
+
+
+def load_shipped_translator(source_robot: str, target_robot: str, z_dim: int | None = None) -> Translator:
+    """The trained density-matching translator shipped for ``source_robot`` -> ``target_robot``.
+
+    Raises :class:`TranslatorError` naming the shipped pairs when there is none for this pair.
+    """
+    path = shipped_translator_path(source_robot, target_robot)
+    if not path.is_file():
+        raise TranslatorError(
+            f"no shipped translator for {source_robot}->{target_robot} (looked for {path}); shipped pairs: "
+            f"{shipped_translators()}. Train one with `skill-bench train-translator --source {source_robot} "
+            f"--target {target_robot} --method density --out FILE` and load it with load_translator(FILE)"
+        )
+    return load_translator(path, source_robot=source_robot, target_robot=target_robot, z_dim=z_dim)
+
+
+def _shipped_density(source_robot: str, target_robot: str, z_dim: int | None = None, **unused: Any) -> Translator:
+    if unused:
+        raise TranslatorError(
+            f"make_translator('density', ...) loads the shipped trained translator and takes only source_robot, "
+            f"target_robot and z_dim; got also {sorted(unused)} (train a new one with agents.translators)"
+        )
+    return load_shipped_translator(source_robot, target_robot, z_dim)
+
+
+_FACTORIES: dict[str, Callable[..., Translator]] = {"density": _shipped_density}
 
 
 # ----------------------------------------------------------------------------------------- built-ins
@@ -476,10 +530,13 @@ __all__ = [
     "available_translators",
     "gaussian_mlp",
     "get_translator_class",
+    "load_shipped_translator",
     "load_translator",
     "make_translator",
     "read_translator_metadata",
     "register_translator",
     "registered_name",
+    "shipped_translator_path",
+    "shipped_translators",
     "unregister_translator",
 ]

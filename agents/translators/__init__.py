@@ -4,8 +4,10 @@ Every trainer takes two :class:`SkillCorpus` objects (source, target) and a type
 robots and skill sequences (never labels), and returns a :class:`TrainResult` whose ``translator`` is a
 :class:`skill_envs.translators.MLPTranslator`. :func:`train_translator` picks a trainer by name.
 
-State-based imitation (decode source skills to an end-effector path, follow it with IK on the target robot,
-encode with the target encoder) needs the simulator and the skill models; it is not here yet.
+State-based imitation (:mod:`agents.translators.state_imitation`: decode source skills to an end-effector path
+in the source simulator, follow it with IK on the target robot, encode with the target encoder, regress) needs
+the simulator and both skill models, so it has its own entry point, :func:`train_state_imitation`, and is not
+in :data:`TRAINERS`.
 """
 
 from __future__ import annotations
@@ -13,9 +15,17 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from agents.translators.adversarial import AdversarialConfig, train_cyclegan, train_domain_adversarial
-from agents.translators.common import RestartRecord, SkillSpace, TrainResult, skill_space
+from agents.translators.common import (
+    RestartRecord,
+    SkillSpace,
+    Standardization,
+    TrainResult,
+    fold_standardization,
+    skill_space,
+)
 from agents.translators.density import DensityConfig, density_objective, train_density
 from agents.translators.gmm import AUTHORS_KERNEL_STD, PAPER_KERNEL_STD, gmm_log_density
+from agents.translators.state_imitation import StateImitationConfig, train_state_imitation
 from agents.translators.tuples import SkillCorpus, SkillTuples, segment_skills, skill_tuples
 
 TRAINERS: dict[str, tuple[Callable[..., TrainResult], type]] = {
@@ -52,9 +62,12 @@ __all__ = [
     "SkillCorpus",
     "SkillSpace",
     "SkillTuples",
+    "Standardization",
+    "StateImitationConfig",
     "TRAINERS",
     "TrainResult",
     "density_objective",
+    "fold_standardization",
     "gmm_log_density",
     "segment_skills",
     "skill_space",
@@ -62,5 +75,6 @@ __all__ = [
     "train_cyclegan",
     "train_density",
     "train_domain_adversarial",
+    "train_state_imitation",
     "train_translator",
 ]

@@ -9,7 +9,7 @@ from typing import Any, Callable
 import torch
 
 from agents.translators.tuples import SkillCorpus
-from skill_envs.translators import Translator
+from skill_envs.translators import MLPTranslator, Translator
 
 
 @dataclass(frozen=True)
@@ -125,3 +125,39 @@ def check_pair(source: SkillCorpus, target: SkillCorpus) -> None:
         raise ValueError(
             f"source {source.robot} skills are {source.z_dim}-D but target {target.robot} skills are {target.z_dim}-D"
         )
+
+
+# ------------------------------------------------------------------------------- standardisation
+@dataclass(frozen=True)
+class Standardization:
+    """Per-dimension mean and std of a corpus's skills (unlabelled statistics)."""
+
+    mean: torch.Tensor
+    std: torch.Tensor
+
+    @classmethod
+    def of(cls, corpus: SkillCorpus) -> "Standardization":
+        skills = torch.as_tensor(corpus.skills(), dtype=torch.float32)
+        return cls(skills.mean(0), skills.std(0).clamp_min(1e-6))
+
+    def apply(self, corpus: SkillCorpus) -> SkillCorpus:
+        """The corpus with every skill standardised (labels kept; padding added later stays at 0)."""
+        mean, std = self.mean.double().numpy(), self.std.double().numpy()
+        return SkillCorpus(corpus.robot, tuple((z - mean) / std for z in corpus.sequences), corpus.labels,
+                           corpus.label_names)
+
+
+def fold_standardization(translator: MLPTranslator, source: Standardization, target: Standardization) -> None:
+    """Rewrites a translator trained between standardised spaces into one between the raw spaces, in place.
+
+    ``raw_out = t.std * net((raw_in - s.mean) / s.std) + t.mean``: the input map folds into the first linear
+    layer and the output map into the last, so the result is an ordinary :class:`MLPTranslator`.
+    """
+    linears = [m for m in translator.net if isinstance(m, torch.nn.Linear)]
+    first, last = linears[0], linears[-1]
+    with torch.no_grad():
+        weight = first.weight / source.std[None, :]
+        first.bias -= weight @ source.mean
+        first.weight.copy_(weight)
+        last.weight.mul_(target.std[:, None])
+        last.bias.mul_(target.std).add_(target.mean)

@@ -31,10 +31,12 @@ import torch
 from agents.translators.common import (
     RestartRecord,
     SkillSpace,
+    Standardization,
     TrainResult,
     best_index,
     check_pair,
     choose,
+    fold_standardization,
     linear_schedule,
     skill_space,
     translate_items,
@@ -58,6 +60,18 @@ class DensityConfig:
     """Kernels per GMM (target and translated source), sampled once per restart from the tuples."""
     kernel_std: float = AUTHORS_KERNEL_STD
     """Kernel standard deviation: the authors' code uses 0.5; the paper's variance 0.5 is std ~0.707."""
+    standardize: bool = False
+    """Ours, not the paper's: train between per-dimension standardised skill spaces (unlabelled mean/std of
+    each corpus), folded back into the raw spaces afterwards (:func:`fold_standardization`). The kernel scale
+    is then relative to each space's spread; without it a fixed ``kernel_std`` can be as wide as the whole
+    skill space of a model whose ``z`` is small (the selection objective is in the standardised spaces)."""
+    kernel_std_start: float | None = None
+    """Coarse-to-fine option (ours, not the paper's): start the training kernels at this std and shrink them
+    geometrically to ``kernel_std`` over ``kernel_anneal_iterations`` (None: fixed ``kernel_std``). Wide
+    kernels make every target mode pull on every translated point, so training is less stuck in the nearest
+    kernel's basin; the selection objective always uses ``kernel_std``."""
+    kernel_anneal_iterations: int = 4000
+    """Iterations of the kernel-std annealing."""
     use_forward: bool = True
     """Include ``L_f`` (off: the "without L_f" ablation)."""
     use_backward: bool = True
@@ -95,6 +109,8 @@ class DensityConfig:
         for name in ("iterations", "batch_size", "n_kernels", "n_restarts", "hidden", "layers", "eval_points"):
             if getattr(self, name) < 1:
                 raise ValueError(f"DensityConfig: {name} must be >= 1, got {getattr(self, name)}")
+        if self.kernel_std_start is not None and self.kernel_std_start <= 0:
+            raise ValueError(f"DensityConfig: kernel_std_start must be > 0, got {self.kernel_std_start}")
         if self.kernel_std <= 0 or self.learning_rate <= 0:
             raise ValueError(
                 f"DensityConfig: kernel_std and learning_rate must be > 0, got {self.kernel_std}, {self.learning_rate}"
@@ -137,6 +153,14 @@ def _subset(space: SkillSpace, index: torch.Tensor) -> SkillSpace:
     return SkillSpace(space.items[index], space.keep[index])
 
 
+def training_kernel_std(config: DensityConfig, iteration: int) -> float:
+    """Kernel std at ``iteration``: ``kernel_std``, or annealed geometrically from ``kernel_std_start``."""
+    if config.kernel_std_start is None:
+        return config.kernel_std
+    fraction = min(1.0, iteration / max(1, config.kernel_anneal_iterations))
+    return float(config.kernel_std_start * (config.kernel_std / config.kernel_std_start) ** fraction)
+
+
 def train_density_once(source: SkillSpace, target: SkillSpace, config: DensityConfig, seed: int,
                        source_robot: str, target_robot: str) -> RestartRecord:
     """One restart of Algorithm 1 with ``seed`` (network init, kernels, batches, noise)."""
@@ -152,7 +176,9 @@ def train_density_once(source: SkillSpace, target: SkillSpace, config: DensityCo
     history: list[dict[str, float]] = []
     for iteration in range(config.iterations):
         epsilon = linear_schedule(config.epsilon_start, config.epsilon_end, config.epsilon_decay_iterations, iteration)
-        lf, lb = density_step(translator, source, target, source_kernels, target_kernels, config, epsilon, generator)
+        kernel_std = training_kernel_std(config, iteration)
+        lf, lb = density_step(translator, source, target, source_kernels, target_kernels, config, epsilon, generator,
+                              kernel_std)
         loss = -(lf + lb)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -161,6 +187,7 @@ def train_density_once(source: SkillSpace, target: SkillSpace, config: DensityCo
             history.append({
                 "iteration": iteration,
                 "epsilon": epsilon,
+                "kernel_std": kernel_std,
                 "log_likelihood_forward": float(lf.detach()),
                 "log_likelihood_backward": float(lb.detach()),
             })
@@ -185,6 +212,7 @@ def density_step(
     config: DensityConfig,
     epsilon: float,
     generator: torch.Generator,
+    kernel_std: float | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Batch ``L_f`` and ``L_b`` of one iteration (a disabled term is a zero tensor).
 
@@ -192,6 +220,7 @@ def density_step(
     ``L_b``: a target batch under the GMM of the freshly translated source kernels. The batch and the
     kernels go through the network in one call.
     """
+    kernel_std = config.kernel_std if kernel_std is None else kernel_std
     parts: list[tuple[torch.Tensor, torch.Tensor]] = []
     if config.use_forward:
         index = torch.randint(len(source), (config.batch_size,), generator=generator)
@@ -212,12 +241,12 @@ def density_step(
         if config.epsilon_on == "output":
             sample = sample + epsilon * torch.randn((b, k, d), generator=generator)
         translated = (sample * keep[:b]).reshape(b, k * d)
-        lf = gmm_log_density(translated, target_kernels, config.kernel_std).mean()
+        lf = gmm_log_density(translated, target_kernels, kernel_std).mean()
         mean, keep = mean[b:], keep[b:]
     if config.use_backward:
         kernels = (mean * keep).reshape(len(mean), k * d)
         points = target.flat[torch.randint(len(target), (config.batch_size,), generator=generator)]
-        lb = gmm_log_density(points, kernels, config.kernel_std).mean()
+        lb = gmm_log_density(points, kernels, kernel_std).mean()
     return lf, lb
 
 
@@ -227,10 +256,16 @@ def train_density(source: SkillCorpus, target: SkillCorpus, config: DensityConfi
     Reads only the corpora's robots and skill sequences (labels are for metrics).
     """
     check_pair(source, target)
+    if config.standardize:
+        s_stats, t_stats = Standardization.of(source), Standardization.of(target)
+        source, target = s_stats.apply(source), t_stats.apply(target)
     src, tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
     restarts = [
         train_density_once(src, tgt, config, config.seed + i, source.robot, target.robot)
         for i in range(config.n_restarts)
     ]
+    if config.standardize:
+        for record in restarts:
+            fold_standardization(record.translator, s_stats, t_stats)
     best = best_index([r.objective for r in restarts])
     return TrainResult("density", restarts[best].translator, best, restarts, asdict(config))

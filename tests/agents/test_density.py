@@ -11,7 +11,7 @@ import torch
 
 from agents.translators import DensityConfig, train_density, train_translator
 from agents.translators.common import skill_space
-from agents.translators.density import density_step
+from agents.translators.density import density_step, training_kernel_std
 from agents.translators.gmm import gmm_distribution, gmm_log_density
 from agents.translators.synthetic import synthetic_pair
 from benchmarks.translation_metrics import evaluate_translator
@@ -123,3 +123,14 @@ def test_trained_translator_saves_and_loads_without_agents(tmp_path, trained):
     loaded = load_translator(path, source_robot="SourceBot", target_robot="TargetBot")
     z = np.random.default_rng(0).standard_normal((5, 16)).astype(np.float32)
     np.testing.assert_array_equal(loaded.translate(z), trained.translator.translate(z))
+
+
+def test_kernel_annealing_goes_from_start_to_the_final_std():
+    fixed = DensityConfig()
+    assert training_kernel_std(fixed, 0) == training_kernel_std(fixed, 10_000) == fixed.kernel_std
+    config = DensityConfig(kernel_std=0.5, kernel_std_start=4.0, kernel_anneal_iterations=100)
+    stds = [training_kernel_std(config, i) for i in (0, 50, 100, 5000)]
+    assert stds[0] == pytest.approx(4.0) and stds[1] == pytest.approx(math.sqrt(4.0 * 0.5))
+    assert stds[2] == pytest.approx(0.5) and stds[3] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="kernel_std_start"):
+        DensityConfig(kernel_std_start=0.0)

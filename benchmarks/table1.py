@@ -1,0 +1,516 @@
+"""The paper's Table 1 on our skill spaces: skill-tuple distribution matching across robot pairs.
+
+``skill-bench evaluate --table 1`` encodes each robot's corpus with its frozen skill model
+(:mod:`benchmarks.skill_spaces`, cached), then for every domain pair, method and seed trains a translator on
+the *unlabelled* skill spaces and computes every Table 1 metric with the ground-truth labels
+(:func:`benchmarks.translation_metrics.evaluate_translator`):
+
+* methods: ``density`` (ours; ``--restarts`` runs chosen by the unsupervised objective; each restart's
+  objective and label accuracy are recorded so the choice's effect is visible), ``domain-adversarial``,
+  ``cyclegan``, ``state-imitation`` (simulated decoding + IK, :mod:`agents.translators.state_imitation`),
+  ``identity`` and ``random`` references;
+* ablations (appendix A.3): ``density-no-forward`` (without ``L_f``), ``density-no-backward`` (without
+  ``L_b``), ``density-no-sequence`` (single-skill GMMs); the identity translator stands for the
+  "unfrozen skill spaces" ablation. Ablations run ``--ablation-restarts`` restarts (default 1) and are
+  compared with the density method's restart 0 of the same seed (same initialisation).
+
+Raw results: one JSON per (pair, method, seed) under ``--out``/cells, written atomically; a cell whose JSON
+exists with the same settings is skipped, so an interrupted run resumes. Every trained translator is saved
+beside its cell; the best density translator of each pair (highest unsupervised objective over seeds) is
+copied to ``--out``/translators/<Source>-<Target>.pt, and ``--ship`` copies those into the package
+(``skill_envs/translators_data``), where ``make_translator("density", ...)`` finds them. The ``table1`` and
+``table1_ablations`` sections of the leaderboard are built from the cell files, with the paper's numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shlex
+import shutil
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.translators import AdversarialConfig, DensityConfig, train_translator
+from agents.translators.state_imitation import StateImitationConfig, train_state_imitation
+from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from benchmarks.skill_spaces import DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space, resolve_model_path
+from benchmarks.skill_spaces import start_states as corpus_start_states
+from benchmarks.translation_metrics import MetricsConfig, evaluate_translator
+from skill_envs.skills.model import ROBOTS, load_skill_model
+from skill_envs.translators import Translator, make_translator, shipped_translator_path
+
+PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
+MAIN_METHODS = ("density", "domain-adversarial", "cyclegan", "state-imitation", "identity", "random")
+ABLATIONS = {
+    "density-no-forward": {"use_forward": False},
+    "density-no-backward": {"use_backward": False},
+    "density-no-sequence": {"use_sequence": False},
+}
+METHOD_NAMES = {"density": "Ours (density)", "domain-adversarial": "DomAd", "cyclegan": "CycleGAN",
+                "state-imitation": "State Im", "identity": "identity", "random": "random",
+                "density-no-forward": "without L_f", "density-no-backward": "without L_b",
+                "density-no-sequence": "without sequence (single skills)"}
+# Paper Table 1: L_f, L_b, Chamfer, cycle error, label accuracy (%), supervised z error.
+PAPER_TABLE1 = {
+    ("BaxterRight", "BaxterLeft"): {
+        "domain-adversarial": (38.1, 43.4, 20.1, 17.4, 10.3, 15.2), "cyclegan": (32.1, 39.8, 17.0, 9.2, 14.2, 14.9),
+        "state-imitation": (45.3, 49.1, 31.0, 24.8, 32.8, 12.3), "density": (14.3, 20.1, 8.2, 10.2, 73.8, 8.1)},
+    ("BaxterLeft", "Sawyer"): {
+        "domain-adversarial": (50.9, 60.1, 24.2, 21.3, 9.8, 14.9), "cyclegan": (38.5, 53.7, 17.1, 8.8, 12.0, 15.4),
+        "state-imitation": (66.5, 73.1, 38.9, 22.4, 19.3, 36.8), "density": (16.8, 33.9, 7.8, 9.0, 68.7, 9.0)},
+    ("BaxterRight", "Sawyer"): {
+        "domain-adversarial": (54.8, 80.2, 21.2, 24.8, 11.1, 19.1), "cyclegan": (47.3, 78.5, 16.7, 10.3, 16.8, 20.1),
+        "state-imitation": (72.5, 85.4, 33.9, 27.7, 20.1, 23.0), "density": (15.4, 36.5, 7.2, 10.1, 64.6, 12.1)},
+}
+TARGET_ACCURACY, TARGET_MARGIN = 0.80, 0.40
+
+
+@dataclass(frozen=True)
+class Table1Settings:
+    """Training and metric settings shared by every cell (defaults: the paper's)."""
+
+    iterations: int = 8000
+    """Training iterations of density, domain-adversarial and CycleGAN."""
+    restarts: int = 3
+    """Density restarts (chosen by the unsupervised objective)."""
+    ablation_restarts: int = 1
+    """Restarts of each ablation."""
+    learning_rate: float = 1e-4
+    """Adam learning rate of density and the adversarial translators."""
+    kernel_std: float = 0.5
+    """GMM kernel std (training and the L_f / L_b metrics); the authors' 0.5."""
+    n_kernels: int = 500
+    """Kernels per GMM."""
+    imitation_skills: int = 300
+    """Source skills decoded and imitated by state-based imitation."""
+    n_labelled: int = 50
+    """Labelled skills per robot for the few-label accuracy."""
+    split: str | None = None
+    """Corpus split encoded (None: all demos)."""
+    max_trajectories: int | None = None
+    """Keep the first that many demos of each corpus (tests, quick runs)."""
+
+
+# ------------------------------------------------------------------------------------------ training
+def train_method(method: str, source: EncodedCorpus, target: EncodedCorpus, settings: Table1Settings, seed: int,
+                 models: dict[str, str], corpora: dict[str, str]) -> tuple[Translator, dict[str, Any], list]:
+    """Trains (or builds) ``method`` for ``source.robot -> target.robot``; (translator, training summary,
+    per-restart translators)."""
+    src, tgt = source.skill_corpus(with_labels=False), target.skill_corpus(with_labels=False)
+    robots = {"source_robot": source.robot, "target_robot": target.robot, "z_dim": src.z_dim}
+    if method == "identity":
+        return make_translator("identity", **robots), {"method": method}, []
+    if method == "random":
+        return make_translator("random", **robots, seed=seed), {"method": method, "seed": seed}, []
+    if method == "density" or method in ABLATIONS:
+        config = DensityConfig(iterations=settings.iterations, learning_rate=settings.learning_rate,
+                               kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
+                               n_restarts=settings.restarts if method == "density" else settings.ablation_restarts,
+                               **ABLATIONS.get(method, {}))
+        result = train_translator("density", src, tgt, config)
+    elif method in ("domain-adversarial", "cyclegan"):
+        config = AdversarialConfig(iterations=settings.iterations, learning_rate=settings.learning_rate, seed=seed)
+        result = train_translator(method, src, tgt, config)
+    elif method == "state-imitation":
+        rng = np.random.default_rng(seed)
+        skills = [(i, k) for i, z in enumerate(source.z) for k in range(len(z))]
+        picks = [skills[j] for j in np.sort(rng.choice(len(skills), min(settings.imitation_skills, len(skills)),
+                                                       replace=False))]
+        z = np.stack([source.z[i][k] for i, k in picks])
+        states = corpus_start_states(corpora[source.robot], source, picks, settings.split)
+        config = StateImitationConfig(n_skills=len(picks), seed=seed)
+        result = train_state_imitation(load_skill_model(models[source.robot], source.robot),
+                                       load_skill_model(models[target.robot], target.robot), z, states, config)
+    else:
+        raise ValueError(f"unknown Table 1 method {method!r}; known: {[*MAIN_METHODS, *ABLATIONS]}")
+    return result.translator, result.summary() | {"terms": [r.terms for r in result.restarts]}, \
+        [r.translator for r in result.restarts]
+
+
+# ------------------------------------------------------------------------------------------- cells
+def _pair_name(pair: tuple[str, str]) -> str:
+    return f"{pair[0]}-{pair[1]}"
+
+
+def cell_path(out: Path, pair: tuple[str, str], method: str, seed: int) -> Path:
+    return out / "cells" / _pair_name(pair) / method / f"seed{seed}.json"
+
+
+def translator_path(out: Path, pair: tuple[str, str], method: str, seed: int) -> Path:
+    return out / "cells" / _pair_name(pair) / method / f"seed{seed}.pt"
+
+
+def _fingerprint(method: str, settings: Table1Settings, model_hashes: dict[str, str], pair) -> dict[str, Any]:
+    return {"method": method, "settings": asdict(settings), "models": {r: model_hashes[r] for r in pair}}
+
+
+def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedCorpus], settings: Table1Settings,
+             models: dict[str, str], corpora: dict[str, str], model_hashes: dict[str, str]) -> tuple[dict, bool]:
+    """Trains and evaluates one (pair, method, seed) cell, or reads it back when already done.
+
+    Returns (the cell's raw result, whether it was computed now).
+    """
+    path = cell_path(out, pair, method, seed)
+    fingerprint = _fingerprint(method, settings, model_hashes, pair)
+    if path.is_file():
+        try:
+            done = json.loads(path.read_text())
+            if done.get("fingerprint") == fingerprint and translator_path(out, pair, method, seed).is_file():
+                return done, False
+            print(f"  {path}: settings or models changed; recomputing")
+        except (json.JSONDecodeError, OSError):
+            print(f"  {path}: unreadable; recomputing")
+    torch.manual_seed(seed)  # nothing should use the global RNG; this makes sure of it if something does
+    source, target = spaces[pair[0]], spaces[pair[1]]
+    started = time.perf_counter()
+    translator, training, restarts = train_method(method, source, target, settings, seed, models, corpora)
+    seconds = time.perf_counter() - started
+    src_l, tgt_l = source.skill_corpus(), target.skill_corpus()
+    metrics_config = MetricsConfig(kernel_std=settings.kernel_std, n_kernels=settings.n_kernels,
+                                   n_labelled=settings.n_labelled, seed=seed)
+    cell = {
+        "pair": list(pair), "method": method, "seed": seed, "fingerprint": fingerprint,
+        "metrics": evaluate_translator(translator, src_l, tgt_l, metrics_config),
+        "training": training, "train_seconds": seconds,
+        "skills": {"source": source.n_skills, "target": target.n_skills},
+    }
+    if len(restarts) > 1:  # labels for reporting only: how much the unsupervised choice matters
+        cell["restart_metrics"] = [evaluate_translator(t, src_l, tgt_l, metrics_config) for t in restarts]
+    if method == "density" or method in ABLATIONS:
+        cell["restart0_metrics"] = (cell["restart_metrics"][0] if len(restarts) > 1 else cell["metrics"])
+    translator.save(translator_path(out, pair, method, seed),
+                    metadata={"method": method, "seed": seed, "pair": list(pair), "settings": asdict(settings),
+                              "skill_models": {r: {"path": models[r], "sha256": model_hashes[r]} for r in pair},
+                              "objective": _objective(training)})
+    atomic_write_json(path, _jsonable(cell))
+    return cell, True
+
+
+def _objective(training: dict[str, Any]) -> float | None:
+    objectives = training.get("objectives")
+    if not objectives:
+        return None
+    value = objectives[training.get("best_restart", 0)]
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not math.isfinite(float(obj)) else float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+# ------------------------------------------------------------------------------------------ tables
+def _mean_std(values: list[float | None], fmt: str, scale: float = 1.0) -> str:
+    vals = [v * scale for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return "—"
+    if len(vals) == 1:
+        return format(vals[0], fmt)
+    return f"{format(float(np.mean(vals)), fmt)} ± {format(float(np.std(vals)), fmt)}"
+
+
+METRIC_COLUMNS = (("forward_nll", ".1f", 1.0), ("backward_nll", ".1f", 1.0), ("chamfer_distance", ".2f", 1.0),
+                  ("cycle_error", ".2f", 1.0), ("label_accuracy", ".1f", 100.0), ("label_accuracy_50", ".1f", 100.0),
+                  ("supervised_z_error", ".2f", 1.0))
+
+
+def _row(cells: list[dict], key: str = "metrics") -> list[str]:
+    return [_mean_std([c[key].get(name) for c in cells], fmt, scale) for name, fmt, scale in METRIC_COLUMNS]
+
+
+def table1_body(results: dict, pairs, methods, seeds, command: str, settings: Table1Settings,
+                machine: dict, spaces_info: dict) -> str:
+    header = ["pair", "method", "L_f (NLL)", "L_b (NLL)", "Chamfer", "cycle err.", "label acc. % (all)",
+              "label acc. % (50)", "sup. z err.", "paper: L_f / L_b / Chamfer / cycle / acc. % / z err."]
+    rows, checks, restart_rows = [], [], []
+    for pair in pairs:
+        for method in methods:
+            cells = [results[(pair, method, s)] for s in seeds if (pair, method, s) in results]
+            if not cells:
+                continue
+            paper = PAPER_TABLE1.get(tuple(pair), {}).get(method)
+            paper_text = " / ".join(f"{v:g}" for v in paper) if paper else ""
+            rows.append([f"{pair[0]}→{pair[1]}", METHOD_NAMES.get(method, method), *_row(cells), paper_text])
+            if method == "density":
+                for c in cells:
+                    objectives = c["training"]["objectives"]
+                    accs = [m["label_accuracy"] for m in c.get("restart_metrics", [c["metrics"]])]
+                    best = c["training"]["best_restart"]
+                    restart_rows.append([f"{pair[0]}→{pair[1]}", str(c["seed"]),
+                                         ", ".join(f"{o:.2f}" for o in objectives),
+                                         ", ".join(f"{100 * a:.1f}" for a in accs), str(best),
+                                         f"{100 * accs[best]:.1f}", f"{100 * max(accs):.1f}",
+                                         f"{100 * float(np.mean(accs)):.1f}"])
+        acc = {m: [results[(pair, m, s)]["metrics"]["label_accuracy"] for s in seeds if (pair, m, s) in results]
+               for m in ("density", "domain-adversarial", "cyclegan")}
+        if all(acc.values()):
+            ours = float(np.mean(acc["density"]))
+            margin = ours - max(float(np.mean(acc["domain-adversarial"])), float(np.mean(acc["cyclegan"])))
+            chance = float(np.mean([results[(pair, "density", s)]["metrics"]["chance_accuracy"]
+                                    for s in seeds if (pair, "density", s) in results]))
+            checks.append(f"{pair[0]}→{pair[1]}: density {100 * ours:.1f}% (majority-label chance {100 * chance:.1f}%) "
+                          f"({'meets' if ours >= TARGET_ACCURACY else 'misses'} >= 80%), "
+                          f"{100 * margin:+.1f} points over the better adversarial baseline "
+                          f"({'meets' if margin >= TARGET_MARGIN else 'misses'} >= 40)")
+    commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+    skills = "; ".join(f"{r}: {v['skills']} skills from {v['trajectories']} demos, model {v['model']}"
+                       for r, v in spaces_info.items())
+    body = (
+        "## Table 1: skill-tuple distribution matching\n\n"
+        f"Generated by `{command}` on {machine.get('date', '?')}; commit {commit}; {machine.get('cpu_model', '?')}, "
+        f"{machine.get('cpus_usable', '?')} usable CPUs. Seeds {list(seeds)}; {settings.iterations} iterations, "
+        f"density restarts {settings.restarts} (chosen by the unsupervised objective L_f + L_b), Adam "
+        f"{settings.learning_rate:g}, kernel std {settings.kernel_std:g}, {settings.n_kernels} kernels; state "
+        f"imitation on {settings.imitation_skills} skills. Skill spaces: {skills}.\n\n"
+        "Lower is better except label accuracy. L_f / L_b are negative log-likelihoods of our GMMs (32-D "
+        "tuples, kernel std above), so their scale differs from the paper's; label accuracy (all): every source "
+        "skill takes the label of its nearest target skill; (50): 50 labelled skills per robot, as in the paper. "
+        "Mean ± std over seeds; the paper's numbers are in the last column.\n\n"
+        + markdown_table(header, rows) + "\n\n"
+        + ("Target (DESIGN.md): density label accuracy >= 80% on each pair and >= 40 points above "
+           "domain-adversarial and CycleGAN.\n\n" + "\n".join(f"- {c}" for c in checks) + "\n\n" if checks else "")
+        + ("Density restarts (label accuracy % of each restart; labels are never used for the choice):\n\n"
+           + markdown_table(["pair", "seed", "objective per restart", "label acc. % per restart", "chosen",
+                             "chosen acc.", "best acc.", "mean acc."], restart_rows) + "\n" if restart_rows else "")
+    )
+    return body
+
+
+def ablation_body(results: dict, pairs, seeds, command: str) -> str:
+    header = ["pair", "variant", "L_f (NLL)", "L_b (NLL)", "Chamfer", "cycle err.", "label acc. % (all)",
+              "label acc. % (50)", "sup. z err.", "paper's finding reproduced?"]
+    rows = []
+    for pair in pairs:
+        full = [results[(pair, "density", s)] for s in seeds if (pair, "density", s) in results]
+        if not full:
+            continue
+        name = f"{pair[0]}→{pair[1]}"
+        rows.append([name, "full, restart 0 (same init as the ablations)", *_row(full, "restart0_metrics"), ""])
+        rows.append([name, "full, chosen restart", *_row(full), ""])
+        base = lambda key: float(np.mean([c["restart0_metrics"][key] for c in full]))  # noqa: E731
+        for method in (*ABLATIONS, "identity"):
+            cells = [results[(pair, method, s)] for s in seeds if (pair, method, s) in results]
+            if not cells:
+                continue
+            mean = lambda key: float(np.mean([c["metrics"][key] for c in cells]))  # noqa: E731
+            worse_acc = mean("label_accuracy") < base("label_accuracy")
+            if method == "density-no-forward":
+                verdict = (f"{'yes' if worse_acc and mean('forward_nll') > base('forward_nll') else 'no'}: "
+                           "expects worse L_f (unrealistic translations) and accuracy")
+            elif method == "density-no-backward":
+                verdict = (f"{'yes' if worse_acc and mean('backward_nll') > base('backward_nll') else 'no'}: "
+                           "expects worse L_b (target modes uncovered) and accuracy")
+            elif method == "density-no-sequence":
+                verdict = f"{'yes' if worse_acc else 'no'}: expects lower accuracy (context-blind swaps)"
+            else:
+                verdict = (f"{'yes' if worse_acc else 'no'}: identity = unfrozen/shared-space reference, "
+                           "expects no useful correspondence")
+            rows.append([name, METHOD_NAMES[method], *_row(cells), verdict])
+    return ("## Table 1 ablations (appendix A.3)\n\n"
+            f"Generated by `{command}`. Seeds {list(seeds)}. Each ablation removes one component and keeps the "
+            "rest; it trains with the ablation restarts given (see the raw JSON) from the same seeds, so "
+            "'full, restart 0' is its like-for-like reference. The paper gives no numbers for these, only "
+            "findings.\n\n" + markdown_table(header, rows) + "\n")
+
+
+# ------------------------------------------------------------------------------------------ driver
+def _robot_paths(items: list[str] | None, default: str | None, what: str) -> dict[str, str]:
+    paths = {} if default is None else {r: default.format(robot=r) for r in ROBOTS}
+    for item in items or []:
+        robot, sep, path = item.partition("=")
+        if not sep or robot not in ROBOTS:
+            raise ValueError(f"--{what} {item!r}: expected ROBOT=PATH with ROBOT one of {list(ROBOTS)}")
+        paths[robot] = path
+    return paths
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``evaluate --table 1`` and ``train-translator``."""
+    parser.add_argument("--data", action="append", metavar="ROBOT=PATH",
+                        help="corpus of a robot (repeatable; default data/v0_<Robot>.hdf5)")
+    parser.add_argument("--model", action="append", metavar="ROBOT=PATH",
+                        help="skill model file of a robot (repeatable; default the shipped model)")
+    parser.add_argument("--iterations", type=int, default=8000, help="training iterations")
+    parser.add_argument("--restarts", type=int, default=3, help="density restarts (chosen by its objective)")
+    parser.add_argument("--learning-rate", type=float, default=1e-4, help="Adam learning rate")
+    parser.add_argument("--kernel-std", type=float, default=0.5,
+                        help="GMM kernel std (authors' code 0.5; the paper's variance 0.5 is std 0.707)")
+    parser.add_argument("--imitation-skills", type=int, default=300, help="skills imitated by state-imitation")
+    parser.add_argument("--split", default=None, help="corpus split to encode (default: all demos)")
+    parser.add_argument("--max-trajectories", type=int, default=None, help="first N demos of each corpus")
+    parser.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR), help="encoded skill-space cache ('' off)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``skill-bench evaluate --table 1``."""
+    parser.add_argument("--table", type=int, choices=(1,), default=1, help="which paper table (1)")
+    add_common_arguments(parser)
+    parser.add_argument("--pairs", default=",".join(_pair_name(p) for p in PAIRS),
+                        help="comma-separated Source-Target pairs")
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
+    parser.add_argument("--methods", default=",".join(MAIN_METHODS), help="comma-separated methods")
+    parser.add_argument("--ablations", action=argparse.BooleanOptionalAction, default=True,
+                        help="also run the appendix A.3 ablations")
+    parser.add_argument("--ablation-restarts", type=int, default=1, help="restarts of each ablation")
+    parser.add_argument("--out", default="runs/table1", help="run folder (raw JSON cells, translators)")
+    parser.add_argument("--leaderboard", default="leaderboard.md", help="leaderboard file ('' to skip)")
+    parser.add_argument("--ship", action="store_true",
+                        help="copy each pair's best density translator into skill_envs/translators_data")
+
+
+def settings_from_args(args: argparse.Namespace) -> Table1Settings:
+    return Table1Settings(iterations=args.iterations, restarts=args.restarts,
+                          ablation_restarts=getattr(args, "ablation_restarts", 1), learning_rate=args.learning_rate,
+                          kernel_std=args.kernel_std, imitation_skills=args.imitation_skills, split=args.split,
+                          max_trajectories=args.max_trajectories)
+
+
+def load_spaces(robots, args: argparse.Namespace, settings: Table1Settings):
+    """Encoded skill spaces, model paths, corpus paths and model hashes of ``robots``."""
+    corpora = _robot_paths(args.data, "data/v0_{robot}.hdf5", "data")
+    given = _robot_paths(args.model, None, "model")
+    models = {r: str(resolve_model_path(r, given.get(r))) for r in robots}
+    spaces, hashes = {}, {}
+    for robot in robots:
+        started = time.perf_counter()
+        spaces[robot] = load_skill_space(corpora[robot], robot, models[robot], split=settings.split,
+                                         max_trajectories=settings.max_trajectories,
+                                         cache_dir=args.cache_dir or None)
+        hashes[robot] = file_sha256(models[robot])
+        how = "cache" if spaces[robot].cached else f"encoded in {spaces[robot].seconds:.1f} s"
+        print(f"{robot}: {spaces[robot].n_skills} skills from {len(spaces[robot])} demos "
+              f"({how}, {time.perf_counter() - started:.1f} s)")
+    return spaces, models, {r: corpora[r] for r in robots}, hashes
+
+
+def _parse_pairs(text: str) -> list[tuple[str, str]]:
+    pairs = []
+    for item in [p for p in text.split(",") if p]:
+        source, sep, target = item.partition("-")
+        if not sep or source not in ROBOTS or target not in ROBOTS or source == target:
+            raise ValueError(f"--pairs item {item!r}: expected Source-Target with two different robots of {ROBOTS}")
+        pairs.append((source, target))
+    return pairs
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    """Runs (or resumes) Table 1 and its ablations; writes cells, translators and the leaderboard sections."""
+    from benchmarks.env_speed import machine_info
+
+    torch.set_num_threads(args.threads)
+    settings = settings_from_args(args)
+    pairs = _parse_pairs(args.pairs)
+    seeds = [int(s) for s in args.seeds.split(",") if s != ""]
+    methods = [m for m in args.methods.split(",") if m]
+    unknown = set(methods) - set(MAIN_METHODS) - set(ABLATIONS)
+    if unknown:
+        raise ValueError(f"unknown --methods {sorted(unknown)}; known: {[*MAIN_METHODS, *ABLATIONS]}")
+    all_methods = methods + [m for m in ABLATIONS if args.ablations and m not in methods]
+    if args.ablations and "identity" not in all_methods:
+        all_methods.append("identity")
+    robots = sorted({r for p in pairs for r in p})
+    out = Path(args.out)
+    spaces, models, corpora, hashes = load_spaces(robots, args, settings)
+    results = {}
+    for pair in pairs:
+        for seed in seeds:
+            for method in all_methods:
+                cell, computed = run_cell(out, pair, method, seed, spaces, settings, models, corpora, hashes)
+                results[(pair, method, seed)] = cell
+                m = cell["metrics"]
+                state = f"{cell['train_seconds']:.0f} s" if computed else "done before"
+                extra = ""
+                if "restart_metrics" in cell:
+                    extra = (" restarts acc [" + ", ".join(f"{r['label_accuracy']:.3f}" for r in cell["restart_metrics"])
+                             + "] objective [" + ", ".join(f"{o:.2f}" for o in cell["training"]["objectives"])
+                             + f"] chosen {cell['training']['best_restart']}")
+                print(f"{_pair_name(pair)} {method:>20} seed {seed}: acc {m['label_accuracy']:.3f} "
+                      f"acc50 {m['label_accuracy_50']:.3f} L_f {m['forward_nll']:.1f} L_b {m['backward_nll']:.1f} "
+                      f"chamfer {m['chamfer_distance']:.2f} zerr {m['supervised_z_error']:.2f} ({state}){extra}",
+                      flush=True)
+    best = save_best_density(out, pairs, seeds, results, ship=args.ship)
+    command = shlex.join(["skill-bench", *argv])
+    summary = {"command": command, "settings": asdict(settings), "pairs": [list(p) for p in pairs], "seeds": seeds,
+               "methods": all_methods, "best_density": best,
+               "skill_spaces": {r: {"skills": s.n_skills, "trajectories": len(s), "model": models[r],
+                                    "sha256": hashes[r], "corpus": corpora[r]} for r, s in spaces.items()}}
+    atomic_write_json(out / "summary.json", _jsonable(summary))
+    if args.leaderboard:
+        machine = machine_info()
+        write_section(args.leaderboard, "table1", table1_body(results, pairs, methods, seeds, command, settings,
+                                                              machine, summary["skill_spaces"]))
+        if args.ablations:
+            write_section(args.leaderboard, "table1_ablations", ablation_body(results, pairs, seeds, command))
+    return 0
+
+
+def save_best_density(out: Path, pairs, seeds, results: dict, ship: bool = False) -> dict[str, Any]:
+    """Copies each pair's best density translator (highest objective over seeds) to ``out/translators``."""
+    best = {}
+    for pair in pairs:
+        cells = [results[(pair, "density", s)] for s in seeds if (pair, "density", s) in results]
+        if not cells:
+            continue
+        scored = [(_objective(c["training"]) if _objective(c["training"]) is not None else -math.inf, -c["seed"], c)
+                  for c in cells]
+        _, _, chosen = max(scored, key=lambda t: (t[0], t[1]))
+        source = translator_path(out, pair, "density", chosen["seed"])
+        dest = out / "translators" / f"{_pair_name(pair)}.pt"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, dest)
+        best[_pair_name(pair)] = {"seed": chosen["seed"], "objective": _objective(chosen["training"]),
+                                  "label_accuracy": chosen["metrics"]["label_accuracy"], "file": str(dest)}
+        if ship:
+            shipped = shipped_translator_path(*pair)
+            shipped.parent.mkdir(parents=True, exist_ok=True)
+            temp = shipped.with_name(f".{shipped.name}.tmp")
+            shutil.copyfile(source, temp)
+            os.replace(temp, shipped)
+            best[_pair_name(pair)]["shipped"] = str(shipped)
+            print(f"shipped {shipped}")
+    return best
+
+
+__all__ = [
+    "ABLATIONS",
+    "MAIN_METHODS",
+    "PAIRS",
+    "PAPER_TABLE1",
+    "Table1Settings",
+    "add_arguments",
+    "run_cell",
+    "run_from_args",
+    "train_method",
+]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.table1 [options]``."""
+    import sys
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    argv = sys.argv[1:] if argv is None else argv
+    return run_from_args(parser.parse_args(argv), ["evaluate", *argv])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

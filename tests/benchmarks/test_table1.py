@@ -1,0 +1,105 @@
+"""Table 1 end to end on tiny corpora and untrained skill models: cells, resume, leaderboard, shipping."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import benchmarks.table1 as table1
+import skill_envs.translators as tr
+from benchmarks import train_translator as train_cli
+from benchmarks.leaderboard_sections import read_section
+from skill_envs.data import Trajectory, write_corpus
+from skill_envs.demos import SKILL_LABELS
+from skill_envs.robots import get_robot_spec
+from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
+from skill_envs.skills.networks import VariationalSegmenter
+
+PAIR = ("BaxterRight", "BaxterLeft")
+
+
+def make_robot(tmp_path, robot, seed):
+    torch.manual_seed(seed)
+    normaliser = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.full(8, 0.01))
+    model = SkillModel(SkillModelConfig(robot=robot), normaliser, ActionMapping(), segmenter=VariationalSegmenter(8))
+    model_path = model.save(tmp_path / f"{robot}.pt")
+    rng = np.random.default_rng(seed)
+    home = np.append(get_robot_spec(robot).home, 1.0)
+    demos = []
+    for _ in range(8):
+        steps = int(rng.integers(30, 45))
+        states = home + np.cumsum(rng.normal(0, 0.01, (steps, 8)), axis=0)
+        labels = np.repeat(np.arange(4), int(np.ceil(steps / 4)))[:steps]
+        demos.append(Trajectory(states, task="Reach", robot=robot, source="skill_envs", labels=labels))
+    corpus = write_corpus(tmp_path / f"{robot}.hdf5", demos, robot=robot, env_args={}, label_names=SKILL_LABELS)
+    return f"{robot}={corpus}", f"{robot}={model_path}"
+
+
+@pytest.fixture
+def tiny(tmp_path, monkeypatch):
+    monkeypatch.setattr(tr, "SHIPPED_DIR", tmp_path / "shipped")
+    data, models = zip(*(make_robot(tmp_path, r, s) for s, r in enumerate(PAIR)))
+    common = ["--iterations", "20", "--imitation-skills", "2", "--cache-dir", str(tmp_path / "cache")]
+    for d, m in zip(data, models):
+        common += ["--data", d, "--model", m]
+    return tmp_path, common
+
+
+def parse(module, argv):
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def test_table1_writes_cells_leaderboard_and_resumes(tiny, monkeypatch):
+    tmp_path, common = tiny
+    out, board = tmp_path / "run", tmp_path / "lb.md"
+    argv = ["--table", "1", "--pairs", "BaxterRight-BaxterLeft", "--seeds", "0", "--restarts", "2",
+            "--out", str(out), "--leaderboard", str(board), "--ship", *common]
+    assert table1.run_from_args(parse(table1, argv), ["evaluate", *argv]) == 0
+    methods = [*table1.MAIN_METHODS, *table1.ABLATIONS]
+    for method in methods:
+        cell = json.loads(table1.cell_path(out, PAIR, method, 0).read_text())
+        assert cell["method"] == method and cell["pair"] == list(PAIR)
+        for key in ("forward_nll", "backward_nll", "chamfer_distance", "label_accuracy", "label_accuracy_50",
+                    "supervised_z_error"):
+            assert np.isfinite(cell["metrics"][key]), (method, key)
+        assert table1.translator_path(out, PAIR, method, 0).is_file()
+    density = json.loads(table1.cell_path(out, PAIR, "density", 0).read_text())
+    assert len(density["restart_metrics"]) == 2 and len(density["training"]["objectives"]) == 2
+    assert json.loads(table1.cell_path(out, PAIR, "cyclegan", 0).read_text())["metrics"]["cycle_error"] is not None
+    text = board.read_text()
+    main, ablations = read_section(text, "table1"), read_section(text, "table1_ablations")
+    assert "Ours (density)" in main and "73.8" in main and "objective per restart" in main
+    assert "without L_f" in ablations and "without sequence" in ablations
+    best = out / "translators" / "BaxterRight-BaxterLeft.pt"
+    shipped = tr.load_shipped_translator(*PAIR)
+    assert best.is_file() and shipped.source_robot == "BaxterRight"
+    assert tr.make_translator("density", source_robot="BaxterRight", target_robot="BaxterLeft").z_dim == 16
+
+    def fail(*args, **kwargs):
+        raise AssertionError("a finished cell was trained again")
+
+    monkeypatch.setattr(table1, "train_method", fail)  # resume: every cell is already done
+    assert table1.run_from_args(parse(table1, argv), ["evaluate", *argv]) == 0
+    assert read_section(board.read_text(), "table1") is not None
+
+
+def test_train_translator_writes_a_loadable_file(tiny):
+    tmp_path, common = tiny
+    out = tmp_path / "t.pt"
+    argv = ["--source", "BaxterRight", "--target", "BaxterLeft", "--method", "density", "--restarts", "1",
+            "--out", str(out), *common]
+    assert train_cli.run_from_args(parse(train_cli, argv), ["train-translator", *argv]) == 0
+    loaded = tr.load_translator(out, source_robot="BaxterRight", target_robot="BaxterLeft")
+    meta = tr.read_translator_metadata(out)
+    assert meta["method"] == "density" and "label_accuracy" in meta["metrics"] and loaded.z_dim == 16
+
+
+def test_no_shipped_translator_says_how_to_make_one(tiny):
+    with pytest.raises(tr.TranslatorError, match="train-translator"):
+        tr.make_translator("density", source_robot="Sawyer", target_robot="BaxterLeft")
