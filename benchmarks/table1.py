@@ -48,13 +48,17 @@ from skill_envs.skills.model import ROBOTS, load_skill_model
 from skill_envs.translators import Translator, make_translator, shipped_translator_path
 
 PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
-MAIN_METHODS = ("density", "domain-adversarial", "cyclegan", "state-imitation", "identity", "random")
+MAIN_METHODS = ("density", "density-entropy", "domain-adversarial", "cyclegan", "state-imitation", "identity",
+                "random")
+VARIANTS = {"density-entropy": {"forward_entropy": True}}
+"""Our variants of the density method (not the paper's), trained with the same restarts."""
 ABLATIONS = {
     "density-no-forward": {"use_forward": False},
     "density-no-backward": {"use_backward": False},
     "density-no-sequence": {"use_sequence": False},
 }
-METHOD_NAMES = {"density": "Ours (density)", "domain-adversarial": "DomAd", "cyclegan": "CycleGAN",
+METHOD_NAMES = {"density": "Ours (density)", "density-entropy": "Ours (density) + entropy term, not in the paper",
+                "domain-adversarial": "DomAd", "cyclegan": "CycleGAN",
                 "state-imitation": "State Im", "identity": "identity", "random": "random",
                 "density-no-forward": "without L_f", "density-no-backward": "without L_b",
                 "density-no-sequence": "without sequence (single skills)"}
@@ -110,11 +114,12 @@ def train_method(method: str, source: EncodedCorpus, target: EncodedCorpus, sett
         return make_translator("identity", **robots), {"method": method}, []
     if method == "random":
         return make_translator("random", **robots, seed=seed), {"method": method, "seed": seed}, []
-    if method == "density" or method in ABLATIONS:
+    if method == "density" or method in ABLATIONS or method in VARIANTS:
+        main = method == "density" or method in VARIANTS
         config = DensityConfig(iterations=settings.iterations, learning_rate=settings.learning_rate,
                                kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
-                               n_restarts=settings.restarts if method == "density" else settings.ablation_restarts,
-                               **ABLATIONS.get(method, {}))
+                               n_restarts=settings.restarts if main else settings.ablation_restarts,
+                               **ABLATIONS.get(method, {}), **VARIANTS.get(method, {}))
         result = train_translator("density", src, tgt, config)
     elif method in ("domain-adversarial", "cyclegan"):
         config = AdversarialConfig(iterations=settings.iterations, learning_rate=settings.learning_rate, seed=seed)
@@ -184,7 +189,7 @@ def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedC
     }
     if len(restarts) > 1:  # labels for reporting only: how much the unsupervised choice matters
         cell["restart_metrics"] = [evaluate_translator(t, src_l, tgt_l, metrics_config) for t in restarts]
-    if method == "density" or method in ABLATIONS:
+    if method == "density" or method in ABLATIONS or method in VARIANTS:
         cell["restart0_metrics"] = (cell["restart_metrics"][0] if len(restarts) > 1 else cell["metrics"])
     translator.save(translator_path(out, pair, method, seed),
                     metadata={"method": method, "seed": seed, "pair": list(pair), "settings": asdict(settings),
@@ -248,24 +253,26 @@ def table1_body(results: dict, pairs, methods, seeds, command: str, settings: Ta
             paper = PAPER_TABLE1.get(tuple(pair), {}).get(method)
             paper_text = " / ".join(f"{v:g}" for v in paper) if paper else ""
             rows.append([f"{pair[0]}→{pair[1]}", METHOD_NAMES.get(method, method), *_row(cells), paper_text])
-            if method == "density":
+            if method == "density" or method in VARIANTS:
                 for c in cells:
                     objectives = c["training"]["objectives"]
                     accs = [m["label_accuracy"] for m in c.get("restart_metrics", [c["metrics"]])]
                     best = c["training"]["best_restart"]
-                    restart_rows.append([f"{pair[0]}→{pair[1]}", str(c["seed"]),
+                    restart_rows.append([f"{pair[0]}→{pair[1]}", METHOD_NAMES[method].split(",")[0], str(c["seed"]),
                                          ", ".join(f"{o:.2f}" for o in objectives),
                                          ", ".join(f"{100 * a:.1f}" for a in accs), str(best),
                                          f"{100 * accs[best]:.1f}", f"{100 * max(accs):.1f}",
                                          f"{100 * float(np.mean(accs)):.1f}"])
-        acc = {m: [results[(pair, m, s)]["metrics"]["label_accuracy"] for s in seeds if (pair, m, s) in results]
-               for m in ("density", "domain-adversarial", "cyclegan")}
-        if all(acc.values()):
-            ours = float(np.mean(acc["density"]))
+        for ours_method in ("density", *VARIANTS):
+            acc = {m: [results[(pair, m, s)]["metrics"]["label_accuracy"] for s in seeds if (pair, m, s) in results]
+                   for m in (ours_method, "domain-adversarial", "cyclegan")}
+            if not all(acc.values()):
+                continue
+            ours = float(np.mean(acc[ours_method]))
             margin = ours - max(float(np.mean(acc["domain-adversarial"])), float(np.mean(acc["cyclegan"])))
-            chance = float(np.mean([results[(pair, "density", s)]["metrics"]["chance_accuracy"]
-                                    for s in seeds if (pair, "density", s) in results]))
-            checks.append(f"{pair[0]}→{pair[1]}: density {100 * ours:.1f}% (majority-label chance {100 * chance:.1f}%) "
+            chance = float(np.mean([results[(pair, ours_method, s)]["metrics"]["chance_accuracy"]
+                                    for s in seeds if (pair, ours_method, s) in results]))
+            checks.append(f"{pair[0]}→{pair[1]}: {ours_method} {100 * ours:.1f}% (majority-label chance {100 * chance:.1f}%) "
                           f"({'meets' if ours >= TARGET_ACCURACY else 'misses'} >= 80%), "
                           f"{100 * margin:+.1f} points over the better adversarial baseline "
                           f"({'meets' if margin >= TARGET_MARGIN else 'misses'} >= 40)")
@@ -287,7 +294,7 @@ def table1_body(results: dict, pairs, methods, seeds, command: str, settings: Ta
         + ("Target (DESIGN.md): density label accuracy >= 80% on each pair and >= 40 points above "
            "domain-adversarial and CycleGAN.\n\n" + "\n".join(f"- {c}" for c in checks) + "\n\n" if checks else "")
         + ("Density restarts (label accuracy % of each restart; labels are never used for the choice):\n\n"
-           + markdown_table(["pair", "seed", "objective per restart", "label acc. % per restart", "chosen",
+           + markdown_table(["pair", "method", "seed", "objective per restart", "label acc. % per restart", "chosen",
                              "chosen acc.", "best acc.", "mean acc."], restart_rows) + "\n" if restart_rows else "")
     )
     return body
@@ -374,6 +381,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leaderboard", default="leaderboard.md", help="leaderboard file ('' to skip)")
     parser.add_argument("--ship", action="store_true",
                         help="copy each pair's best density translator into skill_envs/translators_data")
+    parser.add_argument("--ship-method", default="density", choices=["density", *VARIANTS],
+                        help="which density method's translators --ship copies")
 
 
 def settings_from_args(args: argparse.Namespace) -> Table1Settings:
@@ -446,7 +455,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                       f"acc50 {m['label_accuracy_50']:.3f} L_f {m['forward_nll']:.1f} L_b {m['backward_nll']:.1f} "
                       f"chamfer {m['chamfer_distance']:.2f} zerr {m['supervised_z_error']:.2f} ({state}){extra}",
                       flush=True)
-    best = save_best_density(out, pairs, seeds, results, ship=args.ship)
+    best = save_best_density(out, pairs, seeds, results, ship=args.ship, method=args.ship_method)
     command = shlex.join(["skill-bench", *argv])
     summary = {"command": command, "settings": asdict(settings), "pairs": [list(p) for p in pairs], "seeds": seeds,
                "methods": all_methods, "best_density": best,
@@ -462,21 +471,22 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
-def save_best_density(out: Path, pairs, seeds, results: dict, ship: bool = False) -> dict[str, Any]:
-    """Copies each pair's best density translator (highest objective over seeds) to ``out/translators``."""
+def save_best_density(out: Path, pairs, seeds, results: dict, ship: bool = False,
+                      method: str = "density") -> dict[str, Any]:
+    """Copies each pair's best ``method`` translator (highest objective over seeds) to ``out/translators``."""
     best = {}
     for pair in pairs:
-        cells = [results[(pair, "density", s)] for s in seeds if (pair, "density", s) in results]
+        cells = [results[(pair, method, s)] for s in seeds if (pair, method, s) in results]
         if not cells:
             continue
         scored = [(_objective(c["training"]) if _objective(c["training"]) is not None else -math.inf, -c["seed"], c)
                   for c in cells]
         _, _, chosen = max(scored, key=lambda t: (t[0], t[1]))
-        source = translator_path(out, pair, "density", chosen["seed"])
+        source = translator_path(out, pair, method, chosen["seed"])
         dest = out / "translators" / f"{_pair_name(pair)}.pt"
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, dest)
-        best[_pair_name(pair)] = {"seed": chosen["seed"], "objective": _objective(chosen["training"]),
+        best[_pair_name(pair)] = {"method": method, "seed": chosen["seed"], "objective": _objective(chosen["training"]),
                                   "label_accuracy": chosen["metrics"]["label_accuracy"], "file": str(dest)}
         if ship:
             shipped = shipped_translator_path(*pair)

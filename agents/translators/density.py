@@ -72,6 +72,11 @@ class DensityConfig:
     kernel's basin; the selection objective always uses ``kernel_std``."""
     kernel_anneal_iterations: int = 4000
     """Iterations of the kernel-std annealing."""
+    forward_entropy: bool = False
+    """Ours, not the paper's: subtract from ``L_f`` the log-density of the translated batch under the
+    translated-source GMM itself, making the forward term ``-KL(p_{S->T} || p_T)`` instead of
+    ``-KL - H(p_{S->T})``: the paper's ``L_f`` alone rewards shrinking the translated distribution onto
+    the target's densest region."""
     use_forward: bool = True
     """Include ``L_f`` (off: the "without L_f" ablation)."""
     use_backward: bool = True
@@ -222,6 +227,8 @@ def density_step(
     """
     kernel_std = config.kernel_std if kernel_std is None else kernel_std
     parts: list[tuple[torch.Tensor, torch.Tensor]] = []
+    if config.forward_entropy and not (config.use_forward and config.use_backward):
+        raise ValueError("forward_entropy needs both use_forward and use_backward (it uses the source kernels)")
     if config.use_forward:
         index = torch.randint(len(source), (config.batch_size,), generator=generator)
         items, keep = source.items[index], source.keep[index]
@@ -245,6 +252,8 @@ def density_step(
         mean, keep = mean[b:], keep[b:]
     if config.use_backward:
         kernels = (mean * keep).reshape(len(mean), k * d)
+        if config.use_forward and config.forward_entropy:
+            lf = lf - gmm_log_density(translated, kernels, kernel_std).mean()
         points = target.flat[torch.randint(len(target), (config.batch_size,), generator=generator)]
         lb = gmm_log_density(points, kernels, kernel_std).mean()
     return lf, lb

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from agents.translators import DensityConfig, train_density, train_translator
-from agents.translators.common import skill_space
+from agents.translators.common import skill_space, translate_items
 from agents.translators.density import density_step, training_kernel_std
 from agents.translators.gmm import gmm_distribution, gmm_log_density
 from agents.translators.synthetic import synthetic_pair
@@ -134,3 +134,31 @@ def test_kernel_annealing_goes_from_start_to_the_final_std():
     assert stds[2] == pytest.approx(0.5) and stds[3] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="kernel_std_start"):
         DensityConfig(kernel_std_start=0.0)
+
+
+def test_entropy_corrected_forward_term_recovers_the_known_map(pair):
+    result = train_translator("density", pair.source.without_labels(), pair.target.without_labels(), FAST,
+                              forward_entropy=True)
+    assert evaluate_translator(result.translator, pair.source, pair.target)["label_accuracy"] >= 0.9
+
+
+def test_entropy_term_is_the_translated_batch_under_its_own_gmm(pair):
+    """``L_f`` with the entropy term = the paper's ``L_f`` minus the translated batch's mean log-density under
+    the translated-source GMM (so a translation that shrinks onto the target's densest region gains less)."""
+    src, tgt = skill_space(pair.source), skill_space(pair.target)
+    translator = MLPTranslator("a", "b", 16, seed=1)
+    kernels = type(src)(src.items[:200], src.keep[:200])
+    args = (translator, src, tgt, kernels, tgt.flat[:200])
+    plain = dataclasses.replace(FAST, epsilon_on="none", output_std=0.0)
+    plain_lf, _ = density_step(*args, plain, 0.0, torch.Generator().manual_seed(0))
+    entropy_lf, _ = density_step(*args, dataclasses.replace(plain, forward_entropy=True), 0.0,
+                                 torch.Generator().manual_seed(0))
+    index = torch.randint(len(src), (plain.batch_size,), generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        batch = translate_items(translator, src.items[index], src.keep[index]).reshape(plain.batch_size, -1)
+        own = translate_items(translator, kernels.items, kernels.keep).reshape(len(kernels.items), -1)
+        expected = float(plain_lf) - float(gmm_log_density(batch, own, plain.kernel_std).mean())
+    assert float(entropy_lf) == pytest.approx(expected, rel=1e-5)
+    with pytest.raises(ValueError, match="forward_entropy needs both"):
+        density_step(*args, dataclasses.replace(plain, use_backward=False, forward_entropy=True), 0.0,
+                     torch.Generator().manual_seed(0))
