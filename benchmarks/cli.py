@@ -164,6 +164,18 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _module_runner("table1"),
     ),
     Subcommand(
+        "run",
+        "run a benchmark suite (smoke | quick | paper): cached, resumable stages; prints a summary table",
+        _arguments_of("suites"),
+        _module_runner("suites"),
+    ),
+    Subcommand(
+        "leaderboard",
+        "regenerate leaderboard sections from a run folder's raw JSON results",
+        _arguments_of("leaderboard"),
+        _module_runner("leaderboard"),
+    ),
+    Subcommand(
         "transfer",
         "task-strategy transfer (Table 2): one (pair, task, seed) cell, every method through one evaluation",
         _arguments_of("transfer"),
