@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import math
 import shlex
@@ -165,7 +166,7 @@ def evaluate(model: SkillModel, corpus: str, demos: int = 30, seed: int = 0) -> 
         "success_rate": float(np.mean([r["success"] for r in rows])),
         "demos": rows,
     }
-    return {"robot": model.robot, "segmenter": model.segmenter is not None, "reconstruction": reconstruction,
+    return {"robot": model.robot, "segmenter": model.uses_learned_segmentation, "reconstruction": reconstruction,
             "segmentation": segmentation, "purity": purity, "skills": (valid_z, valid_y)}
 
 
@@ -277,11 +278,12 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         res["seconds"] = round(time.perf_counter() - started, 1)
         res["model"] = args.model[i] if args.model else f"shipped {robot}"
         results.append(res)
-        if model.segmenter is not None:  # the same model, encoding fixed H-step segments instead
-            fixed = copy.copy(model)
-            fixed.segmenter = None
-            res["fixed_segments"] = {k: v for k, v in evaluate(fixed, args.data[i], args.demos, args.seed).items()
-                                     if k != "skills"}
+        if model.segmenter is not None:  # the same model with the other segmentation
+            other = copy.copy(model)
+            other.config = dataclasses.replace(model.config, segmentation="fixed" if model.uses_learned_segmentation
+                                               else "learned")
+            key = "fixed_segments" if model.uses_learned_segmentation else "learned_segments"
+            res[key] = {k: v for k, v in evaluate(other, args.data[i], args.demos, args.seed).items() if k != "skills"}
         raw = {k: v for k, v in res.items() if k != "skills"}
         if args.strip:
             raw["strip"] = str(decoded_skill_strip(model, args.data[i], out / f"{robot}_skills.png", seed=args.seed))
@@ -304,9 +306,11 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
         rows = []
         for res in results:
-            rows.append(row(f"{res['robot']} (learned segments)" if res["segmenter"] else res["robot"], res))
-            if "fixed_segments" in res:
-                rows.append(row(f"{res['robot']} (fixed H-step segments)", res["fixed_segments"]))
+            shipped = "learned segments" if res["segmenter"] else "fixed H-step segments"
+            rows.append(row(f"{res['robot']} ({shipped}, as shipped)", res))
+            for key, name in (("fixed_segments", "fixed H-step segments"), ("learned_segments", "learned segments")):
+                if key in res:
+                    rows.append(row(f"{res['robot']} ({name})", res[key]))
         machine = machine_info()
         commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
         body = (

@@ -24,6 +24,10 @@ _RENAMED = {"corpus": "data"}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", required=True, help="robot whose corpus --data is")
+    parser.add_argument("--segmentation", choices=["learned", "fixed"], default="learned",
+                        help="how the written model cuts skills: the joint stage's termination network, or fixed "
+                             "--skill-length segments (re-running a finished run with another value only "
+                             "rewrites the model file)")
     for field in dataclasses.fields(TVIConfig):
         name = _RENAMED.get(field.name, field.name)
         flag = "--" + name.replace("_", "-")
@@ -76,7 +80,7 @@ def write_model_card(models_dir: Path = SHIPPED_DIR) -> Path:
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     config = config_from_args(args)
-    path = train(config, command=shlex.join(["skill-bench", *argv]))
+    path = train(config, command=shlex.join(["skill-bench", *argv]), segmentation=args.segmentation)
     print(f"{args.robot} skill model: {path}")
     if Path(path).resolve().parent == SHIPPED_DIR:
         print(f"model card: {write_model_card()}")

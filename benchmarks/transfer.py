@@ -189,6 +189,9 @@ def resolve_translator(spec: str, source: str, target: str, z_dim: int, translat
     candidate = Path(translator_dir) / spec / f"{source}_to_{target}.pt"
     if candidate.is_file():
         return load_translator(candidate, source_robot=source, target_robot=target, z_dim=z_dim), _safe_label(spec)
+    if spec == "density" or spec in available_translators():
+        # the shipped density translator, or any registered (plugin) translator built by name
+        return make_translator(spec, source_robot=source, target_robot=target, z_dim=z_dim), _safe_label(spec)
     raise FileNotFoundError(
         f"--translator {spec!r}: no file {candidate} for {source}->{target}. Pass a translator file path, "
         f"put the trained file there (or set --translator-dir), or use one of {list(BUILTIN_UNTRAINED)} "
@@ -615,7 +618,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", choices=sorted(TASKS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--translator", default="density",
-                        help="identity | random | NAME (file TRANSLATOR_DIR/NAME/<S>_to_<T>.pt) | a translator file")
+                        help="identity | random | density (the shipped translator, unless "
+                             "TRANSLATOR_DIR/density/<S>_to_<T>.pt exists) | NAME (that file, or a registered "
+                             "translator class) | a translator file")
     parser.add_argument("--translator-dir", default="runs/translators")
     parser.add_argument("--skill-model", action="append", default=[], metavar="ROBOT=PATH",
                         help="skill model file for a robot instead of the shipped one (repeatable)")

@@ -140,3 +140,12 @@ def test_batched_encoding_equals_one_by_one(segmenter):
         np.testing.assert_allclose(z, z1, atol=1e-5)
         segment = model.encode_segment(states[: (starts1[1] if len(starts1) > 1 else len(states) - 1) + 1])
         np.testing.assert_allclose(z1[0], segment, atol=1e-5)
+
+
+def test_fixed_segmentation_ignores_the_learned_segmenter():
+    model = make_model(segmenter=True)
+    model.config.segmentation = "fixed"
+    z, starts = model.encode(np.cumsum(np.random.default_rng(3).normal(0, 0.01, (61, 8)), 0))
+    assert starts.tolist() == [0, 14, 28, 42, 56] and not model.uses_learned_segmentation
+    with pytest.raises(SkillModelError, match="segmentation 'sometimes'"):
+        SkillModel(SkillModelConfig("Sawyer", segmentation="sometimes"), model.normaliser)

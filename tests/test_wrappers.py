@@ -60,7 +60,7 @@ class NaNTranslator(IdentityTranslator):
 def test_wrapper_translates_and_clips():
     env = FakeSkillEnv(bound=2.0)
     translator = RandomTranslator("BaxterLeft", "Sawyer", 16, seed=0, scale=3.0)
-    wrapped = TranslatedSkillWrapper(gym.wrappers.PassiveEnvChecker(env), translator)
+    wrapped = TranslatedSkillWrapper(gym.wrappers.PassiveEnvChecker(env), translator, source_bound=2.0)
     assert wrapped.action_space.shape == (16,) and wrapped.action_space.dtype == np.float32
     np.testing.assert_array_equal(wrapped.action_space.high, env.action_space.high)
     wrapped.reset(seed=0)
@@ -71,6 +71,18 @@ def test_wrapper_translates_and_clips():
     assert np.any(np.abs(translator.translate(source)) > 2)  # clipping happened
     saved = wrapped._saved_kwargs["translator"]  # RecordConstructorArgs keeps a copy of the arguments
     assert type(saved) is RandomTranslator and saved.config() == translator.config()
+
+
+def test_action_space_is_the_source_skill_space():
+    from skill_envs.skills import load_skill_model
+
+    translator = IdentityTranslator("BaxterLeft", "Sawyer", 16)
+    wrapped = TranslatedSkillWrapper(FakeSkillEnv(bound=2.0), translator)
+    np.testing.assert_array_equal(wrapped.action_space.high, load_skill_model("BaxterLeft").config.z_bound)
+    explicit = TranslatedSkillWrapper(FakeSkillEnv(bound=2.0), translator, source_bound=1.5)
+    np.testing.assert_array_equal(explicit.action_space.low, -1.5)
+    with pytest.raises(TranslatorError, match="source_bound -1"):
+        TranslatedSkillWrapper(FakeSkillEnv(), translator, source_bound=-1)
 
 
 def test_third_party_registered_translator_plugs_in():

@@ -283,8 +283,13 @@ def skill_bound(model: SkillModel, trajectories, max_trajectories: int = 300) ->
     return float(max(1.0, round(1.1 * np.percentile(np.abs(z), 99.5), 1)))
 
 
-def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
-    """Train (or resume) a skill model; returns the path of the written model file."""
+def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation: str = "learned") -> Path:
+    """Train (or resume) a skill model; returns the path of the written model file.
+
+    ``segmentation`` (``"learned"`` or ``"fixed"``) is how the written model's ``encode`` cuts skills; it is
+    not part of the training config, so re-running a finished run with another value only rewrites the
+    model file.
+    """
     torch.set_num_threads(max(1, cfg.threads))
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -295,6 +300,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True) -> Path:
     valid_data = prepare(valid_trajs, normaliser) or train_data
     state_dim = train_data[0].states.shape[1]
     model_cfg = _model_config(cfg, robot, state_dim)
+    model_cfg.segmentation = segmentation
 
     torch.manual_seed(cfg.seed)
     encoder = SegmentEncoder(state_dim, cfg.z_dim, cfg.hidden, cfg.encoder_layers)

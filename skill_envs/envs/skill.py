@@ -34,10 +34,13 @@ class SkillEnv(gym.Env):
     The low-level env's ``Dict(observation, achieved_goal, desired_goal)``, unchanged.
 
     ## Rewards
-    The sum of the ``H`` low-level rewards. ``info["achieved_goals"]`` and ``info["eef_positions"]`` hold
-    each low-level step's achieved goal and end-effector position, so ``compute_reward`` re-sums them for
-    any desired goal (hindsight relabelling stays exact); ``info["low_level_steps"]`` is the number of
-    low-level steps this step ran and ``info["total_low_level_steps"]`` the episode's so far.
+    The sum of the ``H`` low-level rewards, each evaluated against the step's final desired goal (a block
+    the robot pushes into can move the goal a little within a step; ``info["low_level_reward_sum"]`` is
+    the sum of the rewards the low-level env returned). ``info["achieved_goals"]`` and
+    ``info["eef_positions"]`` hold each low-level step's achieved goal and end-effector position, so
+    ``compute_reward`` re-sums them for any desired goal (hindsight relabelling stays exact);
+    ``info["low_level_steps"]`` is the number of low-level steps this step ran and
+    ``info["total_low_level_steps"]`` the episode's so far.
 
     ## Starting State
     As the low-level env's (``reset(seed=...)`` is passed through).
@@ -140,7 +143,10 @@ class SkillEnv(gym.Env):
         info["total_low_level_steps"] = self._low_level_steps
         info["achieved_goals"] = np.asarray(achieved)
         info["eef_positions"] = np.asarray(eefs)
-        return obs, float(total), False, truncated, info
+        info["low_level_reward_sum"] = total
+        # The GoalEnv contract is exact: reward == compute_reward(achieved, desired, info), bit for bit.
+        reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        return obs, reward, False, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """Sum of the low-level rewards of the step(s) ``info`` describes, for ``desired_goal``.
@@ -151,7 +157,7 @@ class SkillEnv(gym.Env):
         task = self.low_level.task
         if isinstance(info, dict):
             terms = task.reward_terms(info["achieved_goals"], np.asarray(desired_goal)[None], info["eef_positions"])
-            return float(sum(np.sum(v) for v in terms.values()))
+            return float(np.sum(sum(terms.values())))
         desired = np.asarray(desired_goal)
         return np.array([self.compute_reward(None, desired[i], one) for i, one in enumerate(info)])
 

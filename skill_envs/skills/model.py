@@ -63,6 +63,9 @@ class SkillModelConfig:
     """LSTM hidden size of the joint stage's termination network."""
     segmenter_layers: int = 4
     """Layers of the termination network (bidirectional)."""
+    segmentation: str = "learned"
+    """How :meth:`SkillModel.encode` cuts trajectories into skills: ``"learned"`` (the joint stage's
+    termination network) or ``"fixed"`` (``skill_length`` steps each, the pre-training segments)."""
     z_bound: float = 3.0
     """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
 
@@ -143,6 +146,8 @@ class SkillModel:
                  *, encoder: SegmentEncoder | None = None, policy: LowLevelPolicy | None = None,
                  segmenter: VariationalSegmenter | None = None, provenance: dict | None = None):
         c = config
+        if c.segmentation not in ("learned", "fixed"):
+            raise SkillModelError(f"segmentation {c.segmentation!r}; expected 'learned' or 'fixed'")
         self.config = config
         self.normaliser = normaliser
         self.mapping = mapping or ActionMapping()
@@ -223,9 +228,13 @@ class SkillModel:
         norm = self.normaliser.state(states)[:-1].astype(np.float32)
         return norm, self.normaliser.action(np.diff(states, axis=0)).astype(np.float32)
 
+    @property
+    def uses_learned_segmentation(self) -> bool:
+        return self.segmenter is not None and self.config.segmentation == "learned"
+
     def _boundaries(self, chunk: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
         lengths = [len(states) for states, _ in chunk]
-        if self.segmenter is None:
+        if not self.uses_learned_segmentation:
             return [np.arange(0, n, self.skill_length) for n in lengths]
         width = max(lengths)
         dim = chunk[0][0].shape[1]
@@ -301,6 +310,7 @@ class SkillModel:
         os.close(fd)
         try:
             torch.save(self.state_dict(), tmp)
+            os.chmod(tmp, 0o644)  # mkstemp makes it private; a model file is package data
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,145 @@
+"""``skill-bench transfer``: one tiny Table 2 cell end to end (few PPO steps, 2 evaluation episodes), its raw
+JSON, skip-on-rerun, the table2 section and the GIF writer. Skill models are small untrained ones saved to
+``tmp_path``, so the test needs no shipped model."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from agents.hrl import evaluate, policy_actor
+from agents.transfer import task_skill_env
+from benchmarks import transfer
+from benchmarks.leaderboard_sections import read_section
+from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
+from skill_envs.translators import make_translator
+
+torch.set_num_threads(1)
+
+
+def tiny_skill_model(robot: str, z_bound: float) -> SkillModel:
+    """An untrained skill model of the shipped architecture (as in tests/agents/test_hrl.py)."""
+    torch.manual_seed(0)
+    normaliser = Normaliser(np.full(8, -2.0), np.full(8, 2.0), np.full(8, 0.01))
+    return SkillModel(SkillModelConfig(robot=robot, z_bound=z_bound), normaliser, ActionMapping(np.full(7, 0.3)))
+
+TINY = ("--source-episodes 2 --hrl-episodes 4 --finetune-episodes 2 --episodes-per-update 2 --hrl-curve-every 2 "
+        "--finetune-curve-every 2 --eval-episodes 2").split()
+
+
+@pytest.fixture(scope="module")
+def skill_models(tmp_path_factory) -> dict[str, str]:
+    root = tmp_path_factory.mktemp("skill_models")
+    paths = {}
+    for robot, bound in (("BaxterRight", 3.0), ("Sawyer", 2.5)):
+        paths[robot] = str(tiny_skill_model(robot, z_bound=bound).save(root / f"{robot}.pt"))
+    return paths
+
+
+def run_cli(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser()
+    transfer.add_arguments(parser)
+    return transfer.run_from_args(parser.parse_args(argv), argv)
+
+
+def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
+    out, board = tmp_path / "out", tmp_path / "leaderboard.md"
+    argv = ["--pair", "BaxterRight->Sawyer", "--task", "Reach", "--seed", "0", "--translator", "random",
+            "--out-dir", str(out), "--leaderboard", str(board), *TINY]
+    for robot, path in skill_models.items():
+        argv += ["--skill-model", f"{robot}={path}"]
+    assert run_cli(argv) == 0
+    path = out / "cells" / "BaxterRight-to-Sawyer" / "Reach" / "random" / "seed0" / "results.json"
+    results = json.loads(path.read_text())
+    assert results["cell"] == {"pair": "BaxterRight->Sawyer", "source": "BaxterRight", "target": "Sawyer",
+                               "task": "Reach", "seed": 0, "translator": "random", "translator_spec": "random"}
+    assert results["eval_seeds"] == [10_000, 10_001]
+    methods = results["methods"]
+    assert set(methods) == set(transfer.METHODS)
+    for name, m in methods.items():
+        assert m["seeds"] == [10_000, 10_001] and len(m["returns"]) == len(m["successes"]) == 2, name
+        assert m["mean_return"] == pytest.approx(np.mean(m["returns"])) and 0 <= m["success_rate"] <= 1
+        assert len(m["skills"]) == 2 and all(len(s) == n for s, n in zip(m["skills"], m["lengths"]))
+    assert methods["source"]["train_episodes"] == 2 and methods["hrl"]["train_episodes"] == 4
+    assert methods["finetune"]["train_episodes"] == 2 and len(methods["finetune"]["episode_returns"]) == 2
+    assert [p["episodes"] for p in methods["hrl"]["curve"]] == [0, 2, 4]
+    assert [p["episodes"] for p in methods["finetune"]["curve"]] == [0, 2]
+    # fine-tuning starts from the source policy: its curve's first point is the zero-shot evaluation
+    assert methods["finetune"]["curve"][0]["returns"] == methods["zero_shot"]["returns"]
+    # open loop replays the source's skills, translated: same skills sent to the (translated) env
+    assert methods["zero_shot_open_loop"]["skills"] == methods["source"]["skills"]
+    reach = results["episodes_to_reach_hrl_final"]
+    assert reach["threshold_hrl_final_return"] == methods["hrl"]["mean_return"]
+    assert reach["hrl"] is not None and reach["hrl"] <= 4
+    assert Path(results["curves_png"]).is_file()
+    assert results["skill_models"]["Sawyer"]["sha256"] and results["translator"]["sha256"]
+
+    # the evaluation function is deterministic: the stored source result is reproduced exactly
+    from stable_baselines3 import PPO
+
+    model = PPO.load(methods["source"]["policy"], device="cpu")
+    again = evaluate(task_skill_env("BaxterRight", "Reach", skill_models["BaxterRight"]), policy_actor(model),
+                     results["eval_seeds"])
+    assert again["returns"] == methods["source"]["returns"] and again["skills"] == methods["source"]["skills"]
+
+    section = read_section(board.read_text(), "table2")
+    assert "| BaxterRight->Sawyer | Reach | random | 1 |" in section and "16.4 / 15.2 / 20.8 / 29.7" in section
+
+    # a rerun skips every finished method and leaves the raw results as they were
+    capsys.readouterr()
+    assert run_cli(argv) == 0
+    rerun = json.loads(path.read_text())
+    assert sorted(rerun["timings"]["last_run_skipped"]) == sorted(transfer.METHODS)
+    assert rerun["methods"] == methods
+    # a changed budget re-runs what depends on it (fine-tuning) but not the rest
+    assert run_cli([*argv, "--finetune-episodes", "4"]) == 0
+    changed = json.loads(path.read_text())
+    assert "finetune" not in changed["timings"]["last_run_skipped"]
+    assert {"source", "hrl", "zero_shot"} <= set(changed["timings"]["last_run_skipped"])
+    assert changed["methods"]["finetune"]["train_episodes"] == 4
+
+
+def test_pair_and_translator_errors_say_what_to_do(tmp_path):
+    with pytest.raises(ValueError, match="SOURCE->TARGET"):
+        transfer.parse_pair("Sawyer")
+    with pytest.raises(ValueError, match="unknown"):
+        transfer.CellConfig(source="Panda", target="Sawyer", task="Push")
+    with pytest.raises(ValueError, match="multiple of"):
+        transfer.CellConfig(source="BaxterLeft", target="Sawyer", task="Push", finetune_episodes=5)
+    with pytest.raises(FileNotFoundError, match="mine/BaxterLeft_to_Sawyer.pt"):
+        transfer.resolve_translator("mine", "BaxterLeft", "Sawyer", 16, tmp_path)
+    saved = make_translator("random", source_robot="BaxterLeft", target_robot="Sawyer", z_dim=16, seed=3)
+    saved.save(tmp_path / "density" / "BaxterLeft_to_Sawyer.pt")
+    by_name, label = transfer.resolve_translator("density", "BaxterLeft", "Sawyer", 16, tmp_path)
+    by_path, path_label = transfer.resolve_translator(str(tmp_path / "density" / "BaxterLeft_to_Sawyer.pt"),
+                                                      "BaxterLeft", "Sawyer", 16, tmp_path)
+    assert label == "density" and path_label == "BaxterLeft_to_Sawyer"
+    assert transfer.translator_fingerprint(by_name) == transfer.translator_fingerprint(by_path)
+    assert transfer.translator_fingerprint(by_name) != transfer.translator_fingerprint(
+        make_translator("random", source_robot="BaxterLeft", target_robot="Sawyer", z_dim=16, seed=4))
+
+
+def test_table2_has_every_paper_cell():
+    assert len(transfer.PAPER_TABLE2) == 9
+    assert {pair for pair, _ in transfer.PAPER_TABLE2} == set(transfer.PAIRS)
+
+
+def test_gif_shows_source_beside_target(tmp_path, skill_models):
+    from PIL import Image
+
+    from agents.hrl import HRLConfig, make_ppo
+    from benchmarks.transfer_gif import write_transfer_gif
+
+    source = task_skill_env("BaxterRight", "Reach", skill_models["BaxterRight"])
+    model = make_ppo(source, HRLConfig(episodes=2, episodes_per_update=2, hidden_sizes=(8,)))
+    model.save(tmp_path / "policy.zip")
+    translator = make_translator("identity", source_robot="BaxterRight", target_robot="Sawyer", z_dim=16)
+    path = write_transfer_gif(tmp_path / "policy.zip", "BaxterRight", "Sawyer", "Reach", translator,
+                              tmp_path / "t.gif", skill_models=skill_models, every=25, width=64, height=48)
+    image = Image.open(path)
+    assert image.size == (128, 48 + 14) and image.n_frames == 3  # reset + 50 low-level steps / 25
