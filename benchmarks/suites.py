@@ -518,7 +518,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", nargs="+", default=None, metavar="STAGE",
                         help="stop after these stages (the stages they need still run)")
     parser.add_argument("--leaderboard", default=None,
-                        help="also write the leaderboard sections from the run into this file")
+                        help="write the leaderboard sections from the run into this file ('' to skip; default "
+                             "leaderboard.md for quick and paper, nothing for smoke)")
 
 
 def run(suite_name: str, out: str | None = None, executor: str = "local", workers: int = 0,
@@ -577,7 +578,14 @@ def _outcome_from_json(name: str, entry: dict[str, Any]):
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     return run(args.suite, args.out, args.executor, args.workers, shlex.join(["skill-bench", *argv]), args.only,
-               args.leaderboard)
+               _leaderboard_for(args.suite, args.leaderboard))
+
+
+def _leaderboard_for(suite: str, requested: str | None) -> str | None:
+    """The leaderboard file a suite run writes: the one asked for, else leaderboard.md except for smoke."""
+    if requested is None:
+        return None if suite == "smoke" else "leaderboard.md"
+    return requested or None
 
 
 def main(argv: list[str] | None = None) -> int:
