@@ -157,7 +157,15 @@ class SkillModel:
         self.provenance = dict(provenance or {})
         for module in self.modules():
             module.eval()
-        self._fast_policy = FastPolicyStep(self.policy)
+        self._fast_policy = self._make_fast_policy()
+
+    def _make_fast_policy(self) -> FastPolicyStep:
+        """The numpy policy step with the normaliser folded in: raw ``[state, prev_delta, z]`` in, raw
+        skill-state change out."""
+        norm, z_dim = self.normaliser, self.config.z_dim
+        scale = np.concatenate([1.0 / norm.span, 1.0 / (norm.span * norm.action_scale), np.ones(z_dim)])
+        shift = np.concatenate([norm.state_min, np.zeros(len(norm.span)), np.zeros(z_dim)])
+        return FastPolicyStep(self.policy, scale, shift, norm.action_scale * norm.span)
 
     # ------------------------------------------------------------------------------ properties
     @property
@@ -271,10 +279,11 @@ class SkillModel:
             raise ValueError(f"z has shape {z.shape}; expected (..., {self.z_dim}) for the {self.robot} skill model")
         if not np.all(np.isfinite(z)):
             raise ValueError(f"z contains NaN or inf values: {z}")
-        x = np.concatenate([np.atleast_2d(self.normaliser.state(state)),
-                            np.atleast_2d(self.normaliser.action(prev_action)), np.atleast_2d(z)], axis=1)
-        mean, hidden = self._fast_policy(x, hidden)
-        delta = self.normaliser.raw_action(mean)
+        if single:
+            x = np.concatenate([state, prev_action, z])[None]
+        else:
+            x = np.concatenate([np.atleast_2d(state), np.atleast_2d(prev_action), np.atleast_2d(z)], axis=1)
+        delta, hidden = self._fast_policy(x, hidden)
         return (delta[0] if single else delta), hidden
 
     # ------------------------------------------------------------------------------ save / load
@@ -303,7 +312,7 @@ class SkillModel:
                 for tensor in module.state_dict().values():
                     if tensor.is_floating_point():
                         tensor.copy_(tensor.half().float())
-        self._fast_policy = FastPolicyStep(self.policy)
+        self._fast_policy = self._make_fast_policy()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)

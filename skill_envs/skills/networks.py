@@ -100,20 +100,36 @@ class FastPolicyStep:
     """One step of a :class:`LowLevelPolicy` in numpy (the mean action only), for acting in an env loop.
 
     A torch call per control step costs more than the simulation step; these few small matrix products
-    do not. ``hidden`` is ``None`` (a skill's start) or the ``(h, c)`` arrays, each ``(layers, B, hidden)``.
+    do not. Per layer the input and recurrent weights are stacked into one matrix and the gates reordered
+    to (i, f, o, g), so a layer is one product, one sigmoid and two tanh. With ``input_scale`` /
+    ``input_shift`` the input's affine normalisation ``(x - shift) * scale`` is folded into the first layer,
+    and with ``output_scale`` the output's scaling into the head, so callers pass raw values.
+    ``hidden`` is ``None`` (a skill's start) or the ``(h, c)`` arrays, each ``(layers, B, hidden)``.
     """
 
-    def __init__(self, policy: LowLevelPolicy):
+    def __init__(self, policy: LowLevelPolicy, input_scale=None, input_shift=None, output_scale=None):
         lstm = policy.lstm
+        n = lstm.hidden_size
+        order = np.concatenate([np.arange(0, 2 * n), np.arange(3 * n, 4 * n), np.arange(2 * n, 3 * n)])
         self.layers = []
         for k in range(lstm.num_layers):
-            w_ih = getattr(lstm, f"weight_ih_l{k}").detach().double().numpy()
-            w_hh = getattr(lstm, f"weight_hh_l{k}").detach().double().numpy()
+            w_ih = getattr(lstm, f"weight_ih_l{k}").detach().double().numpy().T  # (in, 4n)
+            w_hh = getattr(lstm, f"weight_hh_l{k}").detach().double().numpy().T  # (n, 4n)
             bias = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().double().numpy()
-            self.layers.append((np.ascontiguousarray(w_ih.T), np.ascontiguousarray(w_hh.T), bias))
-        self.hidden_size = lstm.hidden_size
-        self.w_mean = np.ascontiguousarray(policy.mean.weight.detach().double().numpy().T)
-        self.b_mean = policy.mean.bias.detach().double().numpy()
+            if k == 0 and input_scale is not None:
+                scale = np.asarray(input_scale, dtype=np.float64)
+                shift = np.zeros_like(scale) if input_shift is None else np.asarray(input_shift, dtype=np.float64)
+                w_ih = w_ih * scale[:, None]
+                bias = bias - shift @ w_ih
+            stacked = np.vstack([w_ih, w_hh])[:, order]
+            self.layers.append((np.ascontiguousarray(stacked), bias[order]))
+        self.hidden_size = n
+        w_mean = policy.mean.weight.detach().double().numpy().T
+        b_mean = policy.mean.bias.detach().double().numpy()
+        if output_scale is not None:
+            w_mean = w_mean * np.asarray(output_scale, dtype=np.float64)[None, :]
+            b_mean = b_mean * np.asarray(output_scale, dtype=np.float64)
+        self.w_mean, self.b_mean = np.ascontiguousarray(w_mean), b_mean
 
     def __call__(self, x: np.ndarray, hidden=None):
         """``x`` (B, input) -> ``(mean (B, out), (h, c))``."""
@@ -123,12 +139,12 @@ class FastPolicyStep:
             c = np.zeros_like(h)
         else:
             h, c = hidden[0].copy(), hidden[1].copy()
-        for k, (w_ih, w_hh, bias) in enumerate(self.layers):
+        for k, (weights, bias) in enumerate(self.layers):
             # einsum, not @: OpenBLAS threads these tiny products, which costs milliseconds on a busy machine
-            gates = np.einsum("bi,ij->bj", x, w_ih) + np.einsum("bi,ij->bj", h[k], w_hh) + bias
-            i, f, g, o = (gates[:, j * n:(j + 1) * n] for j in range(4))
-            c[k] = _sigmoid(f) * c[k] + _sigmoid(i) * np.tanh(g)
-            h[k] = x = _sigmoid(o) * np.tanh(c[k])
+            gates = np.einsum("bi,ij->bj", np.concatenate([x, h[k]], axis=1), weights) + bias
+            ifo = _sigmoid(gates[:, : 3 * n])
+            c[k] = ifo[:, n:2 * n] * c[k] + ifo[:, :n] * np.tanh(gates[:, 3 * n:])
+            h[k] = x = ifo[:, 2 * n:] * np.tanh(c[k])
         return np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean, (h, c)
 
 
