@@ -298,13 +298,15 @@ def headline_rows(stages: dict[str, dict], run_dir: str | os.PathLike) -> list[l
 
         _, pairs, results = _table1_inputs(run_dir, stages["table1"])
         for pair in pairs:
-            for method in ("density", "domain-adversarial", "cyclegan"):
+            for method in ("density", "density-entropy", "domain-adversarial", "cyclegan"):
                 values = [c["metrics"]["label_accuracy"] for (p, m, _), c in results.items()
                           if p == pair and m == method]
                 if values:
                     paper = PAPER_TABLE1.get(pair, {}).get(method)
+                    ours = method.startswith("density")
                     rows.append([f"Table 1 {pair[0]}→{pair[1]} {method} label acc.", _pct(values),
-                                 (">= 80%; " if method == "density" else "") + (f"paper {paper[4]}%" if paper else "")])
+                                 (">= 80%" if ours else "") + ("; " if ours and paper else "")
+                                 + (f"paper {paper[4]}%" if paper else "")])
     if "transfer" in stages:
         ok = total = 0
         for ref in stages["transfer"]["outputs"]["cells"]:
