@@ -20,15 +20,6 @@ from skill_envs.translators import MLPTranslator, load_translator, make_translat
 FAST = DensityConfig(iterations=400, learning_rate=3e-3, n_kernels=300, log_every=100)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Training tests run on one thread (the CI machine has 2 shared cores); restored afterwards."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="module")
 def pair():
     return synthetic_pair(n_trajectories=100, seed=0)

@@ -6,21 +6,11 @@ import math
 
 import numpy as np
 import pytest
-import torch
 
 from agents.translators import AdversarialConfig, train_translator
 from agents.translators.synthetic import synthetic_pair
 from benchmarks.translation_metrics import evaluate_translator
 from skill_envs.translators import MLPTranslator, load_translator
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Training tests run on one thread (the CI machine has 2 shared cores); restored afterwards."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="module")
