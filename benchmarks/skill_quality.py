@@ -254,6 +254,19 @@ def decoded_skill_strip(model: SkillModel, corpus: str, out: Path, n_skills: int
     return out
 
 
+QUALITY_HEADER = ["robot", "joint err (rad)", "hold err (rad)", "recon. success", "boundary F1 (fixed-H)",
+                  "mean skill len", "kNN-5 label acc. (majority)"]
+"""Columns of the skill-quality table (:func:`quality_row`)."""
+
+
+def quality_row(name: str, res: dict) -> list[str]:
+    """One row of the skill-quality table from a robot's raw result (``evaluate``'s JSON)."""
+    r, s, p = res["reconstruction"], res["segmentation"], res["purity"]
+    return [name, f"{r['joint_error_rad']:.3f}", f"{r['hold_error_rad']:.3f}", f"{r['success_rate']:.2f}",
+            f"{s['learned']['f1']:.2f} ({s['fixed_length']['f1']:.2f})", f"{s['mean_skill_length']:.1f}",
+            f"{p['knn5_label_accuracy']:.2f} ({p['majority_rate']:.2f})"]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", action="append", required=True, help="robot (repeat for several)")
     parser.add_argument("--data", action="append", required=True, help="its corpus (same order as --robot)")
@@ -295,22 +308,14 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
               f"(majority {p['majority_rate']:.2f})")
     plot = plot_skill_space(results, out / "skill_space.png")
     if args.leaderboard:
-        header = ["robot", "joint err (rad)", "hold err (rad)", "recon. success", "boundary F1 (fixed-H)",
-                  "mean skill len", "kNN-5 label acc. (majority)"]
-        def row(name, res):
-            return [name, f"{res['reconstruction']['joint_error_rad']:.3f}",
-                 f"{res['reconstruction']['hold_error_rad']:.3f}", f"{res['reconstruction']['success_rate']:.2f}",
-                 f"{res['segmentation']['learned']['f1']:.2f} ({res['segmentation']['fixed_length']['f1']:.2f})",
-                 f"{res['segmentation']['mean_skill_length']:.1f}",
-                 f"{res['purity']['knn5_label_accuracy']:.2f} ({res['purity']['majority_rate']:.2f})"]
-
+        header = QUALITY_HEADER
         rows = []
         for res in results:
             shipped = "learned segments" if res["segmenter"] else "fixed H-step segments"
-            rows.append(row(f"{res['robot']} ({shipped}, as shipped)", res))
+            rows.append(quality_row(f"{res['robot']} ({shipped}, as shipped)", res))
             for key, name in (("fixed_segments", "fixed H-step segments"), ("learned_segments", "learned segments")):
                 if key in res:
-                    rows.append(row(f"{res['robot']} ({name})", res[key]))
+                    rows.append(quality_row(f"{res['robot']} ({name})", res[key]))
         machine = machine_info()
         commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
         body = (
