@@ -281,7 +281,7 @@ def headline_rows(stages: dict[str, dict], run_dir: str | os.PathLike) -> list[l
 
         _, pairs, results = _table1_inputs(run_dir, stages["table1"])
         for pair in pairs:
-            for method in ("density", "density-entropy", "domain-adversarial", "cyclegan"):
+            for method in ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan"):
                 values = [c["metrics"]["label_accuracy"] for (p, m, _), c in results.items()
                           if p == pair and m == method]
                 if values:

@@ -12,7 +12,7 @@ The result, :class:`EncodedCorpus`, keeps per skill its ``z``, the step where it
 ground-truth label (metrics only); :meth:`EncodedCorpus.skill_corpus` turns it into the
 :class:`~agents.translators.tuples.SkillCorpus` that translator trainers and metrics read.
 
-    space = load_skill_space("data/v0_Sawyer.hdf5", "Sawyer")        # shipped model
+    space = load_skill_space("data/Sawyer.hdf5", "Sawyer")        # shipped model
     corpus = space.skill_corpus()                                     # labels attached, for metrics
     corpus.without_labels()                                           # what a trainer may see
 """

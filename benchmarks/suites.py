@@ -220,8 +220,8 @@ class Table1Stage(Stage):
     needs: ClassVar[tuple[str, ...]] = ("collect", "train-skills")
     pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
     seeds: tuple[int, ...] = (0, 1, 2)
-    methods: tuple[str, ...] = ("density", "density-entropy", "domain-adversarial", "cyclegan", "state-imitation",
-                                "identity", "random")
+    methods: tuple[str, ...] = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan",
+                                "state-imitation", "identity", "random")
     ablations: bool = True
     iterations: int = 8000
     restarts: int = 3
@@ -475,8 +475,8 @@ def quick_suite() -> Suite:
         CollectStage(demos=100, reuse=(SHIPPED_CORPUS, "data/{robot}.hdf5", "data/v0_{robot}.hdf5")),
         TrainSkillsStage(shipped=True),
         SkillQualityStage(demos=10),
-        Table1Stage(seeds=(0,), methods=("density", "density-entropy", "domain-adversarial", "cyclegan", "identity",
-                                          "random"),
+        Table1Stage(seeds=(0,), methods=("density", "density-entropy", "density-backward", "domain-adversarial",
+                                          "cyclegan", "identity", "random"),
                     ablations=False, iterations=2000, restarts=2, max_trajectories=600),
         TransferStage(seeds=(0,), source_episodes=50, hrl_episodes=50, finetune_episodes=20,
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),

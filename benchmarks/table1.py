@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from agents.translators import AdversarialConfig, DensityConfig, train_translator
+from agents.translators.density import restart_seed
 from agents.translators.state_imitation import StateImitationConfig, train_state_imitation
 from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
 from benchmarks.skill_spaces import DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space, resolve_model_path
@@ -48,9 +49,10 @@ from skill_envs.skills.model import ROBOTS, load_skill_model
 from skill_envs.translators import Translator, make_translator, shipped_translator_path
 
 PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
-MAIN_METHODS = ("density", "density-entropy", "domain-adversarial", "cyclegan", "state-imitation", "identity",
+MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan", "state-imitation", "identity",
                 "random")
-VARIANTS = {"density-entropy": {"forward_entropy": True}}
+VARIANTS = {"density-entropy": {"forward_entropy": True},
+            "density-backward": {"use_forward": False, "learning_rate": 1e-3}}
 """Our variants of the density method (not the paper's), trained with the same restarts."""
 ABLATIONS = {
     "density-no-forward": {"use_forward": False},
@@ -58,6 +60,7 @@ ABLATIONS = {
     "density-no-sequence": {"use_sequence": False},
 }
 METHOD_NAMES = {"density": "Ours (density)", "density-entropy": "Ours (density) + entropy term, not in the paper",
+                "density-backward": "Ours (density), L_b only at lr 1e-3, not in the paper",
                 "domain-adversarial": "DomAd", "cyclegan": "CycleGAN",
                 "state-imitation": "State Im", "identity": "identity", "random": "random",
                 "density-no-forward": "without L_f", "density-no-backward": "without L_b",
@@ -116,10 +119,10 @@ def train_method(method: str, source: EncodedCorpus, target: EncodedCorpus, sett
         return make_translator("random", **robots, seed=seed), {"method": method, "seed": seed}, []
     if method == "density" or method in ABLATIONS or method in VARIANTS:
         main = method == "density" or method in VARIANTS
-        config = DensityConfig(iterations=settings.iterations, learning_rate=settings.learning_rate,
-                               kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
-                               n_restarts=settings.restarts if main else settings.ablation_restarts,
-                               **ABLATIONS.get(method, {}), **VARIANTS.get(method, {}))
+        options = dict(iterations=settings.iterations, learning_rate=settings.learning_rate,
+                       kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
+                       n_restarts=settings.restarts if main else settings.ablation_restarts)
+        config = DensityConfig(**(options | ABLATIONS.get(method, {}) | VARIANTS.get(method, {})))
         result = train_translator("density", src, tgt, config)
     elif method in ("domain-adversarial", "cyclegan"):
         config = AdversarialConfig(iterations=settings.iterations, learning_rate=settings.learning_rate, seed=seed)
@@ -157,6 +160,15 @@ def _fingerprint(method: str, settings: Table1Settings, model_hashes: dict[str, 
     return {"method": method, "settings": asdict(settings), "models": {r: model_hashes[r] for r in pair}}
 
 
+def _restart_seeds_current(cell: dict, method: str, settings: Table1Settings, seed: int) -> bool:
+    """Whether a cached density cell used today's restart seeds (cells from before the seeding fix, where
+    the restarts of seeds 1 and 2 overlapped, are recomputed; seed 0's are unchanged)."""
+    if not (method == "density" or method in ABLATIONS or method in VARIANTS):
+        return True
+    n = settings.restarts if method == "density" or method in VARIANTS else settings.ablation_restarts
+    return cell.get("training", {}).get("seeds") == [restart_seed(seed, i) for i in range(n)]
+
+
 def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedCorpus], settings: Table1Settings,
              models: dict[str, str], corpora: dict[str, str], model_hashes: dict[str, str]) -> tuple[dict, bool]:
     """Trains and evaluates one (pair, method, seed) cell, or reads it back when already done.
@@ -168,7 +180,8 @@ def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedC
     if path.is_file():
         try:
             done = json.loads(path.read_text())
-            if done.get("fingerprint") == fingerprint and translator_path(out, pair, method, seed).is_file():
+            if (done.get("fingerprint") == fingerprint and translator_path(out, pair, method, seed).is_file()
+                    and _restart_seeds_current(done, method, settings, seed)):
                 return done, False
             print(f"  {path}: settings or models changed; recomputing")
         except (json.JSONDecodeError, OSError):
@@ -351,7 +364,7 @@ def _robot_paths(items: list[str] | None, default: str | None, what: str) -> dic
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``evaluate --table 1`` and ``train-translator``."""
     parser.add_argument("--data", action="append", metavar="ROBOT=PATH",
-                        help="corpus of a robot (repeatable; default data/v0_<Robot>.hdf5)")
+                        help="corpus of a robot (repeatable; default data/<Robot>.hdf5)")
     parser.add_argument("--model", action="append", metavar="ROBOT=PATH",
                         help="skill model file of a robot (repeatable; default the shipped model)")
     parser.add_argument("--iterations", type=int, default=8000, help="training iterations")
@@ -394,7 +407,7 @@ def settings_from_args(args: argparse.Namespace) -> Table1Settings:
 
 def load_spaces(robots, args: argparse.Namespace, settings: Table1Settings):
     """Encoded skill spaces, model paths, corpus paths and model hashes of ``robots``."""
-    corpora = _robot_paths(args.data, "data/v0_{robot}.hdf5", "data")
+    corpora = _robot_paths(args.data, "data/{robot}.hdf5", "data")
     given = _robot_paths(args.model, None, "model")
     models = {r: str(resolve_model_path(r, given.get(r))) for r in robots}
     spaces, hashes = {}, {}

@@ -15,7 +15,9 @@ epsilon-greedy (the translator has no discrete choice) and not input noise; ``ep
 to the source batch instead and ``"none"`` turns it off. The paper's "epochs" are iterations here (its 8,000
 "epochs" are the 8,000 iterations of batch 32).
 
-Restarts: ``n_restarts`` runs with seeds ``seed, seed + 1, ...``; the one with the highest unsupervised
+Restarts: ``n_restarts`` runs with seeds :func:`restart_seed` ``(seed, i)`` = ``seed * RESTART_STRIDE + i``
+(seed 0: ``0, 1, 2, ...``; seed 1: ``1000, 1001, ...``), so the restarts of different seeds never share
+an initialisation; the one with the highest unsupervised
 objective (:func:`density_objective`, full data, no noise, no labels) is returned, and every restart's
 objective is kept in the result.
 """
@@ -44,6 +46,15 @@ from agents.translators.common import (
 from agents.translators.gmm import AUTHORS_KERNEL_STD, gmm_log_density
 from agents.translators.tuples import SkillCorpus
 from skill_envs.translators import MLPTranslator
+
+
+RESTART_STRIDE = 1000
+"""Seeds apart of the restarts of consecutive seeds (at most this many restarts)."""
+
+
+def restart_seed(seed: int, restart: int) -> int:
+    """Seed of restart ``restart`` of a run with ``seed``: distinct across seeds and restarts."""
+    return seed * RESTART_STRIDE + restart
 
 
 @dataclass(frozen=True)
@@ -98,7 +109,7 @@ class DensityConfig:
     output_std: float = 0.05
     """Translator's fixed output std (the authors' code)."""
     n_restarts: int = 1
-    """Independent runs (seeds ``seed + i``); the best by the unsupervised objective is kept."""
+    """Independent runs (seeds :func:`restart_seed`); the best by the unsupervised objective is kept."""
     seed: int = 0
     """Seed of restart 0."""
     eval_points: int = 2000
@@ -111,6 +122,8 @@ class DensityConfig:
             raise ValueError("DensityConfig: at least one of use_forward / use_backward must be on")
         if self.epsilon_on not in ("output", "input", "none"):
             raise ValueError(f"DensityConfig: epsilon_on must be output, input or none, got {self.epsilon_on!r}")
+        if self.n_restarts > RESTART_STRIDE:
+            raise ValueError(f"DensityConfig: n_restarts must be <= {RESTART_STRIDE}, got {self.n_restarts}")
         for name in ("iterations", "batch_size", "n_kernels", "n_restarts", "hidden", "layers", "eval_points"):
             if getattr(self, name) < 1:
                 raise ValueError(f"DensityConfig: {name} must be >= 1, got {getattr(self, name)}")
@@ -270,7 +283,7 @@ def train_density(source: SkillCorpus, target: SkillCorpus, config: DensityConfi
         source, target = s_stats.apply(source), t_stats.apply(target)
     src, tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
     restarts = [
-        train_density_once(src, tgt, config, config.seed + i, source.robot, target.robot)
+        train_density_once(src, tgt, config, restart_seed(config.seed, i), source.robot, target.robot)
         for i in range(config.n_restarts)
     ]
     if config.standardize:

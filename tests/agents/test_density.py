@@ -11,7 +11,7 @@ import torch
 
 from agents.translators import DensityConfig, train_density, train_translator
 from agents.translators.common import skill_space, translate_items
-from agents.translators.density import density_step, training_kernel_std
+from agents.translators.density import RESTART_STRIDE, density_step, restart_seed, training_kernel_std
 from agents.translators.gmm import gmm_distribution, gmm_log_density
 from agents.translators.synthetic import synthetic_pair
 from benchmarks.translation_metrics import evaluate_translator
@@ -90,6 +90,16 @@ def test_restarts_are_chosen_by_the_unsupervised_objective():
                   for r in result.restarts]
     assert accuracies[result.best_restart] == max(accuracies)
     assert result.summary()["objectives"] == objectives
+
+
+def test_restart_seeds_never_overlap_across_seeds(pair):
+    seeds = [restart_seed(seed, i) for seed in range(3) for i in range(5)]
+    assert len(set(seeds)) == len(seeds) and seeds[:3] == [0, 1, 2]  # seed 0 keeps its old restarts
+    config = dataclasses.replace(FAST, iterations=5, n_restarts=2, seed=1, log_every=0)
+    result = train_density(pair.source.without_labels(), pair.target.without_labels(), config)
+    assert [r.seed for r in result.restarts] == [restart_seed(1, 0), restart_seed(1, 1)] == [1000, 1001]
+    with pytest.raises(ValueError, match="n_restarts"):
+        DensityConfig(n_restarts=RESTART_STRIDE + 1)
 
 
 @pytest.mark.parametrize("ablation", [{"use_forward": False}, {"use_backward": False}, {"use_sequence": False},
