@@ -81,14 +81,12 @@ def run_section(run_dir: Path, stages: dict[str, dict]) -> str:
 # --------------------------------------------------------------------------------- skill quality
 def skill_quality_section(run_dir: Path, outputs: dict[str, Any], output: Path) -> str:
     """The ``skill_quality`` section from each robot's raw JSON (the table of ``skill-bench skill-quality``)."""
-    from benchmarks.skill_quality import QUALITY_HEADER as header, quality_row as _quality_row
+    from benchmarks.skill_quality import QUALITY_HEADER as header, quality_rows
 
     rows, images, models, demos = [], [], [], set()
     for robot, refs in outputs["robots"].items():
         res = _load(from_ref(run_dir, refs["json"]))
-        rows.append(_quality_row(f"{robot} (learned segments)" if res["segmenter"] else robot, res))
-        if "fixed_segments" in res:
-            rows.append(_quality_row(f"{robot} (fixed H-step segments)", res["fixed_segments"]))
+        rows += quality_rows(res)
         models.append(f"{robot}: `{Path(res['model']).name}`")
         demos.add(len(res["reconstruction"]["demos"]))
         for key in ("plot", "strip"):

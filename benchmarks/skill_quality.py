@@ -198,6 +198,35 @@ def plot_skill_space(results: list[dict], out: Path) -> Path:
     return out
 
 
+def skill_frames(env: ManipulationEnv, model: SkillModel, z: np.ndarray, steps: int, frames: int,
+                 gripper: float = -1.0, actions: np.ndarray | None = None) -> list[np.ndarray]:
+    """``frames`` renders of ``env``, evenly spaced over ``steps`` steps from its current state (the first
+    before any step, the last after the final one), while ``model``'s policy runs skill ``z`` from a fresh
+    hidden state (gripper command held from ``gripper``), or, with ``actions``, while those are replayed.
+    If the physics diverges the run stops there and the remaining frames repeat the last one."""
+    shots = np.linspace(0, steps, frames).round().astype(int)
+    images: dict[int, np.ndarray] = {}
+    hidden, prev, state = None, np.zeros(model.config.state_dim), env.robot.skill_state(env.data)
+    for t in range(steps + 1):
+        if t in shots:
+            images[t] = np.asarray(env.render()).copy()
+        if t == steps:
+            break
+        if actions is None:
+            delta, hidden = model.act(state, prev, z, hidden)
+            action, gripper = model.mapping.env_action(delta, gripper)
+        else:
+            action = actions[t]
+        _, _, _, broken, _ = env.step(action)
+        new = env.robot.skill_state(env.data)
+        prev, state = new - state, new
+        if broken:
+            last = np.asarray(env.render()).copy()
+            images.update({int(s): last for s in shots if s > t})
+            break
+    return [images[int(s)] for s in shots]
+
+
 def decoded_skill_strip(model: SkillModel, corpus: str, out: Path, n_skills: int = 4, frames: int = 4,
                         seed: int = 0) -> Path:
     """PNG: ``n_skills`` held-out skills (labelled by their true label) decoded by ``pi`` from the demo's
@@ -227,23 +256,11 @@ def decoded_skill_strip(model: SkillModel, corpus: str, out: Path, n_skills: int
             for action in traj.actions[:begin]:  # exact replay of the demo up to the skill's start
                 env.step(action)
                 gripper = float(action[7])
-            shots = np.linspace(0, end - begin, frames).round().astype(int)
-            hidden, prev, state = None, np.zeros(8), env.robot.skill_state(env.data)
-            for t in range(end - begin + 1):
-                if t in shots:
-                    ax = axes[row][int(np.flatnonzero(shots == t)[0])]
-                    ax.imshow(env.render())
-                    ax.set_xticks([]), ax.set_yticks([])
-                if t == end - begin:
-                    break
-                if decoded:
-                    delta, hidden = model.act(state, prev, z[begin], hidden)
-                    action, gripper = model.mapping.env_action(delta, gripper)
-                else:
-                    action = traj.actions[begin + t]
-                env.step(action)
-                new = env.robot.skill_state(env.data)
-                prev, state = new - state, new
+            images = skill_frames(env, model, z[begin], end - begin, frames, gripper,
+                                  actions=None if decoded else traj.actions[begin:end])
+            for ax, image in zip(axes[row], images):
+                ax.imshow(image)
+                ax.set_xticks([]), ax.set_yticks([])
             env.close()
             axes[row][0].set_ylabel(f"{'pi(z)' if decoded else 'demo'}\n{label}", fontsize=8)
     fig.suptitle(f"{model.robot}: held-out skills, demo (top) vs decoded by pi (bottom)", fontsize=9)
@@ -267,12 +284,25 @@ def quality_row(name: str, res: dict) -> list[str]:
             f"{p['knn5_label_accuracy']:.2f} ({p['majority_rate']:.2f})"]
 
 
+def quality_rows(res: dict) -> list[list[str]]:
+    """A robot's rows of the skill-quality table: the model with its own segmentation, then with the other one
+    (shared by this command and ``skill-bench leaderboard``)."""
+    own = "learned segments" if res["segmenter"] else "fixed H-step segments"
+    rows = [quality_row(f"{res['robot']} ({own}, the model's setting)", res)]
+    for key, name in (("fixed_segments", "fixed H-step segments"), ("learned_segments", "learned segments")):
+        if key in res:
+            rows.append(quality_row(f"{res['robot']} ({name})", res[key]))
+    return rows
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", action="append", required=True, help="robot (repeat for several)")
     parser.add_argument("--data", action="append", required=True, help="its corpus (same order as --robot)")
     parser.add_argument("--model", action="append", help="model file (default: the shipped one)")
     parser.add_argument("--demos", type=int, default=30, help="held-out demos reconstructed in simulation")
-    parser.add_argument("--out", default="runs/skill_quality", help="folder for the JSON results and the plot")
+    parser.add_argument("--out", default="runs/skill_quality", help="folder for the JSON results")
+    parser.add_argument("--figures", default=None,
+                        help="folder for the PNGs the leaderboard links (default: --out), e.g. docs/figures")
     parser.add_argument("--leaderboard", default="leaderboard.md", help="leaderboard file ('' to skip)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--strip", action=argparse.BooleanOptionalAction, default=True,
@@ -283,6 +313,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     if len(args.data) != len(args.robot) or (args.model and len(args.model) != len(args.robot)):
         raise ValueError(f"give one --data (and --model) per --robot: {args.robot}, {args.data}, {args.model}")
     out = Path(args.out)
+    figures = Path(args.figures) if args.figures else out
     results = []
     for i, robot in enumerate(args.robot):
         started = time.perf_counter()
@@ -297,25 +328,20 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                                                else "learned")
             key = "fixed_segments" if model.uses_learned_segmentation else "learned_segments"
             res[key] = {k: v for k, v in evaluate(other, args.data[i], args.demos, args.seed).items() if k != "skills"}
-        raw = {k: v for k, v in res.items() if k != "skills"}
         if args.strip:
-            raw["strip"] = str(decoded_skill_strip(model, args.data[i], out / f"{robot}_skills.png", seed=args.seed))
+            res["strip"] = str(decoded_skill_strip(model, args.data[i], figures / f"{robot}_skills.png",
+                                                 seed=args.seed))
+        raw = {k: v for k, v in res.items() if k != "skills"}
         atomic_write_json(out / f"{robot}.json", raw)
         r, s, p = res["reconstruction"], res["segmentation"], res["purity"]
         print(f"{robot}: joint error {r['joint_error_rad']:.3f} rad (hold {r['hold_error_rad']:.3f}), "
               f"success {r['success_rate']:.2f}; boundary F1 {s['learned']['f1']:.2f} "
               f"(fixed {s['fixed_length']['f1']:.2f}); kNN {p['knn5_label_accuracy']:.2f} "
               f"(majority {p['majority_rate']:.2f})")
-    plot = plot_skill_space(results, out / "skill_space.png")
+    plot = plot_skill_space(results, figures / "skill_space.png")
     if args.leaderboard:
-        header = QUALITY_HEADER
-        rows = []
-        for res in results:
-            shipped = "learned segments" if res["segmenter"] else "fixed H-step segments"
-            rows.append(quality_row(f"{res['robot']} ({shipped}, as shipped)", res))
-            for key, name in (("fixed_segments", "fixed H-step segments"), ("learned_segments", "learned segments")):
-                if key in res:
-                    rows.append(quality_row(f"{res['robot']} ({name})", res[key]))
+        rows = [row for res in results for row in quality_rows(res)]
+        strips = [f"[{res['robot']}]({Path(res['strip']).as_posix()})" for res in results if res.get("strip")]
         machine = machine_info()
         commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
         body = (
@@ -325,7 +351,8 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             + ", ".join(f"{r['robot']}: {r['model']}" for r in results)
             + f". Held-out (valid-split) demos: {args.demos} per robot reconstructed in simulation; all of them "
             f"for segmentation (boundaries within +-{BOUNDARY_TOLERANCE} steps) and label purity.\n\n"
-            + markdown_table(header, rows) + f"\n\n![skill spaces]({plot.as_posix()})\n"
+            + markdown_table(QUALITY_HEADER, rows) + f"\n\n![skill spaces]({plot.as_posix()})\n"
+            + (f"\nDecoded held-out skills (demo above, pi below): {', '.join(strips)}.\n" if strips else "")
         )
         write_section(args.leaderboard, "skill_quality", body)
     return 0

@@ -204,10 +204,12 @@ class SkillQualityStage(Stage):
 def _skill_quality_cell(job: dict[str, Any]) -> str:
     from benchmarks import skill_quality
 
-    args = argparse.Namespace(robot=[job["robot"]], data=[job["data"]], model=[job["model"]], demos=job["demos"],
-                              out=job["out"], leaderboard="", seed=job["seed"], strip=job["strip"])
-    skill_quality.run_from_args(args, ["skill-quality", "--robot", job["robot"], "--data", job["data"],
-                                       "--model", job["model"], "--demos", str(job["demos"])])
+    argv = ["--robot", job["robot"], "--data", job["data"], "--model", job["model"], "--demos", str(job["demos"]),
+            "--out", job["out"], "--leaderboard", "", "--seed", str(job["seed"]),
+            "--strip" if job["strip"] else "--no-strip"]
+    parser = argparse.ArgumentParser(prog="skill-bench skill-quality")
+    skill_quality.add_arguments(parser)  # the command's own defaults for every option the stage leaves out
+    skill_quality.run_from_args(parser.parse_args(argv), ["skill-quality", *argv])
     return str(Path(job["out"]) / f"{job['robot']}.json")
 
 

@@ -128,9 +128,9 @@ From the suite run's skill-quality JSONs. Models: BaxterRight: `BaxterRight.pt`,
 
 | robot | joint err (rad) | hold err (rad) | recon. success | boundary F1 (fixed-H) | mean skill len | kNN-5 label acc. (majority) |
 | --- | --- | --- | --- | --- | --- | --- |
-| BaxterRight (learned segments) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.75 (0.25) |
+| BaxterRight (learned segments, the model's setting) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.75 (0.25) |
 | BaxterRight (fixed H-step segments) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.75 (0.25) |
-| Sawyer (learned segments) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.50 (0.25) |
+| Sawyer (learned segments, the model's setting) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.50 (0.25) |
 | Sawyer (fixed H-step segments) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.50 (0.25) |
 
 ![Sawyer skill space](runs/fixture/skill-quality/k/Sawyer/skill_space.png)"""
