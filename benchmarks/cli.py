@@ -164,6 +164,12 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _module_runner("table1"),
     ),
     Subcommand(
+        "translation-figures",
+        "pictures of translators: skill-space correspondence plot and source-vs-translated skill strip per pair",
+        _arguments_of("translation_figures"),
+        _module_runner("translation_figures"),
+    ),
+    Subcommand(
         "run",
         "run a benchmark suite (smoke | quick | paper): cached, resumable stages; prints a summary table",
         _arguments_of("suites"),

@@ -34,6 +34,7 @@ rebuilds the ``table2`` section from every ``results.json`` under ``--out-dir``;
 from __future__ import annotations
 
 import argparse
+import fcntl
 import hashlib
 import json
 import re
@@ -272,11 +273,8 @@ class Cell:
 
     # ------------------------------------------------------------------------------------ policies
     def policy(self, robot: str, episodes: int) -> dict:
-        """Trains (or loads) the HRL policy of ``robot`` on the task: shared between cells."""
-        from agents.hrl import evaluate, policy_actor, save_policy, train_hrl
-        from agents.transfer import task_skill_env
-        from benchmarks.leaderboard_sections import atomic_write_json
-
+        """Trains (or loads) the HRL policy of ``robot`` on the task: shared between cells (under a file lock,
+        so cells run in parallel train it once)."""
         c = self.config
         store = self.out / "policies" / robot / c.task / f"ep{episodes}-seed{c.seed}"
         points = self.curve_points(episodes, c.hrl_curve_every)
@@ -284,6 +282,18 @@ class Cell:
         key = {"robot": robot, "task": c.task, "skill_model": self.model_hashes[robot],
                "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points}
         key = json.loads(json.dumps(key))
+        store.mkdir(parents=True, exist_ok=True)
+        with open(store / ".lock", "w") as lock:  # parallel cells sharing this policy: one trains, the rest wait
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            return self._policy_locked(robot, store, key, config, points)
+
+    def _policy_locked(self, robot: str, store: Path, key: dict, config, points: list[int]) -> dict:
+        """:meth:`policy` with the lock held: reads it back when its key matches, else trains it."""
+        from agents.hrl import evaluate, policy_actor, save_policy, train_hrl
+        from agents.transfer import task_skill_env
+        from benchmarks.leaderboard_sections import atomic_write_json
+
+        c = self.config
         done_file = store / "result.json"
         if done_file.is_file() and (store / "policy.zip").is_file():
             saved = json.loads(done_file.read_text())

@@ -143,3 +143,35 @@ def test_gif_shows_source_beside_target(tmp_path, skill_models):
                               tmp_path / "t.gif", skill_models=skill_models, every=25, width=64, height=48)
     image = Image.open(path)
     assert image.size == (128, 48 + 14) and image.n_frames == 3  # reset + 50 low-level steps / 25
+
+
+def test_parallel_cells_train_each_shared_policy_once(tmp_path, skill_models, monkeypatch):
+    import threading
+
+    import agents.hrl
+
+    calls: list[str] = []
+    real = agents.hrl.train_hrl
+
+    def counting(env, config, run_dir, **kwargs):
+        calls.append(str(run_dir))
+        return real(env, config, run_dir=run_dir, **kwargs)
+
+    monkeypatch.setattr(agents.hrl, "train_hrl", counting)
+    argv = ["--pair", "BaxterRight->Sawyer", "--task", "Reach", "--seed", "0", "--out-dir", str(tmp_path / "out"),
+            "--leaderboard", "", *TINY]
+    for robot, path in skill_models.items():
+        argv += ["--skill-model", f"{robot}={path}"]
+    status: list[int] = []
+    threads = [threading.Thread(target=lambda t=t: status.append(run_cli([*argv, "--translator", t])))
+               for t in ("random", "identity")]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert status == [0, 0]
+    shared = [c for c in calls if "/policies/" in c]  # the rest are the two cells' own fine-tuning runs
+    assert len(shared) == len(set(shared)) == 2 and len(calls) == 4  # the source and the HRL policy, once each
+    cells = tmp_path / "out" / "cells" / "BaxterRight-to-Sawyer" / "Reach"
+    a, b = (json.loads((cells / t / "seed0" / "results.json").read_text())["methods"] for t in ("random", "identity"))
+    assert a["source"]["returns"] == b["source"]["returns"] and a["hrl"]["returns"] == b["hrl"]["returns"]
