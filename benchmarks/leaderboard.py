@@ -12,6 +12,11 @@ Sections (each replaced in place in ``--output``; other text of the file is kept
 * ``skill_env_speed`` and ``translator_speed`` — from their JSONs.
 
 Where a stage module has its own section writer it is used, so the text matches the stage's own command.
+
+A ``paper`` run writes these plain names, the full-budget results that the single commands (``skill-bench
+evaluate``, ``transfer``, ...) also write. The reduced suites write ``<suite>.<name>`` (``quick.run``,
+``quick.table1``, ...; :func:`section_namespace`), so a quick run is kept beside the full results instead of
+overwriting them; ``--namespace`` overrides this.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shlex
 from pathlib import Path
 from typing import Any
@@ -245,21 +251,43 @@ def sections(run_dir: str | os.PathLike, output: str | os.PathLike = DEFAULT_OUT
     return out
 
 
-def write_leaderboard(run_dir: str | os.PathLike, output: str | os.PathLike = DEFAULT_OUTPUT) -> Path:
-    """Writes every section of :func:`sections` into ``output`` (other content of the file is kept)."""
+def section_namespace(run_dir: str | os.PathLike) -> str:
+    """Where a run's sections go: plain names (``table1``, ...) for a ``paper`` run, the full-budget results
+    that single commands also write; ``<suite>.<name>`` (e.g. ``quick.table1``) for the reduced suites, so a
+    quick run sits beside the full results instead of replacing them."""
+    info = read_done(Path(run_dir) / "run.json") or {}
+    suite = str(info.get("suite", ""))
+    return "" if suite in ("", "paper") else suite
+
+
+def namespaced(name: str, body: str, namespace: str) -> tuple[str, str]:
+    """``(section name, body)`` in ``namespace``: ``namespace.name``, headings one level down under the run's."""
+    if not namespace:
+        return name, body
+    if name != "run":
+        body = re.sub(r"^## ", "### ", body, flags=re.MULTILINE)
+    return f"{namespace}.{name}", body
+
+
+def write_leaderboard(run_dir: str | os.PathLike, output: str | os.PathLike = DEFAULT_OUTPUT,
+                      namespace: str | None = None) -> Path:
+    """Writes every section of :func:`sections` into ``output`` (other content of the file is kept), named
+    in ``namespace`` (default :func:`section_namespace`; ``""``: plain names)."""
     path = Path(output)
+    namespace = section_namespace(run_dir) if namespace is None else namespace
     for name, body in sections(run_dir, path).items():
-        write_section(path, name, body)
+        write_section(path, *namespaced(name, body, namespace))
     return path
 
 
-def written_sections(output: str | os.PathLike) -> list[str]:
-    """Names of the generated sections present in ``output``."""
+def written_sections(output: str | os.PathLike, namespace: str = "") -> list[str]:
+    """Names of the generated sections (in ``namespace``) present in ``output``."""
     from benchmarks.leaderboard_sections import read_section
 
     text = Path(output).read_text(encoding="utf-8")
     names = ("run", "skill_quality", "table1", "table1_ablations", "table2", "env_speed", "skill_env_speed",
              "translator_speed")
+    names = [namespaced(n, "", namespace)[0] for n in names]
     return [n for n in names if read_section(text, n) is not None]
 
 
@@ -313,15 +341,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``skill-bench leaderboard``."""
     parser.add_argument("run_dir", help="run folder of `skill-bench run --suite ...` (e.g. runs/quick)")
     parser.add_argument("--output", default=DEFAULT_OUTPUT, help=f"Markdown file (default {DEFAULT_OUTPUT})")
+    parser.add_argument("--namespace", default=None,
+                        help="section-name prefix (default: the suite's name, none for a paper run; '' for none)")
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
-    path = write_leaderboard(args.run_dir, args.output)
-    names = ", ".join(written_sections(path))
+    namespace = section_namespace(args.run_dir) if args.namespace is None else args.namespace
+    path = write_leaderboard(args.run_dir, args.output, namespace)
+    names = ", ".join(written_sections(path, namespace))
     print(f"{path}: sections {names} from {args.run_dir} ({shlex.join(['skill-bench', *argv])})")
     return 0
 
 
-__all__ = ["headline_rows", "label_accuracy_plot", "run_section", "sections", "skill_env_speed_section",
+__all__ = ["headline_rows", "label_accuracy_plot", "namespaced", "run_section", "section_namespace", "sections", "skill_env_speed_section",
            "skill_quality_section", "table1_sections", "table2_section", "translator_speed_section",
            "write_leaderboard"]
