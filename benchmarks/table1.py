@@ -361,12 +361,17 @@ def _robot_paths(items: list[str] | None, default: str | None, what: str) -> dic
     return paths
 
 
-def add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by ``evaluate --table 1`` and ``train-translator``."""
+def add_corpus_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--data`` / ``--model ROBOT=PATH``: each robot's corpus and skill model (read by :func:`_robot_paths`)."""
     parser.add_argument("--data", action="append", metavar="ROBOT=PATH",
                         help="corpus of a robot (repeatable; default data/<Robot>.hdf5)")
     parser.add_argument("--model", action="append", metavar="ROBOT=PATH",
                         help="skill model file of a robot (repeatable; default the shipped model)")
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``evaluate --table 1`` and ``train-translator``."""
+    add_corpus_arguments(parser)
     parser.add_argument("--iterations", type=int, default=8000, help="training iterations")
     parser.add_argument("--restarts", type=int, default=3, help="density restarts (chosen by its objective)")
     parser.add_argument("--learning-rate", type=float, default=1e-4, help="Adam learning rate")

@@ -47,7 +47,7 @@ from benchmarks.leaderboard_sections import atomic_write_json
 from benchmarks.skill_quality import demo_attrs, skill_frames
 from benchmarks.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space,
                                      resolve_model_path)
-from benchmarks.table1 import PAIRS, _parse_pairs, _robot_paths
+from benchmarks.table1 import PAIRS, _parse_pairs, _robot_paths, add_corpus_arguments
 from benchmarks.transfer import BUILTIN_UNTRAINED, resolve_translator, translator_fingerprint
 from benchmarks.translation_metrics import label_accuracy
 from skill_envs.demos import SKILL_LABELS
@@ -387,10 +387,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: the shipped density translator)")
     parser.add_argument("--translator-dir", default="runs/translators",
                         help="where named trained translators are looked up")
-    parser.add_argument("--data", action="append", metavar="ROBOT=PATH",
-                        help="corpus of a robot (repeatable; default data/<Robot>.hdf5)")
-    parser.add_argument("--model", action="append", metavar="ROBOT=PATH",
-                        help="skill model file of a robot (repeatable; default the shipped model)")
+    add_corpus_arguments(parser)
     parser.add_argument("--seed", type=int, default=0, help="seed of the subsamples and the skills shown")
     parser.add_argument("--skills", type=int, default=3, help="source skills in each strip")
     parser.add_argument("--camera", default="agentview", choices=CAMERAS,

@@ -7,42 +7,19 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 import benchmarks.table1 as table1
 import skill_envs.translators as tr
 from benchmarks import train_translator as train_cli
 from benchmarks.leaderboard_sections import read_section
-from skill_envs.data import Trajectory, write_corpus
-from skill_envs.demos import SKILL_LABELS
-from skill_envs.robots import get_robot_spec
-from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
-from skill_envs.skills.networks import VariationalSegmenter
 
 PAIR = ("BaxterRight", "BaxterLeft")
 
 
-def make_robot(tmp_path, robot, seed):
-    torch.manual_seed(seed)
-    normaliser = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.full(8, 0.01))
-    model = SkillModel(SkillModelConfig(robot=robot), normaliser, ActionMapping(), segmenter=VariationalSegmenter(8))
-    model_path = model.save(tmp_path / f"{robot}.pt")
-    rng = np.random.default_rng(seed)
-    home = np.append(get_robot_spec(robot).home, 1.0)
-    demos = []
-    for _ in range(8):
-        steps = int(rng.integers(30, 45))
-        states = home + np.cumsum(rng.normal(0, 0.01, (steps, 8)), axis=0)
-        labels = np.repeat(np.arange(4), int(np.ceil(steps / 4)))[:steps]
-        demos.append(Trajectory(states, task="Reach", robot=robot, source="skill_envs", labels=labels))
-    corpus = write_corpus(tmp_path / f"{robot}.hdf5", demos, robot=robot, env_args={}, label_names=SKILL_LABELS)
-    return f"{robot}={corpus}", f"{robot}={model_path}"
-
-
 @pytest.fixture
-def tiny(tmp_path, monkeypatch):
+def tiny(tmp_path, monkeypatch, tiny_robot):
     monkeypatch.setattr(tr, "SHIPPED_DIR", tmp_path / "shipped")
-    data, models = zip(*(make_robot(tmp_path, r, s) for s, r in enumerate(PAIR)))
+    data, models = zip(*(tiny_robot(tmp_path, r, s) for s, r in enumerate(PAIR)))
     common = ["--iterations", "20", "--imitation-skills", "2", "--cache-dir", str(tmp_path / "cache")]
     for d, m in zip(data, models):
         common += ["--data", d, "--model", m]

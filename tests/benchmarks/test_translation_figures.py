@@ -5,47 +5,21 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
 import pytest
 import torch
 
 import benchmarks.translation_figures as figures
-from skill_envs.data import CorpusDemo, Trajectory, write_corpus
-from skill_envs.demos import SKILL_LABELS
-from skill_envs.robots import get_robot_spec
-from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
-from skill_envs.skills.networks import VariationalSegmenter
 
 PAIR = ("BaxterRight", "Sawyer")
 
 
-def make_robot(tmp_path, robot: str, seed: int) -> tuple[str, str]:
-    """A tiny labelled corpus (demos with env id and seed, as collect writes them) and an untrained model."""
-    torch.manual_seed(seed)
-    normaliser = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.full(8, 0.01))
-    model = SkillModel(SkillModelConfig(robot=robot), normaliser, ActionMapping(), segmenter=VariationalSegmenter(8))
-    model_path = model.save(tmp_path / f"{robot}.pt")
-    rng = np.random.default_rng(seed)
-    home = np.append(get_robot_spec(robot).home, 1.0)
-    demos = []
-    for i in range(6):
-        steps = int(rng.integers(30, 40))
-        states = home + np.cumsum(rng.normal(0, 0.01, (steps, 8)), axis=0)
-        states[:, 7] = np.clip(states[:, 7], 0, 1)
-        labels = np.repeat(np.arange(4), int(np.ceil(steps / 4)))[:steps]
-        traj = Trajectory(states, task="Reach", robot=robot, source="skill_envs", labels=labels)
-        demos.append(CorpusDemo(traj, attrs={"env_id": f"SkillEnvs/Reach-{robot}-v0", "seed": i}))
-    corpus = write_corpus(tmp_path / f"{robot}.hdf5", demos, robot=robot, env_args={}, label_names=SKILL_LABELS)
-    return f"{robot}={corpus}", f"{robot}={model_path}"
-
-
 @pytest.fixture
-def tiny(tmp_path, monkeypatch):
+def tiny(tmp_path, monkeypatch, tiny_robot):
     monkeypatch.chdir(tmp_path)  # nothing lands in the repository
     before = torch.get_num_threads()
     common = ["--translator", "identity", "--cache-dir", str(tmp_path / "cache")]
     for seed, robot in enumerate(PAIR):
-        data, model = make_robot(tmp_path, robot, seed)
+        data, model = tiny_robot(tmp_path, robot, seed, demos=6, steps=(30, 40))
         common += ["--data", data, "--model", model]
     yield tmp_path, common
     torch.set_num_threads(before)
