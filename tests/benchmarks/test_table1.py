@@ -57,6 +57,8 @@ def test_table1_writes_cells_leaderboard_and_resumes(tiny, monkeypatch):
     shipped = tr.load_shipped_translator(*PAIR)
     assert best.is_file() and shipped.source_robot == "BaxterRight"
     assert tr.make_translator("density", source_robot="BaxterRight", target_robot="BaxterLeft").z_dim == 16
+    card = (tmp_path / "shipped" / "README.md").read_text()
+    assert "| BaxterRight→BaxterLeft | `density` | 0 |" in card and "--ship" in card
 
     def fail(*args, **kwargs):
         raise AssertionError("a finished cell was trained again")
