@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from agents.translators.tuples import SkillCorpus
-from benchmarks.leaderboard_sections import atomic_write_json
+from benchmarks.leaderboard_sections import atomic_write_json, write_section
 from benchmarks.skill_quality import demo_attrs, skill_frames
 from benchmarks.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space,
                                      resolve_model_path)
@@ -388,6 +388,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--translator-dir", default="runs/translators",
                         help="where named trained translators are looked up")
     add_corpus_arguments(parser)
+    parser.add_argument("--leaderboard", default="leaderboard.md",
+                        help="write the translation_figures section here ('' to skip)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the subsamples and the skills shown")
     parser.add_argument("--skills", type=int, default=3, help="source skills in each strip")
     parser.add_argument("--camera", default="agentview", choices=CAMERAS,
@@ -425,16 +427,51 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             index.setdefault("pairs", {})
         except (OSError, ValueError):
             index = {"pairs": {}}
+    from benchmarks.env_speed import machine_info
+
+    machine = machine_info()
     for pair in pairs:
         started = time.perf_counter()
         entry = pair_figures(pair, spaces, corpora, model_paths, args, out)
         entry["command"] = command
         entry["seconds"] = round(time.perf_counter() - started, 1)
         entry["date"] = time.strftime("%Y-%m-%d %H:%M:%S")
+        entry["commit"] = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+        entry["machine"] = f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs"
         index["pairs"][f"{pair[0]}-{pair[1]}"] = entry
     atomic_write_json(index_path, index)
     print(f"wrote {index_path}")
+    if args.leaderboard:
+        print(f"section translation_figures -> {write_section(args.leaderboard, SECTION, section_body(index))}")
     return 0
+
+
+SECTION = "translation_figures"
+"""Leaderboard section written from ``figures.json``."""
+
+
+def section_body(index: dict[str, Any]) -> str:
+    """The leaderboard section: per pair its correspondence plot and strip, with translator and provenance."""
+    lines = ["## Translator pictures", "",
+             "Written from `figures.json` by the command beside each pair. Crosses: translated source skills, "
+             "dots: target skills, both coloured by true label; lines join a sample of translated skills to "
+             "their nearest target skill (the label-accuracy correspondence). Strips: a source skill run by the "
+             "source robot (top) and its translation run by the target robot (bottom).", ""]
+    for name, entry in index.get("pairs", {}).items():
+        info, files = entry.get("translator_info", {}), entry.get("files", {})
+        how = f" (trained as `{info['method']}`, seed {info.get('seed')})" if info.get("method") else ""
+        lines.append(f"### {entry['source']}→{entry['target']}: translator `{entry['translator']}`{how}, "
+                     f"label accuracy {100 * entry['label_accuracy']:.1f}%")
+        lines.append("")
+        lines.append(f"By `{entry.get('command', '?')}` on {entry.get('date', '?')}; commit "
+                     f"{entry.get('commit', '?')}; {entry.get('machine', '?')}.")
+        lines.append("")
+        if files.get("correspondence"):
+            lines.append(f"![{name} correspondence]({files['correspondence']})")
+        if files.get("strip"):
+            lines.append(f"[skill strip]({files['strip']})")
+        lines.append("")
+    return "\n".join(lines).rstrip("\n") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

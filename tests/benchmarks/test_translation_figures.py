@@ -9,6 +9,7 @@ import pytest
 import torch
 
 import benchmarks.translation_figures as figures
+from benchmarks.leaderboard_sections import read_section
 
 PAIR = ("BaxterRight", "Sawyer")
 
@@ -52,6 +53,9 @@ def test_writes_both_figures_and_their_provenance(tiny, capsys):
     assert set(entry["files"]) == {"correspondence", "strip"} and entry["translator_info"]["fingerprint"]
     assert entry["command"].startswith("skill-bench translation-figures --pairs BaxterRight-Sawyer")
     assert len(entry["strip_skills"]) == 1 and entry["strip_skills"][0]["target_start"] is not None
+    section = read_section((tmp_path / "leaderboard.md").read_text(), "translation_figures")
+    assert f"label accuracy {100 * entry['label_accuracy']:.1f}%" in section
+    assert f"]({entry['files']['correspondence']})" in section and entry["command"] in section
 
     again = tmp_path / "again"  # --no-strip: only the scatter; other pairs' entries would be kept
     assert run(["--pairs", "BaxterRight-Sawyer", "--out", str(again), "--no-strip", *common]) == 0
