@@ -37,6 +37,7 @@ import argparse
 import fcntl
 import hashlib
 import json
+import os
 import re
 import shlex
 import time
@@ -534,8 +535,35 @@ def _mean_std(values: list[float]) -> str:
     return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
 
 
-def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
-    """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task)."""
+def copy_figures(groups: dict[tuple[str, str, str], list[dict]], figures: str | Path) -> list[str]:
+    """Copies each (translator, pair, task)'s lowest-seed learning curves and GIF into ``figures`` (atomically,
+    as ``<S>-to-<T>_<Task>[_<translator>]_curves.png`` / ``.gif``); Markdown link lines for the section."""
+    import shutil
+
+    lines = []
+    figures = Path(figures)
+    figures.mkdir(parents=True, exist_ok=True)
+    for (tr, pair, task), runs in groups.items():
+        first = min(runs, key=lambda r: r["cell"]["seed"])
+        stem = f"{first['cell']['source']}-to-{first['cell']['target']}_{task}" + ("" if tr == "density" else f"_{tr}")
+        links = []
+        for key, suffix, what in (("curves_png", "_curves.png", "learning curves"),
+                                  ("gif", ".gif", "GIF: source strategy beside its zero-shot translation")):
+            src = first.get(key)
+            if src and Path(src).is_file():
+                dest = figures / f"{stem}{suffix}"
+                temp = dest.with_name(f".{dest.name}.tmp")
+                shutil.copyfile(src, temp)
+                os.replace(temp, dest)
+                links.append(f"[{what}]({dest.as_posix()})")
+        if links:
+            lines.append(f"- {pair.replace('->', '→')} {task} ({tr}, seed {first['cell']['seed']}): " + ", ".join(links))
+    return lines
+
+
+def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None) -> str:
+    """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
+    ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`)."""
     from benchmarks.leaderboard_sections import markdown_table
 
     cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
@@ -544,7 +572,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
         groups.setdefault((r["cell"]["translator"], r["cell"]["pair"], r["cell"]["task"]), []).append(r)
     pair_order = {p: i for i, p in enumerate(PAIRS)}
     task_order = {t: i for i, t in enumerate(("Reach", "Push", "Slide"))}
-    rows, zs_ok, ft_ok, budgets, commits = [], [], [], set(), set()
+    rows, zs_ok, ft_ok, same_ok, budgets, commits = [], [], [], [], set(), set()
     def order(key):
         return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
 
@@ -559,6 +587,10 @@ def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
             commit = (r.get("machine", {}).get("git_commit") or "unknown")[:10]
             commits.add(commit + (" (dirty)" if r.get("machine", {}).get("git_dirty") else ""))
         means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
+        hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
+                    for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
+        if hrl_same:
+            same_ok.append(means["finetune"] is not None and means["finetune"] >= float(np.mean(hrl_same)))
         check_zs = check_ft = "–"
         if means["zero_shot"] is not None and means["hrl"] is not None:
             zs_ok.append(means["zero_shot"] >= means["hrl"])
@@ -573,14 +605,15 @@ def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
         hrl_reach = [x.get("hrl") for x in reach if "hrl" in x]
         rows.append([
             pair, task, tr, str(len(runs)),
-            _mean_std(values["source"]), _mean_std(values["hrl"]), _mean_std(values["zero_shot"]),
+            _mean_std(values["source"]), _mean_std(values["hrl"]), _mean_std(hrl_same), _mean_std(values["zero_shot"]),
             _mean_std(values["zero_shot_open_loop"]), _mean_std(values["finetune"]),
             " / ".join(f"{np.mean(success[m]):.0%}" if success[m] else "–" for m in ("hrl", "zero_shot", "finetune")),
             _reach_text(hrl_reach, runs[0]["config"]["hrl_episodes"]) + " / "
             + _reach_text(ft_reach, runs[0]["config"]["finetune_episodes"]),
             check_zs, check_ft, paper_text,
         ])
-    header = ["pair", "task", "translator", "seeds", "Source", "HRL", "Zero-shot", "Zero-shot (open loop)",
+    header = ["pair", "task", "translator", "seeds", "Source", "HRL", "HRL at the fine-tune budget", "Zero-shot",
+              "Zero-shot (open loop)",
               "Fine-tune", "success HRL / ZS / FT", "episodes to HRL final (HRL / FT)", "ZS ≥ HRL", "FT ≥ ZS",
               "paper S / HRL / ZS / FT"]
     budget_text = "; ".join(f"source {s}, HRL {h}, fine-tune {f} episodes, {e} eval episodes"
@@ -597,11 +630,18 @@ def table2_section(out_dir: str | Path, translator: str | None = None) -> str:
         "episodes until the learning curve first reaches the HRL baseline's final return (median over seeds; "
         "'>N' = never within the budget).",
         "",
-        markdown_table(header, rows, "llllrrrrrrrrrl") if rows else "(no cells yet)",
+        markdown_table(header, rows, "llllrrrrrrrrrrl") if rows else "(no cells yet)",
         "",
         f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
-        f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9).",
+        f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
+        + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} of "
+           f"{len(same_ok)}." if same_ok else ""),
     ]
+    if figures is not None:
+        links = copy_figures({k: groups[k] for k in sorted(groups, key=order)}, figures)
+        if links:
+            lines += ["", f"Figures (copied into `{Path(figures).as_posix()}` from each row's lowest-seed cell "
+                          "folder):", "", *links]
     return "\n".join(lines) + "\n"
 
 
@@ -616,10 +656,11 @@ def _reach_text(values: list, budget: int) -> str:
     return str(int(known[(len(known) - 1) // 2]))
 
 
-def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None) -> Path:
+def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None,
+                 figures: str | Path | None = None) -> Path:
     from benchmarks.leaderboard_sections import write_section
 
-    return write_section(leaderboard, "table2", table2_section(out_dir, translator))
+    return write_section(leaderboard, "table2", table2_section(out_dir, translator, figures))
 
 
 # ----------------------------------------------------------------------------------------------- CLI
@@ -647,6 +688,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leaderboard", default="leaderboard.md", help="write the table2 section here ('' to skip)")
     parser.add_argument("--table-only", action="store_true", help="only rebuild the table2 section from the JSONs")
     parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2")
+    parser.add_argument("--figures", default=None,
+                        help="copy each table row's curves / GIF here and link them in table2 (e.g. docs/figures/transfer)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
 
 
@@ -693,6 +736,6 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         print(f"{results.get('curves_png', '')}  ({time.perf_counter() - start:.1f} s; skipped "
               f"{results['timings']['last_run_skipped']})")
     if args.leaderboard:
-        path = write_table2(args.out_dir, args.leaderboard, args.table_translator)
+        path = write_table2(args.out_dir, args.leaderboard, args.table_translator, args.figures)
         print(f"table2 -> {path}")
     return 0

@@ -170,7 +170,7 @@ def test_leaderboard_regenerated_from_fixture_results(fixture_run):
     assert read_section(text, "table1_ablations") is None  # the fixture run had no ablations
     table2 = read_section(text, "table2")
     assert table2 == transfer.table2_section("runs/fixture/transfer/k").strip()
-    assert "| 5.0 ± 0.0 | 3.0 ± 0.0 | 3.0 ± 1.0 | 2.0 ± 0.0 | 4.0 ± 1.0 |" in table2  # mean ± std over seeds
+    assert "| 5.0 ± 0.0 | 3.0 ± 0.0 | – | 3.0 ± 1.0 | 2.0 ± 0.0 | 4.0 ± 1.0 |" in table2  # mean ± std over seeds
     assert "16.4 / 15.2 / 20.8 / 29.7" in table2
     speed = json.loads(Path(fixture_run, "speed", "k", "env_speed.json").read_text())
     assert read_section(text, "env_speed") == env_speed.render_markdown(speed).strip()

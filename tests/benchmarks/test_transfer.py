@@ -89,6 +89,11 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
 
     section = read_section(board.read_text(), "table2")
     assert "| BaxterRight->Sawyer | Reach | random | 1 |" in section and "16.4 / 15.2 / 20.8 / 29.7" in section
+    figures = tmp_path / "figures"
+    assert run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--figures", str(figures)]) == 0
+    copied = figures / "BaxterRight-to-Sawyer_Reach_random_curves.png"
+    assert copied.read_bytes() == Path(results["curves_png"]).read_bytes()
+    assert f"[learning curves]({copied.as_posix()})" in read_section(board.read_text(), "table2")
 
     # a rerun skips every finished method and leaves the raw results as they were
     capsys.readouterr()
