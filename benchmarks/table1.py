@@ -52,7 +52,7 @@ PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight"
 MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan", "state-imitation", "identity",
                 "random")
 VARIANTS = {"density-entropy": {"forward_entropy": True},
-            "density-backward": {"use_forward": False, "learning_rate": 1e-3}}
+            "density-backward": {"use_forward": False, "learning_rate": 1e-3, "n_kernels": 2000}}
 """Our variants of the density method (not the paper's), trained with the same restarts."""
 ABLATIONS = {
     "density-no-forward": {"use_forward": False},
@@ -60,7 +60,7 @@ ABLATIONS = {
     "density-no-sequence": {"use_sequence": False},
 }
 METHOD_NAMES = {"density": "Ours (density)", "density-entropy": "Ours (density) + entropy term, not in the paper",
-                "density-backward": "Ours (density), L_b only at lr 1e-3, not in the paper",
+                "density-backward": "Ours (density), L_b only, lr 1e-3, 2000 kernels, not in the paper",
                 "domain-adversarial": "DomAd", "cyclegan": "CycleGAN",
                 "state-imitation": "State Im", "identity": "identity", "random": "random",
                 "density-no-forward": "without L_f", "density-no-backward": "without L_b",
@@ -117,12 +117,8 @@ def train_method(method: str, source: EncodedCorpus, target: EncodedCorpus, sett
         return make_translator("identity", **robots), {"method": method}, []
     if method == "random":
         return make_translator("random", **robots, seed=seed), {"method": method, "seed": seed}, []
-    if method == "density" or method in ABLATIONS or method in VARIANTS:
-        main = method == "density" or method in VARIANTS
-        options = dict(iterations=settings.iterations, learning_rate=settings.learning_rate,
-                       kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
-                       n_restarts=settings.restarts if main else settings.ablation_restarts)
-        config = DensityConfig(**(options | ABLATIONS.get(method, {}) | VARIANTS.get(method, {})))
+    if is_density(method):
+        config = density_config(method, settings, seed)
         result = train_translator("density", src, tgt, config)
     elif method in ("domain-adversarial", "cyclegan"):
         config = AdversarialConfig(iterations=settings.iterations, learning_rate=settings.learning_rate, seed=seed)
@@ -160,13 +156,30 @@ def _fingerprint(method: str, settings: Table1Settings, model_hashes: dict[str, 
     return {"method": method, "settings": asdict(settings), "models": {r: model_hashes[r] for r in pair}}
 
 
-def _restart_seeds_current(cell: dict, method: str, settings: Table1Settings, seed: int) -> bool:
-    """Whether a cached density cell used today's restart seeds (cells from before the seeding fix, where
-    the restarts of seeds 1 and 2 overlapped, are recomputed; seed 0's are unchanged)."""
-    if not (method == "density" or method in ABLATIONS or method in VARIANTS):
+def is_density(method: str) -> bool:
+    """Whether ``method`` is the density translator, one of our variants or an ablation."""
+    return method == "density" or method in ABLATIONS or method in VARIANTS
+
+
+def density_config(method: str, settings: Table1Settings, seed: int) -> DensityConfig:
+    """The :class:`DensityConfig` of a density ``method``: the shared settings, then its own overrides."""
+    main = method == "density" or method in VARIANTS
+    options = dict(iterations=settings.iterations, learning_rate=settings.learning_rate,
+                   kernel_std=settings.kernel_std, n_kernels=settings.n_kernels, seed=seed,
+                   n_restarts=settings.restarts if main else settings.ablation_restarts)
+    return DensityConfig(**(options | ABLATIONS.get(method, {}) | VARIANTS.get(method, {})))
+
+
+def _density_cell_current(cell: dict, method: str, settings: Table1Settings, seed: int) -> bool:
+    """Whether a cached density cell was trained with today's config and restart seeds (the fingerprint holds
+    the shared settings only: a changed variant or ablation, or the old overlapping restart seeds of seeds 1
+    and 2, is caught here and the cell recomputed)."""
+    if not is_density(method):
         return True
-    n = settings.restarts if method == "density" or method in VARIANTS else settings.ablation_restarts
-    return cell.get("training", {}).get("seeds") == [restart_seed(seed, i) for i in range(n)]
+    config = density_config(method, settings, seed)
+    training = cell.get("training", {})
+    return (training.get("config") == json.loads(json.dumps(asdict(config)))
+            and training.get("seeds") == [restart_seed(seed, i) for i in range(config.n_restarts)])
 
 
 def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedCorpus], settings: Table1Settings,
@@ -181,7 +194,7 @@ def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedC
         try:
             done = json.loads(path.read_text())
             if (done.get("fingerprint") == fingerprint and translator_path(out, pair, method, seed).is_file()
-                    and _restart_seeds_current(done, method, settings, seed)):
+                    and _density_cell_current(done, method, settings, seed)):
                 return done, False
             print(f"  {path}: settings or models changed; recomputing")
         except (json.JSONDecodeError, OSError):
@@ -202,7 +215,7 @@ def run_cell(out: Path, pair, method: str, seed: int, spaces: dict[str, EncodedC
     }
     if len(restarts) > 1:  # labels for reporting only: how much the unsupervised choice matters
         cell["restart_metrics"] = [evaluate_translator(t, src_l, tgt_l, metrics_config) for t in restarts]
-    if method == "density" or method in ABLATIONS or method in VARIANTS:
+    if is_density(method):
         cell["restart0_metrics"] = (cell["restart_metrics"][0] if len(restarts) > 1 else cell["metrics"])
     translator.save(translator_path(out, pair, method, seed),
                     metadata={"method": method, "seed": seed, "pair": list(pair), "settings": asdict(settings),
@@ -298,7 +311,8 @@ def table1_body(results: dict, pairs, methods, seeds, command: str, settings: Ta
         f"{machine.get('cpus_usable', '?')} usable CPUs. Seeds {list(seeds)}; {settings.iterations} iterations, "
         f"density restarts {settings.restarts} (chosen by each variant's own unsupervised objective: L_f + L_b, "
         f"or L_b alone for density-backward), Adam {settings.learning_rate:g} (density-backward: "
-        f"{VARIANTS['density-backward']['learning_rate']:g}), kernel std {settings.kernel_std:g}, {settings.n_kernels} kernels; state "
+        f"{VARIANTS['density-backward']['learning_rate']:g}, {VARIANTS['density-backward']['n_kernels']} kernels), "
+        f"kernel std {settings.kernel_std:g}, {settings.n_kernels} kernels; state "
         f"imitation on {settings.imitation_skills} skills. Skill spaces: {skills}.\n\n"
         "Lower is better except label accuracy. L_f / L_b are negative log-likelihoods of our GMMs (32-D "
         "tuples, kernel std above), so their scale differs from the paper's; label accuracy (all): every source "

@@ -67,6 +67,14 @@ def test_table1_writes_cells_leaderboard_and_resumes(tiny, monkeypatch):
     assert table1.run_from_args(parse(table1, argv), ["evaluate", *argv]) == 0
     assert read_section(board.read_text(), "table1") is not None
 
+    # a changed variant (its overrides are not in the settings fingerprint) retrains that variant only
+    trained = []
+    monkeypatch.setattr(table1, "train_method", lambda method, *a, **k: trained.append(method) or fail())
+    monkeypatch.setitem(table1.VARIANTS, "density-backward", {**table1.VARIANTS["density-backward"], "n_kernels": 7})
+    with pytest.raises(AssertionError, match="trained again"):
+        table1.run_from_args(parse(table1, argv), ["evaluate", *argv])
+    assert trained == ["density-backward"]
+
 
 def test_train_translator_writes_a_loadable_file(tiny):
     tmp_path, common = tiny
