@@ -353,6 +353,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
-__all__ = ["headline_rows", "label_accuracy_plot", "namespaced", "run_section", "section_namespace", "sections", "skill_env_speed_section",
+__all__ = ["headline_rows", "label_accuracy_plot", "namespaced", "run_section", "section_namespace", "sections",
+           "skill_env_speed_section",
            "skill_quality_section", "table1_sections", "table2_section", "translator_speed_section",
            "write_leaderboard"]

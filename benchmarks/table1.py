@@ -49,8 +49,8 @@ from skill_envs.skills.model import ROBOTS, load_skill_model
 from skill_envs.translators import Translator, make_translator, shipped_translator_path
 
 PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
-MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan", "state-imitation", "identity",
-                "random")
+MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan", "state-imitation",
+                "identity", "random")
 VARIANTS = {"density-entropy": {"forward_entropy": True},
             "density-backward": {"use_forward": False, "learning_rate": 1e-3, "n_kernels": 2000}}
 """Our variants of the density method (not the paper's), trained with the same restarts."""

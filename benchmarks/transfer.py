@@ -557,7 +557,8 @@ def copy_figures(groups: dict[tuple[str, str, str], list[dict]], figures: str | 
                 os.replace(temp, dest)
                 links.append(f"[{what}]({dest.as_posix()})")
         if links:
-            lines.append(f"- {pair.replace('->', '→')} {task} ({tr}, seed {first['cell']['seed']}): " + ", ".join(links))
+            where = f"{pair.replace('->', '→')} {task} ({tr}, seed {first['cell']['seed']})"
+            lines.append(f"- {where}: " + ", ".join(links))
     return lines
 
 
@@ -689,7 +690,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--table-only", action="store_true", help="only rebuild the table2 section from the JSONs")
     parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2")
     parser.add_argument("--figures", default=None,
-                        help="copy each table row's curves / GIF here and link them in table2 (e.g. docs/figures/transfer)")
+                        help="copy each table row's curves / GIF here and link them in table2 "
+                             "(e.g. docs/figures/transfer)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
 
 

@@ -436,7 +436,8 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         entry["command"] = command
         entry["seconds"] = round(time.perf_counter() - started, 1)
         entry["date"] = time.strftime("%Y-%m-%d %H:%M:%S")
-        entry["commit"] = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+        dirty = " (dirty)" if machine.get("git_dirty") else ""
+        entry["commit"] = (machine.get("git_commit") or "unknown")[:10] + dirty
         entry["machine"] = f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs"
         index["pairs"][f"{pair[0]}-{pair[1]}"] = entry
     atomic_write_json(index_path, index)
