@@ -284,7 +284,8 @@ def table1_body(results: dict, pairs, methods, seeds, command: str, settings: Ta
                     objectives = c["training"]["objectives"]
                     accs = [m["label_accuracy"] for m in c.get("restart_metrics", [c["metrics"]])]
                     best = c["training"]["best_restart"]
-                    restart_rows.append([f"{pair[0]}→{pair[1]}", METHOD_NAMES[method].split(",")[0], str(c["seed"]),
+                    name = METHOD_NAMES[method].removesuffix(", not in the paper")
+                    restart_rows.append([f"{pair[0]}→{pair[1]}", name, str(c["seed"]),
                                          ", ".join(f"{o:.2f}" for o in objectives),
                                          ", ".join(f"{100 * a:.1f}" for a in accs), str(best),
                                          f"{100 * accs[best]:.1f}", f"{100 * max(accs):.1f}",
