@@ -122,6 +122,11 @@ class Stage:
         """Files outside the run folder this stage reads; their fingerprints are part of the cache key."""
         return []
 
+    def code_config(self) -> dict[str, Any]:
+        """Config that lives in code rather than in the stage's fields (e.g. the overrides of named method
+        variants); part of the cache key when non-empty, so changing it re-runs the stage."""
+        return {}
+
     def run(self, ctx: StageContext) -> dict[str, Any]:
         """Do the work in ``ctx.dir``; return the outputs (JSON-able). ``outputs["files"]`` lists the refs
         of the files whose fingerprints guard the cache (missing or changed: the stage runs again)."""
@@ -150,8 +155,12 @@ class Suite:
 def cache_key(stage: Stage, upstream: dict[str, str]) -> str:
     """Key of ``stage`` given the output fingerprints of the stages it needs."""
     external = {str(p): file_fingerprint(p) for p in stage.external_inputs()}
-    return _hash({"runner": RUNNER_VERSION, "stage": stage.name, "class": type(stage).__qualname__,
-                  "config": config_dict(stage), "inputs": {n: upstream[n] for n in stage.needs}, "external": external})
+    keyed = {"runner": RUNNER_VERSION, "stage": stage.name, "class": type(stage).__qualname__,
+             "config": config_dict(stage), "inputs": {n: upstream[n] for n in stage.needs}, "external": external}
+    code = stage.code_config()
+    if code:  # only then, so stages without code config keep their keys
+        keyed["code"] = code
+    return _hash(keyed)
 
 
 def outputs_fingerprint(run_dir: Path, outputs: dict[str, Any]) -> str:

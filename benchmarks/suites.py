@@ -254,6 +254,12 @@ class Table1Stage(Stage):
             methods.append("identity")
         return methods
 
+    def code_config(self) -> dict[str, Any]:
+        """The overrides of the density variants and ablations this stage runs (they live in table1's code)."""
+        from benchmarks.table1 import ABLATIONS, VARIANTS
+
+        return {m: (VARIANTS | ABLATIONS)[m] for m in self.all_methods() if m in VARIANTS or m in ABLATIONS}
+
     def run(self, ctx: StageContext) -> dict[str, Any]:
         from benchmarks import table1
         from benchmarks.skill_spaces import file_sha256, load_skill_space

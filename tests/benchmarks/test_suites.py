@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import pytest
 import torch
 
-from benchmarks import runner, suites
+from benchmarks import runner, suites, table1
 from benchmarks.executors import ExecutorError, LocalExecutor, make_executor
 from benchmarks.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
 
@@ -126,6 +126,12 @@ def test_cache_keys_follow_config_inputs_and_external_files(tmp_path):
         table, {"collect": "a", "train-skills": "c"})
     assert cache_key(table, {"collect": "a", "train-skills": "b"}) != cache_key(
         suites.Table1Stage(iterations=21), {"collect": "a", "train-skills": "b"})
+    # a density variant's overrides live in table1's code: changing them changes the key too
+    before = cache_key(table, {"collect": "a", "train-skills": "b"})
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setitem(table1.VARIANTS, "density-backward", {**table1.VARIANTS["density-backward"], "n_kernels": 9})
+        assert cache_key(table, {"collect": "a", "train-skills": "b"}) != before
+    assert cache_key(table, {"collect": "a", "train-skills": "b"}) == before
     # a reused corpus outside the run folder is fingerprinted: replacing it changes the key
     corpus = tmp_path / "Sawyer.hdf5"
     corpus.write_bytes(b"one")
