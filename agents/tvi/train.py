@@ -119,6 +119,11 @@ class TVIConfig:
     """Moving-average factor of the REINFORCE baseline."""
     train_policy_in_joint: bool = False
     """Also update the low-level policy in the joint stage (frozen by default)."""
+    corrective_noise: float = 0.0
+    """Ours, not the paper's (0: off). Pre-training feeds the policy states perturbed by a random walk whose
+    steps have this std (in units of each dimension's per-step std) and asks for the corrective action
+    back to the demo's next state (DART-like labels from the demo alone): the policy learns to undo its
+    own closed-loop drift. The encoder still sees the clean segment."""
     threads: int = 1
     """torch intra-op threads (1 is fastest for these small LSTMs; run robots in parallel instead)."""
     checkpoint_every: int = 500
@@ -157,12 +162,30 @@ def _commit() -> str:
 
 
 # ------------------------------------------------------------------------------------------ losses
-def pretrain_loss(encoder, policy, batch, kl_weight: float, gen: torch.Generator):
-    """Segment NLL + KL; returns (loss, per-step NLL, KL) with the last two detached for logging."""
+def corrective_inputs(states: torch.Tensor, actions: torch.Tensor, prev: torch.Tensor, noise: float,
+                      action_scale: torch.Tensor, gen: torch.Generator):
+    """Policy inputs and targets with the states moved off the demo (see ``TVIConfig.corrective_noise``).
+
+    In normalised units a state moves by ``action * action_scale`` per step. With a random walk ``e_t``
+    (action units): ``s'_t = s_t + e_t * action_scale``, target ``a'_t = a_t - e_t`` (reach ``s_{t+1}``
+    from ``s'_t``), previous action ``a_{t-1} + e_t - e_{t-1}`` (what the perturbed robot last did)."""
+    walk = torch.cumsum(noise * torch.randn(states.shape, generator=gen), dim=1)
+    before = torch.cat([torch.zeros_like(walk[:, :1]), walk[:, :-1]], dim=1)
+    moved_prev = prev + walk - before
+    moved_prev[:, 0] = prev[:, 0]  # the first step has no previous action
+    return states + walk * action_scale, actions - walk, moved_prev
+
+
+def pretrain_loss(encoder, policy, batch, kl_weight: float, gen: torch.Generator, noise: float = 0.0,
+                  action_scale: torch.Tensor | None = None):
+    """Segment NLL + KL; returns (loss, per-step NLL, KL) with the last two detached for logging. With
+    ``noise``, the policy term is on corrective inputs and targets (:func:`corrective_inputs`)."""
     states, actions, prev, mask = batch
     mean, log_std = encoder(states, actions, mask)
     z = mean + log_std.exp() * torch.randn(mean.shape, generator=gen)
     steps = states.shape[1]
+    if noise > 0:
+        states, actions, prev = corrective_inputs(states, actions, prev, noise, action_scale, gen)
     a_mean, a_log_std, _ = policy(states, prev, z.unsqueeze(1).expand(-1, steps, -1))
     nll = (gaussian_nll(a_mean, a_log_std, actions) * mask).sum(1)
     kl = kl_to_standard_normal(mean, log_std)
@@ -295,6 +318,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     run_dir.mkdir(parents=True, exist_ok=True)
     robot, train_trajs, valid_trajs = _load_data(cfg)
     normaliser = fit_normaliser(train_trajs)
+    action_scale = torch.as_tensor(normaliser.action_scale, dtype=torch.float32)
     mapping = fit_action_mapping(train_trajs)
     train_data = prepare(train_trajs, normaliser)
     valid_data = prepare(valid_trajs, normaliser) or train_data
@@ -344,7 +368,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
             rng, gen = _generator(cfg.seed, 1, it)
             encoder.train(), policy.train()
             loss, nll, kl = pretrain_loss(encoder, policy, segment_batch(train_data, cfg.batch_size, rng),
-                                          cfg.kl_weight, gen)
+                                          cfg.kl_weight, gen, cfg.corrective_noise, action_scale)
             pre_opt.zero_grad()
             loss.backward()
             if cfg.grad_clip:

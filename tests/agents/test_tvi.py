@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from agents.tvi.data import SEGMENT_LENGTHS, fit_normaliser, prepare, segment_batch
-from agents.tvi.train import TVIConfig, sample_boundaries, train
+from agents.tvi.train import TVIConfig, corrective_inputs, sample_boundaries, train
 from skill_envs.data import Trajectory, write_corpus
 from skill_envs.skills import SkillModel
 
@@ -91,3 +91,17 @@ def test_a_checkpoint_of_another_config_is_refused(tmp_path):
     train(_config(tmp_path, pretrain_iterations=10, joint_iterations=0), progress=False)
     with pytest.raises(ValueError, match="different config.*kl_weight"):
         train(_config(tmp_path, pretrain_iterations=10, joint_iterations=0, kl_weight=0.5), progress=False)
+
+
+def test_corrective_inputs_steer_back_to_the_demo():
+    gen = torch.Generator().manual_seed(0)
+    scale = torch.rand(8, generator=gen) + 0.1
+    actions = torch.randn(3, 17, 8, generator=gen)
+    path = torch.cumsum(actions * scale, dim=1)  # a demo: s_{t+1} = s_t + a_t * scale
+    states, actions = path[:, :-1], actions[:, 1:]
+    prev = torch.cat([torch.zeros(3, 1, 8), actions[:, :-1]], dim=1)
+    moved, target, moved_prev = corrective_inputs(states, actions, prev, 0.5, scale, gen)
+    assert not torch.allclose(moved, states)  # off the demo ...
+    torch.testing.assert_close(moved + target * scale, path[:, 1:])  # ... and the target reaches s_{t+1}
+    torch.testing.assert_close(moved_prev[:, 1:] * scale, moved[:, 1:] - moved[:, :-1])  # what it last did
+    torch.testing.assert_close(moved_prev[:, 0], prev[:, 0])
