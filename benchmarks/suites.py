@@ -237,13 +237,12 @@ class Table1Stage(Stage):
     max_trajectories: int | None = None
 
     def settings(self):
+        """The :class:`~benchmarks.table1.Table1Settings` of this stage (its same-named fields)."""
+        from dataclasses import fields
+
         from benchmarks.table1 import Table1Settings
 
-        return Table1Settings(iterations=self.iterations, restarts=self.restarts,
-                              ablation_restarts=self.ablation_restarts, learning_rate=self.learning_rate,
-                              kernel_std=self.kernel_std, n_kernels=self.n_kernels,
-                              imitation_skills=self.imitation_skills, n_labelled=self.n_labelled, split=self.split,
-                              max_trajectories=self.max_trajectories)
+        return Table1Settings(**{f.name: getattr(self, f.name) for f in fields(Table1Settings)})
 
     def all_methods(self) -> list[str]:
         """The methods plus, with ablations, the ablation variants and identity (as ``table1`` runs them)."""
