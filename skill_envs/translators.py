@@ -80,6 +80,8 @@ class Translator(nn.Module):
         self._source_robot = source_robot
         self._target_robot = target_robot
         self._z_dim = int(z_dim)
+        self.metadata: dict[str, Any] = {}
+        """The ``metadata`` its file was saved with (training settings, the skill models' ``sha256``, ...)."""
 
     @property
     def source_robot(self) -> str:
@@ -227,6 +229,7 @@ def load_translator(
         translator.load_state_dict(payload["state_dict"])
     except RuntimeError as err:
         raise TranslatorError(f"{path}: weights do not fit {cls.__name__}({config}): {err}") from err
+    translator.metadata = dict(payload["metadata"])
     translator.eval()
     return translator
 

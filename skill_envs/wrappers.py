@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -69,6 +71,7 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
                 f"TranslatedSkillWrapper: the env's action space must be Box(shape=({z_dim},)), got {target_space}"
             )
         self.translator = translator
+        _warn_if_other_model(translator, skill_model)
         if source_bound is None:
             source_bound = _shipped_bound(translator.source_robot)
         if source_bound is None:
@@ -114,3 +117,24 @@ def _shipped_bound(robot: str) -> float | None:
         return float(load_skill_model(robot).config.z_bound)
     except SkillModelError:
         return None
+
+
+def _warn_if_other_model(translator: Translator, skill_model) -> None:
+    """Warns when ``translator`` was trained on another file of the target robot's skill model.
+
+    A translator maps into one particular skill space; a retrained model of the same robot has another
+    one, so its translations land on arbitrary skills. The trainers store each skill model's ``sha256`` in
+    the translator's metadata; a translator without it (or a model built in memory) is not checked.
+    """
+    robot = translator.target_robot
+    trained = (getattr(translator, "metadata", None) or {}).get("skill_models", {}).get(robot, {})
+    expected, actual = trained.get("sha256") if isinstance(trained, dict) else None, getattr(skill_model, "file_sha256", None)
+    if expected and actual and expected != actual:
+        warnings.warn(
+            f"TranslatedSkillWrapper: the {translator.source_robot}->{robot} translator was trained on the {robot} "
+            f"skill model with sha256 {expected[:12]}..., but the env runs the one with sha256 {actual[:12]}...; "
+            "its translations point into another skill space. Retrain the translator on this model "
+            "(skill-bench train-translator / skill-bench evaluate --ship) or make the env with skill_model= the "
+            "model file it was trained on",
+            UserWarning, stacklevel=3,
+        )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from types import SimpleNamespace
 
 import gymnasium as gym
@@ -15,6 +16,7 @@ from skill_envs.translators import (
     RandomTranslator,
     Translator,
     TranslatorError,
+    load_translator,
     make_translator,
     register_translator,
     unregister_translator,
@@ -127,3 +129,25 @@ def test_nan_action_and_nan_translation_fail_at_step():
     nan.reset(seed=0)
     with pytest.raises(TranslatorError, match=r"NaNTranslator \(BaxterRight->Sawyer\) returned a non-finite"):
         nan.step(np.zeros(16, np.float32))
+
+
+def _translator_file(tmp_path, trained_on: str):
+    path = IdentityTranslator("BaxterRight", "Sawyer", 16).save(
+        tmp_path / "t.pt", metadata={"skill_models": {"Sawyer": {"path": "Sawyer.pt", "sha256": trained_on}}})
+    return load_translator(path)
+
+
+def test_translator_trained_on_another_skill_model_warns_naming_both(tmp_path):
+    env = FakeSkillEnv()
+    env.skill_model.file_sha256 = "b" * 64
+    with pytest.warns(UserWarning, match=r"sha256 aaaaaaaaaaaa.*sha256 bbbbbbbbbbbb.*Retrain"):
+        TranslatedSkillWrapper(env, _translator_file(tmp_path, "a" * 64))
+
+
+def test_translator_trained_on_the_env_skill_model_does_not_warn(tmp_path):
+    env = FakeSkillEnv()
+    env.skill_model.file_sha256 = "a" * 64
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        TranslatedSkillWrapper(env, _translator_file(tmp_path, "a" * 64))
+        TranslatedSkillWrapper(env, IdentityTranslator("BaxterRight", "Sawyer", 16))  # no metadata: not checked

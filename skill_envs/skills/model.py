@@ -17,6 +17,8 @@ Training lives in :mod:`agents.tvi`; this module needs only torch.
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
 import tempfile
 from dataclasses import asdict, dataclass, field
@@ -155,6 +157,8 @@ class SkillModel:
         self.policy = policy or LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
         self.segmenter = segmenter
         self.provenance = dict(provenance or {})
+        self.file_sha256: str | None = None
+        """sha256 of the file :meth:`load` read this model from (``None`` for a model built in memory)."""
         for module in self.modules():
             module.eval()
         self._fast_policy = self._make_fast_policy()
@@ -333,7 +337,8 @@ class SkillModel:
         if not path.is_file():
             raise SkillModelError(f"skill model file {path} does not exist")
         try:
-            blob = torch.load(path, map_location="cpu", weights_only=False)
+            raw = path.read_bytes()
+            blob = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=False)
         except Exception as exc:  # torch raises several types for corrupt files
             raise SkillModelError(f"skill model file {path} is unreadable ({exc}); corrupt or truncated?") from exc
         if not isinstance(blob, dict) or blob.get("format") != FORMAT:
@@ -356,8 +361,10 @@ class SkillModel:
             segmenter = VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers)
             segmenter.load_state_dict(_as_float32(blob["segmenter"]))
         mapping = blob["mapping"]
-        return cls(config, Normaliser(**blob["normaliser"]), ActionMapping(**mapping), encoder=encoder,
-                   policy=policy, segmenter=segmenter, provenance=blob.get("provenance"))
+        model = cls(config, Normaliser(**blob["normaliser"]), ActionMapping(**mapping), encoder=encoder,
+                    policy=policy, segmenter=segmenter, provenance=blob.get("provenance"))
+        model.file_sha256 = hashlib.sha256(raw).hexdigest()
+        return model
 
 
 def _as_float16(state: dict) -> dict:
