@@ -5,6 +5,7 @@ They run the shipped skill models; a step is ``H`` low-level steps, so rollouts 
 
 from __future__ import annotations
 
+import hashlib
 import pickle
 
 import gymnasium as gym
@@ -136,3 +137,17 @@ def test_shipped_models_record_their_provenance():
         for key in ("command", "commit", "seed", "corpus", "train_seconds"):
             assert key in model.provenance, (robot, key)
         assert shipped_model_path(robot).stat().st_size < 1_000_000
+
+
+def test_shipped_translators_were_trained_on_the_shipped_models():
+    """A retrained skill model moves its skill space: the shipped translators must be retrained with it."""
+    from skill_envs.translators import read_translator_metadata, shipped_translator_path, shipped_translators
+
+    pairs = shipped_translators()
+    assert len(pairs) == 3
+    for pair in pairs:
+        trained_on = read_translator_metadata(shipped_translator_path(*pair))["skill_models"]
+        for robot in pair:
+            expected = hashlib.sha256(shipped_model_path(robot).read_bytes()).hexdigest()
+            assert load_skill_model(robot).file_sha256 == expected
+            assert trained_on[robot]["sha256"] == expected, (pair, robot, "retrain: skill-bench evaluate --ship")
