@@ -122,9 +122,12 @@ class TrainSkillsStage(Stage):
     robots: tuple[str, ...] = ALL_ROBOTS
     shipped: bool = False
     """Use the shipped models instead of training."""
+    recipe: str = "shipped"
+    """``agents.tvi.train.RECIPES`` entry to train with: ``shipped`` (how the package's models were made) or
+    ``paper``; the fields below that are not ``None`` override it."""
     seed: int = 0
-    pretrain_iterations: int = 12000
-    joint_iterations: int = 3000
+    pretrain_iterations: int | None = None
+    joint_iterations: int | None = None
     batch_size: int = 32
     checkpoint_every: int = 500
     valid_every: int = 500
@@ -143,6 +146,11 @@ class TrainSkillsStage(Stage):
                                     "which trains its own")
         return paths
 
+    def code_config(self) -> dict[str, Any]:
+        from agents.tvi.train import RECIPES
+
+        return {} if self.shipped else {"recipe": RECIPES[self.recipe]}
+
     def run(self, ctx: StageContext) -> dict[str, Any]:
         from benchmarks.transfer import file_sha256
 
@@ -150,11 +158,13 @@ class TrainSkillsStage(Stage):
             models = {r: str(p) for r, p in zip(self.robots, self.external_inputs())}
         else:
             corpora = ctx.inputs["collect"]["corpora"]
+            sizes = {k: v for k, v in (("pretrain_iterations", self.pretrain_iterations),
+                                        ("joint_iterations", self.joint_iterations)) if v is not None}
             jobs = [{"corpus": str(ctx.path(corpora[r]["path"])), "out": str(ctx.dir / r / f"{r}.pt"),
-                     "run_dir": str(ctx.dir / r), "seed": self.seed, "pretrain_iterations": self.pretrain_iterations,
-                     "joint_iterations": self.joint_iterations, "batch_size": self.batch_size,
+                     "run_dir": str(ctx.dir / r), "seed": self.seed, **sizes, "batch_size": self.batch_size,
                      "checkpoint_every": self.checkpoint_every, "valid_every": self.valid_every,
-                     "log_every": self.log_every, "command": ctx.command} for r in self.robots]
+                     "log_every": self.log_every, "command": ctx.command, "recipe": self.recipe}
+                    for r in self.robots]
             paths = ctx.executor.map(_train_skills_cell, jobs, desc="train-skills", labels=list(self.robots))
             models = dict(zip(self.robots, paths))
         out = {r: {"path": ctx.ref(p), "sha256": file_sha256(p), "shipped": self.shipped} for r, p in models.items()}
@@ -166,11 +176,12 @@ class TrainSkillsStage(Stage):
 
 
 def _train_skills_cell(job: dict[str, Any]) -> str:
-    from agents.tvi.train import TVIConfig, train
+    from agents.tvi.train import recipe_config, train
 
     job = dict(job)
-    command = job.pop("command")
-    return str(train(TVIConfig(**job), command=command))
+    command, recipe = job.pop("command"), job.pop("recipe")
+    config, segmentation = recipe_config(recipe, **job)
+    return str(train(config, command=command, segmentation=segmentation))
 
 
 # ------------------------------------------------------------------------------------ skill-quality

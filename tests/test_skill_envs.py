@@ -5,6 +5,7 @@ They run the shipped skill models; a step is ``H`` low-level steps, so rollouts 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import pickle
 
@@ -151,3 +152,15 @@ def test_shipped_translators_were_trained_on_the_shipped_models():
             expected = hashlib.sha256(shipped_model_path(robot).read_bytes()).hexdigest()
             assert load_skill_model(robot).file_sha256 == expected
             assert trained_on[robot]["sha256"] == expected, (pair, robot, "retrain: skill-bench evaluate --ship")
+
+
+def test_shipped_models_were_trained_with_the_shipped_recipe():
+    """The paper suite trains with ``RECIPES["shipped"]``: it must be what made the shipped files."""
+    from agents.tvi.train import recipe_config
+
+    for robot in ("Sawyer", "BaxterLeft", "BaxterRight"):
+        model = load_skill_model(robot)
+        stored = dict(model.provenance["tvi_config"])
+        config, segmentation = recipe_config("shipped", **{k: stored[k] for k in ("corpus", "out", "run_dir", "threads")})
+        assert stored == dataclasses.asdict(config), robot
+        assert model.config.segmentation == segmentation

@@ -38,6 +38,7 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -132,6 +133,28 @@ class TVIConfig:
     """Iterations between tensorboard scalars."""
     valid_every: int = 500
     """Iterations between validation NLLs."""
+
+
+
+RECIPES: dict[str, dict[str, Any]] = {
+    "paper": {"config": {}, "segmentation": "learned"},
+    "shipped": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
+}
+"""Named training recipes: :class:`TVIConfig` overrides plus the written model's ``segmentation``.
+
+``paper`` is the paper's settings (the config defaults, learned segments). ``shipped`` is what the models in
+``skill_envs/skills/models`` were trained with (``tests/test_skill_envs.py`` checks their stored configs
+against it): Adam 1e-3, 1,000 joint iterations, corrective noise 0.5 and fixed-length segments, which
+reconstruct held-out demos 3-6x more closely than the paper's settings on our corpora (see the model card).
+"""
+
+
+def recipe_config(recipe: str, **fields: Any) -> tuple[TVIConfig, str]:
+    """``(TVIConfig, segmentation)`` of a named recipe; ``fields`` (corpus, out, ...) override it."""
+    if recipe not in RECIPES:
+        raise ValueError(f"unknown TVI recipe {recipe!r}; choose one of {sorted(RECIPES)}")
+    chosen = RECIPES[recipe]
+    return TVIConfig(**{**chosen["config"], **fields}), chosen["segmentation"]
 
 
 def _atomic_torch_save(obj, path: Path) -> None:

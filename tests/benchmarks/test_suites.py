@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 import pytest
 import torch
 
+from agents.tvi.train import RECIPES as TVI_RECIPES
 from benchmarks import runner, suites, table1
 from benchmarks.executors import ExecutorError, LocalExecutor, make_executor
 from benchmarks.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
@@ -132,6 +133,13 @@ def test_cache_keys_follow_config_inputs_and_external_files(tmp_path):
         patch.setitem(table1.VARIANTS, "density-backward", {**table1.VARIANTS["density-backward"], "n_kernels": 9})
         assert cache_key(table, {"collect": "a", "train-skills": "b"}) != before
     assert cache_key(table, {"collect": "a", "train-skills": "b"}) == before
+    # so do the TVI recipes, which live in agents.tvi.train
+    train = suites.TrainSkillsStage(pretrain_iterations=30)
+    before = cache_key(train, {"collect": "a"})
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setitem(TVI_RECIPES, "shipped", {**TVI_RECIPES["shipped"], "segmentation": "learned"})
+        assert cache_key(train, {"collect": "a"}) != before
+    assert cache_key(train, {"collect": "a"}) == before
     # a reused corpus outside the run folder is fingerprinted: replacing it changes the key
     corpus = tmp_path / "Sawyer.hdf5"
     corpus.write_bytes(b"one")
