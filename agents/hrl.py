@@ -35,6 +35,7 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -89,6 +90,10 @@ class HRLConfig:
     """Hidden layers of the Gaussian MLP policy and of the (separate) value MLP, tanh activations."""
     log_std_init: float = 0.0
     """Initial log std of the Gaussian policy (state-independent, learned)."""
+    value_warmup_episodes: int = 0
+    """The first this many episodes (a multiple of ``episodes_per_update``) train only the value net, with the
+    policy frozen; they count in ``episodes``. For fine-tuning a transferred policy, whose critic was fit to
+    another robot's returns: its first advantages would otherwise push the policy in arbitrary directions."""
     tensorboard_log: str | None = None
     """Tensorboard root directory (``None``: no tensorboard logs)."""
     device: str = "cpu"
@@ -106,6 +111,8 @@ class HRLConfig:
         data = self.to_dict()
         for name in ("tensorboard_log", "verbose", "device"):
             data.pop(name)
+        if not data["value_warmup_episodes"]:  # added later: off, it leaves the keys of earlier runs unchanged
+            data.pop("value_warmup_episodes")
         return data
 
 
@@ -138,6 +145,10 @@ def check_config(config: HRLConfig) -> None:
             f"episodes={config.episodes} is not a multiple of episodes_per_update={config.episodes_per_update}: "
             "pick a budget that splits into whole PPO rollouts"
         )
+    warmup = config.value_warmup_episodes
+    if warmup < 0 or (config.n_steps is None and warmup % config.episodes_per_update):
+        raise ValueError(f"value_warmup_episodes={warmup} must be >= 0 and a multiple of "
+                         f"episodes_per_update={config.episodes_per_update}")
 
 
 # --------------------------------------------------------------------------------------- the policy
@@ -339,14 +350,37 @@ def train_hrl(
     evaluate_due()
     first = fresh
     while run.episodes < config.episodes:
-        model.learn(n_steps, callback=recorder, reset_num_timesteps=first, tb_log_name=run_name,
-                    log_interval=1, progress_bar=False)
+        with _policy_frozen(model, run.episodes < config.value_warmup_episodes):
+            model.learn(n_steps, callback=recorder, reset_num_timesteps=first, tb_log_name=run_name,
+                        log_interval=1, progress_bar=False)
         first = False
         evaluate_due()
     run.wall_s = time.perf_counter() - start
     if run_dir is not None:
         checkpoint_now()
     return run
+
+
+def policy_parameters(model) -> list[torch.nn.Parameter]:
+    """The actor's parameters of an SB3 PPO ``MlpPolicy`` (policy MLP, action head, log std), not the critic's."""
+    policy = model.policy
+    params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
+    if not policy.share_features_extractor:
+        params += list(policy.pi_features_extractor.parameters())
+    return params
+
+
+@contextlib.contextmanager
+def _policy_frozen(model, frozen: bool):
+    """Within the block, PPO's updates leave the actor unchanged (no gradients reach it) when ``frozen``."""
+    params = policy_parameters(model) if frozen else []
+    for param in params:
+        param.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for param in params:
+            param.requires_grad_(True)
 
 
 class _EpisodeRecorder(BaseCallback):

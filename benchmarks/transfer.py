@@ -41,7 +41,7 @@ import os
 import re
 import shlex
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +97,9 @@ class CellConfig:
     """Training episodes of the HRL baseline on the target robot (paper: 500)."""
     finetune_episodes: int = 50
     """Fine-tuning episodes on the target robot (paper: 50)."""
+    finetune_value_warmup: int = 1
+    """Fine-tuning's first this many PPO rollouts train only the value net, the policy frozen (ours, not the
+    paper's): the source's critic predicts another robot's returns. They count in ``finetune_episodes``."""
     eval_episodes: int = 10
     """Evaluation episodes per method (paper: 10)."""
     episodes_per_update: int = 10
@@ -124,6 +127,11 @@ class CellConfig:
             if value < 0 or value % self.episodes_per_update:
                 raise ValueError(f"--{name.replace('_', '-')} {value} must be >= 0 and a multiple of "
                                  f"--episodes-per-update {self.episodes_per_update}")
+        warmup = self.finetune_value_warmup * self.episodes_per_update
+        if self.finetune_value_warmup < 0 or (self.finetune_episodes and warmup >= self.finetune_episodes):
+            raise ValueError(f"--finetune-value-warmup {self.finetune_value_warmup} rollouts ({warmup} episodes) must "
+                             f"be >= 0 and leave at least one policy update in --finetune-episodes "
+                             f"{self.finetune_episodes}")
         if self.eval_episodes < 1:
             raise ValueError(f"--eval-episodes {self.eval_episodes} must be >= 1")
         unknown = set(self.methods) - set(METHODS)
@@ -318,8 +326,6 @@ class Cell:
         return {**saved, "path": str(store / "policy.zip"), "trained_now": True}
 
     def _hrl_config(self, episodes: int, tb_root: Path):
-        from dataclasses import replace
-
         return replace(self.hrl_base, episodes=episodes, tensorboard_log=str(tb_root / "tb"))
 
     # ------------------------------------------------------------------------------------- methods
@@ -432,7 +438,8 @@ class Cell:
 
         c = self.config
         run_dir = self.dir / "finetune"
-        config = self._hrl_config(c.finetune_episodes, run_dir)
+        config = replace(self._hrl_config(c.finetune_episodes, run_dir),
+                         value_warmup_episodes=c.finetune_value_warmup * c.episodes_per_update)
         points = self.curve_points(c.finetune_episodes, c.finetune_curve_every)
         fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points)
 
@@ -679,6 +686,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source-episodes", type=int, default=500)
     parser.add_argument("--hrl-episodes", type=int, default=500)
     parser.add_argument("--finetune-episodes", type=int, default=50)
+    parser.add_argument("--finetune-value-warmup", type=int, default=1, metavar="ROLLOUTS",
+                        help="first fine-tuning rollouts that train only the value net (0: none)")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--episodes-per-update", type=int, default=10, help="whole episodes per PPO rollout")
     parser.add_argument("--hrl-curve-every", type=int, default=50)
@@ -708,7 +717,8 @@ def config_from_args(args: argparse.Namespace) -> CellConfig:
     return CellConfig(
         source=source, target=target, task=args.task, seed=args.seed, translator=args.translator,
         translator_dir=args.translator_dir, skill_models=overrides, source_episodes=args.source_episodes,
-        hrl_episodes=args.hrl_episodes, finetune_episodes=args.finetune_episodes, eval_episodes=args.eval_episodes,
+        hrl_episodes=args.hrl_episodes, finetune_episodes=args.finetune_episodes,
+        finetune_value_warmup=args.finetune_value_warmup, eval_episodes=args.eval_episodes,
         episodes_per_update=args.episodes_per_update, hrl_curve_every=args.hrl_curve_every,
         finetune_curve_every=args.finetune_curve_every, out_dir=args.out_dir, methods=tuple(args.methods),
         gif=args.gif,

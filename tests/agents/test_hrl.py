@@ -10,7 +10,15 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 import skill_envs
-from agents.hrl import HRLConfig, episode_skill_steps, evaluate, make_ppo, policy_actor, train_hrl
+from agents.hrl import (
+    HRLConfig,
+    episode_skill_steps,
+    evaluate,
+    make_ppo,
+    policy_actor,
+    policy_parameters,
+    train_hrl,
+)
 from agents.transfer import open_loop_actor, task_skill_env, translated_task_env
 from skill_envs.registration import low_level_id
 from skill_envs.robots import ROBOTS
@@ -106,6 +114,33 @@ def test_training_counts_episodes_and_resumes(tmp_path):
     other = train_hrl(env, tiny_config(episodes=4, seed=1), run_dir=tmp_path, eval_env=eval_env, eval_seeds=[7],
                       evaluate_at=[4])
     assert other.resumed_from == 0  # another config does not resume a foreign checkpoint
+
+
+def test_value_warmup_trains_the_critic_only_then_both(tmp_path):
+    model = tiny_skill_model("Sawyer")
+    env = task_skill_env("Sawyer", "Reach", model)
+    start = train_hrl(env, tiny_config(episodes=2), run_dir=tmp_path / "start")
+    init = tmp_path / "start.zip"
+    start.model.save(init)
+
+    def weights(ppo):
+        actor = torch.cat([p.detach().flatten().clone() for p in policy_parameters(ppo)])
+        critic = torch.cat([p.detach().flatten().clone() for p in ppo.policy.value_net.parameters()])
+        return actor, critic
+
+    actor0, critic0 = weights(start.model)
+    warm = train_hrl(env, tiny_config(episodes=2, value_warmup_episodes=2), init=init)
+    actor, critic = weights(warm.model)
+    assert torch.equal(actor, actor0) and not torch.equal(critic, critic0)
+    assert all(p.requires_grad for p in warm.model.policy.parameters())  # unfrozen after the block
+    both = train_hrl(env, tiny_config(episodes=4, value_warmup_episodes=2), init=init)
+    assert not torch.equal(weights(both.model)[0], actor0)  # after the warm-up the policy learns
+    plain = train_hrl(env, tiny_config(episodes=2), init=init)
+    assert not torch.equal(weights(plain.model)[0], actor0)
+    assert "value_warmup_episodes" not in tiny_config().learning_key()  # off: earlier runs' keys unchanged
+    assert tiny_config(value_warmup_episodes=2).learning_key()["value_warmup_episodes"] == 2
+    with pytest.raises(ValueError, match="value_warmup_episodes=3 must be >= 0 and a multiple"):
+        train_hrl(env, tiny_config(episodes=4, value_warmup_episodes=3), init=init)
 
 
 def test_budget_must_split_into_rollouts():

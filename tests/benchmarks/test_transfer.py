@@ -28,7 +28,7 @@ def tiny_skill_model(robot: str, z_bound: float) -> SkillModel:
     normaliser = Normaliser(np.full(8, -2.0), np.full(8, 2.0), np.full(8, 0.01))
     return SkillModel(SkillModelConfig(robot=robot, z_bound=z_bound), normaliser, ActionMapping(np.full(7, 0.3)))
 
-TINY = ("--source-episodes 2 --hrl-episodes 4 --finetune-episodes 2 --episodes-per-update 2 --hrl-curve-every 2 "
+TINY = ("--source-episodes 2 --hrl-episodes 4 --finetune-episodes 4 --episodes-per-update 2 --hrl-curve-every 2 "
         "--finetune-curve-every 2 --eval-episodes 2").split()
 
 
@@ -66,9 +66,11 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
         assert m["mean_return"] == pytest.approx(np.mean(m["returns"])) and 0 <= m["success_rate"] <= 1
         assert len(m["skills"]) == 2 and all(len(s) == n for s, n in zip(m["skills"], m["lengths"]))
     assert methods["source"]["train_episodes"] == 2 and methods["hrl"]["train_episodes"] == 4
-    assert methods["finetune"]["train_episodes"] == 2 and len(methods["finetune"]["episode_returns"]) == 2
+    assert methods["finetune"]["train_episodes"] == 4 and len(methods["finetune"]["episode_returns"]) == 4
     assert [p["episodes"] for p in methods["hrl"]["curve"]] == [0, 2, 4]
-    assert [p["episodes"] for p in methods["finetune"]["curve"]] == [0, 2]
+    assert [p["episodes"] for p in methods["finetune"]["curve"]] == [0, 2, 4]
+    # the first rollout (--finetune-value-warmup 1) trains the critic only: the policy is still the source's
+    assert methods["finetune"]["curve"][1]["returns"] == methods["zero_shot"]["returns"]
     # fine-tuning starts from the source policy: its curve's first point is the zero-shot evaluation
     assert methods["finetune"]["curve"][0]["returns"] == methods["zero_shot"]["returns"]
     # open loop replays the source's skills, translated: same skills sent to the (translated) env
@@ -102,11 +104,11 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     assert sorted(rerun["timings"]["last_run_skipped"]) == sorted(transfer.METHODS)
     assert rerun["methods"] == methods
     # a changed budget re-runs what depends on it (fine-tuning) but not the rest
-    assert run_cli([*argv, "--finetune-episodes", "4"]) == 0
+    assert run_cli([*argv, "--finetune-episodes", "6"]) == 0
     changed = json.loads(path.read_text())
     assert "finetune" not in changed["timings"]["last_run_skipped"]
     assert {"source", "hrl", "zero_shot"} <= set(changed["timings"]["last_run_skipped"])
-    assert changed["methods"]["finetune"]["train_episodes"] == 4
+    assert changed["methods"]["finetune"]["train_episodes"] == 6
 
 
 def test_pair_and_translator_errors_say_what_to_do(tmp_path):
@@ -116,6 +118,8 @@ def test_pair_and_translator_errors_say_what_to_do(tmp_path):
         transfer.CellConfig(source="Panda", target="Sawyer", task="Push")
     with pytest.raises(ValueError, match="multiple of"):
         transfer.CellConfig(source="BaxterLeft", target="Sawyer", task="Push", finetune_episodes=5)
+    with pytest.raises(ValueError, match="--finetune-value-warmup 5 rollouts .50 episodes. must be >= 0 and leave"):
+        transfer.CellConfig(source="BaxterLeft", target="Sawyer", task="Push", finetune_value_warmup=5)
     with pytest.raises(FileNotFoundError, match="mine/BaxterLeft_to_Sawyer.pt"):
         transfer.resolve_translator("mine", "BaxterLeft", "Sawyer", 16, tmp_path)
     saved = make_translator("random", source_robot="BaxterLeft", target_robot="Sawyer", z_dim=16, seed=3)
