@@ -591,7 +591,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         reach = [r.get("episodes_to_reach_hrl_final", {}) for r in runs]
         for r in runs:
             cfg = r["config"]
-            budgets.add((cfg["source_episodes"], cfg["hrl_episodes"], cfg["finetune_episodes"], cfg["eval_episodes"]))
+            budgets.add((cfg["source_episodes"], cfg["hrl_episodes"], cfg["finetune_episodes"],
+                         cfg.get("finetune_value_warmup", 0) and cfg["finetune_value_warmup"] * cfg["episodes_per_update"],
+                         cfg["eval_episodes"]))
             commit = (r.get("machine", {}).get("git_commit") or "unknown")[:10]
             commits.add(commit + (" (dirty)" if r.get("machine", {}).get("git_dirty") else ""))
         means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
@@ -624,8 +626,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
               "Zero-shot (open loop)",
               "Fine-tune", "success HRL / ZS / FT", "episodes to HRL final (HRL / FT)", "ZS ≥ HRL", "FT ≥ ZS",
               "paper S / HRL / ZS / FT"]
-    budget_text = "; ".join(f"source {s}, HRL {h}, fine-tune {f} episodes, {e} eval episodes"
-                            for s, h, f, e in sorted(budgets))
+    budget_text = "; ".join(f"source {s}, HRL {h}, fine-tune {f} episodes"
+                            + (f" (the first {w} train the value net only)" if w else "") + f", {e} eval episodes"
+                            for s, h, f, w, e in sorted(budgets))
     lines = [
         "## Task-strategy transfer (Table 2)",
         "",
