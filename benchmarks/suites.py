@@ -340,7 +340,7 @@ class TransferStage(Stage):
     source_episodes: int = 500
     hrl_episodes: int = 500
     finetune_episodes: int = 50
-    finetune_value_warmup: int = 1
+    finetune_value_warmup: int = 0
     eval_episodes: int = 10
     episodes_per_update: int = 10
     hrl_curve_every: int = 50
@@ -479,7 +479,7 @@ def smoke_suite() -> Suite:
                                                           "random"),
                     ablations=True, iterations=20, restarts=2, n_kernels=50, imitation_skills=2),
         TransferStage(pairs=(robots,), tasks=("Reach",), seeds=(0,), source_episodes=2, hrl_episodes=4,
-                      finetune_episodes=4, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,
+                      finetune_episodes=2, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,
                       finetune_curve_every=2),
         SpeedStage(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1, robosuite=False,
                    fetch=False, async_env_id=None),

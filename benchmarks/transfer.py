@@ -97,9 +97,11 @@ class CellConfig:
     """Training episodes of the HRL baseline on the target robot (paper: 500)."""
     finetune_episodes: int = 50
     """Fine-tuning episodes on the target robot (paper: 50)."""
-    finetune_value_warmup: int = 1
+    finetune_value_warmup: int = 0
     """Fine-tuning's first this many PPO rollouts train only the value net, the policy frozen (ours, not the
-    paper's): the source's critic predicts another robot's returns. They count in ``finetune_episodes``."""
+    paper's): the source's critic predicts another robot's returns. They count in ``finetune_episodes``. Off
+    by default: over Table 2's 27 cells one warm-up rollout did not help (fine-tune - zero-shot +1.2 with it,
+    +2.0 without; the session-4 note in issue 6 has the table)."""
     eval_episodes: int = 10
     """Evaluation episodes per method (paper: 10)."""
     episodes_per_update: int = 10
@@ -689,7 +691,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--source-episodes", type=int, default=500)
     parser.add_argument("--hrl-episodes", type=int, default=500)
     parser.add_argument("--finetune-episodes", type=int, default=50)
-    parser.add_argument("--finetune-value-warmup", type=int, default=1, metavar="ROLLOUTS",
+    parser.add_argument("--finetune-value-warmup", type=int, default=0, metavar="ROLLOUTS",
                         help="first fine-tuning rollouts that train only the value net (0: none)")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--episodes-per-update", type=int, default=10, help="whole episodes per PPO rollout")

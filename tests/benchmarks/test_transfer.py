@@ -50,7 +50,7 @@ def run_cli(argv: list[str]) -> int:
 def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     out, board = tmp_path / "out", tmp_path / "leaderboard.md"
     argv = ["--pair", "BaxterRight->Sawyer", "--task", "Reach", "--seed", "0", "--translator", "random",
-            "--out-dir", str(out), "--leaderboard", str(board), *TINY]
+            "--out-dir", str(out), "--leaderboard", str(board), "--finetune-value-warmup", "1", *TINY]
     for robot, path in skill_models.items():
         argv += ["--skill-model", f"{robot}={path}"]
     assert run_cli(argv) == 0
