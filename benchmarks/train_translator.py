@@ -2,8 +2,8 @@
 
 ``skill-bench train-translator --source BaxterLeft --target Sawyer --method density --out runs/t.pt``
 encodes both robots' corpora with their skill models (:mod:`benchmarks.skill_spaces`, cached), trains
-``--method`` (``density``, ``domain-adversarial``, ``cyclegan``, ``state-imitation``; see
-:mod:`benchmarks.table1` for the settings) on the unlabelled skill spaces, evaluates the Table 1 metrics
+``--method`` (``density``, ``density-entropy``, ``density-backward`` -- the shipped variant --,
+``domain-adversarial``, ``cyclegan``, ``state-imitation``; see :mod:`benchmarks.table1` for the settings) on the unlabelled skill spaces, evaluates the Table 1 metrics
 with the ground-truth labels, and saves the translator (``Translator.save``) with its training summary and
 metrics as metadata. Load it with ``skill_envs.translators.load_translator(path)``.
 """
@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 from benchmarks.table1 import (
+    MAIN_METHODS,
     _jsonable,
     _objective,
     add_common_arguments,
@@ -29,15 +30,18 @@ from benchmarks.table1 import (
 from benchmarks.translation_metrics import MetricsConfig, evaluate_translator
 from skill_envs.skills.model import ROBOTS
 
-METHODS = ("density", "domain-adversarial", "cyclegan", "state-imitation")
+METHODS = tuple(m for m in MAIN_METHODS if m not in ("identity", "random"))
+"""Table 1's trained methods; ``density-backward`` is the variant the package ships (``make_translator("density")``)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``skill-bench train-translator``."""
     parser.add_argument("--source", required=True, choices=ROBOTS, help="source robot")
     parser.add_argument("--target", required=True, choices=ROBOTS, help="target robot")
-    parser.add_argument("--method", default="density", choices=METHODS, help="translator trainer")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (restart i uses seed + i)")
+    parser.add_argument("--method", default="density", choices=METHODS,
+                        help="translator trainer: density is the paper's objective; density-backward is the variant "
+                             "the package ships for its pairs (Table 1 has both)")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (restart i uses seed * 1000 + i)")
     parser.add_argument("--out", required=True, help="translator file to write")
     add_common_arguments(parser)
 

@@ -76,15 +76,17 @@ def test_table1_writes_cells_leaderboard_and_resumes(tiny, monkeypatch):
     assert trained == ["density-backward"]
 
 
-def test_train_translator_writes_a_loadable_file(tiny):
+@pytest.mark.parametrize("method", ["density", "density-backward"])
+def test_train_translator_writes_a_loadable_file(tiny, method):
     tmp_path, common = tiny
-    out = tmp_path / "t.pt"
-    argv = ["--source", "BaxterRight", "--target", "BaxterLeft", "--method", "density", "--restarts", "1",
+    out = tmp_path / f"{method}.pt"
+    argv = ["--source", "BaxterRight", "--target", "BaxterLeft", "--method", method, "--restarts", "1",
             "--out", str(out), *common]
     assert train_cli.run_from_args(parse(train_cli, argv), ["train-translator", *argv]) == 0
     loaded = tr.load_translator(out, source_robot="BaxterRight", target_robot="BaxterLeft")
     meta = tr.read_translator_metadata(out)
-    assert meta["method"] == "density" and "label_accuracy" in meta["metrics"] and loaded.z_dim == 16
+    assert meta["method"] == method and "label_accuracy" in meta["metrics"] and loaded.z_dim == 16
+    assert meta["training"]["config"]["use_forward"] == (method == "density")  # the variant's overrides applied
 
 
 def test_no_shipped_translator_says_how_to_make_one(tiny):
