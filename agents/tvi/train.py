@@ -135,7 +135,6 @@ class TVIConfig:
     """Iterations between validation NLLs."""
 
 
-
 RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"config": {}, "segmentation": "learned"},
     "shipped": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
@@ -144,8 +143,10 @@ RECIPES: dict[str, dict[str, Any]] = {
 
 ``paper`` is the paper's settings (the config defaults, learned segments). ``shipped`` is what the models in
 ``skill_envs/skills/models`` were trained with (``tests/test_skill_envs.py`` checks their stored configs
-against it): Adam 1e-3, 1,000 joint iterations, corrective noise 0.5 and fixed-length segments, which
-reconstruct held-out demos 3-6x more closely than the paper's settings on our corpora (see the model card).
+against it): Adam 1e-3, 1,000 joint iterations, corrective noise 0.5 and fixed-length segments. The
+corrective noise cut the closed-loop joint error on held-out demos 3-6x against the same recipe without it
+(0.296 / 0.095 / 0.080 -> 0.050 / 0.027 / 0.020 rad, Sawyer / BaxterLeft / BaxterRight; ``skill-bench
+skill-quality``).
 """
 
 
