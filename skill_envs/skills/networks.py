@@ -101,7 +101,9 @@ class FastPolicyStep:
 
     A torch call per control step costs more than the simulation step; these few small matrix products
     do not. Per layer the input and recurrent weights are stacked into one matrix and the gates reordered
-    to (i, f, o, g), so a layer is one product, one sigmoid and two tanh. With ``input_scale`` /
+    to (i, f, o, g), with the (i, f, o) columns halved (exact in floating point) so that one ``tanh`` over
+    all gates gives both ``sigmoid(a) = (1 + tanh(a / 2)) / 2`` and ``tanh(g)``: a layer is one product and
+    two ``tanh``. With ``input_scale`` /
     ``input_shift`` the input's affine normalisation ``(x - shift) * scale`` is folded into the first layer,
     and with ``output_scale`` the output's scaling into the head, so callers pass raw values.
     ``hidden`` is ``None`` (a skill's start) or the ``(h, c)`` arrays, each ``(layers, B, hidden)``.
@@ -121,8 +123,9 @@ class FastPolicyStep:
                 shift = np.zeros_like(scale) if input_shift is None else np.asarray(input_shift, dtype=np.float64)
                 w_ih = w_ih * scale[:, None]
                 bias = bias - shift @ w_ih
-            stacked = np.vstack([w_ih, w_hh])[:, order]
-            self.layers.append((np.ascontiguousarray(stacked), bias[order]))
+            half = np.r_[np.full(3 * n, 0.5), np.ones(n)]  # sigmoid(a) = (1 + tanh(a / 2)) / 2 on i, f, o
+            stacked = np.vstack([w_ih, w_hh])[:, order] * half
+            self.layers.append((np.ascontiguousarray(stacked), bias[order] * half))
         self.hidden_size = n
         w_mean = policy.mean.weight.detach().double().numpy().T
         b_mean = policy.mean.bias.detach().double().numpy()
@@ -141,12 +144,8 @@ class FastPolicyStep:
             h, c = hidden[0].copy(), hidden[1].copy()
         for k, (weights, bias) in enumerate(self.layers):
             # einsum, not @: OpenBLAS threads these tiny products, which costs milliseconds on a busy machine
-            gates = np.einsum("bi,ij->bj", np.concatenate([x, h[k]], axis=1), weights) + bias
-            ifo = _sigmoid(gates[:, : 3 * n])
-            c[k] = ifo[:, n:2 * n] * c[k] + ifo[:, :n] * np.tanh(gates[:, 3 * n:])
+            t = np.tanh(np.einsum("bi,ij->bj", np.concatenate([x, h[k]], axis=1), weights) + bias)
+            ifo = 0.5 * (1.0 + t[:, : 3 * n])
+            c[k] = ifo[:, n:2 * n] * c[k] + ifo[:, :n] * t[:, 3 * n:]
             h[k] = x = ifo[:, 2 * n:] * np.tanh(c[k])
         return np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean, (h, c)
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + np.tanh(0.5 * x))
