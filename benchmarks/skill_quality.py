@@ -171,7 +171,18 @@ def evaluate(model: SkillModel, corpus: str, demos: int = 30, seed: int = 0) -> 
 
 
 def plot_skill_space(results: list[dict], out: Path) -> Path:
-    """PCA of each robot's held-out skills, coloured by true label."""
+    """PCA of each robot's held-out skills, coloured by true label, written to ``out``."""
+    import matplotlib.pyplot as plt
+
+    fig = skill_space_figure(results)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def skill_space_figure(results: list[dict]):
+    """The figure of :func:`plot_skill_space`; one legend with every label of every robot."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -179,6 +190,7 @@ def plot_skill_space(results: list[dict], out: Path) -> Path:
 
     fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4.5), squeeze=False)
     cmap = plt.get_cmap("tab20")
+    handles = {}  # label -> a scatter of it: the legend covers every robot's labels, not the last one's
     for ax, res in zip(axes[0], results):
         z, y = res["skills"]
         centred = z - z.mean(0)
@@ -186,16 +198,16 @@ def plot_skill_space(results: list[dict], out: Path) -> Path:
         xy = centred @ vt[:2].T
         for label in np.unique(y):
             pick = y == label
-            ax.scatter(xy[pick, 0], xy[pick, 1], s=6, color=cmap(label % 20), label=SKILL_LABELS[label])
+            handles[int(label)] = ax.scatter(xy[pick, 0], xy[pick, 1], s=6, color=cmap(label % 20),
+                                             label=SKILL_LABELS[label])
         ax.set_title(f"{res['robot']} skill space (PCA of held-out skills)")
         ax.set_xlabel("PC 1")
         ax.set_ylabel("PC 2")
-    axes[0][-1].legend(fontsize=7, markerscale=2, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    ordered = [handles[k] for k in sorted(handles)]
+    axes[0][-1].legend(ordered, [SKILL_LABELS[k] for k in sorted(handles)], fontsize=7, markerscale=2,
+                       loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return fig
 
 
 def skill_frames(env: ManipulationEnv, model: SkillModel, z: np.ndarray, steps: int, frames: int,
