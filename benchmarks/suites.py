@@ -366,7 +366,8 @@ class TransferStage(Stage):
                         source=source, target=target, task=task, seed=seed, translator=translator,
                         skill_models={r: models[r] for r in (source, target)}, source_episodes=self.source_episodes,
                         hrl_episodes=self.hrl_episodes, finetune_episodes=self.finetune_episodes,
-                        finetune_value_warmup=self.finetune_value_warmup, eval_episodes=self.eval_episodes, episodes_per_update=self.episodes_per_update,
+                        finetune_value_warmup=self.finetune_value_warmup, eval_episodes=self.eval_episodes,
+                        episodes_per_update=self.episodes_per_update,
                         hrl_curve_every=self.hrl_curve_every, finetune_curve_every=self.finetune_curve_every,
                         out_dir=str(ctx.dir), methods=tuple(self.methods)))
         return configs

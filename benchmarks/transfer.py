@@ -129,7 +129,7 @@ class CellConfig:
             if value < 0 or value % self.episodes_per_update:
                 raise ValueError(f"--{name.replace('_', '-')} {value} must be >= 0 and a multiple of "
                                  f"--episodes-per-update {self.episodes_per_update}")
-        warmup = self.finetune_value_warmup * self.episodes_per_update
+        warmup = self.finetune_value_warmup_episodes
         if self.finetune_value_warmup < 0 or (self.finetune_episodes and warmup >= self.finetune_episodes):
             raise ValueError(f"--finetune-value-warmup {self.finetune_value_warmup} rollouts ({warmup} episodes) must "
                              f"be >= 0 and leave at least one policy update in --finetune-episodes "
@@ -139,6 +139,11 @@ class CellConfig:
         unknown = set(self.methods) - set(METHODS)
         if unknown:
             raise ValueError(f"unknown methods {sorted(unknown)}; expected some of {list(METHODS)}")
+
+    @property
+    def finetune_value_warmup_episodes(self) -> int:
+        """The fine-tuning episodes whose rollouts train the value net only."""
+        return self.finetune_value_warmup * self.episodes_per_update
 
     @property
     def pair(self) -> str:
@@ -441,7 +446,7 @@ class Cell:
         c = self.config
         run_dir = self.dir / "finetune"
         config = replace(self._hrl_config(c.finetune_episodes, run_dir),
-                         value_warmup_episodes=c.finetune_value_warmup * c.episodes_per_update)
+                         value_warmup_episodes=c.finetune_value_warmup_episodes)
         points = self.curve_points(c.finetune_episodes, c.finetune_curve_every)
         fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points)
 

@@ -127,8 +127,8 @@ def _warn_if_other_model(translator: Translator, skill_model) -> None:
     the translator's metadata; a translator without it (or a model built in memory) is not checked.
     """
     robot = translator.target_robot
-    trained = (getattr(translator, "metadata", None) or {}).get("skill_models", {}).get(robot, {})
-    expected, actual = trained.get("sha256") if isinstance(trained, dict) else None, getattr(skill_model, "file_sha256", None)
+    trained = (getattr(translator, "metadata", None) or {}).get("skill_models", {}).get(robot) or {}
+    expected, actual = trained.get("sha256"), getattr(skill_model, "file_sha256", None)
     if expected and actual and expected != actual:
         warnings.warn(
             f"TranslatedSkillWrapper: the {translator.source_robot}->{robot} translator was trained on the {robot} "
