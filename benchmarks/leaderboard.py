@@ -42,8 +42,43 @@ def _commit(info: dict[str, Any]) -> str:
     return (info.get("git_commit") or "unknown")[:10] + (" (dirty)" if info.get("git_dirty") else "")
 
 
-def _image(path: Path, output: Path) -> str:
-    return Path(os.path.relpath(Path(path).resolve(), Path(output).resolve().parent)).as_posix()
+FIGURES_DIR = Path("docs") / "figures"
+"""Where, next to the leaderboard file, a run's images are copied (``<FIGURES_DIR>/<suite>/``)."""
+
+_KEYED_FOLDER = re.compile(r"[0-9a-f]{12}")
+
+
+def _image(path: Path, output: Path, run_dir: Path) -> str:
+    """Copies an image of the run into ``docs/figures/<suite>/`` beside ``output`` and returns its link.
+
+    Run folders are not committed (``runs/`` is ignored), so a leaderboard linking into one shows broken
+    images wherever it is read. The copy's name is the image's path in the run without the stages' keyed
+    folders (``transfer/<key>/cells/A-to-B/Push/m/seed0/curves.png`` ->
+    ``transfer_cells_A-to-B_Push_m_seed0_curves.png``), so re-running a suite replaces its images in place.
+    An identical file already under ``docs/figures`` (e.g. written by the single command) is linked instead
+    of copied again.
+    """
+    import shutil
+
+    path, run_dir = Path(path).resolve(), Path(run_dir).resolve()
+    home = Path(output).resolve().parent
+    data = path.read_bytes()
+    info = read_done(run_dir / "run.json") or {}
+    try:
+        parts = [p for p in path.relative_to(run_dir).parts if not _KEYED_FOLDER.fullmatch(p)]
+    except ValueError:  # an image outside the run folder (e.g. a strip written elsewhere)
+        parts = [path.name]
+    dest = home / FIGURES_DIR / str(info.get("suite") or run_dir.name) / "_".join(parts)
+    same = [f for f in sorted((home / FIGURES_DIR).rglob(f"*{path.suffix}")) if f != dest and f.is_file()
+            and f.stat().st_size == len(data) and f.read_bytes() == data] if (home / FIGURES_DIR).is_dir() else []
+    if same:
+        dest = same[0]
+    elif not (dest.is_file() and dest.read_bytes() == data):
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        partial = dest.with_name(f".{dest.name}.tmp")
+        shutil.copyfile(path, partial)
+        os.replace(partial, dest)
+    return Path(os.path.relpath(dest, Path(output).resolve().parent)).as_posix()
 
 
 def _load(path: Path) -> dict[str, Any]:
@@ -99,7 +134,7 @@ def skill_quality_section(run_dir: Path, outputs: dict[str, Any], output: Path) 
             path = from_ref(run_dir, refs[key]) if key == "plot" else (Path(res["strip"]) if res.get("strip") else None)
             if path is not None and path.is_file():
                 what = "skill space" if key == "plot" else "decoded skills"
-                images.append(f"![{robot} {what}]({_image(path, output)})")
+                images.append(f"![{robot} {what}]({_image(path, output, run_dir)})")
     body = ("## Skill quality (TVI)\n\n"
             f"From the suite run's skill-quality JSONs. Models: {', '.join(models)}. Held-out (valid-split) demos: "
             f"{', '.join(str(d) for d in sorted(demos))} per robot reconstructed in simulation; all of them for "
@@ -138,7 +173,7 @@ def table1_sections(run_dir: Path, stage: dict[str, Any], output: Path, machine:
     plot = label_accuracy_plot(results, pairs, summary["methods"], summary["seeds"],
                                Path(stage["dir"]) / "plots" / "label_accuracy.png")
     if plot is not None:
-        body = body.rstrip("\n") + f"\n\n![Table 1 label accuracy]({_image(plot, output)})\n"
+        body = body.rstrip("\n") + f"\n\n![Table 1 label accuracy]({_image(plot, output, run_dir)})\n"
     sections = {"table1": body}
     if summary.get("ablations"):
         sections["table1_ablations"] = table1.ablation_body(results, pairs, summary["seeds"], summary["command"])
@@ -192,15 +227,21 @@ def table2_section(run_dir: Path, stage: dict[str, Any], output: Path) -> str:
     out_dir = from_ref(run_dir, stage["outputs"]["out_dir"])
     shown = os.path.relpath(out_dir)  # the writer globs this path and prints it
     body = transfer.table2_section(out_dir if shown.startswith("..") else shown).rstrip("\n")
-    images = []
+    images, gifs = [], []
     for ref in stage["outputs"]["cells"]:
         cell = _load(from_ref(run_dir, ref))
+        c = cell["cell"]
         curves = cell.get("curves_png")
         if curves and Path(curves).is_file():
-            c = cell["cell"]
-            images.append(f"![{c['pair']} {c['task']} seed {c['seed']}]({_image(Path(curves), output)})")
+            images.append(f"![{c['pair']} {c['task']} seed {c['seed']}]({_image(Path(curves), output, run_dir)})")
+        gif = cell.get("gif")  # written by `skill-bench transfer ... --gif` on the suite's cell folder
+        if gif and Path(gif).is_file():
+            gifs.append(f"- {c['pair'].replace('->', '→')} {c['task']} (seed {c['seed']}): "
+                        f"[source strategy beside its zero-shot translation]({_image(Path(gif), output, run_dir)})")
     if images:
         body += "\n\nLearning curves (HRL vs fine-tune):\n\n" + " ".join(images)
+    if gifs:
+        body += "\n\nGIFs:\n\n" + "\n".join(gifs)
     return body + "\n"
 
 

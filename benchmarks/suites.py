@@ -22,6 +22,7 @@ writes the leaderboard sections from the run folder's raw JSON (:mod:`benchmarks
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from dataclasses import asdict, dataclass
@@ -33,6 +34,7 @@ import numpy as np
 from benchmarks.executors import EXECUTORS, ExecutorError, make_executor
 from benchmarks.leaderboard_sections import atomic_write_json
 from benchmarks.runner import Stage, StageContext, Suite, summary_table
+from benchmarks.table1 import SHIPPED_TRANSLATOR_METHOD
 
 PAPER_PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
 ALL_ROBOTS = ("Sawyer", "BaxterLeft", "BaxterRight")
@@ -328,15 +330,20 @@ def _table1_cell(job: dict[str, Any]) -> dict[str, Any]:
 # ----------------------------------------------------------------------------------------- transfer
 @dataclass(frozen=True)
 class TransferStage(Stage):
-    """Table 2 cells through :mod:`benchmarks.transfer`; ``translator="table1"`` uses each pair's best density
-    translator from the table1 stage (else any ``--translator`` value of ``skill-bench transfer``)."""
+    """Table 2 cells through :mod:`benchmarks.transfer`.
+
+    ``translator="table1:<method>"`` uses, per pair, the table1 stage's translator of that method with the
+    best unsupervised objective over its seeds (as ``skill-bench evaluate --ship --ship-method <method>``
+    picks the shipped one); plain ``"table1"`` is ``"table1:density"``. Any other value is a
+    ``--translator`` value of ``skill-bench transfer``."""
 
     name: ClassVar[str] = "transfer"
     needs: ClassVar[tuple[str, ...]] = ("train-skills", "table1")
     pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
     tasks: tuple[str, ...] = ("Reach", "Push", "Slide")
     seeds: tuple[int, ...] = (0, 1, 2)
-    translator: str = "table1"
+    translator: str = f"table1:{SHIPPED_TRANSLATOR_METHOD}"
+    """Default: the method of the shipped translators, so the suite's Table 2 is the one they give."""
     source_episodes: int = 500
     hrl_episodes: int = 500
     finetune_episodes: int = 50
@@ -349,17 +356,17 @@ class TransferStage(Stage):
 
     def cell_configs(self, ctx: StageContext) -> list[dict[str, Any]]:
         models = {r: str(ctx.path(m["path"])) for r, m in ctx.inputs["train-skills"]["models"].items()}
-        translators = ctx.inputs["table1"].get("translators", {})
+        translators = self.table1_translators(ctx)
         configs = []
         for source, target in self.pairs:
             translator = self.translator
-            if translator == "table1":
-                ref = translators.get(f"{source}->{target}")
-                if ref is None:
-                    raise ValueError(f"transfer needs the table1 stage's density translator for {source}->{target}; "
-                                     f"add the pair and the density method to the table1 stage, or set "
-                                     f"TransferStage.translator (identity, random, a file)")
-                translator = str(ctx.path(ref))
+            if self.table1_method() is not None:
+                path = translators.get(f"{source}-{target}")
+                if path is None:
+                    raise ValueError(f"transfer needs the table1 stage's {self.table1_method()} translator for "
+                                     f"{source}->{target}; add the pair and that method to the table1 stage, or "
+                                     f"set TransferStage.translator (table1:<method>, identity, random, a file)")
+                translator = str(path)
             for task in self.tasks:
                 for seed in self.seeds:
                     configs.append(dict(
@@ -371,6 +378,37 @@ class TransferStage(Stage):
                         hrl_curve_every=self.hrl_curve_every, finetune_curve_every=self.finetune_curve_every,
                         out_dir=str(ctx.dir), methods=tuple(self.methods)))
         return configs
+
+    def table1_method(self) -> str | None:
+        """The table1 method whose translators the cells use (``None``: ``translator`` names one itself)."""
+        if self.translator == "table1":
+            return "density"
+        return self.translator.split(":", 1)[1] if self.translator.startswith("table1:") else None
+
+    def table1_translators(self, ctx: StageContext) -> dict[str, Path]:
+        """``Source-Target`` -> the best translator of :meth:`table1_method` among the table1 stage's seeds,
+        copied to ``translators/<Source-Target>/<method>.pt`` in this stage's folder (so Table 2 labels its
+        rows by the method; the table1 stage's own files are left as they are)."""
+        from benchmarks import table1
+
+        method = self.table1_method()
+        if method is None:
+            return {}
+        cells = [ctx.path(ref) for ref in ctx.inputs["table1"].get("cells", [])]
+        results = {}
+        for path in cells:
+            if path.parent.name == method:
+                cell = json.loads(path.read_text())
+                results[(tuple(cell["pair"]), method, cell["seed"])] = cell
+        if not results:
+            raise ValueError(f"TransferStage.translator={self.translator!r}: the table1 stage ran no {method!r} cells; "
+                             f"add {method!r} to its methods or pick another translator")
+        table1_dir = ctx.path(ctx.inputs["table1"]["summary"]).parent
+        seeds = sorted({seed for (_, _, seed) in results})
+        best = table1.save_best_density(table1_dir, [tuple(p) for p in self.pairs], seeds, results, method=method,
+                                        dest_dir=ctx.dir / "translators", dest_name=f"{{pair}}/{method}.pt")
+        atomic_write_json(ctx.dir / "translators.json", best)
+        return {name: Path(entry["file"]) for name, entry in best.items()}
 
     def run(self, ctx: StageContext) -> dict[str, Any]:
         configs = self.cell_configs(ctx)
@@ -476,8 +514,8 @@ def smoke_suite() -> Suite:
         TrainSkillsStage(robots=robots, pretrain_iterations=30, joint_iterations=6, batch_size=4,
                          checkpoint_every=6, valid_every=15, log_every=5),
         SkillQualityStage(robots=robots, demos=1, strip=False),
-        Table1Stage(pairs=(robots,), seeds=(0,), methods=("density", "domain-adversarial", "cyclegan", "identity",
-                                                          "random"),
+        Table1Stage(pairs=(robots,), seeds=(0,), methods=("density", SHIPPED_TRANSLATOR_METHOD, "domain-adversarial",
+                                                          "cyclegan", "identity", "random"),
                     ablations=True, iterations=20, restarts=2, n_kernels=50, imitation_skills=2),
         TransferStage(pairs=(robots,), tasks=("Reach",), seeds=(0,), source_episodes=2, hrl_episodes=4,
                       finetune_episodes=2, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,

@@ -54,6 +54,9 @@ MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-advers
 VARIANTS = {"density-entropy": {"forward_entropy": True},
             "density-backward": {"use_forward": False, "learning_rate": 1e-3, "n_kernels": 2000}}
 """Our variants of the density method (not the paper's), trained with the same restarts."""
+SHIPPED_TRANSLATOR_METHOD = "density-backward"
+"""The method of the translators shipped in ``skill_envs/translators_data`` (the best Table 1 method on our
+corpora); the suites' Table 2 uses the same one."""
 ABLATIONS = {
     "density-no-forward": {"use_forward": False},
     "density-no-backward": {"use_backward": False},
@@ -415,8 +418,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leaderboard", default="leaderboard.md", help="leaderboard file ('' to skip)")
     parser.add_argument("--ship", action="store_true",
                         help="copy each pair's best density translator into skill_envs/translators_data")
-    parser.add_argument("--ship-method", default="density", choices=["density", *VARIANTS],
-                        help="which density method's translators --ship copies")
+    parser.add_argument("--ship-method", default=SHIPPED_TRANSLATOR_METHOD, choices=["density", *VARIANTS],
+                        help="which density method's translators --ship copies (default: the shipped one's)")
 
 
 def settings_from_args(args: argparse.Namespace) -> Table1Settings:
@@ -508,8 +511,11 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def save_best_density(out: Path, pairs, seeds, results: dict, ship: bool = False,
-                      method: str = "density") -> dict[str, Any]:
-    """Copies each pair's best ``method`` translator (highest objective over seeds) to ``out/translators``."""
+                      method: str = "density", dest_dir: Path | None = None,
+                      dest_name: str = "{pair}.pt") -> dict[str, Any]:
+    """Copies each pair's best ``method`` translator (highest objective over seeds) from the cells under
+    ``out`` to ``dest_dir`` (default ``out/translators``) as ``dest_name`` (``{pair}``: ``Source-Target``)."""
+    dest_dir = Path(out) / "translators" if dest_dir is None else Path(dest_dir)
     best = {}
     for pair in pairs:
         cells = [results[(pair, method, s)] for s in seeds if (pair, method, s) in results]
@@ -519,9 +525,11 @@ def save_best_density(out: Path, pairs, seeds, results: dict, ship: bool = False
                   for c in cells]
         _, _, chosen = max(scored, key=lambda t: (t[0], t[1]))
         source = translator_path(out, pair, method, chosen["seed"])
-        dest = out / "translators" / f"{_pair_name(pair)}.pt"
+        dest = dest_dir / dest_name.format(pair=_pair_name(pair))
         dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source, dest)
+        partial = dest.with_name(f".{dest.name}.tmp")
+        shutil.copyfile(source, partial)
+        os.replace(partial, dest)
         best[_pair_name(pair)] = {"method": method, "seed": chosen["seed"], "objective": _objective(chosen["training"]),
                                   "label_accuracy": chosen["metrics"]["label_accuracy"], "file": str(dest)}
         if ship:

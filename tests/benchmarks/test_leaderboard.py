@@ -133,7 +133,7 @@ From the suite run's skill-quality JSONs. Models: BaxterRight: `BaxterRight.pt`,
 | Sawyer (learned segments, the model's setting) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.50 (0.25) |
 | Sawyer (fixed H-step segments) | 0.050 | 0.200 | 0.50 | 0.61 (0.42) | 13.5 | 0.50 (0.25) |
 
-![Sawyer skill space](runs/fixture/skill-quality/k/Sawyer/skill_space.png)"""
+![Sawyer skill space](docs/figures/smoke/skill-quality_k_Sawyer_skill_space.png)"""
 
 EXPECTED_SKILL_SPEED = """## Skill-latent env overhead
 
@@ -165,8 +165,11 @@ def test_leaderboard_regenerated_from_fixture_results(fixture_run):
     assert main.startswith(own.strip())
     assert "| BaxterRight→Sawyer | Ours (density) | 10.5 ± 0.5 |" in main and "70.0 ± 10.0" in main
     assert "15.4 / 36.5 / 7.2 / 10.1 / 64.6 / 12.1" in main  # the paper's numbers beside ours
-    assert "![Table 1 label accuracy](runs/fixture/table1/k/plots/label_accuracy.png)" in main
-    assert Path(fixture_run, "table1", "k", "plots", "label_accuracy.png").is_file()
+    # images are copied beside the leaderboard (run folders are not committed) under stable names
+    assert "![Table 1 label accuracy](docs/figures/smoke/table1_k_plots_label_accuracy.png)" in main
+    assert Path("docs/figures/smoke/table1_k_plots_label_accuracy.png").read_bytes() == Path(
+        fixture_run, "table1", "k", "plots", "label_accuracy.png").read_bytes()
+    assert Path("docs/figures/smoke/skill-quality_k_Sawyer_skill_space.png").read_bytes() == b"png"
     assert read_section(text, "table1_ablations") is None  # the fixture run had no ablations
     table2 = read_section(text, "table2")
     assert table2 == transfer.table2_section("runs/fixture/transfer/k").strip()
@@ -204,3 +207,24 @@ def test_headline_rows_and_missing_run_folder(fixture_run, tmp_path):
     assert ["Table 2 cells with zero-shot >= HRL", "1 of 2", ">= 7 of 9 (full table)"] in rows
     with pytest.raises(FileNotFoundError, match="no suite.json"):
         leaderboard.sections(tmp_path / "nothing")
+
+
+def test_run_images_are_copied_beside_the_leaderboard_without_keyed_folders(tmp_path):
+    run = tmp_path / "runs" / "mine"
+    write(run / "run.json", {"suite": "paper"})
+    image = run / "transfer" / "0123456789ab" / "cells" / "A-to-B" / "seed0" / "curves.png"
+    image.parent.mkdir(parents=True)
+    image.write_bytes(b"first")
+    output = tmp_path / "site" / "leaderboard.md"
+    link = leaderboard._image(image, output, run)
+    assert link == "docs/figures/paper/transfer_cells_A-to-B_seed0_curves.png"
+    assert (output.parent / link).read_bytes() == b"first"
+    image.write_bytes(b"second")  # a re-run replaces the copy in place
+    assert leaderboard._image(image, output, run) == link and (output.parent / link).read_bytes() == b"second"
+    # an identical image already under docs/figures is linked, not copied again
+    other = run / "skill-quality" / "0123456789ab" / "Sawyer" / "strip.png"
+    other.parent.mkdir(parents=True)
+    other.write_bytes(b"shipped strip")
+    (output.parent / "docs" / "figures" / "Sawyer_skills.png").write_bytes(b"shipped strip")
+    assert leaderboard._image(other, output, run) == "docs/figures/Sawyer_skills.png"
+    assert not (output.parent / "docs" / "figures" / "paper" / "skill-quality_Sawyer_strip.png").exists()

@@ -162,6 +162,21 @@ def test_every_suite_is_consistent():
         suites.get_suite("huge")
 
 
+def test_every_suites_table2_uses_the_shipped_translators_method():
+    from benchmarks.table1 import SHIPPED_TRANSLATOR_METHOD
+    from skill_envs.translators import SHIPPED_DIR, read_translator_metadata
+
+    shipped = {read_translator_metadata(path)["method"] for path in SHIPPED_DIR.glob("*.pt")}
+    assert shipped == {SHIPPED_TRANSLATOR_METHOD}
+    for name in suites.SUITES:
+        suite = suites.get_suite(name)
+        assert suite.stage("transfer").table1_method() == SHIPPED_TRANSLATOR_METHOD, name
+        assert SHIPPED_TRANSLATOR_METHOD in suite.stage("table1").methods, name
+    assert suites.TransferStage(translator="table1").table1_method() == "density"
+    assert suites.TransferStage(translator="table1:cyclegan").table1_method() == "cyclegan"
+    assert suites.TransferStage(translator="identity").table1_method() is None
+
+
 def test_local_executor_keeps_order_across_processes():
     assert LocalExecutor(2).map(math.sqrt, [16.0, 9.0, 4.0], desc="sqrt") == [4.0, 3.0, 2.0]
     assert LocalExecutor(1).map(math.sqrt, [1.0]) == [1.0]
@@ -216,6 +231,11 @@ def test_smoke_suite_end_to_end(smoke_run, capsys):
     assert len(tb) == 2  # tensorboard events of TVI, one per robot
     assert len(stages["transfer"]["outputs"]["cells"]) == 1
     assert stages["table1"]["outputs"]["translators"]
+    # Table 2 ran with the table1 stage's translator of the shipped method, copied into the transfer folder
+    chosen = json.loads((stages["transfer"]["dir"] / "translators.json").read_text())
+    assert [entry["method"] for entry in chosen.values()] == ["density-backward"]
+    cell = json.loads(runner.from_ref(out, stages["transfer"]["outputs"]["cells"][0]).read_text())
+    assert Path(cell["config"]["translator"]).resolve() == Path(chosen["BaxterRight-Sawyer"]["file"]).resolve()
     # re-running skips every stage and prints the summary table
     assert suites.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out
