@@ -58,7 +58,10 @@ def test_table1_writes_cells_leaderboard_and_resumes(tiny, monkeypatch):
     assert best.is_file() and shipped.source_robot == "BaxterRight"
     assert tr.make_translator("density", source_robot="BaxterRight", target_robot="BaxterLeft").z_dim == 16
     card = (tmp_path / "shipped" / "README.md").read_text()
-    assert "| BaxterRight→BaxterLeft | `density` | 0 |" in card and "--ship" in card
+    # --ship without --ship-method ships the method of the package's own translators
+    assert table1.SHIPPED_TRANSLATOR_METHOD == "density-backward"
+    assert "| BaxterRight→BaxterLeft | `density-backward` | 0 |" in card and "--ship" in card
+    assert tr.read_translator_metadata(tmp_path / "shipped" / "BaxterRight-BaxterLeft.pt")["method"] == "density-backward"
 
     def fail(*args, **kwargs):
         raise AssertionError("a finished cell was trained again")
