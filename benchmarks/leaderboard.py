@@ -78,7 +78,7 @@ def _image(path: Path, output: Path, run_dir: Path) -> str:
         partial = dest.with_name(f".{dest.name}.tmp")
         shutil.copyfile(path, partial)
         os.replace(partial, dest)
-    return Path(os.path.relpath(dest, Path(output).resolve().parent)).as_posix()
+    return Path(os.path.relpath(dest, home)).as_posix()
 
 
 def _shown(path: Path) -> str:
