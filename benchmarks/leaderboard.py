@@ -235,8 +235,7 @@ def table2_section(run_dir: Path, stage: dict[str, Any], output: Path) -> str:
     from benchmarks import transfer
 
     out_dir = from_ref(run_dir, stage["outputs"]["out_dir"])
-    shown = os.path.relpath(out_dir)  # the writer globs this path and prints it
-    body = transfer.table2_section(out_dir if shown.startswith("..") else shown).rstrip("\n")
+    body = transfer.table2_section(_shown(out_dir)).rstrip("\n")  # the writer globs this path and prints it
     images, gifs = [], []
     for ref in stage["outputs"]["cells"]:
         cell = _load(from_ref(run_dir, ref))
