@@ -576,9 +576,14 @@ def copy_figures(groups: dict[tuple[str, str, str], list[dict]], figures: str | 
     return lines
 
 
-def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None) -> str:
+TABLE2_TITLE = "Task-strategy transfer (Table 2)"
+
+
+def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None,
+                   title: str = TABLE2_TITLE) -> str:
     """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
-    ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`)."""
+    ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`). ``title`` heads
+    it (another title for a second table, e.g. one with another source budget)."""
     from benchmarks.leaderboard_sections import markdown_table
 
     cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
@@ -587,7 +592,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         groups.setdefault((r["cell"]["translator"], r["cell"]["pair"], r["cell"]["task"]), []).append(r)
     pair_order = {p: i for i, p in enumerate(PAIRS)}
     task_order = {t: i for i, t in enumerate(("Reach", "Push", "Slide"))}
-    rows, zs_ok, ft_ok, same_ok, budgets, commits = [], [], [], [], set(), set()
+    rows, zs_ok, ft_ok, same_ok, zs_same_ok, budgets, commits = [], [], [], [], [], set(), set()
     def order(key):
         return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
 
@@ -608,6 +613,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
                     for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
         if hrl_same:
             same_ok.append(means["finetune"] is not None and means["finetune"] >= float(np.mean(hrl_same)))
+            zs_same_ok.append(means["zero_shot"] is not None and means["zero_shot"] >= float(np.mean(hrl_same)))
         check_zs = check_ft = "–"
         if means["zero_shot"] is not None and means["hrl"] is not None:
             zs_ok.append(means["zero_shot"] >= means["hrl"])
@@ -637,7 +643,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
                             + (f" (the first {w} train the value net only)" if w else "") + f", {e} eval episodes"
                             for s, h, f, w, e in sorted(budgets))
     lines = [
-        "## Task-strategy transfer (Table 2)",
+        f"## {title}",
         "",
         f"Generated from `{out_dir}/cells/*/*/*/*/results.json` by `skill-bench transfer --table-only` (or after a "
         f"cell); commits {', '.join(sorted(commits)) or '–'}. Budgets: {budget_text or '–'} "
@@ -653,7 +659,8 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
         f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
         + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} of "
-           f"{len(same_ok)}." if same_ok else ""),
+           f"{len(same_ok)}; with no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
+           f"{len(zs_same_ok)}." if same_ok else ""),
     ]
     if figures is not None:
         links = copy_figures({k: groups[k] for k in sorted(groups, key=order)}, figures)
@@ -675,10 +682,11 @@ def _reach_text(values: list, budget: int) -> str:
 
 
 def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None,
-                 figures: str | Path | None = None) -> Path:
+                 figures: str | Path | None = None, section: str = "table2", title: str = TABLE2_TITLE) -> Path:
+    """Writes :func:`table2_section` into the ``section`` markers of ``leaderboard``."""
     from benchmarks.leaderboard_sections import write_section
 
-    return write_section(leaderboard, "table2", table2_section(out_dir, translator, figures))
+    return write_section(leaderboard, section, table2_section(out_dir, translator, figures, title))
 
 
 # ----------------------------------------------------------------------------------------------- CLI
@@ -708,6 +716,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leaderboard", default="leaderboard.md", help="write the table2 section here ('' to skip)")
     parser.add_argument("--table-only", action="store_true", help="only rebuild the table2 section from the JSONs")
     parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2")
+    parser.add_argument("--section", default="table2",
+                        help="leaderboard section written (another name keeps the main table2, e.g. for a table "
+                             "with another source budget)")
+    parser.add_argument("--title", default=TABLE2_TITLE, help="heading of the written section")
     parser.add_argument("--figures", default=None,
                         help="copy each table row's curves / GIF here and link them in table2 "
                              "(e.g. docs/figures/transfer)")
@@ -758,6 +770,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         print(f"{results.get('curves_png', '')}  ({time.perf_counter() - start:.1f} s; skipped "
               f"{results['timings']['last_run_skipped']})")
     if args.leaderboard:
-        path = write_table2(args.out_dir, args.leaderboard, args.table_translator, args.figures)
-        print(f"table2 -> {path}")
+        path = write_table2(args.out_dir, args.leaderboard, args.table_translator, args.figures, args.section,
+                            args.title)
+        print(f"{args.section} -> {path}")
     return 0

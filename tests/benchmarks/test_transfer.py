@@ -96,6 +96,16 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     copied = figures / "BaxterRight-to-Sawyer_Reach_random_curves.png"
     assert copied.read_bytes() == Path(results["curves_png"]).read_bytes()
     assert f"[learning curves]({copied.as_posix()})" in read_section(board.read_text(), "table2")
+    # a second table (e.g. another source budget) goes into its own section and leaves table2 as it was
+    main_table = read_section(board.read_text(), "table2")
+    assert run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "table2_other",
+                    "--title", "Table 2, other budget"]) == 0
+    other = read_section(board.read_text(), "table2_other")
+    assert other.startswith("## Table 2, other budget") and "| BaxterRight->Sawyer | Reach | random | 1 |" in other
+    assert "zero-shot ≥ HRL at the fine-tune budget in " in other
+    assert read_section(board.read_text(), "table2") == main_table
+    with pytest.raises(ValueError, match="section name 'bad name'"):
+        run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "bad name"])
 
     # a rerun skips every finished method and leaves the raw results as they were
     capsys.readouterr()
