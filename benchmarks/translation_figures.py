@@ -49,7 +49,7 @@ from benchmarks.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha2
                                      resolve_model_path)
 from benchmarks.table1 import PAIRS, _parse_pairs, _robot_paths, add_corpus_arguments
 from benchmarks.transfer import BUILTIN_UNTRAINED, resolve_translator, translator_fingerprint
-from benchmarks.translation_metrics import label_accuracy
+from benchmarks.translation_metrics import label_accuracy, label_breakdown, nearest_labels
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.envs.manipulation import ManipulationEnv
 from skill_envs.skills.model import SkillModel, load_skill_model
@@ -337,6 +337,28 @@ def translation_strip(source: EncodedCorpus, target: EncodedCorpus, corpora: dic
 
 
 # ------------------------------------------------------------------------------------------ driver
+def skill_tasks(space: EncodedCorpus) -> np.ndarray:
+    """The task of every skill of ``space.skill_corpus()`` (trajectories without skills dropped, as there)."""
+    per = [np.full(len(z), task, dtype=object) for z, task in zip(space.z, space.tasks) if len(z)]
+    return np.concatenate(per) if per else np.array([], dtype=object)
+
+
+def task_split(correct: np.ndarray, source: EncodedCorpus, target: EncodedCorpus) -> dict[str, Any]:
+    """Label accuracy over the source skills of tasks that the target's corpus also has, and over those of the
+    source's own tasks (the corpora have different task mixes, as the paper's MIME and RoboTurk do)."""
+    tasks = skill_tasks(source)
+    shared = np.isin(tasks, sorted(set(target.tasks)))
+    only = sorted(set(source.tasks) - set(target.tasks))
+
+    def accuracy(mask: np.ndarray) -> float | None:
+        return float(np.mean(correct[mask])) if mask.any() else None
+
+    return {"shared_tasks": sorted(set(source.tasks) & set(target.tasks)), "source_only_tasks": only,
+            "shared_share": float(shared.mean()), "shared_accuracy": accuracy(shared),
+            "source_only_accuracy": accuracy(~shared),
+            "per_task": {t: accuracy(tasks == t) for t in sorted(set(tasks))}}
+
+
 def pair_figures(pair: tuple[str, str], spaces: dict[str, EncodedCorpus], corpora: dict[str, str],
                  model_paths: dict[str, str], args: argparse.Namespace, out: Path) -> dict[str, Any]:
     """Both figures of one pair; the pair's ``figures.json`` entry."""
@@ -349,6 +371,8 @@ def pair_figures(pair: tuple[str, str], spaces: dict[str, EncodedCorpus], corpor
                                            args.translator_dir)
     translated = np.asarray(translator.translate(src.skills().astype(np.float32)), dtype=np.float32)
     accuracy = label_accuracy(translated, src.skill_labels(), tgt.skills(), tgt.skill_labels())
+    breakdown = label_breakdown(translated, src.skill_labels(), tgt.skills(), tgt.skill_labels(), src.label_names)
+    correct = nearest_labels(translated, tgt.skills(), tgt.skill_labels()) == src.skill_labels()
     provenance = translator_provenance(translator, args.translator, source_robot, target_robot, args.translator_dir)
     files = {}
     method = provenance.get("method")
@@ -359,6 +383,8 @@ def pair_figures(pair: tuple[str, str], spaces: dict[str, EncodedCorpus], corpor
     print(f"wrote {files['correspondence']} (label accuracy {accuracy:.3f})", flush=True)
     entry: dict[str, Any] = {"source": source_robot, "target": target_robot, "translator": label,
                              "translator_info": provenance, "label_accuracy": accuracy,
+                             "labels": breakdown, "tasks": task_split(correct, spaces[source_robot],
+                                                                      spaces[target_robot]),
                              "skills": {source_robot: int(len(translated)), target_robot: int(len(tgt.skills()))},
                              "models": {r: {"path": shown_path(model_paths[r]),
                                             "sha256": file_sha256(model_paths[r])[:16]} for r in pair},
@@ -467,12 +493,34 @@ def section_body(index: dict[str, Any]) -> str:
         lines.append(f"By `{entry.get('command', '?')}` on {entry.get('date', '?')}; commit "
                      f"{entry.get('commit', '?')}; {entry.get('machine', '?')}.")
         lines.append("")
+        lines += _breakdown_lines(entry)
         if files.get("correspondence"):
             lines.append(f"![{name} correspondence]({files['correspondence']})")
         if files.get("strip"):
             lines.append(f"[skill strip]({files['strip']})")
         lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _breakdown_lines(entry: dict[str, Any]) -> list[str]:
+    """Per-label accuracy and the shared / source-only task split of a ``figures.json`` entry (if it has them)."""
+    from benchmarks.leaderboard_sections import markdown_table
+
+    lines = []
+    split = entry.get("tasks")
+    if split and split.get("shared_accuracy") is not None:
+        only = split["source_only_accuracy"]
+        lines += [f"Skills of the tasks both corpora have: {100 * split['shared_accuracy']:.1f}% "
+                  f"({100 * split['shared_share']:.0f}% of the source skills); of the source's own tasks "
+                  f"({', '.join(split['source_only_tasks']) or 'none'}): "
+                  + (f"{100 * only:.1f}%." if only is not None else "–."), ""]
+    rows = [[r["label"], str(r["count"]), f"{100 * r['share']:.1f}", f"{100 * r['accuracy']:.1f}",
+             f"{r['most_often_instead']['label']} ({100 * r['most_often_instead']['share']:.0f}%)"
+             if r.get("most_often_instead") else "–"] for r in entry.get("labels", [])]
+    if rows:
+        lines += [markdown_table(["source label", "skills", "% of skills", "label acc. %", "most often taken for"],
+                                 rows, "lrrrl"), ""]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,6 +12,8 @@ All metrics take a :class:`~skill_envs.translators.Translator` and two labelled
 * ``label_accuracy``: a translated source skill takes the label of its nearest labelled target skill; the
   fraction equal to its own true label. ``label_accuracy_50``: the same with 50 labelled skills per robot
   (a seeded choice of 50 source skills scored against 50 target skills).
+* :func:`label_breakdown` (a diagnostic, not a Table 1 column): ``label_accuracy`` per true source label,
+  with what each label is most often taken for.
 * ``supervised_z_error``: mean distance from a translated source skill to the nearest target skill with the
   same true label (skills whose label the target lacks are skipped).
 
@@ -133,6 +135,30 @@ def label_accuracy_few(translated: np.ndarray, source_labels: np.ndarray, target
     s = rng.choice(len(translated), size=min(n_labelled, len(translated)), replace=False)
     t = rng.choice(len(target_skills), size=min(n_labelled, len(target_skills)), replace=False)
     return label_accuracy(translated[s], np.asarray(source_labels)[s], target_skills[t], np.asarray(target_labels)[t])
+
+
+def label_breakdown(translated: np.ndarray, source_labels: np.ndarray, target_skills: np.ndarray,
+                    target_labels: np.ndarray, names: list[str] | tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """:func:`label_accuracy` per true source label: one row per label present in the source, with its count,
+    its share of the source skills, its accuracy and the label its skills are most often given instead
+    (``None`` if never wrong). ``names`` maps label ids to names (default: the ids as text)."""
+    source_labels = np.asarray(source_labels)
+    predicted = nearest_labels(translated, target_skills, target_labels)
+
+    def name(label: int) -> str:
+        return str(names[label]) if names is not None and 0 <= label < len(names) else str(label)
+
+    rows = []
+    for label in np.unique(source_labels):
+        mine = source_labels == label
+        wrong = predicted[mine][predicted[mine] != label]
+        instead = None
+        if len(wrong):
+            values, counts = np.unique(wrong, return_counts=True)
+            instead = {"label": name(int(values[counts.argmax()])), "share": float(counts.max() / mine.sum())}
+        rows.append({"label": name(int(label)), "count": int(mine.sum()), "share": float(mine.mean()),
+                     "accuracy": float(np.mean(predicted[mine] == label)), "most_often_instead": instead})
+    return rows
 
 
 def supervised_z_error(translated: np.ndarray, source_labels: np.ndarray, target_skills: np.ndarray,

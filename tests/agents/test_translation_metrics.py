@@ -34,6 +34,27 @@ def test_label_accuracy_and_supervised_error():
     assert few in (0.0, 0.5, 1.0)
 
 
+def test_label_breakdown_per_source_label():
+    target = np.array([[0.0], [10.0], [20.0]])
+    target_labels = np.array([0, 1, 2])
+    # label 0: two right, one taken for 1, one for 2 -> 50%, "most often instead" is the first of the tie
+    # label 1: one right; label 2: both taken for 1
+    translated = np.array([[1.0], [-1.0], [9.0], [19.0], [11.0], [12.0], [8.0]])
+    source_labels = np.array([0, 0, 0, 0, 1, 2, 2])
+    rows = tm.label_breakdown(translated, source_labels, target, target_labels, ["a", "b", "c"])
+    assert [r["label"] for r in rows] == ["a", "b", "c"]
+    assert [r["count"] for r in rows] == [4, 1, 2]
+    assert [r["accuracy"] for r in rows] == pytest.approx([0.5, 1.0, 0.0])
+    assert rows[0]["share"] == pytest.approx(4 / 7)
+    assert rows[0]["most_often_instead"] == {"label": "b", "share": 0.25}
+    assert rows[1]["most_often_instead"] is None
+    assert rows[2]["most_often_instead"] == {"label": "b", "share": 1.0}
+    # weighted by count, the rows give label_accuracy back; without names the ids are the labels
+    overall = sum(r["accuracy"] * r["count"] for r in rows) / len(source_labels)
+    assert overall == pytest.approx(tm.label_accuracy(translated, source_labels, target, target_labels))
+    assert [r["label"] for r in tm.label_breakdown(translated, source_labels, target, target_labels)] == ["0", "1", "2"]
+
+
 def test_cycle_error():
     z = np.random.default_rng(0).standard_normal((10, 4)).astype(np.float32)
     assert tm.cycle_error(IdentityTranslator("a", "b", 4), z) == pytest.approx(0.0)

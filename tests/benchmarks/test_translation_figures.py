@@ -53,8 +53,19 @@ def test_writes_both_figures_and_their_provenance(tiny, capsys):
     assert set(entry["files"]) == {"correspondence", "strip"} and entry["translator_info"]["fingerprint"]
     assert entry["command"].startswith("skill-bench translation-figures --pairs BaxterRight-Sawyer")
     assert len(entry["strip_skills"]) == 1 and entry["strip_skills"][0]["target_start"] is not None
+    # the per-label rows add up to the overall accuracy; the task split covers every source skill
+    labels = entry["labels"]
+    assert sum(r["count"] for r in labels) == entry["skills"]["BaxterRight"]
+    assert sum(r["accuracy"] * r["count"] for r in labels) / entry["skills"]["BaxterRight"] == pytest.approx(
+        entry["label_accuracy"])
+    tasks = entry["tasks"]
+    assert 0.0 <= tasks["shared_share"] <= 1.0 and set(tasks["per_task"]) <= set(tasks["shared_tasks"]) | set(
+        tasks["source_only_tasks"])
     section = read_section((tmp_path / "leaderboard.md").read_text(), "translation_figures")
     assert f"label accuracy {100 * entry['label_accuracy']:.1f}%" in section
+    assert "| source label | skills | % of skills | label acc. % | most often taken for |" in section
+    assert f"| {labels[0]['label']} | {labels[0]['count']} |" in section
+    assert "Skills of the tasks both corpora have: " in section
     assert f"]({entry['files']['correspondence']})" in section and entry["command"] in section
 
     again = tmp_path / "again"  # --no-strip: only the scatter; other pairs' entries would be kept
