@@ -611,9 +611,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
         hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
                     for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
-        if hrl_same:
-            same_ok.append(means["finetune"] is not None and means["finetune"] >= float(np.mean(hrl_same)))
-            zs_same_ok.append(means["zero_shot"] is not None and means["zero_shot"] >= float(np.mean(hrl_same)))
+        for method, ok in (("finetune", same_ok), ("zero_shot", zs_same_ok)):
+            if hrl_same and means[method] is not None:  # a cell run without the method is not counted
+                ok.append(means[method] >= float(np.mean(hrl_same)))
         check_zs = check_ft = "–"
         if means["zero_shot"] is not None and means["hrl"] is not None:
             zs_ok.append(means["zero_shot"] >= means["hrl"])
@@ -659,8 +659,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
         f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
         + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} of "
-           f"{len(same_ok)}; with no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
-           f"{len(zs_same_ok)}." if same_ok else ""),
+           f"{len(same_ok)}." if same_ok else "")
+        + (f" With no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
+           f"{len(zs_same_ok)}." if zs_same_ok else ""),
     ]
     if figures is not None:
         links = copy_figures({k: groups[k] for k in sorted(groups, key=order)}, figures)

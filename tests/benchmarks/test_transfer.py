@@ -102,7 +102,17 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
                     "--title", "Table 2, other budget"]) == 0
     other = read_section(board.read_text(), "table2_other")
     assert other.startswith("## Table 2, other budget") and "| BaxterRight->Sawyer | Reach | random | 1 |" in other
-    assert "zero-shot ≥ HRL at the fine-tune budget in " in other
+    assert "With no target episodes, zero-shot ≥ HRL at the fine-tune budget in 1 of 1" in other or \
+        "With no target episodes, zero-shot ≥ HRL at the fine-tune budget in 0 of 1" in other
+    # a cell run without fine-tuning (--methods ...) counts for neither fine-tune comparison
+    partial = tmp_path / "partial" / path.relative_to(out)
+    partial.parent.mkdir(parents=True)
+    no_ft = json.loads(path.read_text())
+    del no_ft["methods"]["finetune"]
+    partial.write_text(json.dumps(no_ft))
+    body = transfer.table2_section(tmp_path / "partial")
+    assert "fine-tune ≥ zero-shot in 0 of 0" in body and "fine-tune ≥ HRL in" not in body
+    assert "zero-shot ≥ HRL at the fine-tune budget in " in body
     assert read_section(board.read_text(), "table2") == main_table
     with pytest.raises(ValueError, match="section name 'bad name'"):
         run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "bad name"])
