@@ -18,7 +18,9 @@ S -> T (default the paper's three), into ``--out`` (default ``docs/figures/trans
   if T's corpus has none, a reset of the same env with the S demo's seed. Frames are rendered offscreen
   (``MUJOCO_GL=osmesa`` on a headless machine) from the ``--camera`` (default ``agentview``).
 * ``figures.json`` -- per pair the files, the translator's label (and, for a translator file, the method and
-  seed its metadata names: the shipped "density" file may be a variant), the label accuracy, the models
+  seed its metadata names: the shipped "density" file may be a variant), the label accuracy with its
+  per-label breakdown (:func:`benchmarks.translation_metrics.label_breakdown`) and its split into skills of
+  tasks both corpora have and of the source's own tasks (the corpora's task mixes differ), the models
   (path, SHA-256), corpora and the command that made them (entries of other pairs already there are kept).
 
 Every file is written atomically (a temporary file in the same folder, then ``os.replace``). Labels (true
@@ -49,7 +51,7 @@ from benchmarks.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha2
                                      resolve_model_path)
 from benchmarks.table1 import PAIRS, _parse_pairs, _robot_paths, add_corpus_arguments
 from benchmarks.transfer import BUILTIN_UNTRAINED, resolve_translator, translator_fingerprint
-from benchmarks.translation_metrics import label_accuracy, label_breakdown, nearest_labels
+from benchmarks.translation_metrics import label_breakdown, nearest_labels
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.envs.manipulation import ManipulationEnv
 from skill_envs.skills.model import SkillModel, load_skill_model
@@ -370,9 +372,10 @@ def pair_figures(pair: tuple[str, str], spaces: dict[str, EncodedCorpus], corpor
     translator, label = resolve_translator(args.translator, source_robot, target_robot, src.z_dim,
                                            args.translator_dir)
     translated = np.asarray(translator.translate(src.skills().astype(np.float32)), dtype=np.float32)
-    accuracy = label_accuracy(translated, src.skill_labels(), tgt.skills(), tgt.skill_labels())
-    breakdown = label_breakdown(translated, src.skill_labels(), tgt.skills(), tgt.skill_labels(), src.label_names)
-    correct = nearest_labels(translated, tgt.skills(), tgt.skill_labels()) == src.skill_labels()
+    predicted = nearest_labels(translated, tgt.skills(), tgt.skill_labels())  # what label_accuracy scores
+    correct = predicted == src.skill_labels()
+    accuracy = float(np.mean(correct))
+    breakdown = label_breakdown(predicted, src.skill_labels(), src.label_names)
     provenance = translator_provenance(translator, args.translator, source_robot, target_robot, args.translator_dir)
     files = {}
     method = provenance.get("method")

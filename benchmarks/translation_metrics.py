@@ -137,13 +137,13 @@ def label_accuracy_few(translated: np.ndarray, source_labels: np.ndarray, target
     return label_accuracy(translated[s], np.asarray(source_labels)[s], target_skills[t], np.asarray(target_labels)[t])
 
 
-def label_breakdown(translated: np.ndarray, source_labels: np.ndarray, target_skills: np.ndarray,
-                    target_labels: np.ndarray, names: list[str] | tuple[str, ...] | None = None) -> list[dict[str, Any]]:
-    """:func:`label_accuracy` per true source label: one row per label present in the source, with its count,
-    its share of the source skills, its accuracy and the label its skills are most often given instead
-    (``None`` if never wrong). ``names`` maps label ids to names (default: the ids as text)."""
-    source_labels = np.asarray(source_labels)
-    predicted = nearest_labels(translated, target_skills, target_labels)
+def label_breakdown(predicted: np.ndarray, source_labels: np.ndarray,
+                    names: list[str] | tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """:func:`label_accuracy` per true source label, from the labels the translated skills were given
+    (``nearest_labels(translated, target_skills, target_labels)``): one row per label present in the source,
+    with its count, its share of the source skills, its accuracy and the label its skills are most often given
+    instead (``None`` if never wrong). ``names`` maps label ids to names (default: the ids as text)."""
+    source_labels, predicted = np.asarray(source_labels), np.asarray(predicted)
 
     def name(label: int) -> str:
         return str(names[label]) if names is not None and 0 <= label < len(names) else str(label)

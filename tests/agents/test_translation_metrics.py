@@ -41,7 +41,8 @@ def test_label_breakdown_per_source_label():
     # label 1: one right; label 2: both taken for 1
     translated = np.array([[1.0], [-1.0], [9.0], [19.0], [11.0], [12.0], [8.0]])
     source_labels = np.array([0, 0, 0, 0, 1, 2, 2])
-    rows = tm.label_breakdown(translated, source_labels, target, target_labels, ["a", "b", "c"])
+    predicted = tm.nearest_labels(translated, target, target_labels)
+    rows = tm.label_breakdown(predicted, source_labels, ["a", "b", "c"])
     assert [r["label"] for r in rows] == ["a", "b", "c"]
     assert [r["count"] for r in rows] == [4, 1, 2]
     assert [r["accuracy"] for r in rows] == pytest.approx([0.5, 1.0, 0.0])
@@ -52,7 +53,7 @@ def test_label_breakdown_per_source_label():
     # weighted by count, the rows give label_accuracy back; without names the ids are the labels
     overall = sum(r["accuracy"] * r["count"] for r in rows) / len(source_labels)
     assert overall == pytest.approx(tm.label_accuracy(translated, source_labels, target, target_labels))
-    assert [r["label"] for r in tm.label_breakdown(translated, source_labels, target, target_labels)] == ["0", "1", "2"]
+    assert [r["label"] for r in tm.label_breakdown(predicted, source_labels)] == ["0", "1", "2"]
 
 
 def test_cycle_error():
