@@ -592,7 +592,8 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         groups.setdefault((r["cell"]["translator"], r["cell"]["pair"], r["cell"]["task"]), []).append(r)
     pair_order = {p: i for i, p in enumerate(PAIRS)}
     task_order = {t: i for i, t in enumerate(("Reach", "Push", "Slide"))}
-    rows, zs_ok, ft_ok, same_ok, zs_same_ok, budgets, commits = [], [], [], [], [], set(), set()
+    rows, budgets, commits = [], set(), set()
+    checks: dict[str, dict[str, list]] = {}  # per translator: the pass / fail lists of the summary
     def order(key):
         return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
 
@@ -609,6 +610,10 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
             commit = (r.get("machine", {}).get("git_commit") or "unknown")[:10]
             commits.add(commit + (" (dirty)" if r.get("machine", {}).get("git_dirty") else ""))
         means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
+        ok = checks.setdefault(tr, {"zs": [], "ft": [], "same": [], "zs_same": [], "zero_shot": []})
+        zs_ok, ft_ok, same_ok, zs_same_ok = ok["zs"], ok["ft"], ok["same"], ok["zs_same"]
+        if means["zero_shot"] is not None:
+            ok["zero_shot"].append(means["zero_shot"])
         hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
                     for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
         for method, ok in (("finetune", same_ok), ("zero_shot", zs_same_ok)):
@@ -656,19 +661,30 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         "",
         markdown_table(header, rows, "llllrrrrrrrrrrl") if rows else "(no cells yet)",
         "",
-        f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
-        f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
-        + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} of "
-           f"{len(same_ok)}." if same_ok else "")
-        + (f" With no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
-           f"{len(zs_same_ok)}." if zs_same_ok else ""),
     ]
+    if len(checks) <= 1:
+        lines.append(_checks_text(next(iter(checks.values()), {"zs": [], "ft": [], "same": [], "zs_same": []})))
+    else:  # one line per translator; the mean zero-shot return is over that translator's rows
+        lines += [f"- `{tr}`: " + _checks_text(ok) + (f" Mean zero-shot return over its rows: "
+                                                      f"{np.mean(ok['zero_shot']):.2f}." if ok["zero_shot"] else "")
+                  for tr, ok in checks.items()]
     if figures is not None:
         links = copy_figures({k: groups[k] for k in sorted(groups, key=order)}, figures)
         if links:
             lines += ["", f"Figures (copied into `{Path(figures).as_posix()}` from each row's lowest-seed cell "
                           "folder):", "", *links]
     return "\n".join(lines) + "\n"
+
+
+def _checks_text(ok: dict[str, list]) -> str:
+    """The summary sentence of one translator's rows of Table 2."""
+    zs_ok, ft_ok, same_ok, zs_same_ok = ok["zs"], ok["ft"], ok["same"], ok["zs_same"]
+    return (f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
+            f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
+            + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} "
+               f"of {len(same_ok)}." if same_ok else "")
+            + (f" With no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
+               f"{len(zs_same_ok)}." if zs_same_ok else ""))
 
 
 def _reach_text(values: list, budget: int) -> str:

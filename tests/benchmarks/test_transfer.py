@@ -113,6 +113,18 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     body = transfer.table2_section(tmp_path / "partial")
     assert "fine-tune ≥ zero-shot in 0 of 0" in body and "fine-tune ≥ HRL in" not in body
     assert "zero-shot ≥ HRL at the fine-tune budget in " in body
+    # cells of several translators: one summary line each
+    for label in ("random", "other"):
+        copy = json.loads(path.read_text())
+        copy["cell"]["translator"] = label
+        where = tmp_path / "multi" / "cells" / "BaxterRight-to-Sawyer" / "Reach" / label / "seed0" / "results.json"
+        where.parent.mkdir(parents=True)
+        where.write_text(json.dumps(copy))
+    body = transfer.table2_section(tmp_path / "multi")
+    zero_shot = f"{methods['zero_shot']['mean_return']:.2f}"
+    for label in ("random", "other"):
+        assert f"- `{label}`: Zero-shot ≥ HRL in " in body
+    assert body.count(f"Mean zero-shot return over its rows: {zero_shot}.") == 2
     assert read_section(board.read_text(), "table2") == main_table
     with pytest.raises(ValueError, match="section name 'bad name'"):
         run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "bad name"])
