@@ -679,8 +679,8 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
 def _checks_text(ok: dict[str, list]) -> str:
     """The summary sentence of one translator's rows of Table 2."""
     zs_ok, ft_ok, same_ok, zs_same_ok = ok["zs"], ok["ft"], ok["same"], ok["zs_same"]
-    return (f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9); fine-tune ≥ zero-shot in "
-            f"{sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)."
+    return (f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9)"
+            + (f"; fine-tune ≥ zero-shot in {sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)." if ft_ok else ".")
             + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} "
                f"of {len(same_ok)}." if same_ok else "")
             + (f" With no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "

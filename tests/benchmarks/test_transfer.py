@@ -111,7 +111,7 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     del no_ft["methods"]["finetune"]
     partial.write_text(json.dumps(no_ft))
     body = transfer.table2_section(tmp_path / "partial")
-    assert "fine-tune ≥ zero-shot in 0 of 0" in body and "fine-tune ≥ HRL in" not in body
+    assert "fine-tune ≥ zero-shot" not in body and "fine-tune ≥ HRL in" not in body
     assert "zero-shot ≥ HRL at the fine-tune budget in " in body
     # cells of several translators: one summary line each
     for label in ("random", "other"):
