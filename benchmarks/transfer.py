@@ -616,9 +616,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
             ok["zero_shot"].append(means["zero_shot"])
         hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
                     for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
-        for method, ok in (("finetune", same_ok), ("zero_shot", zs_same_ok)):
+        for method, passed in (("finetune", same_ok), ("zero_shot", zs_same_ok)):
             if hrl_same and means[method] is not None:  # a cell run without the method is not counted
-                ok.append(means[method] >= float(np.mean(hrl_same)))
+                passed.append(means[method] >= float(np.mean(hrl_same)))
         check_zs = check_ft = "–"
         if means["zero_shot"] is not None and means["hrl"] is not None:
             zs_ok.append(means["zero_shot"] >= means["hrl"])
