@@ -579,6 +579,17 @@ def copy_figures(groups: dict[tuple[str, str, str], list[dict]], figures: str | 
 TABLE2_TITLE = "Task-strategy transfer (Table 2)"
 
 
+@dataclass
+class _Checks:
+    """One translator's rows of Table 2: pass / fail of each summary check, and the zero-shot means."""
+
+    zs: list[bool] = field(default_factory=list)
+    ft: list[bool] = field(default_factory=list)
+    same: list[bool] = field(default_factory=list)
+    zs_same: list[bool] = field(default_factory=list)
+    zero_shot: list[float] = field(default_factory=list)
+
+
 def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None,
                    title: str = TABLE2_TITLE) -> str:
     """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
@@ -593,7 +604,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
     pair_order = {p: i for i, p in enumerate(PAIRS)}
     task_order = {t: i for i, t in enumerate(("Reach", "Push", "Slide"))}
     rows, budgets, commits = [], set(), set()
-    checks: dict[str, dict[str, list]] = {}  # per translator: the pass / fail lists of the summary
+    checks: dict[str, _Checks] = {}
     def order(key):
         return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
 
@@ -610,22 +621,21 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
             commit = (r.get("machine", {}).get("git_commit") or "unknown")[:10]
             commits.add(commit + (" (dirty)" if r.get("machine", {}).get("git_dirty") else ""))
         means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
-        ok = checks.setdefault(tr, {"zs": [], "ft": [], "same": [], "zs_same": [], "zero_shot": []})
-        zs_ok, ft_ok, same_ok, zs_same_ok = ok["zs"], ok["ft"], ok["same"], ok["zs_same"]
+        ok = checks.setdefault(tr, _Checks())
         if means["zero_shot"] is not None:
-            ok["zero_shot"].append(means["zero_shot"])
+            ok.zero_shot.append(means["zero_shot"])
         hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
                     for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
-        for method, passed in (("finetune", same_ok), ("zero_shot", zs_same_ok)):
+        for method, passed in (("finetune", ok.same), ("zero_shot", ok.zs_same)):
             if hrl_same and means[method] is not None:  # a cell run without the method is not counted
                 passed.append(means[method] >= float(np.mean(hrl_same)))
         check_zs = check_ft = "–"
         if means["zero_shot"] is not None and means["hrl"] is not None:
-            zs_ok.append(means["zero_shot"] >= means["hrl"])
-            check_zs = "✓" if zs_ok[-1] else "✗"
+            ok.zs.append(means["zero_shot"] >= means["hrl"])
+            check_zs = "✓" if ok.zs[-1] else "✗"
         if means["finetune"] is not None and means["zero_shot"] is not None:
-            ft_ok.append(means["finetune"] >= means["zero_shot"])
-            check_ft = "✓" if ft_ok[-1] else "✗"
+            ok.ft.append(means["finetune"] >= means["zero_shot"])
+            check_ft = "✓" if ok.ft[-1] else "✗"
         paper = PAPER_TABLE2.get((pair, task))
         paper_text = (" / ".join(f"{paper[m]:.1f}" for m in ("source", "hrl", "zero_shot", "finetune"))
                       if paper else "–")
@@ -663,10 +673,10 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         "",
     ]
     if len(checks) <= 1:
-        lines.append(_checks_text(next(iter(checks.values()), {"zs": [], "ft": [], "same": [], "zs_same": []})))
+        lines.append(_checks_text(next(iter(checks.values()), _Checks())))
     else:  # one line per translator; the mean zero-shot return is over that translator's rows
         lines += [f"- `{tr}`: " + _checks_text(ok) + (f" Mean zero-shot return over its rows: "
-                                                      f"{np.mean(ok['zero_shot']):.2f}." if ok["zero_shot"] else "")
+                                                      f"{np.mean(ok.zero_shot):.2f}." if ok.zero_shot else "")
                   for tr, ok in checks.items()]
     if figures is not None:
         links = copy_figures({k: groups[k] for k in sorted(groups, key=order)}, figures)
@@ -676,9 +686,9 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
     return "\n".join(lines) + "\n"
 
 
-def _checks_text(ok: dict[str, list]) -> str:
+def _checks_text(ok: _Checks) -> str:
     """The summary sentence of one translator's rows of Table 2."""
-    zs_ok, ft_ok, same_ok, zs_same_ok = ok["zs"], ok["ft"], ok["same"], ok["zs_same"]
+    zs_ok, ft_ok, same_ok, zs_same_ok = ok.zs, ok.ft, ok.same, ok.zs_same
     return (f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9)"
             + (f"; fine-tune ≥ zero-shot in {sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)." if ft_ok else ".")
             + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} "
