@@ -332,14 +332,31 @@ class SkillModel:
 
     @classmethod
     def load(cls, path: str | os.PathLike, robot: str | None = None) -> "SkillModel":
-        """Read a file written by :meth:`save`; ``robot`` checks it is that robot's model."""
+        """Read a file written by :meth:`save`; ``robot`` checks it is that robot's model.
+
+        The file is read with ``torch.load(weights_only=True)``: only tensors and plain containers,
+        strings and numbers are unpickled, so a crafted file cannot run code. Any file that is not a
+        well-formed skill model (missing keys, unknown config fields, wrong tensor shapes) raises
+        :class:`SkillModelError` naming the problem.
+        """
+        from dataclasses import MISSING, fields
+
         path = Path(path)
         if not path.is_file():
             raise SkillModelError(f"skill model file {path} does not exist")
         try:
             raw = path.read_bytes()
-            blob = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=False)
-        except Exception as exc:  # torch raises several types for corrupt files
+            blob = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+        except Exception as exc:  # torch raises several types for corrupt files and for disallowed pickles
+            detail = str(exc)
+            if "Weights only load failed" in detail:
+                found = [line.strip() for line in detail.splitlines() if "GLOBAL" in line or "Unsupported" in line]
+                raise SkillModelError(
+                    f"skill model file {path} holds Python objects a weights-only load refuses "
+                    f"({'; '.join(found) or 'objects other than tensors and plain data'}), so it was not "
+                    f"unpickled: skill model files hold only tensors and plain data, and this one was not written "
+                    f"by SkillModel.save; use a model file from a trusted source (re-save it with SkillModel.save)"
+                ) from exc
             raise SkillModelError(f"skill model file {path} is unreadable ({exc}); corrupt or truncated?") from exc
         if not isinstance(blob, dict) or blob.get("format") != FORMAT:
             raise SkillModelError(f"{path} is not a skill_envs skill model (no format {FORMAT!r})")
@@ -348,21 +365,66 @@ class SkillModel:
                 f"skill model file {path} has format version {blob.get('version')}; this skill_envs reads "
                 f"version {VERSION}: retrain it with `skill-bench train-skills`"
             )
-        config = SkillModelConfig(**blob["config"])
+        fix = "the file is damaged or was not written by SkillModel.save: re-save or retrain it"
+        missing = [k for k in ("config", "normaliser", "mapping", "encoder", "policy") if k not in blob]
+        if missing:
+            raise SkillModelError(f"skill model file {path} lacks the entries {missing}; {fix}")
+
+        def parts(key: str, kind, shapes: dict[str, tuple[int, ...]]) -> object:
+            entry = blob[key]
+            if not isinstance(entry, dict):
+                raise SkillModelError(
+                    f"skill model file {path}: {key!r} is a {type(entry).__name__}, expected a dict; {fix}")
+            known = [f.name for f in fields(kind)]
+            unknown, absent = sorted(set(entry) - set(known)), [f.name for f in fields(kind) if f.name not in entry
+                                                                and f.default is MISSING and f.default_factory is MISSING]
+            if unknown or absent:
+                problems = ([f"has unknown fields {unknown}"] if unknown else []) + (
+                    [f"lacks the required fields {absent}"] if absent else [])
+                raise SkillModelError(f"skill model file {path}: {key!r} {' and '.join(problems)}; "
+                                      f"{kind.__name__} takes {known}; {fix}")
+            for name, want in shapes.items():
+                if name in entry and np.shape(entry[name]) != want:
+                    raise SkillModelError(
+                        f"skill model file {path}: {key}.{name} has shape {np.shape(entry[name])}, expected {want}; {fix}")
+            try:
+                return kind(**entry)
+            except (TypeError, ValueError) as exc:  # values of the wrong type
+                raise SkillModelError(f"skill model file {path}: {key!r} has invalid values ({exc}); {fix}") from exc
+
+        config = parts("config", SkillModelConfig, {})
         if robot is not None and config.robot != robot:
             raise SkillModelError(f"skill model file {path} is for robot {config.robot!r}, not {robot!r}")
         c = config
-        encoder = SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
-        policy = LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
-        encoder.load_state_dict(_as_float32(blob["encoder"]))
-        policy.load_state_dict(_as_float32(blob["policy"]))
+        width = (c.state_dim,)
+        normaliser = parts("normaliser", Normaliser, {"state_min": width, "state_max": width, "action_scale": width})
+        mapping = parts("mapping", ActionMapping, {"joint_gain": (7,)})
+
+        def weights(key: str, module: torch.nn.Module) -> torch.nn.Module:
+            state = blob[key]
+            if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+                raise SkillModelError(
+                    f"skill model file {path}: {key!r} is not a state dict of tensors; {fix}")
+            try:
+                module.load_state_dict(_as_float32(state))
+            except RuntimeError as exc:  # missing / unexpected keys, shape mismatches
+                problem = " ".join(line.strip() for line in str(exc).splitlines())
+                raise SkillModelError(
+                    f"skill model file {path}: the {key} weights do not fit the architecture of its config "
+                    f"(hidden {c.hidden}, z_dim {c.z_dim}, state_dim {c.state_dim}): {problem}; {fix}") from exc
+            return module
+
+        encoder = weights("encoder", SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers))
+        policy = weights("policy", LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers))
         segmenter = None
         if blob.get("segmenter") is not None:
-            segmenter = VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers)
-            segmenter.load_state_dict(_as_float32(blob["segmenter"]))
-        mapping = blob["mapping"]
-        model = cls(config, Normaliser(**blob["normaliser"]), ActionMapping(**mapping), encoder=encoder,
-                    policy=policy, segmenter=segmenter, provenance=blob.get("provenance"))
+            segmenter = weights("segmenter", VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers))
+        provenance = blob.get("provenance")
+        if provenance is not None and not isinstance(provenance, dict):
+            raise SkillModelError(
+                f"skill model file {path}: 'provenance' is a {type(provenance).__name__}, expected a dict; {fix}")
+        model = cls(config, normaliser, mapping, encoder=encoder, policy=policy, segmenter=segmenter,
+                    provenance=provenance)
         model.file_sha256 = hashlib.sha256(raw).hexdigest()
         return model
 
