@@ -117,6 +117,11 @@ class SkillEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("step() called before reset(); call env.reset() first")
+        if self._low_level_steps >= self.episode_low_level_steps or self.low_level._broken:
+            why = ("the physics diverged in the previous step" if self.low_level._broken else
+                   f"all {self.episode_low_level_steps} low-level steps of the episode are used "
+                   f"({self._low_level_steps} run; the previous step returned truncated=True)")
+            raise RuntimeError(f"step() called after the episode ended: {why}; call env.reset() before stepping again")
         z = self._check_z(action)
         env, model = self.low_level, self.skill_model
         hidden, prev = None, np.zeros(model.config.state_dim)
@@ -156,6 +161,15 @@ class SkillEnv(gym.Env):
         """
         task = self.low_level.task
         if isinstance(info, dict):
+            missing = [key for key in ("achieved_goals", "eef_positions") if key not in info]
+            if missing:
+                raise ValueError(
+                    f"SkillEnv.compute_reward needs the skill step's info dict, but info lacks {missing} (it has "
+                    f"keys {sorted(info)}): a skill step's reward sums its {self.skill_length} low-level rewards, "
+                    f"computed from each low-level step's achieved goal and end-effector position, which "
+                    f"(achieved_goal, desired_goal) alone do not determine. Pass the info that step() returned; "
+                    f"with stable-baselines3's HerReplayBuffer, pass replay_buffer_kwargs=dict(copy_info_dict=True)"
+                )
             terms = task.reward_terms(info["achieved_goals"], np.asarray(desired_goal)[None], info["eef_positions"])
             return float(np.sum(sum(terms.values())))
         desired = np.asarray(desired_goal)
