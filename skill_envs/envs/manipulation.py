@@ -165,9 +165,11 @@ class ManipulationEnv(GoalEnv):
         """Sum of the task's weighted reward terms; batched over leading dimensions of the goals.
 
         ``info`` is one step's info dict, or a sequence of them (as stable-baselines3's HER passes),
-        from which the end-effector position ``eef_pos`` is read.
+        from which the end-effector position ``eef_pos`` is read. Reach's reward (and a Push / Slide
+        reward whose ``reward_reach`` weight is 0, e.g. sparse) is a function of the goals alone, so
+        empty infos do; Push / Slide's reach term needs ``eef_pos`` and raises ``ValueError`` without it.
         """
-        terms = self.task.reward_terms(achieved_goal, desired_goal, _eef_from_info(info))
+        terms = self.task.reward_terms(achieved_goal, desired_goal, _eef_from_info(info, self.task))
         total = sum(terms.values())
         return float(total) if np.ndim(total) == 0 else total
 
@@ -313,7 +315,20 @@ def _copy_obs(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {key: value.copy() for key, value in obs.items()}
 
 
-def _eef_from_info(info) -> np.ndarray:
-    if isinstance(info, dict):
-        return np.asarray(info["eef_pos"])
-    return np.stack([np.asarray(i["eef_pos"]) for i in info])
+def _eef_from_info(info, task) -> np.ndarray | None:
+    """The end-effector position(s) in ``info``; ``None`` if absent and the task's reward does not need it."""
+    infos = [info] if isinstance(info, dict) else list(info)
+    if all(isinstance(i, dict) and "eef_pos" in i for i in infos):
+        eef = [np.asarray(i["eef_pos"]) for i in infos]
+        return eef[0] if isinstance(info, dict) else np.stack(eef)
+    needs = task.terms_needing_eef()
+    if not needs:
+        return None
+    lacking = next(i for i in infos if not (isinstance(i, dict) and "eef_pos" in i))
+    keys = sorted(lacking) if isinstance(lacking, dict) else type(lacking).__name__
+    raise ValueError(
+        f"compute_reward: info lacks 'eef_pos' (it has {keys}): the {task.name} reward's {' and '.join(needs)} "
+        f"term is computed from the end-effector position, which (achieved_goal, desired_goal) alone do not "
+        f"determine. Pass the info dicts step() returned; with stable-baselines3's HerReplayBuffer, pass "
+        f"replay_buffer_kwargs=dict(copy_info_dict=True)"
+    )

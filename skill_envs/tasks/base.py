@@ -8,6 +8,7 @@ vectorised over leading dimensions so that ``compute_reward`` works on batches (
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -44,6 +45,8 @@ class Task:
     distance_threshold: float = 0.05
     reward_weights: dict[str, float] = field(default_factory=dict)
     reward_type: str = "dense"
+    eef_terms: ClassVar[tuple[str, ...]] = ()
+    """Reward terms computed from the end-effector position, which the goals do not determine."""
 
     def __post_init__(self):
         if self.reward_type not in ("dense", "sparse"):
@@ -63,9 +66,17 @@ class Task:
     def desired_goal(self, eef_pos: np.ndarray, object_pos: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def reward_terms(self, achieved: np.ndarray, desired: np.ndarray, eef_pos: np.ndarray) -> dict[str, np.ndarray]:
-        """Named, weighted reward terms (batched); the reward is their sum."""
+    def reward_terms(self, achieved: np.ndarray, desired: np.ndarray, eef_pos: np.ndarray | None) -> dict[str, np.ndarray]:
+        """Named, weighted reward terms (batched); the reward is their sum.
+
+        ``eef_pos`` may be ``None`` when :meth:`terms_needing_eef` is empty (the goals alone determine
+        the reward).
+        """
         raise NotImplementedError
+
+    def terms_needing_eef(self) -> list[str]:
+        """The reward terms of nonzero weight that need the end-effector position besides the goals."""
+        return [name for name in self.eef_terms if self.reward_weights.get(name, 0.0) != 0.0]
 
     def is_success(self, achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
         return distance(achieved, desired) < self.distance_threshold

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -28,6 +29,7 @@ class Push(Task):
     distance_threshold: float = 0.06
     separation: tuple[float, float] = (0.10, 0.15)
     reward_weights: dict[str, float] = field(default_factory=lambda: {"reward_reach": 1.0, "reward_success": 1.0})
+    eef_terms: ClassVar[tuple[str, ...]] = ("reward_reach",)
 
     def sample_object_xy(self, np_random: np.random.Generator, robot: RobotSpec) -> np.ndarray:
         return pair_xy(np_random, robot, self.separation)
@@ -39,8 +41,14 @@ class Push(Task):
         return object_pos[1].copy()
 
     def reward_terms(self, achieved, desired, eef_pos):
+        gap = distance(achieved, desired)
+        if eef_pos is None:  # the goals alone: only when the reach term has weight 0 (e.g. sparse rewards)
+            if self.terms_needing_eef():
+                raise ValueError(f"{self.name}'s reward_reach term needs eef_pos; got None")
+            reach = np.zeros(np.shape(gap))
+        else:
+            reach = -self.reward_weights["reward_reach"] * distance(eef_pos, achieved)
         return {
-            "reward_reach": -self.reward_weights["reward_reach"] * distance(eef_pos, achieved),
-            "reward_success": self.reward_weights["reward_success"]
-            * (distance(achieved, desired) < self.distance_threshold),
+            "reward_reach": reach,
+            "reward_success": self.reward_weights["reward_success"] * (gap < self.distance_threshold),
         }
