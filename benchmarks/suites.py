@@ -109,7 +109,7 @@ def _shipped_model_corpus(robot: str) -> Path | None:
         return None
     import torch
 
-    blob = torch.load(path, map_location="cpu", weights_only=False)
+    blob = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain data only: runs no code
     corpus = (blob.get("provenance") or {}).get("corpus") if isinstance(blob, dict) else None
     return Path(corpus) if corpus else None
 

@@ -363,7 +363,14 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     checkpoint = run_dir / "checkpoint.pt"
     config_dict = asdict(cfg)
     if checkpoint.exists():
-        blob = torch.load(checkpoint, map_location="cpu", weights_only=False)
+        try:  # weights_only: a checkpoint holds tensors and plain data, so unpickling runs no code
+            blob = torch.load(checkpoint, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise ValueError(f"{checkpoint} is not a readable TVI checkpoint ({type(exc).__name__}: "
+                             f"{str(exc).splitlines()[0]}); use another --run-dir or delete the checkpoint") from exc
+        if not isinstance(blob, dict) or not isinstance(blob.get("config"), dict):
+            raise ValueError(f"{checkpoint} is not a TVI checkpoint (no config dict); use another --run-dir "
+                             f"or delete the checkpoint")
         if blob["config"] != config_dict:
             changed = sorted(k for k in config_dict if blob["config"].get(k) != config_dict[k])
             raise ValueError(f"{checkpoint} was written by a run with a different config (fields {changed}); "
