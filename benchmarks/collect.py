@@ -9,13 +9,22 @@ Each demo stores per state its skill label and skill-instance (segment) index. D
 chunks with an atomic rename; an interrupted collection resumes after the last committed chunk when run
 again with the same config. A commit copies the file, so chunks grow with the corpus (at least a quarter
 of what is committed): the copying stays proportional to the corpus size instead of its square.
+
+A run holds an exclusive lock on ``<out>.lock`` (``fcntl.flock``, removed when the run ends), so a second
+run on the same ``--out`` fails at once instead of appending the same demos again. A run never shrinks a
+corpus: ``--demos`` below the demos already committed is refused.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import multiprocessing
 import os
+import socket
+import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 
 import gymnasium as gym
@@ -125,8 +134,53 @@ def _recipe(config: CollectConfig) -> dict:
     return {"tasks": list(config.tasks), "vary": config.vary, "action_noise": config.action_noise}
 
 
+def lock_path(out: str | os.PathLike) -> str:
+    """The lock file beside corpus ``out`` that a collection run holds."""
+    return f"{os.fspath(out)}.lock"
+
+
+@contextlib.contextmanager
+def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
+    """Hold the exclusive, non-blocking ``flock`` of ``<out>.lock`` for a run; removed on exit.
+
+    Raises :class:`DatasetError` at once, naming the holder (pid, host, start time), when another run holds it.
+    """
+    path = lock_path(out)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 4096).decode(errors="replace").strip() or "a run that is just starting"
+            os.close(fd)
+            raise DatasetError(
+                f"{out} is being written by another collect run ({holder}), which holds the lock {path}: "
+                f"wait for it to finish (a later run with the same config resumes after it), or pass another --out"
+            ) from None
+        try:  # the holder before us may have removed the file after we opened it: lock the file at `path`
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+                 .encode())
+        yield path
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)  # while still locked: a run waiting on this inode re-checks the path and retries
+        os.close(fd)
+
+
 def collect(config: CollectConfig) -> dict:
-    """Collect (or finish collecting) the corpus; returns a summary with the success rate per task."""
+    """Collect (or finish collecting) the corpus; returns a summary with the success rate per task.
+
+    Holds :func:`corpus_lock` on ``config.out`` throughout; refuses ``config.demos`` below the corpus's
+    committed demos (the splits would leave the others out).
+    """
     get_robot_spec(config.robot)  # a clear error for an unknown robot
     config.tasks = tuple(config.tasks or robot_tasks(config.robot))
     unknown = [t for t in config.tasks if t not in TASKS and t not in DIRECTED_TASKS]
@@ -135,7 +189,18 @@ def collect(config: CollectConfig) -> dict:
     if config.demos < 1 or config.chunk < 1:
         raise ValueError(f"demos={config.demos}, chunk={config.chunk}; both must be >= 1")
     os.makedirs(os.path.dirname(os.path.abspath(config.out)), exist_ok=True)
+    with corpus_lock(config.out):
+        return _collect_locked(config)
+
+
+def _collect_locked(config: CollectConfig) -> dict:
     done = existing_demo_count(config.out)
+    if done > config.demos:
+        raise DatasetError(
+            f"{config.out} already holds {done} demos, more than --demos {config.demos}; a collection never "
+            f"shrinks a corpus (its train/valid splits would leave demos {config.demos}-{done - 1} out): pass "
+            f"--demos {done} (or more, to extend it), or a new --out"
+        )
     if done:
         info = corpus_info(config.out)
         wanted = _recipe(config)
