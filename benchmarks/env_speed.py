@@ -335,7 +335,6 @@ def _model_label(env) -> str:
 
 
 def _quiet_robosuite() -> None:
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
 

@@ -38,8 +38,8 @@ def usable_cpus() -> int:
 
 
 def _init_worker() -> None:
-    """Worker set-up: one torch thread (cells run side by side), headless MuJoCo."""
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    """Worker set-up: one torch thread (cells run side by side). The rendering backend is chosen at a
+    worker's first render, or inherited (MUJOCO_GL) from a parent that chose it: skill_envs.rendering."""
     try:
         import torch
 

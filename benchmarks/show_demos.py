@@ -19,6 +19,7 @@ import numpy as np
 
 from skill_envs.demos import SKILL_LABELS, record_demo
 from skill_envs.registration import low_level_id
+from skill_envs.rendering import NoRenderingBackendError, picture_skipped
 from skill_envs.tasks import TASKS
 
 
@@ -158,12 +159,15 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
 
 
 def show(config: ShowConfig) -> dict[str, str]:
-    """Write both pictures; returns their paths."""
+    """Write both pictures; returns their paths (without the contact sheet when nothing can render)."""
     demos = load_demos(config)
     os.makedirs(config.out, exist_ok=True)
     paths = {"contact_sheet": os.path.join(config.out, "contact_sheet.png"),
              "label_timelines": os.path.join(config.out, "label_timelines.png")}
-    contact_sheet(demos, config, paths["contact_sheet"])
+    try:
+        contact_sheet(demos, config, paths["contact_sheet"])
+    except NoRenderingBackendError as error:
+        picture_skipped(f"show-demos: {paths.pop('contact_sheet')} (and its replay check)", error)
     label_timelines(demos, paths["label_timelines"])
     return paths
 

@@ -37,6 +37,7 @@ from skill_envs.data import read_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.directed import DIRECTED_TASKS, Trace, observe
 from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.rendering import NoRenderingBackendError, picture_skipped
 from skill_envs.skills.model import SkillModel, load_skill_model
 
 BOUNDARY_TOLERANCE = 2
@@ -341,8 +342,11 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             key = "fixed_segments" if model.uses_learned_segmentation else "learned_segments"
             res[key] = {k: v for k, v in evaluate(other, args.data[i], args.demos, args.seed).items() if k != "skills"}
         if args.strip:
-            res["strip"] = str(decoded_skill_strip(model, args.data[i], figures / f"{robot}_skills.png",
-                                                 seed=args.seed))
+            try:
+                res["strip"] = str(decoded_skill_strip(model, args.data[i], figures / f"{robot}_skills.png",
+                                                     seed=args.seed))
+            except NoRenderingBackendError as error:
+                picture_skipped(f"skill-quality: {robot}'s strip of decoded skills", error)
         raw = {k: v for k, v in res.items() if k != "skills"}
         atomic_write_json(out / f"{robot}.json", raw)
         r, s, p = res["reconstruction"], res["segmentation"], res["purity"]

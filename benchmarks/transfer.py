@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from skill_envs.rendering import NoRenderingBackendError, picture_skipped
 from skill_envs.robots import ROBOTS
 from skill_envs.tasks import TASKS
 
@@ -355,7 +356,10 @@ class Cell:
         self._save()
         self._plot()
         if c.gif and source is not None:
-            self._gif(source)
+            try:
+                self._gif(source)
+            except NoRenderingBackendError as error:
+                picture_skipped(f"transfer: {self.dir / 'transfer.gif'}", error)
         return self.results
 
     def _method(self, name: str, fingerprint: dict, compute) -> dict:

@@ -2,8 +2,8 @@
 the same policy driving the target robot through the translator (right), closed loop, one evaluation seed.
 
 Frames come from the low-level env (``render_mode="rgb_array"``) every ``every``-th low-level step inside the
-skill steps; offscreen osmesa rendering costs ~0.05-0.2 s a frame here, so frames are small (160x120) and
-sparse by default. Used by ``skill-bench transfer --gif``; callable on its own::
+skill steps, sparse by default; each half is 320x240 (the GIF 640 px wide), rendered with the backend
+:mod:`skill_envs.rendering` picks (EGL first). Used by ``skill-bench transfer --gif``; callable on its own::
 
     from benchmarks.transfer_gif import write_transfer_gif
     write_transfer_gif("runs/transfer/policies/BaxterRight/Push/ep500-seed0/policy.zip",
@@ -86,8 +86,8 @@ def write_transfer_gif(
     seed: int = 10_000,
     skill_models: dict[str, str] | None = None,
     every: int = 2,
-    width: int = 160,
-    height: int = 120,
+    width: int = 320,
+    height: int = 240,
     fps: int = 10,
 ) -> Path:
     """Writes the GIF (atomically) and returns its path."""

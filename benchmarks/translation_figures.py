@@ -16,7 +16,9 @@ S -> T (default the paper's three), into ``--out`` (default ``docs/figures/trans
   from a comparable state: a demo of the same task from T's corpus replayed to the start of a skill with
   the same true label (a seeded pick; labels choose the picture only, the translator never sees them), or,
   if T's corpus has none, a reset of the same env with the S demo's seed. Frames are rendered offscreen
-  (``MUJOCO_GL=osmesa`` on a headless machine) from the ``--camera`` (default ``agentview``).
+  (the backend :func:`skill_envs.rendering.select_gl_backend` picks: MUJOCO_GL, else EGL, OSMesa or GLFW)
+  from the ``--camera`` (default ``agentview``); with no working backend the strip is skipped with a message
+  and the rest is written.
 * ``figures.json`` -- per pair the files, the translator's label (and, for a translator file, the method and
   seed its metadata names: the shipped "density" file may be a variant), the label accuracy with its
   per-label breakdown (:func:`benchmarks.translation_metrics.label_breakdown`) and its split into skills of
@@ -54,13 +56,16 @@ from benchmarks.transfer import BUILTIN_UNTRAINED, resolve_translator, translato
 from benchmarks.translation_metrics import label_breakdown, nearest_labels
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.rendering import NoRenderingBackendError, picture_skipped
 from skill_envs.skills.model import SkillModel, load_skill_model
 from skill_envs.tasks import TASKS
 from skill_envs.translators import read_translator_metadata, shipped_translator_path
 
 COMMAND = "translation-figures"
-FRAME_SIZE = (200, 150)
-"""Width, height of a rendered frame of the strip."""
+FRAME_SIZE = (320, 240)
+"""Width, height of a rendered frame of the strip (saved at ``STRIP_DPI``: about 300 px a frame on the page)."""
+STRIP_DPI = 150
+"""Resolution of the strip PNG: 4 frames a row make it about 1260 px wide."""
 CAMERAS = ("frontview", "agentview", "sideview", "birdview")
 """Scene cameras a strip can be rendered from."""
 
@@ -333,7 +338,7 @@ def translation_strip(source: EncodedCorpus, target: EncodedCorpus, corpora: dic
                       "steps": list(steps)})
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    save_figure(fig, out, dpi=100)
+    save_figure(fig, out, dpi=STRIP_DPI)
     plt.close(fig)
     return out, shown
 
@@ -396,12 +401,16 @@ def pair_figures(pair: tuple[str, str], spaces: dict[str, EncodedCorpus], corpor
         models = {r: load_skill_model(model_paths[r], r) for r in pair}
         strip_title = (f"{title}\nsource skill z run by {source_robot}'s policy (top), its translation T(z) by "
                        f"{target_robot}'s (bottom)")
-        path, shown = translation_strip(spaces[source_robot], spaces[target_robot], corpora, models, translator,
-                                        strip_title, out / f"{name}_strip.png", n_skills=args.skills, seed=args.seed,
-                                        camera=args.camera)
-        files["strip"] = str(path)
-        entry["strip_skills"] = shown
-        print(f"wrote {path}", flush=True)
+        try:
+            path, shown = translation_strip(spaces[source_robot], spaces[target_robot], corpora, models,
+                                            translator, strip_title, out / f"{name}_strip.png", n_skills=args.skills,
+                                            seed=args.seed, camera=args.camera)
+        except NoRenderingBackendError as error:
+            picture_skipped(f"translation-figures: {out / f'{name}_strip.png'}", error)
+        else:
+            files["strip"] = str(path)
+            entry["strip_skills"] = shown
+            print(f"wrote {path}", flush=True)
     entry["files"] = files
     return entry
 

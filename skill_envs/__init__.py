@@ -8,12 +8,11 @@
     env = gym.make("SkillEnvs/Push-Sawyer-v0")
 """
 
-import os
+# Rendering picks MuJoCo's OpenGL backend at the first render (skill_envs.rendering): MUJOCO_GL if you
+# set it, else the first of EGL, OSMesa and GLFW that works here. Noted before robosuite can set MUJOCO_GL.
+from skill_envs.rendering import mark_at_import
 
-# MuJoCo picks its OpenGL backend when it is first imported: on a machine without a display, offscreen
-# rendering needs OSMesa (Debian's libosmesa6). A MUJOCO_GL the user set (egl, glfw) is kept.
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "osmesa"
+mark_at_import()
 
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS, register_envs  # noqa: E402
 

@@ -1,5 +1,5 @@
-"""Shared test setup: headless rendering before MuJoCo (or robosuite) is first imported."""
+"""Shared test setup.
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
+No rendering backend is forced here: the first render picks one (``skill_envs.rendering``): MUJOCO_GL if it
+is set, else the first of EGL, OSMesa and GLFW that works on this machine.
+"""

@@ -25,4 +25,10 @@ def test_ci_runs_the_readme_test_line():
     test_line = quickstart_lines()[1]
     ci_lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert test_line in ci_lines, f"{test_line!r} not found as a line of .ci/run"
-    assert "libosmesa6" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_ci_needs_no_system_package_and_forces_no_backend():
+    """CI runs as a fresh machine does: the rendering backend is chosen at the first render, no apt-get."""
+    code = [line.split("#", 1)[0] for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert not [line for line in code if "apt-get" in line or "libosmesa6" in line], code
+    assert not [line for line in code if "MUJOCO_GL" in line], code

@@ -30,7 +30,7 @@ from skill_envs.robots import ROBOTS, SKILL_STATE_DIM
 from skill_envs.tasks import TASKS
 
 IDS = skill_envs.LOW_LEVEL_IDS
-RENDER_ID = "SkillEnvs/Push-Sawyer-v0"  # one id only: an osmesa frame costs about a second
+RENDER_ID = "SkillEnvs/Push-Sawyer-v0"  # one id only: a renderer (GL context) per env costs time
 ACTION_DIM = 8
 HOLD = np.array([0.0] * 7 + [-1.0])  # no joint change, gripper kept open (as at reset)
 

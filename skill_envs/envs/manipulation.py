@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 from gymnasium_robotics.core import GoalEnv
 
+from skill_envs.rendering import make_renderer
 from skill_envs.robots import ARM_DOF, Robot, get_robot_spec
 from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, build_model, table_top
 from skill_envs.tasks import make_task
@@ -247,7 +248,7 @@ class ManipulationEnv(GoalEnv):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            self._renderer = make_renderer(self.model, height=self.height, width=self.width)
             self._scene_option = mujoco.MjvOption()
             self._scene_option.geomgroup[0] = 0  # robosuite's collision geoms; its visual meshes are group 1
             self._scene_option.sitegroup[:] = 0

@@ -249,9 +249,8 @@ def test_killed_smoke_run_resumes_to_the_same_results(smoke_run, tmp_path):
     reference, status, _ = smoke_run
     assert status == 0
     out = tmp_path / "killed"
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
     proc = subprocess.Popen([sys.executable, "-m", "benchmarks.suites", "--suite", "smoke", "--out", str(out)],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     try:
         deadline = time.monotonic() + 300
