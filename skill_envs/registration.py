@@ -24,6 +24,47 @@ LOW_LEVEL_IDS = [low_level_id(task, robot) for task in TASKS for robot in ROBOTS
 SKILL_IDS = [skill_id(task, robot) for task in TASKS for robot in ROBOTS]
 
 
+class _IdEntryPoint:
+    """The entry point of one id: builds its env class, refusing a ``robot`` / ``task`` keyword that
+    contradicts the id (``gym.make`` merges the caller's keywords over the id's, so
+    ``gym.make("SkillEnvs/Reach-Sawyer-v0", robot="BaxterLeft")`` would otherwise build a Baxter env)."""
+
+    def __init__(self, task: str, robot: str, skill: bool):
+        self.task, self.robot, self.skill = task, robot, skill
+        self.env_id = skill_id(task, robot) if skill else low_level_id(task, robot)
+        self.target = "skill_envs.envs.skill:SkillEnv" if skill else f"skill_envs.envs.low_level:{task}Env"
+        self.__name__ = self.attribute = _attribute(self.env_id)
+
+    @property
+    def metadata(self) -> dict:  # what gym.make reads from an entry point for render_mode checks
+        from skill_envs.envs.manipulation import ManipulationEnv
+
+        return ManipulationEnv.metadata
+
+    def __call__(self, **kwargs):
+        for key, fixed in (("robot", self.robot), ("task", self.task)):
+            if key in kwargs and kwargs[key] != fixed:
+                other = {"robot": self.robot, "task": self.task, key: kwargs[key]}
+                known = ROBOTS if key == "robot" else TASKS
+                instead = (f"make {(skill_id if self.skill else low_level_id)(other['task'], other['robot'])!r} "
+                           f"instead" if kwargs[key] in known else f"known {key}s: {sorted(known)}")
+                raise ValueError(f"gym.make({self.env_id!r}, {key}={kwargs[key]!r}): the id fixes "
+                                 f"{key}={fixed!r}; {instead}, or drop the {key} argument")
+        kwargs["robot"] = self.robot
+        if self.skill:
+            kwargs["task"] = self.task
+        else:
+            kwargs.pop("task", None)  # the low-level classes fix their task
+        module, name = self.target.split(":")
+        import importlib
+
+        return getattr(importlib.import_module(module), name)(**kwargs)
+
+
+def _attribute(env_id: str) -> str:
+    return "make_" + env_id.split("/")[1].replace("-", "_")
+
+
 def register_envs() -> None:
     """Register ``SkillEnvs/{Reach,Push,Slide}-{Sawyer,BaxterLeft,BaxterRight}-v0`` and their ``-Skill-v0``
     twins (their time limit in skill steps assumes the shipped models' ``H`` of 14)."""
@@ -33,7 +74,7 @@ def register_envs() -> None:
             if env_id not in gym.registry:
                 gym.register(
                     id=env_id,
-                    entry_point=f"skill_envs.envs.low_level:{task}Env",
+                    entry_point=f"{__name__}:{_attribute(env_id)}",
                     kwargs={"robot": robot},
                     max_episode_steps=task_cls.max_episode_steps,
                 )
@@ -41,7 +82,14 @@ def register_envs() -> None:
             if skill_env_id not in gym.registry:
                 gym.register(
                     id=skill_env_id,
-                    entry_point="skill_envs.envs.skill:SkillEnv",
+                    entry_point=f"{__name__}:{_attribute(skill_env_id)}",
                     kwargs={"robot": robot, "task": task},
                     max_episode_steps=-(-task_cls.max_episode_steps // SHIPPED_SKILL_LENGTH),
                 )
+
+
+for _task in TASKS:
+    for _robot in ROBOTS:
+        for _skill in (False, True):
+            _entry = _IdEntryPoint(_task, _robot, _skill)
+            globals()[_entry.attribute] = _entry

@@ -74,14 +74,26 @@ class ManipulationEnv(GoalEnv):
         self.robot_spec = get_robot_spec(robot)
         self.task = make_task(task, reward_type=reward_type)
         if reward_weights:
+            if not isinstance(reward_weights, dict):
+                raise ValueError(f"reward_weights={reward_weights!r}; expected a dict of term name -> weight, "
+                                 f"e.g. {{'reward_success': 5.0}}")
             unknown = set(reward_weights) - set(self.task.reward_weights)
             if unknown:
                 raise ValueError(
                     f"reward_weights has unknown terms {sorted(unknown)}; {task} has {sorted(self.task.reward_weights)}"
                 )
-            self.task.reward_weights.update(reward_weights)
+            bad = {name: w for name, w in reward_weights.items() if not _is_finite_number(w)}
+            if bad:
+                raise ValueError(f"reward_weights {bad} are not finite numbers; pass a finite weight per term")
+            self.task.reward_weights.update({name: float(w) for name, w in reward_weights.items()})
         if distance_threshold is not None:
+            if not (_is_finite_number(distance_threshold) and distance_threshold > 0):
+                raise ValueError(f"distance_threshold={distance_threshold!r}; expected a finite distance > 0 (m), "
+                                 f"or None for the task's default ({self.task.distance_threshold} m)")
             self.task.distance_threshold = float(distance_threshold)
+        for name, value in (("action_scale", action_scale), ("init_qpos_noise", init_qpos_noise)):
+            if not (_is_finite_number(value) and value >= 0):
+                raise ValueError(f"{name}={value!r}; expected a finite number >= 0 (rad)")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r}; expected None or 'rgb_array'")
         self.render_mode = render_mode
@@ -196,6 +208,14 @@ class ManipulationEnv(GoalEnv):
 
         ``options={"object_xy": array (n_boxes, 2)}`` places the boxes explicitly (table frame).
         """
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ValueError(f"reset(options={options!r}): expected None or a dict; the one option is "
+                                 f"{{'object_xy': array of shape ({len(self.task.boxes)}, 2)}}")
+            unknown = sorted(set(options) - {"object_xy"}, key=str)
+            if unknown:
+                raise ValueError(f"reset(options=...) has unknown keys {unknown}; the one option is 'object_xy' "
+                                 f"(box (x, y) positions, shape ({len(self.task.boxes)}, 2))")
         super().reset(seed=seed)
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
@@ -310,6 +330,11 @@ class ManipulationEnv(GoalEnv):
         self._last_obs = state["last_obs"]
         self._broken = state["broken"]
         self._warning_count = self._physics_warnings()
+
+
+def _is_finite_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and math.isfinite(value)
 
 
 def _copy_obs(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
