@@ -140,6 +140,12 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _module_runner("skill_quality"),
     ),
     Subcommand(
+        "skill-replay",
+        "encoded expert demos replayed through the skill envs as an agent acts: success beside the expert's",
+        _arguments_of("skill_replay"),
+        _module_runner("skill_replay"),
+    ),
+    Subcommand(
         "skill-speed",
         "skill-latent env step cost: the frozen policy's overhead over the low-level steps it drives",
         _arguments_of("skill_env_speed"),

@@ -156,11 +156,14 @@ def test_shipped_translators_were_trained_on_the_shipped_models():
 
 def test_shipped_models_were_trained_with_the_shipped_recipe():
     """The paper suite trains with ``RECIPES["shipped"]``: it must be what made the shipped files."""
-    from agents.tvi.train import recipe_config
+    from agents.tvi.train import TVIConfig, recipe_config
 
     for robot in ("Sawyer", "BaxterLeft", "BaxterRight"):
         model = load_skill_model(robot)
         stored = dict(model.provenance["tvi_config"])
         config, segmentation = recipe_config("shipped", **{k: stored[k] for k in ("corpus", "out", "run_dir", "threads")})
-        assert stored == dataclasses.asdict(config), robot
+        expected = dataclasses.asdict(config)
+        added = set(expected) - set(stored)  # fields added after the model was trained must keep their defaults
+        assert stored == {k: v for k, v in expected.items() if k not in added}, robot
+        assert all(expected[k] == getattr(TVIConfig, k) for k in added), (robot, sorted(added))
         assert model.config.segmentation == segmentation

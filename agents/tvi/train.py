@@ -125,6 +125,17 @@ class TVIConfig:
     steps have this std (in units of each dimension's per-step std) and asks for the corrective action
     back to the demo's next state (DART-like labels from the demo alone): the policy learns to undo its
     own closed-loop drift. The encoder still sees the clean segment."""
+    policy_type: str = "lstm"
+    """How the model executes a skill: ``lstm`` (TVI's closed-loop policy, chained skill-state changes) or
+    ``reference`` (a decoder of the skill's servo targets, :mod:`agents.tvi.reference`; trains only the
+    ``pretrain_iterations`` stage, on demos that store the env's actions)."""
+    decoder_hidden: int = 256
+    """Width of the reference decoder's MLP (``policy_type=reference``)."""
+    decoder_layers: int = 3
+    """Hidden layers of the reference decoder's MLP."""
+    start_noise: float = 0.0
+    """Reference recipe: std (rad) of the noise on the decoder's start joints, the targets kept the demo's
+    (0: off; see :func:`agents.tvi.reference.reference_batch`)."""
     threads: int = 1
     """torch intra-op threads (1 is fastest for these small LSTMs; run robots in parallel instead)."""
     checkpoint_every: int = 500
@@ -138,6 +149,8 @@ class TVIConfig:
 RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"config": {}, "segmentation": "learned"},
     "shipped": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
+    "reference": {"config": {"policy_type": "reference", "lr": 1e-3, "joint_iterations": 0, "batch_size": 64},
+                  "segmentation": "fixed"},
 }
 """Named training recipes: :class:`TVIConfig` overrides plus the written model's ``segmentation``.
 
@@ -307,7 +320,8 @@ def _model_config(cfg: TVIConfig, robot: str, state_dim: int) -> SkillModelConfi
                             encoder_layers=cfg.encoder_layers, policy_layers=cfg.policy_layers,
                             min_skill_length=cfg.min_skill_length, max_skill_length=cfg.max_skill_length,
                             skill_length=cfg.skill_length, segmenter_hidden=cfg.segmenter_hidden,
-                            segmenter_layers=cfg.segmenter_layers)
+                            segmenter_layers=cfg.segmenter_layers, policy_type=cfg.policy_type,
+                            decoder_hidden=cfg.decoder_hidden, decoder_layers=cfg.decoder_layers)
 
 
 @torch.no_grad()
@@ -337,10 +351,18 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     not part of the training config, so re-running a finished run with another value only rewrites the
     model file.
     """
+    if cfg.policy_type not in ("lstm", "reference"):
+        raise ValueError(f"policy_type {cfg.policy_type!r}; expected 'lstm' or 'reference'")
     torch.set_num_threads(max(1, cfg.threads))
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     robot, train_trajs, valid_trajs = _load_data(cfg)
+    if cfg.policy_type == "reference":
+        from agents.tvi.reference import train_reference
+
+        model_cfg = _model_config(cfg, robot, train_trajs[0].skill_states.shape[1])
+        return train_reference(cfg, robot, train_trajs, valid_trajs, model_cfg, command, progress, _commit(),
+                               _atomic_torch_save, skill_bound)
     normaliser = fit_normaliser(train_trajs)
     action_scale = torch.as_tensor(normaliser.action_scale, dtype=torch.float32)
     mapping = fit_action_mapping(train_trajs)

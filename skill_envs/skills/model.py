@@ -27,7 +27,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skill_envs.skills.networks import FastPolicyStep, LowLevelPolicy, SegmentEncoder, VariationalSegmenter
+from skill_envs.skills.networks import (
+    FastPolicyStep,
+    FastReferenceDecoder,
+    LowLevelPolicy,
+    ReferenceDecoder,
+    SegmentEncoder,
+    VariationalSegmenter,
+)
 
 FORMAT = "skill_envs.skill_model"
 VERSION = 1
@@ -70,6 +77,14 @@ class SkillModelConfig:
     termination network) or ``"fixed"`` (``skill_length`` steps each, the pre-training segments)."""
     z_bound: float = 3.0
     """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
+    policy_type: str = "lstm"
+    """How a skill is executed: ``"lstm"`` (TVI's closed-loop policy ``pi(a | s, a_prev, z)`` emitting
+    skill-state changes, chained step by step) or ``"reference"`` (a :class:`ReferenceDecoder` turns the
+    skill's start state and ``z`` into the servo targets of its steps, which the joint servos track)."""
+    decoder_hidden: int = 256
+    """Width of the reference decoder's MLP (``policy_type="reference"``)."""
+    decoder_layers: int = 3
+    """Hidden layers of the reference decoder's MLP."""
 
 
 @dataclass
@@ -84,11 +99,17 @@ class Normaliser:
     state_min: np.ndarray
     state_max: np.ndarray
     action_scale: np.ndarray
+    reference_scale: np.ndarray | None = None
+    """Per-dimension scale of a reference decoder's outputs: joint targets minus the skill's start state,
+    in normalised state units, are divided by it (the gripper command's entry is 1); ``None`` for an
+    LSTM-policy model."""
 
     def __post_init__(self):
         self.state_min = np.asarray(self.state_min, dtype=np.float64)
         self.state_max = np.asarray(self.state_max, dtype=np.float64)
         self.action_scale = np.asarray(self.action_scale, dtype=np.float64)
+        if self.reference_scale is not None:
+            self.reference_scale = np.asarray(self.reference_scale, dtype=np.float64)
         self.span = np.maximum(self.state_max - self.state_min, 1e-6)
 
     def state(self, states: np.ndarray) -> np.ndarray:
@@ -103,7 +124,10 @@ class Normaliser:
         return np.asarray(actions, dtype=np.float64) * self.action_scale * self.span
 
     def to_dict(self) -> dict:
-        return {k: getattr(self, k).tolist() for k in ("state_min", "state_max", "action_scale")}
+        out = {k: getattr(self, k).tolist() for k in ("state_min", "state_max", "action_scale")}
+        if self.reference_scale is not None:
+            out["reference_scale"] = self.reference_scale.tolist()
+        return out
 
 
 @dataclass
@@ -142,19 +166,34 @@ class SkillModel:
 
     ``segmenter`` (the joint stage's termination network) may be ``None`` for a pre-training-only model;
     :meth:`encode` then cuts trajectories into fixed ``skill_length`` segments.
+
+    A skill is executed by ``policy`` (``config.policy_type == "lstm"``: TVI's closed-loop LSTM) or by
+    ``decoder`` (``"reference"``: a :class:`ReferenceDecoder` plans the skill's servo targets from its
+    start state); :meth:`act` hides which.
     """
 
     def __init__(self, config: SkillModelConfig, normaliser: Normaliser, mapping: ActionMapping | None = None,
                  *, encoder: SegmentEncoder | None = None, policy: LowLevelPolicy | None = None,
-                 segmenter: VariationalSegmenter | None = None, provenance: dict | None = None):
+                 segmenter: VariationalSegmenter | None = None, decoder: ReferenceDecoder | None = None,
+                 provenance: dict | None = None):
         c = config
         if c.segmentation not in ("learned", "fixed"):
             raise SkillModelError(f"segmentation {c.segmentation!r}; expected 'learned' or 'fixed'")
+        if c.policy_type not in ("lstm", "reference"):
+            raise SkillModelError(f"policy_type {c.policy_type!r}; expected 'lstm' or 'reference'")
         self.config = config
         self.normaliser = normaliser
         self.mapping = mapping or ActionMapping()
         self.encoder = encoder or SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
-        self.policy = policy or LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
+        self.policy: LowLevelPolicy | None = None
+        self.decoder: ReferenceDecoder | None = None
+        if c.policy_type == "lstm":
+            self.policy = policy or LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers)
+        else:
+            if normaliser.reference_scale is None:
+                raise SkillModelError("a reference-decoder skill model needs normaliser.reference_scale")
+            self.decoder = decoder or ReferenceDecoder(c.state_dim, c.z_dim, c.decoder_hidden, c.decoder_layers,
+                                                       c.max_skill_length)
         self.segmenter = segmenter
         self.provenance = dict(provenance or {})
         self.file_sha256: str | None = None
@@ -163,9 +202,11 @@ class SkillModel:
             module.eval()
         self._fast_policy = self._make_fast_policy()
 
-    def _make_fast_policy(self) -> FastPolicyStep:
+    def _make_fast_policy(self) -> FastPolicyStep | FastReferenceDecoder:
         """The numpy policy step with the normaliser folded in: raw ``[state, prev_delta, z]`` in, raw
-        skill-state change out."""
+        skill-state change out (or the numpy reference decoder)."""
+        if self.decoder is not None:
+            return FastReferenceDecoder(self.decoder)
         norm, z_dim = self.normaliser, self.config.z_dim
         scale = np.concatenate([1.0 / norm.span, 1.0 / (norm.span * norm.action_scale), np.ones(z_dim)])
         shift = np.concatenate([norm.state_min, np.zeros(len(norm.span)), np.zeros(z_dim)])
@@ -185,7 +226,7 @@ class SkillModel:
         return self.config.skill_length
 
     def modules(self) -> list[torch.nn.Module]:
-        return [m for m in (self.encoder, self.policy, self.segmenter) if m is not None]
+        return [m for m in (self.encoder, self.policy, self.decoder, self.segmenter) if m is not None]
 
     # -------------------------------------------------------------------------------- encoding
     @torch.no_grad()
@@ -283,12 +324,42 @@ class SkillModel:
             raise ValueError(f"z has shape {z.shape}; expected (..., {self.z_dim}) for the {self.robot} skill model")
         if not np.all(np.isfinite(z)):
             raise ValueError(f"z contains NaN or inf values: {z}")
+        if self.decoder is not None:
+            delta, hidden = self._reference_step(np.atleast_2d(state), np.atleast_2d(z), hidden)
+            return (delta[0] if single else delta), hidden
         if single:
             x = np.concatenate([state, prev_action, z])[None]
         else:
             x = np.concatenate([np.atleast_2d(state), np.atleast_2d(prev_action), np.atleast_2d(z)], axis=1)
         delta, hidden = self._fast_policy(x, hidden)
         return (delta[0] if single else delta), hidden
+
+    def plan(self, start_state: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A reference-decoder model's plan of skill ``z`` from ``start_state`` (``(B, state_dim)``,
+        ``(B, z_dim)``): absolute joint servo targets ``(B, horizon, 7)`` and gripper commands
+        ``(B, horizon)`` (> 0 closes)."""
+        if self.decoder is None:
+            raise SkillModelError(f"the {self.robot} skill model executes skills with an LSTM policy; it has no plan")
+        norm = self.normaliser
+        x = np.concatenate([norm.state(start_state), z], axis=1)
+        out = self._fast_policy(x) * norm.reference_scale
+        joints = start_state[:, None, :7] + out[..., :7] * norm.span[:7]
+        return joints, out[..., 7]
+
+    def _reference_step(self, state: np.ndarray, z: np.ndarray, hidden):
+        """One step of a planned skill. ``hidden`` carries ``(targets, gripper, step)``; the change returned
+        is what the servos make in one step toward the target (``joint_gain`` of the way), so that
+        :meth:`ActionMapping.env_action` commands exactly the target; its gripper entry is minus the
+        planned command (a change far beyond ``gripper_threshold``)."""
+        if hidden is None:
+            targets, gripper = self.plan(state, z)
+            hidden = (targets, gripper, 0)
+        targets, gripper, step = hidden
+        step_now = min(step, targets.shape[1] - 1)
+        delta = np.empty_like(state)
+        delta[:, :7] = self.mapping.joint_gain * (targets[:, step_now] - state[:, :7])
+        delta[:, 7] = -gripper[:, step_now]
+        return delta, (targets, gripper, step + 1)
 
     # ------------------------------------------------------------------------------ save / load
     def state_dict(self) -> dict:
@@ -301,7 +372,8 @@ class SkillModel:
             "mapping": self.mapping.to_dict(),
             "provenance": self.provenance,
             "encoder": _as_float16(self.encoder.state_dict()),
-            "policy": _as_float16(self.policy.state_dict()),
+            "policy": None if self.policy is None else _as_float16(self.policy.state_dict()),
+            "decoder": None if self.decoder is None else _as_float16(self.decoder.state_dict()),
             "segmenter": None if self.segmenter is None else _as_float16(self.segmenter.state_dict()),
         }
 
@@ -401,7 +473,7 @@ class SkillModel:
         mapping = parts("mapping", ActionMapping, {"joint_gain": (7,)})
 
         def weights(key: str, module: torch.nn.Module) -> torch.nn.Module:
-            state = blob[key]
+            state = blob.get(key)
             if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
                 raise SkillModelError(
                     f"skill model file {path}: {key!r} is not a state dict of tensors; {fix}")
@@ -415,7 +487,15 @@ class SkillModel:
             return module
 
         encoder = weights("encoder", SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers))
-        policy = weights("policy", LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers))
+        policy = decoder = None
+        if c.policy_type == "reference":
+            if normaliser.reference_scale is None or np.shape(normaliser.reference_scale) != width:
+                raise SkillModelError(f"skill model file {path}: a reference-decoder model needs "
+                                      f"normaliser.reference_scale of shape {width}; {fix}")
+            decoder = weights("decoder", ReferenceDecoder(c.state_dim, c.z_dim, c.decoder_hidden, c.decoder_layers,
+                                                          c.max_skill_length))
+        else:
+            policy = weights("policy", LowLevelPolicy(c.state_dim, c.z_dim, c.hidden, c.policy_layers))
         segmenter = None
         if blob.get("segmenter") is not None:
             segmenter = weights("segmenter", VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers))
@@ -424,7 +504,7 @@ class SkillModel:
             raise SkillModelError(
                 f"skill model file {path}: 'provenance' is a {type(provenance).__name__}, expected a dict; {fix}")
         model = cls(config, normaliser, mapping, encoder=encoder, policy=policy, segmenter=segmenter,
-                    provenance=provenance)
+                    decoder=decoder, provenance=provenance)
         model.file_sha256 = hashlib.sha256(raw).hexdigest()
         return model
 

@@ -149,3 +149,47 @@ class FastPolicyStep:
             c[k] = ifo[:, n:2 * n] * c[k] + ifo[:, :n] * t[:, 3 * n:]
             h[k] = x = ifo[:, 2 * n:] * np.tanh(c[k])
         return np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean, (h, c)
+
+
+class ReferenceDecoder(nn.Module):
+    """``p(reference | s_0, z)``: an MLP from a skill's start state and ``z`` to its servo targets.
+
+    The output is the skill's whole reference, ``horizon`` steps of ``state_dim`` values (normalised:
+    each joint's commanded position minus the start state's, then the gripper command; see
+    :class:`skill_envs.skills.model.ReferenceScale`), as a diagonal Gaussian's mean and log-std. The joint
+    servos track the reference, so a skill's error does not build up over its steps as chained deltas do.
+    """
+
+    def __init__(self, state_dim: int, z_dim: int, hidden: int = 256, layers: int = 3, horizon: int = 16):
+        super().__init__()
+        self.state_dim, self.horizon = state_dim, horizon
+        widths = [state_dim + z_dim] + [hidden] * layers
+        blocks: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:]):
+            blocks += [nn.Linear(a, b), nn.Tanh()]
+        self.body = nn.Sequential(*blocks)
+        self.mean = nn.Linear(hidden, horizon * state_dim)
+        self.log_std = nn.Parameter(torch.full((horizon, state_dim), -1.0))
+
+    def forward(self, start_states: torch.Tensor, z: torch.Tensor):
+        """(B, state_dim), (B, z_dim) -> ``(mean, log_std)`` (B, horizon, state_dim)."""
+        mean = self.mean(self.body(torch.cat([start_states, z], dim=-1))).view(-1, self.horizon, self.state_dim)
+        return mean, self.log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).expand_as(mean)
+
+
+class FastReferenceDecoder:
+    """The :class:`ReferenceDecoder`'s mean in numpy (float64), for acting in an env loop."""
+
+    def __init__(self, decoder: ReferenceDecoder):
+        self.layers = [(m.weight.detach().double().numpy().T.copy(), m.bias.detach().double().numpy().copy())
+                       for m in decoder.body if isinstance(m, nn.Linear)]
+        self.w_mean = decoder.mean.weight.detach().double().numpy().T.copy()
+        self.b_mean = decoder.mean.bias.detach().double().numpy().copy()
+        self.horizon, self.state_dim = decoder.horizon, decoder.state_dim
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (B, state_dim + z_dim) normalised -> mean reference (B, horizon, state_dim)."""
+        for weights, bias in self.layers:
+            x = np.tanh(np.einsum("bi,ij->bj", x, weights) + bias)
+        out = np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean
+        return out.reshape(len(x), self.horizon, self.state_dim)

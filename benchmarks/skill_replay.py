@@ -1,0 +1,314 @@
+"""Skill replay: do a robot's skills execute its demonstrations? (``skill-bench skill-replay``)
+
+For each of the 9 envs, the scripted expert runs ``episodes`` episodes on evaluation seeds that no corpus
+holds (corpora use seeds ``0 .. demos - 1``; these start at ``first_seed``), recorded to the time limit
+(``record_demo(..., full_episode=True)``) with the corpus's own expert variation and action noise. Each
+demo is encoded by the robot's skill model and replayed through the registered
+``SkillEnvs/<Task>-<Robot>-Skill-v0`` env exactly as an agent acts: reset with the demo's seed, then
+one ``z`` per skill step, the skill active at low-level step ``k * H`` of the demo, the low-level policy
+running closed loop. The number is final-step ``info["is_success"]`` of the replay beside the expert's
+own on the same seeds (target: the replay reaches at least 90% of the expert's success, per env).
+
+Raw results (per episode) go to ``<out>/<Task>-<Robot>.json``, one file per env, keyed by the config and
+the model file's sha256, so a re-run with the same inputs skips finished envs; a contact sheet of a few
+replays goes to ``<out>/replays.png``; the leaderboard's ``skill_replay`` section is generated from the
+raw files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import shlex
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import skill_envs  # noqa: F401  (registers the ids)
+from benchmarks.collect import CollectConfig
+from benchmarks.env_speed import machine_info
+from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.demos import record_demo
+from skill_envs.skills.model import ROBOTS, SkillModel, load_skill_model, shipped_model_path
+from skill_envs.tasks import TASKS
+
+SECTION = "skill_replay"
+
+
+@dataclass
+class SkillReplayConfig:
+    """What to replay, with which models, and where the raw results go."""
+
+    robots: tuple[str, ...] = ROBOTS
+    """Robots to replay on."""
+    tasks: tuple[str, ...] = tuple(TASKS)
+    """Tasks to replay (Reach, Push, Slide)."""
+    episodes: int = 50
+    """Expert demos per env (seeds ``first_seed .. first_seed + episodes - 1``)."""
+    first_seed: int = 100_000
+    """First evaluation seed: above every corpus seed (a corpus of N demos uses seeds 0 .. N - 1)."""
+    vary: bool = CollectConfig.vary
+    """Draw the expert's speeds, heights and posture per demo, as the corpora do."""
+    action_noise: float = CollectConfig.action_noise
+    """Noise on the expert's joint actions, as in the corpora."""
+    models: dict[str, str] = field(default_factory=dict)
+    """Skill model file per robot (a robot not named uses the model shipped in the package)."""
+    out: str = "runs/skill_replay"
+    """Folder of the raw per-env JSON files and the contact sheet."""
+    target: float = 0.9
+    """Replay success should reach this fraction of the expert's, on every env."""
+    sheet_rows: int = 3
+    """Replays drawn in the contact sheet (0: none)."""
+    workers: int = 0
+    """Worker processes (0: one per usable core)."""
+
+    def model_path(self, robot: str) -> Path:
+        return Path(self.models[robot]) if robot in self.models else shipped_model_path(robot)
+
+    def seeds(self) -> list[int]:
+        return list(range(self.first_seed, self.first_seed + self.episodes))
+
+
+# ------------------------------------------------------------------------------------------ replay
+_MODELS: dict[tuple[str, str], SkillModel] = {}
+_ENVS: dict[str, gym.Env] = {}
+
+
+def _model(path: str, robot: str) -> SkillModel:
+    key = (str(path), robot)
+    if key not in _MODELS:
+        _MODELS[key] = load_skill_model(path, robot)
+    return _MODELS[key]
+
+
+def _env(env_id: str, **kwargs) -> gym.Env:
+    if kwargs:
+        return gym.make(env_id, **kwargs)
+    if env_id not in _ENVS:
+        _ENVS[env_id] = gym.make(env_id)
+    return _ENVS[env_id]
+
+
+def replay_skills(model: SkillModel, skill_states: np.ndarray, skill_env: gym.Env, seed: int,
+                  frames: list | None = None) -> dict:
+    """Encode one demo's skill states and replay them through ``skill_env`` (reset with ``seed``): one ``z``
+    per skill step, the skill the demo is in at low-level step ``k * H``. Returns the final-step success,
+    whether any step succeeded, the return and the skill steps taken; ``frames`` collects renders."""
+    z, _ = model.encode(skill_states)
+    obs, info = skill_env.reset(seed=seed)
+    if frames is not None:
+        frames.append(skill_env.render())
+    total, any_success, steps = 0.0, False, 0
+    horizon = model.skill_length
+    truncated = False
+    while not truncated:
+        step_z = z[min(steps * horizon, len(z) - 1)]
+        obs, reward, terminated, truncated, info = skill_env.step(step_z)
+        total += float(reward)
+        steps += 1
+        any_success = any_success or bool(info["is_success"])
+        if frames is not None:
+            frames.append(skill_env.render())
+        truncated = truncated or terminated
+    return {"success": bool(info["is_success"]), "any_success": any_success, "return": total, "skill_steps": steps,
+            "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))}
+
+
+def replay_episode(job: tuple) -> dict:
+    """One (robot, task, seed) job: the expert's demo on that seed, then its replay in skill space."""
+    robot, task, seed, model_path, vary, action_noise = job
+    model = _model(model_path, robot)
+    low_id, skill_id = f"SkillEnvs/{task}-{robot}-v0", f"SkillEnvs/{task}-{robot}-Skill-v0"
+    demo = record_demo(low_id, seed, _env(low_id), vary=vary, action_noise=action_noise, full_episode=True)
+    key = f"{skill_id}|{model_path}"
+    if key not in _ENVS:
+        _ENVS[key] = gym.make(skill_id, skill_model=model)
+    replay = replay_skills(model, demo.skill_states, _ENVS[key], seed)
+    return {"seed": seed, "expert_success": bool(demo.success), **{f"replay_{k}": v for k, v in replay.items()}}
+
+
+def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
+    path = config.model_path(robot)
+    return {"robot": robot, "task": task, "seeds": [config.first_seed, config.episodes], "vary": config.vary,
+            "action_noise": config.action_noise, "model": str(path),
+            "model_sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
+    """Replay every env (skipping those whose raw file has the same fingerprint); returns env -> result."""
+    if config.episodes < 1:
+        raise ValueError(f"episodes={config.episodes}; pass at least 1")
+    unknown = sorted(set(config.models) - set(ROBOTS))
+    if unknown:
+        raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOTS)}")
+    for robot in config.robots:
+        if not config.model_path(robot).is_file():
+            raise FileNotFoundError(f"skill model {config.model_path(robot)} for {robot} does not exist")
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict] = {}
+    todo = []
+    for robot in config.robots:
+        for task in config.tasks:
+            name, fingerprint = f"{task}-{robot}", _fingerprint(config, robot, task)
+            path = out / f"{name}.json"
+            if path.exists():
+                stored = json.loads(path.read_text())
+                if stored.get("fingerprint") == fingerprint:
+                    results[name] = stored
+                    continue
+            todo.append((name, fingerprint))
+    jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise)
+            for _, fp in todo for seed in config.seeds()]
+    workers = config.workers or len(os.sched_getaffinity(0))
+    if jobs:
+        from tqdm import tqdm
+
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            episodes = list(tqdm(pool.imap(replay_episode, jobs, chunksize=2), total=len(jobs),
+                                 desc="skill replay", disable=not progress))
+        machine = machine_info()
+        for i, (name, fingerprint) in enumerate(todo):
+            chunk = episodes[i * config.episodes:(i + 1) * config.episodes]
+            payload = {"fingerprint": fingerprint, "machine": machine, "episodes": chunk, **summarise(chunk)}
+            atomic_write_json(out / f"{name}.json", payload)
+            results[name] = payload
+    return results
+
+
+def summarise(episodes: list[dict]) -> dict:
+    expert = float(np.mean([e["expert_success"] for e in episodes]))
+    replay = float(np.mean([e["replay_success"] for e in episodes]))
+    return {"expert_success": expert, "replay_success": replay,
+            "replay_any_success": float(np.mean([e["replay_any_success"] for e in episodes])),
+            "replay_return": float(np.mean([e["replay_return"] for e in episodes])),
+            "retained": replay / expert if expert > 0 else float("nan")}
+
+
+# ------------------------------------------------------------------------------------------ pictures
+def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Path | None:
+    """A PNG of ``sheet_rows`` replays (Push and Slide first), ``columns`` frames each over the episode;
+    ``None`` (with a printed reason) when no rendering backend works."""
+    if config.sheet_rows <= 0:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    order = [(r, t) for t in ("Push", "Slide", "Reach") if t in config.tasks for r in config.robots]
+    rows = []
+    try:
+        for robot, task in order[: config.sheet_rows]:
+            model = _model(str(config.model_path(robot)), robot)
+            seed = config.first_seed
+            demo = record_demo(f"SkillEnvs/{task}-{robot}-v0", seed, vary=config.vary,
+                               action_noise=config.action_noise, full_episode=True)
+            env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=model, render_mode="rgb_array",
+                           width=320, height=240)
+            frames: list = []
+            result = replay_skills(model, demo.skill_states, env, seed, frames)
+            env.close()
+            pick = np.linspace(0, len(frames) - 1, columns).round().astype(int)
+            rows.append((f"{task}-{robot} seed {seed}: expert {'solved' if demo.success else 'failed'}, "
+                         f"replay {'solved' if result['success'] else 'failed'}", [frames[i] for i in pick], pick))
+    except Exception as exc:  # a missing rendering backend must not lose the numbers
+        print(f"skill replay: contact sheet skipped ({type(exc).__name__}: {exc})")
+        return None
+    fig, axes = plt.subplots(len(rows), columns, figsize=(2.4 * columns, 2.1 * len(rows)), squeeze=False)
+    for r, (title, frames, pick) in enumerate(rows):
+        for c, frame in enumerate(frames):
+            ax = axes[r, c]
+            ax.imshow(frame)
+            ax.set_xticks([]), ax.set_yticks([])
+            ax.set_xlabel(f"skill step {pick[c]}", fontsize=7)
+        axes[r, 0].set_title(title, fontsize=8, loc="left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+# ------------------------------------------------------------------------------------------ report
+def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, command: str,
+                        sheet: str | None = None) -> str:
+    """The ``skill_replay`` section, from the raw per-env results."""
+    rows, met = [], 0
+    for name, r in results.items():
+        ok = r["expert_success"] > 0 and r["replay_success"] >= config.target * r["expert_success"]
+        met += ok
+        n = len(r["episodes"])
+        rows.append([f"`{name}`", f"{r['expert_success']:.0%}", f"{r['replay_success']:.0%}",
+                     f"{r['retained']:.0%} {'✓' if ok else '✗'}", f"{r['replay_any_success']:.0%}",
+                     f"{r['replay_return']:.1f}", str(n)])
+    any_result = next(iter(results.values()))
+    machine = any_result["machine"]
+    commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+    models = sorted({f"`{r['fingerprint']['model']}` ({r['fingerprint']['model_sha256'][:10]})"
+                     for r in results.values()})
+    table = markdown_table(["env", "expert success", "replay success", f"replay / expert (>= {config.target:.0%})",
+                            "replay success at any step", "replay return", "demos"], rows, "lrrrrrr")
+    text = (
+        "## Skill replay: encoded expert demos executed in skill space\n\n"
+        f"Generated by `{command}`; commit {commit}; {machine.get('cpu_model', '?')}, "
+        f"{machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. The expert's demos on seeds "
+        f"{config.first_seed}-{config.first_seed + config.episodes - 1} (no corpus holds them; the corpus's "
+        f"variation and action noise {config.action_noise}) are encoded by each robot's skill model and replayed "
+        "through the registered `-Skill-v0` env as an agent acts (one `z` per skill step, closed loop). Success is "
+        f"`info['is_success']` at the last step. Models: {', '.join(models)}. **Target met on {met} of "
+        f"{len(results)} envs.**\n\n" + table + "\n"
+    )
+    if sheet:
+        text += f"\n![Replays in skill space]({sheet})\n"
+    return text
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = SkillReplayConfig()
+    parser.add_argument("--robots", nargs="+", default=list(d.robots), choices=list(ROBOTS))
+    parser.add_argument("--tasks", nargs="+", default=list(d.tasks), choices=list(TASKS))
+    parser.add_argument("--episodes", type=int, default=d.episodes, help="expert demos per env")
+    parser.add_argument("--first-seed", type=int, default=d.first_seed, help="first evaluation seed")
+    parser.add_argument("--model", action="append", default=[], metavar="ROBOT=PATH",
+                        help="skill model file of a robot (repeatable; default: the shipped models)")
+    parser.add_argument("--out", default=d.out, help="folder of the raw per-env results")
+    parser.add_argument("--sheet-rows", type=int, default=d.sheet_rows, help="replays in the contact sheet")
+    parser.add_argument("--workers", type=int, default=d.workers, help="worker processes (0: one per core)")
+    parser.add_argument("--leaderboard", default="leaderboard.md", help="Markdown file whose section is regenerated")
+    parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
+    parser.add_argument("--sheet-link", default=None,
+                        help="path of the contact sheet as the leaderboard links it (default: the written file)")
+
+
+def config_from_args(args: argparse.Namespace) -> SkillReplayConfig:
+    models = {}
+    for item in args.model:
+        robot, sep, path = item.partition("=")
+        if not sep or not path:
+            raise ValueError(f"--model {item!r}; expected ROBOT=PATH, e.g. --model Sawyer=runs/tvi/Sawyer/Sawyer.pt")
+        models[robot] = path
+    return SkillReplayConfig(robots=tuple(args.robots), tasks=tuple(args.tasks), episodes=args.episodes,
+                             first_seed=args.first_seed, models=models, out=args.out, sheet_rows=args.sheet_rows,
+                             workers=args.workers)
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    config = config_from_args(args)
+    results = run(config)
+    sheet = contact_sheet(config, Path(config.out) / "replays.png")
+    for name, r in results.items():
+        print(f"{name:20s} expert {r['expert_success']:.0%}  replay {r['replay_success']:.0%}  "
+              f"(any step {r['replay_any_success']:.0%})  retained {r['retained']:.0%}")
+    if not args.no_leaderboard:
+        link = args.sheet_link or (str(sheet) if sheet else None)
+        write_section(args.leaderboard, SECTION, leaderboard_section(results, config,
+                                                                     shlex.join(["skill-bench", *argv]), link))
+    return 0
