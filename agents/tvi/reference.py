@@ -54,11 +54,14 @@ class ReferenceTrajectory:
 
 def prepare_references(trajectories: list[Trajectory], normaliser: Normaliser,
                        env_action_scale: float) -> list[ReferenceTrajectory]:
-    """Demos that store the env's own 8-D actions, as :class:`ReferenceTrajectory`; others are skipped."""
+    """Demos that store the env's own 8-D actions (our simulator's corpora, ``source == "skill_envs"``), as
+    :class:`ReferenceTrajectory`; others (MIME / Roboturk, whose actions are state differences) are skipped."""
     out = []
     for traj in trajectories:
-        if traj.actions.shape != (len(traj) - 1, 8) or len(traj) < 3:
+        if traj.source != "skill_envs" or traj.actions.shape != (len(traj) - 1, 8) or len(traj) < 3:
             continue
+        if np.array_equal(traj.actions, np.diff(traj.skill_states, axis=0)):
+            continue  # no env actions stored: the Trajectory derived them from the states
         states = normaliser.state(traj.skill_states)
         commanded = traj.skill_states[:-1, :7] + env_action_scale * traj.actions[:, :7]
         joints = (commanded - normaliser.state_min[:7]) / normaliser.span[:7]

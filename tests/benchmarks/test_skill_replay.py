@@ -1,0 +1,112 @@
+"""skill-bench skill-replay: the harness replays a demo exactly when the skills are exact."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import skill_envs  # noqa: F401
+from benchmarks import skill_replay as sr
+from skill_envs.demos import record_demo
+from skill_envs.skills.model import ActionMapping, Normaliser, SkillModel, SkillModelConfig
+
+
+class OracleSkills(SkillModel):
+    """A reference model whose 'skills' index one demo: z[0] is the step the skill starts at, and the plan
+    is the demo's own commanded positions from there, anchored at wherever the arm is. A replay harness
+    that feeds the right skill at the right step reproduces the demo."""
+
+    def __init__(self, demo):
+        config = SkillModelConfig(robot="Sawyer", policy_type="reference", segmentation="fixed", z_bound=1000.0)
+        norm = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.ones(8), reference_scale=np.ones(8))
+        super().__init__(config, norm, ActionMapping())
+        self.states, self.actions = demo.skill_states, demo.actions
+
+    def encode(self, skill_states):
+        steps = len(skill_states) - 1
+        z = np.zeros((steps, self.z_dim))
+        z[:, 0] = (np.arange(steps) // self.skill_length) * self.skill_length
+        return z, np.arange(0, steps, self.skill_length)
+
+    def plan(self, start_state, z):
+        first = int(round(z[0, 0]))
+        horizon = self.config.max_skill_length
+        index = np.minimum(np.arange(first, first + horizon), len(self.actions) - 1)
+        commanded = self.states[index, :7] + 0.1 * self.actions[index, :7]
+        joints = start_state[:, None, :7] + (commanded - self.states[first, :7])[None]
+        return joints, self.actions[index, 7][None]
+
+
+@pytest.mark.parametrize("task", ["Reach", "Push"])
+def test_exact_skills_replay_the_expert_demo(task):
+    demo = record_demo(f"SkillEnvs/{task}-Sawyer-v0", 100_003, vary=True, action_noise=0.05, full_episode=True)
+    model = OracleSkills(demo)
+    env = gym.make(f"SkillEnvs/{task}-Sawyer-Skill-v0", skill_model=model)
+    result = sr.replay_skills(model, demo.skill_states, env, seed=100_003)
+    final = env.unwrapped.low_level.robot.skill_state(env.unwrapped.low_level.data)
+    np.testing.assert_allclose(final, demo.skill_states[-1], atol=1e-6)
+    assert result["success"] == demo.success
+    assert result["skill_steps"] == env.unwrapped.max_skill_steps
+
+
+def test_a_skill_fed_one_step_late_does_not_replay_the_demo():
+    """The check above can fail: shifting every skill by one skill step loses the demo."""
+    demo = record_demo("SkillEnvs/Reach-Sawyer-v0", 100_003, vary=True, action_noise=0.05, full_episode=True)
+    model = OracleSkills(demo)
+    real = model.encode
+    model.encode = lambda states: (np.roll(real(states)[0], model.skill_length, axis=0), real(states)[1])
+    env = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model)
+    sr.replay_skills(model, demo.skill_states, env, seed=100_003)
+    final = env.unwrapped.low_level.robot.skill_state(env.unwrapped.low_level.data)
+    assert np.abs(final - demo.skill_states[-1]).max() > 1e-3
+
+
+def test_run_writes_raw_results_skips_finished_envs_and_writes_the_section(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_episode(job):
+        calls.append(job)
+        robot, task, seed = job[:3]
+        return {"seed": seed, "expert_success": True, "replay_success": seed % 2 == 0, "replay_any_success": True,
+                "replay_return": -1.0, "replay_skill_steps": 4, "replay_final_distance": 0.01}
+
+    class InlinePool:
+        def __init__(self, *a, **k):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            return False
+
+        def imap(self, fn, jobs, chunksize=1):
+            return map(fn, jobs)
+
+    monkeypatch.setattr(sr, "replay_episode", fake_episode)
+    monkeypatch.setattr(sr.mp, "get_context", lambda kind: type("C", (), {"Pool": InlinePool})())
+    config = sr.SkillReplayConfig(robots=("Sawyer",), tasks=("Reach", "Push"), episodes=4, out=str(tmp_path / "r"),
+                                  sheet_rows=0)
+    results = sr.run(config, progress=False)
+    assert len(calls) == 8 and set(results) == {"Reach-Sawyer", "Push-Sawyer"}
+    stored = json.loads((tmp_path / "r" / "Push-Sawyer.json").read_text())
+    assert stored["replay_success"] == 0.5 and stored["expert_success"] == 1.0 and len(stored["episodes"]) == 4
+    sr.run(config, progress=False)  # same fingerprint: nothing re-run
+    assert len(calls) == 8
+    text = sr.leaderboard_section(results, config, "skill-bench skill-replay")
+    assert "Target met on 0 of 2 envs" in text and "| `Push-Sawyer` | 100% | 50% | 50% ✗" in text
+
+
+def test_bad_model_arguments_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="ROBOT=PATH"):
+        sr.config_from_args(type("A", (), {"model": ["Sawyer"], "robots": ["Sawyer"], "tasks": ["Reach"],
+                                           "episodes": 1, "first_seed": 0, "out": "x", "sheet_rows": 0,
+                                           "workers": 1})())
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        sr.run(sr.SkillReplayConfig(robots=("Sawyer",), models={"Sawyer": str(tmp_path / "none.pt")},
+                                    out=str(tmp_path / "r")), progress=False)
+    with pytest.raises(ValueError, match="unknown robots"):
+        sr.run(sr.SkillReplayConfig(models={"Fetch": "x.pt"}, out=str(tmp_path / "r")), progress=False)
