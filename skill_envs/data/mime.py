@@ -30,7 +30,9 @@ The processed array ``MIMEDataArray_EEAugmented.npy`` is a pickled object array;
 from __future__ import annotations
 
 import ast
+import math
 import os
+import pickle
 import re
 from pathlib import Path
 from typing import Collection, Sequence
@@ -42,7 +44,10 @@ from skill_envs.data.trajectory import (
     LoadResult,
     LoadSummary,
     Trajectory,
+    check_loader_args,
+    first_non_finite,
     handle_malformed,
+    real_array,
 )
 
 ARM_JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
@@ -59,51 +64,80 @@ STILL_ARM_MAX_STEP = 0.02
 _TASK_FOLDER = re.compile(r"^Task_(\d+)$")
 
 
+def _text_lines(path: Path):
+    """``(line number, text)`` of each line of ``path``, decoded as UTF-8 line by line, so that a byte that is
+    not UTF-8 raises :class:`DatasetError` naming the file, the line and the byte."""
+    try:
+        handle = open(path, "rb")
+    except OSError as exc:
+        raise DatasetError(f"{path} cannot be read ({exc.strerror or exc})") from exc
+    with handle:
+        for number, raw in enumerate(handle, start=1):
+            try:
+                yield number, raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise DatasetError(
+                    f"{path}, line {number}: byte {raw[exc.start]:#04x} at column {exc.start + 1} is not UTF-8 "
+                    "text; expected a MIME text file (the download or copy may be damaged)"
+                ) from None
+
+
 def read_joint_angles(path: Path, expected_keys: Collection[str] = MIME_JOINT_KEYS) -> tuple[np.ndarray, int]:
     """Parse ``joint_angles.txt`` into ``(T, 14)`` angles (left 7, right 7) and the number of dropped lines.
 
     Lines whose key set is not ``expected_keys`` are dropped (and counted); blank lines are ignored. A
-    line that is not a dict literal of numbers raises :class:`DatasetError` naming the file and line.
+    line that is not UTF-8 text, not a dict literal of numbers, or holds a NaN / inf angle raises
+    :class:`DatasetError` naming the file and line.
     """
     expected = frozenset(expected_keys)
     rows: list[list[float]] = []
     dropped = 0
-    with open(path, encoding="utf-8") as lines:
-        for number, line in enumerate(lines, start=1):
-            if not line.strip():
-                continue
-            try:
-                entry = ast.literal_eval(line.strip())
-            except (ValueError, SyntaxError, MemoryError, RecursionError) as exc:
-                raise DatasetError(
-                    f"{path}, line {number}: not a Python dict literal ({type(exc).__name__}); "
-                    f"expected e.g. {{'left_s0': 0.1, ...}}"
-                ) from exc
-            if not isinstance(entry, dict):
-                raise DatasetError(
-                    f"{path}, line {number}: got a {type(entry).__name__}; expected a dict joint -> angle"
-                )
-            if frozenset(entry) != expected:
-                dropped += 1
-                continue
-            try:
-                rows.append([float(entry[name]) for name in LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS])
-            except (TypeError, ValueError) as exc:
-                raise DatasetError(f"{path}, line {number}: a joint angle is not a number ({exc})") from exc
+    for number, line in _text_lines(path):
+        if not line.strip():
+            continue
+        try:
+            entry = ast.literal_eval(line.strip())
+        except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError) as exc:
+            raise DatasetError(
+                f"{path}, line {number}: not a Python dict literal ({type(exc).__name__}); "
+                f"expected e.g. {{'left_s0': 0.1, ...}}"
+            ) from exc
+        if not isinstance(entry, dict):
+            raise DatasetError(
+                f"{path}, line {number}: got a {type(entry).__name__}; expected a dict joint -> angle"
+            )
+        if frozenset(entry) != expected:
+            dropped += 1
+            continue
+        row = []
+        for name in LEFT_ARM_JOINTS + RIGHT_ARM_JOINTS:
+            value = entry[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise DatasetError(f"{path}, line {number}: joint {name} is {value!r} "
+                                   f"({type(value).__name__}); expected a real number (rad)")
+            if not math.isfinite(value):
+                raise DatasetError(f"{path}, line {number}: joint {name} is {value!r}; expected a finite angle (rad)")
+            row.append(float(value))
+        rows.append(row)
     return np.asarray(rows, dtype=np.float64).reshape(-1, 14), dropped
 
 
 def read_gripper(path: Path) -> np.ndarray:
-    """Parse a gripper file (one number per line, 0-100) into opening in [0, 1]."""
+    """Parse a gripper file (one number per line, 0-100) into opening in [0, 1].
+
+    A line that is not UTF-8 text, not a number, or NaN / inf raises :class:`DatasetError` naming the file and line.
+    """
     values = []
-    with open(path, encoding="utf-8") as lines:
-        for number, line in enumerate(lines, start=1):
-            if not line.strip():
-                continue
-            try:
-                values.append(float(line))
-            except ValueError as exc:
-                raise DatasetError(f"{path}, line {number}: {line.strip()!r} is not a number; expected 0-100") from exc
+    for number, line in _text_lines(path):
+        if not line.strip():
+            continue
+        try:
+            value = float(line)
+        except ValueError as exc:
+            raise DatasetError(f"{path}, line {number}: {line.strip()!r} is not a number; expected 0-100") from exc
+        if not math.isfinite(value):
+            raise DatasetError(f"{path}, line {number}: {line.strip()!r} is not a finite number; expected 0-100")
+        values.append(value)
     return np.asarray(values, dtype=np.float64) / 100.0
 
 
@@ -182,6 +216,7 @@ def load_mime_raw(
     "too_short" (fewer than 2 steps after downsampling), "malformed" (only with ``strict=False``;
     otherwise a malformed demo raises :class:`DatasetError`).
     """
+    check_loader_args(downsample, tasks, int, "tasks=[1, 3]")
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"MIME root folder {root} does not exist; expected folders Task_<i>/<demo>/")
@@ -202,22 +237,24 @@ def load_mime_raw(
                 continue
             try:
                 full = _read_raw_demo(demo_folder, expected_keys, summary, item)
+                full = full[::downsample]
+                if len(full) < 2:
+                    summary.skip("too_short", item)
+                    continue
+                if max_step(full[:, :14]) >= valid_max_step:
+                    summary.skip("invalid", item)
+                    continue
+                meta = {"file": str(demo_folder), "demo": demo_folder.name, "task_id": task_id,
+                        "downsample": downsample}
+                if one_handed:
+                    made = _one_handed_trajectories(full, task_folder.name, "mime", meta, summary, item,
+                                                    still_max_step)
+                else:
+                    made = [Trajectory(full, task=task_folder.name, robot="Baxter", source="mime", meta=meta)]
             except DatasetError as exc:
                 handle_malformed(summary, strict, exc, item)
                 continue
-            full = full[::downsample]
-            if len(full) < 2:
-                summary.skip("too_short", item)
-                continue
-            if max_step(full[:, :14]) >= valid_max_step:
-                summary.skip("invalid", item)
-                continue
-            meta = {"file": str(demo_folder), "demo": demo_folder.name, "task_id": task_id, "downsample": downsample}
-            if one_handed:
-                trajectories += _one_handed_trajectories(full, task_folder.name, "mime", meta, summary, item,
-                                                         still_max_step)
-            else:
-                trajectories.append(Trajectory(full, task=task_folder.name, robot="Baxter", source="mime", meta=meta))
+            trajectories += made
     summary.loaded = len(trajectories)
     return LoadResult(trajectories, summary)
 
@@ -245,6 +282,7 @@ def load_mime_processed(
     (8-D per-arm trajectories) after leaving out ``bimanual_task_ids`` (numbered like ``task_id``).
     Demos with ``is_valid`` false are counted as "invalid".
     """
+    check_loader_args(downsample, None, int, "")
     path = Path(path)
     if not trusted:
         raise DatasetError(
@@ -255,39 +293,72 @@ def load_mime_processed(
         raise DatasetError(f"MIME processed array {path} does not exist; expected MIMEDataArray_EEAugmented.npy")
     try:
         array = np.load(path, allow_pickle=True)
-    except (OSError, ValueError, EOFError) as exc:
+    except (OSError, ValueError, EOFError, pickle.UnpicklingError, ImportError, AttributeError) as exc:
         raise DatasetError(f"{path} is not a readable .npy file ({exc}); it may be truncated or corrupt") from exc
     summary = LoadSummary(source="mime_processed")
     trajectories: list[Trajectory] = []
+    if not isinstance(array, np.ndarray):
+        raise DatasetError(f"{path} holds a pickled {type(array).__name__}, not a .npy array; expected "
+                           "MIMEDataArray_EEAugmented.npy (an object array of dicts)")
     for index, entry in enumerate(np.asarray(array, dtype=object).reshape(-1)):
         item = f"{path.name}[{index}]"
         try:
-            if not isinstance(entry, dict) or "demo" not in entry:
-                raise DatasetError(f"{path}, entry {index}: expected a dict with a 'demo' array")
-            demo = np.asarray(entry["demo"], dtype=np.float64)
-            if demo.ndim != 2 or demo.shape[1] != 16:
-                raise DatasetError(f"{path}, entry {index}: 'demo' has shape {demo.shape}; expected (T, 16) "
-                                   "(left 7, right 7, left gripper, right gripper)")
+            made = _processed_entry(path, index, entry, downsample, one_handed, bimanual_task_ids, still_max_step,
+                                    summary, item)
         except DatasetError as exc:
             handle_malformed(summary, strict, exc, item)
             continue
-        if not bool(entry.get("is_valid", True)):
-            summary.skip("invalid", item)
-            continue
-        task_id = int(entry.get("task_id", -1))
-        if one_handed and task_id in bimanual_task_ids:
-            summary.skip("bimanual_task", item)
-            continue
-        demo = demo[::downsample]
-        if len(demo) < 2:
-            summary.skip("too_short", item)
-            continue
-        meta = {"file": str(path), "demo": str(index), "task_id": task_id,
-                "demonstration_date": str(entry.get("demonstration_date", ""))}
-        task = f"Task_{task_id}"
-        if one_handed:
-            trajectories += _one_handed_trajectories(demo, task, "mime_processed", meta, summary, item, still_max_step)
-        else:
-            trajectories.append(Trajectory(demo, task=task, robot="Baxter", source="mime_processed", meta=meta))
+        trajectories += made
     summary.loaded = len(trajectories)
     return LoadResult(trajectories, summary)
+
+
+_PROCESSED_COLUMNS = [f"{arm} {j}" for arm in ("left", "right") for j in ARM_JOINT_SUFFIXES] + [
+    "left gripper", "right gripper"]
+
+
+def _processed_entry(path: Path, index: int, entry, downsample: int, one_handed: bool,
+                     bimanual_task_ids: Sequence[int], still_max_step: float, summary: LoadSummary,
+                     item: str) -> list[Trajectory]:
+    """The trajectories of entry ``index`` of the processed array (none when it is skipped and counted).
+
+    A malformed entry raises :class:`DatasetError` naming the file, the entry and the field.
+    """
+    where = f"{path}, entry {index}"
+    if not isinstance(entry, dict) or "demo" not in entry:
+        raise DatasetError(f"{where}: expected a dict with a 'demo' array, got a {type(entry).__name__}")
+    demo = real_array(entry["demo"], f"{where}: 'demo'")
+    if demo.ndim != 2 or demo.shape[1] != 16:
+        raise DatasetError(f"{where}: 'demo' has shape {demo.shape}; expected (T, 16) "
+                           "(left 7, right 7, left gripper, right gripper)")
+    bad = first_non_finite(demo)
+    if bad is not None:
+        raise DatasetError(f"{where}: 'demo' holds {demo[bad]} at step {bad[0]}, column {bad[1]} "
+                           f"({_PROCESSED_COLUMNS[bad[1]]}); expected finite joint angles and gripper openings")
+    try:
+        valid = bool(entry.get("is_valid", True))
+    except (TypeError, ValueError) as exc:
+        raise DatasetError(f"{where}: 'is_valid' is {entry.get('is_valid')!r}; expected True or False") from exc
+    raw_task = entry.get("task_id", -1)
+    if isinstance(raw_task, (float, np.floating)) and float(raw_task).is_integer():
+        raw_task = int(raw_task)
+    if isinstance(raw_task, (bool, np.bool_)) or not isinstance(raw_task, (int, np.integer)):
+        raise DatasetError(f"{where}: 'task_id' is {raw_task!r} ({type(raw_task).__name__}); expected an integer "
+                           "task number (0-19)")
+    task_id = int(raw_task)
+    if not valid:
+        summary.skip("invalid", item)
+        return []
+    if one_handed and task_id in bimanual_task_ids:
+        summary.skip("bimanual_task", item)
+        return []
+    demo = demo[::downsample]
+    if len(demo) < 2:
+        summary.skip("too_short", item)
+        return []
+    meta = {"file": str(path), "demo": str(index), "task_id": task_id,
+            "demonstration_date": str(entry.get("demonstration_date", ""))}
+    task = f"Task_{task_id}"
+    if one_handed:
+        return _one_handed_trajectories(demo, task, "mime_processed", meta, summary, item, still_max_step)
+    return [Trajectory(demo, task=task, robot="Baxter", source="mime_processed", meta=meta)]

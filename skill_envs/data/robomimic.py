@@ -44,6 +44,7 @@ from skill_envs.data.trajectory import (
     LoadResult,
     LoadSummary,
     Trajectory,
+    describe_dtype,
     handle_malformed,
 )
 
@@ -108,7 +109,11 @@ def _open_for_reading(path: Path) -> h5py.File:
         raise DatasetError(
             f"corpus file {path} is not a readable HDF5 file ({exc}); it may be truncated or corrupt"
         ) from exc
-    if "data" not in handle:
+    try:
+        data = handle.get("data")
+    except (KeyError, OSError):  # a dangling link
+        data = None
+    if not isinstance(data, h5py.Group):
         handle.close()
         raise DatasetError(f"corpus file {path} has no 'data' group; expected the robomimic layout")
     return handle
@@ -127,11 +132,21 @@ def _write_header(handle: h5py.File, robot: str, env_args: Mapping[str, Any], la
     data.attrs["labels"] = json.dumps(list(label_names))
 
 
+def _json_attr(group: h5py.Group, key: str, default: str, path: Path) -> Any:
+    """A JSON-encoded attribute of ``group``, decoded; a value that is not JSON raises :class:`DatasetError`."""
+    raw = group.attrs.get(key, default)
+    try:
+        return json.loads(raw)
+    except (TypeError, ValueError) as exc:
+        raise DatasetError(f"corpus file {path}: {group.name.lstrip('/') or '/'}.attrs['{key}'] is "
+                           f"{str(raw)[:60]!r}, not JSON ({exc})") from exc
+
+
 def _check_header(handle: h5py.File, path: Path, robot: str, label_names: Sequence[str]) -> None:
     found_robot = str(handle.attrs.get("robot", ""))
     if found_robot != robot:
         raise DatasetError(f"corpus file {path} holds robot {found_robot!r}; cannot append demos of {robot!r}")
-    found_labels = json.loads(handle["data"].attrs.get("labels", "[]"))
+    found_labels = _json_attr(handle["data"], "labels", "[]", path)
     if found_labels != list(label_names):
         raise DatasetError(f"corpus file {path} names labels {found_labels}; cannot append with {list(label_names)}")
 
@@ -302,8 +317,8 @@ def corpus_info(path: str | os.PathLike) -> CorpusInfo:
             robot=str(handle.attrs.get("robot", "")),
             seed=None if seed < 0 else seed,
             total=int(data.attrs.get("total", 0)),
-            env_args=json.loads(data.attrs.get("env_args", "{}")),
-            label_names=json.loads(data.attrs.get("labels", "[]")),
+            env_args=_json_attr(data, "env_args", "{}", path),
+            label_names=_json_attr(data, "labels", "[]", path),
             state_min=np.array(handle.attrs["state_min"]) if "state_min" in handle.attrs else None,
             state_max=np.array(handle.attrs["state_max"]) if "state_max" in handle.attrs else None,
             splits=sorted(handle["mask"].keys()) if "mask" in handle else [],
@@ -317,31 +332,114 @@ def _demo_index(name: str) -> int:
         return -1
 
 
-def _read_demo(group: h5py.Group, path: Path, name: str, robot: str) -> Trajectory:
-    for key in ("states", "actions"):
-        if key not in group:
-            raise DatasetError(f"corpus file {path}, data/{name}: missing dataset '{key}'")
+def _text_attr(group: h5py.Group, key: str, default: str, where: str) -> str:
+    value = group.attrs.get(key, default)
+    if isinstance(value, bytes):
+        try:
+            value = value.decode("utf-8")
+        except UnicodeDecodeError:
+            raise DatasetError(f"{where}: attribute '{key}' is {value[:40]!r}, not UTF-8 text") from None
+    if not isinstance(value, str):
+        raise DatasetError(f"{where}: attribute '{key}' is {value!r} ({type(value).__name__}); expected a string")
+    return value
+
+
+def _dataset(group: h5py.Group, key: str, where: str, kinds: str, expected: str) -> np.ndarray | None:
+    """``group[key]`` read as an array (``None`` when absent), after checking it is a dataset of ``kinds``."""
+    if key not in group:
+        return None
     try:
-        return Trajectory(
-            skill_states=group["states"][()],
-            actions=group["actions"][()],
-            labels=group["labels"][()] if "labels" in group else None,
-            segments=group["segments"][()] if "segments" in group else None,
-            task=str(group.attrs.get("task", "")),
-            robot=robot,
-            source=str(group.attrs.get("source", "skill_envs")),
-            meta={"file": str(path), "demo": name},
-        )
+        item = group[key]
+    except (KeyError, OSError) as exc:
+        raise DatasetError(f"{where}/{key} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
+    if not isinstance(item, h5py.Dataset):
+        raise DatasetError(f"{where}/{key} is a {type(item).__name__}; expected a dataset of {expected}")
+    if item.dtype.kind not in kinds:
+        raise DatasetError(f"{where}/{key} has dtype {describe_dtype(item.dtype)}; expected {expected}")
+    try:
+        return item[()]
     except OSError as exc:
-        raise DatasetError(f"corpus file {path}, data/{name}: unreadable data ({exc}); file truncated?") from exc
+        raise DatasetError(f"{where}/{key}: unreadable data ({exc}); file truncated?") from exc
+
+
+def _read_demo(data: h5py.Group, path: Path, name: str, robot: str) -> Trajectory:
+    where = f"corpus file {path}, data/{name}"
+    try:
+        group = data[name]
+    except (KeyError, OSError) as exc:
+        raise DatasetError(f"{where} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
+    if not isinstance(group, h5py.Group):
+        raise DatasetError(f"{where} is a {type(group).__name__}; expected a group holding 'states' and 'actions'")
+    real, integers = "real numbers (float or int)", "integers"
+    arrays = {key: _dataset(group, key, where, kinds, expected)
+              for key, kinds, expected in (("states", "iuf", real), ("actions", "iuf", real),
+                                           ("labels", "iu", integers), ("segments", "iu", integers))}
+    for key in ("states", "actions"):
+        if arrays[key] is None:
+            raise DatasetError(f"{where}: missing dataset '{key}'")
+    return Trajectory(
+        skill_states=arrays["states"],
+        actions=arrays["actions"],
+        labels=arrays["labels"],
+        segments=arrays["segments"],
+        task=_text_attr(group, "task", "", where),
+        robot=robot,
+        source=_text_attr(group, "source", "skill_envs", where),
+        meta={"file": str(path), "demo": name},
+    )
+
+
+def _read_mask(handle: h5py.File, path: Path, split: str, summary: LoadSummary, strict: bool) -> set[str]:
+    """The demo names of ``mask/<split>``; an entry that is not UTF-8 text is malformed (raised or counted)."""
+    masks = handle.get("mask")
+    splits = sorted(masks.keys()) if isinstance(masks, h5py.Group) else []
+    if split not in splits:
+        raise DatasetError(f"corpus file {path} has no mask/{split}; available splits: {splits}")
+    item = masks[split]
+    expected = "a 1-D dataset of demo names such as b'demo_0'"
+    if not isinstance(item, h5py.Dataset):
+        raise DatasetError(f"corpus file {path}: mask/{split} is a {type(item).__name__}; expected {expected}")
+    if item.dtype.kind not in "SOU" or item.ndim != 1:
+        raise DatasetError(f"corpus file {path}: mask/{split} has dtype {describe_dtype(item.dtype)} and shape "
+                           f"{item.shape}; expected {expected}")
+    keep = set()
+    for index, raw in enumerate(item[()]):
+        where = f"mask/{split}[{index}]"
+        try:
+            if isinstance(raw, bytes):
+                raw = raw.decode("utf-8")
+            if not isinstance(raw, str):
+                raise DatasetError(f"corpus file {path}: {where} is {raw!r}; expected a demo name such as 'demo_0'")
+        except UnicodeDecodeError:
+            handle_malformed(summary, strict, DatasetError(
+                f"corpus file {path}: {where} is {raw[:40]!r}, not UTF-8 text; expected a demo name such as "
+                "'demo_0'"), where)
+            continue
+        keep.add(raw)
+    return keep
+
+
+def _declared_total(data: h5py.Group, path: Path) -> int | None:
+    """``data.attrs['total']`` (``None`` when absent), checked to be an integer >= 0."""
+    if "total" not in data.attrs:
+        return None
+    value = data.attrs["total"]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise DatasetError(f"corpus file {path}: data.attrs['total'] is {value!r}; expected the number of demos, "
+                           "an integer >= 0")
+    return int(value)
 
 
 def read_corpus(path: str | os.PathLike, split: str | None = None, *, strict: bool = True) -> LoadResult:
     """Read a corpus written by :func:`write_corpus` / :class:`CorpusWriter`.
 
     ``split`` keeps only the demos named in ``mask/<split>`` (the rest are counted as "not_in_split").
-    A malformed demo raises :class:`DatasetError` naming the file and demo; with ``strict=False`` it is
-    skipped and counted as "malformed" instead.
+    A malformed demo (a states / actions / labels dataset of the wrong dtype or shape, NaN states, labels
+    outside the corpus's label names, ...) raises :class:`DatasetError` naming the file, the demo and the
+    field; with ``strict=False`` exactly that demo is skipped and counted as "malformed". A demo the file
+    promises but lacks (``data.attrs['total']`` counts it, or the split's mask names it) is "missing" the
+    same way. A damaged header (no ``data`` group, a bad ``total``, a mask that is not a list of names)
+    raises whatever ``strict``: no demo can be trusted to be the one asked for.
     """
     path = Path(path)
     summary = LoadSummary(source="skill_envs")
@@ -349,19 +447,23 @@ def read_corpus(path: str | os.PathLike, split: str | None = None, *, strict: bo
     with _open_for_reading(path) as handle:
         robot = str(handle.attrs.get("robot", ""))
         data = handle["data"]
-        names = sorted((n for n in data if n.startswith("demo_")), key=_demo_index)
-        keep = None
-        if split is not None:
-            splits = sorted(handle["mask"].keys()) if "mask" in handle else []
-            if split not in splits:
-                raise DatasetError(f"corpus file {path} has no mask/{split}; available splits: {splits}")
-            keep = {n.decode() if isinstance(n, bytes) else str(n) for n in handle["mask"][split][()]}
-        for name in names:
+        total = _declared_total(data, path)
+        present = [n for n in data if n.startswith("demo_")]
+        keep = None if split is None else _read_mask(handle, path, split, summary, strict)
+        counted = {f"demo_{i}" for i in range(total or 0)}
+        for name in sorted(set(present) | counted | (keep or set()), key=lambda n: (_demo_index(n), n)):
             if keep is not None and name not in keep:
                 summary.skip("not_in_split", name)
                 continue
+            if name not in present:
+                why = (f"data.attrs['total'] is {total}, so demo_0 ... demo_{total - 1} should exist"
+                       if name in counted else f"mask/{split} names it")
+                handle_malformed(summary, strict, DatasetError(
+                    f"corpus file {path}: data/{name} is missing ({why}); the file was edited or damaged after it "
+                    "was written: re-collect it, or pass strict=False to skip the demo"), name, reason="missing")
+                continue
             try:
-                trajectories.append(_read_demo(data[name], path, name, robot))
+                trajectories.append(_read_demo(data, path, name, robot))
             except DatasetError as exc:
                 handle_malformed(summary, strict, exc, name)
     summary.loaded = len(trajectories)

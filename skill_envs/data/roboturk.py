@@ -21,6 +21,9 @@ from skill_envs.data.trajectory import (
     LoadResult,
     LoadSummary,
     Trajectory,
+    check_loader_args,
+    describe_dtype,
+    first_non_finite,
     handle_malformed,
 )
 
@@ -48,31 +51,62 @@ def _demo_number(name: str) -> int:
         return -1
 
 
+def _read_states(data: h5py.Group, path: Path, name: str) -> np.ndarray:
+    """``data/<name>/states`` as float64, checked: a group with a numeric 2-D dataset, wide enough, finite
+    where the skill state reads it. Anything else raises :class:`DatasetError` naming the file, demo and field."""
+    where = f"{path}, data/{name}"
+    try:
+        group = data[name]
+        if not isinstance(group, h5py.Group):
+            raise DatasetError(f"{where} is a {type(group).__name__}; expected a group holding 'states'")
+        if "states" not in group:
+            raise DatasetError(f"{where}: missing dataset 'states'")
+        dataset = group["states"]
+    except (KeyError, OSError) as exc:
+        raise DatasetError(f"{where} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
+    if not isinstance(dataset, h5py.Dataset):
+        raise DatasetError(f"{where}/states is a {type(dataset).__name__}; expected a (T, >= 11) dataset")
+    if dataset.dtype.kind not in "iuf":
+        raise DatasetError(f"{where}/states has dtype {describe_dtype(dataset.dtype)}; expected real numbers "
+                           "(float or int)")
+    try:
+        states = np.asarray(dataset[()], dtype=np.float64)
+    except OSError as exc:
+        raise DatasetError(f"{where}: unreadable 'states' ({exc}); file truncated?") from exc
+    if states.ndim != 2 or states.shape[1] <= max(GRIPPER_COLUMNS):
+        raise DatasetError(
+            f"{where}: 'states' has shape {states.shape}; expected (T, >= 11) with Sawyer "
+            f"joints at columns {list(SAWYER_JOINT_COLUMNS)} and gripper fingers at {list(GRIPPER_COLUMNS)}"
+        )
+    used = list(SAWYER_JOINT_COLUMNS + GRIPPER_COLUMNS)
+    bad = first_non_finite(states[:, used])
+    if bad is not None:
+        step, column = bad[0], used[bad[1]]
+        raise DatasetError(f"{where}: 'states' holds {states[step, column]} at step {step}, column {column}; "
+                           "expected finite joint angles and finger positions")
+    return states
+
+
 def _load_task_file(path: Path, task: str, downsample: int, summary: LoadSummary, strict: bool) -> list[Trajectory]:
+    """The trajectories of one task file. A file that cannot be opened raises; a bad demo inside it is
+    raised (``strict``) or skipped and counted on its own, keeping the file's other demos."""
     try:
         handle = h5py.File(path, "r")
     except OSError as exc:
         raise DatasetError(f"{path} is not a readable HDF5 file ({exc}); it may be truncated or corrupt") from exc
     trajectories = []
     with handle:
-        if "data" not in handle:
+        try:
+            data = handle.get("data")
+        except (KeyError, OSError):  # a dangling link
+            data = None
+        if not isinstance(data, h5py.Group):
             raise DatasetError(f"{path} has no 'data' group; expected data/demo_<k>/states")
-        names = sorted((n for n in handle["data"] if n.startswith("demo_")), key=_demo_number)
+        names = sorted((n for n in data if n.startswith("demo_")), key=lambda n: (_demo_number(n), n))
         for name in names:
             item = f"{task}/{name}"
             try:
-                group = handle["data"][name]
-                if "states" not in group:
-                    raise DatasetError(f"{path}, data/{name}: missing dataset 'states'")
-                try:
-                    states = np.asarray(group["states"][()], dtype=np.float64)
-                except OSError as exc:
-                    raise DatasetError(f"{path}, data/{name}: unreadable 'states' ({exc}); file truncated?") from exc
-                if states.ndim != 2 or states.shape[1] <= max(GRIPPER_COLUMNS):
-                    raise DatasetError(
-                        f"{path}, data/{name}: 'states' has shape {states.shape}; expected (T, >= 11) with Sawyer "
-                        f"joints at columns {list(SAWYER_JOINT_COLUMNS)} and gripper fingers at {list(GRIPPER_COLUMNS)}"
-                    )
+                states = _read_states(data, path, name)
             except DatasetError as exc:
                 handle_malformed(summary, strict, exc, item)
                 continue
@@ -80,12 +114,12 @@ def _load_task_file(path: Path, task: str, downsample: int, summary: LoadSummary
                 summary.skip("too_short", item)
                 continue
             skill, constant = roboturk_skill_states(states)
-            if constant:
-                summary.note("constant_gripper", item)
             skill = skill[::downsample]
             if len(skill) < 2:
                 summary.skip("too_short", item)
                 continue
+            if constant:
+                summary.note("constant_gripper", item)
             meta = {"file": str(path), "demo": name, "downsample": downsample}
             trajectories.append(Trajectory(skill, task=task, robot="Sawyer", source="roboturk", meta=meta))
     return trajectories
@@ -105,6 +139,7 @@ def load_roboturk(
     counted by reason: "too_short" (fewer than 2 steps after downsampling), "malformed" (only with
     ``strict=False``; otherwise a malformed demo or file raises :class:`DatasetError`).
     """
+    check_loader_args(downsample, tasks, str, "tasks=['bins-Bread']")
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"Roboturk root folder {root} does not exist; expected <root>/<task>/demo.hdf5 "

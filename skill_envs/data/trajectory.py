@@ -82,18 +82,20 @@ class Trajectory:
             )
         if self.source not in SOURCES:
             raise DatasetError(f"Trajectory source {self.source!r}{where} is unknown; expected one of {SOURCES}")
-        states = _frozen_array(self.skill_states, np.float64)
+        states = _frozen_array(real_array(self.skill_states, f"Trajectory skill_states{where}"), np.float64)
         dim = STATE_DIMS[self.robot]
         if states.ndim != 2 or states.shape[0] < 1 or states.shape[1] != dim:
             raise DatasetError(
                 f"Trajectory skill_states{where} has shape {states.shape}; "
                 f"expected (T >= 1, {dim}) for robot {self.robot!r}"
             )
-        if not np.all(np.isfinite(states)):
-            raise DatasetError(f"Trajectory skill_states{where} contains NaN or inf values")
+        bad = first_non_finite(states)
+        if bad is not None:
+            raise DatasetError(f"Trajectory skill_states{where} contains NaN or inf values (first "
+                               f"{states[bad]} at step {bad[0]}, column {bad[1]}); expected finite skill states")
         steps = states.shape[0]
         actions = state_differences(states) if self.actions is None else self.actions
-        actions = _frozen_array(actions, np.float64)
+        actions = _frozen_array(real_array(actions, f"Trajectory actions{where}"), np.float64)
         if actions.ndim != 2 or actions.shape[0] not in (steps - 1, steps):
             raise DatasetError(
                 f"Trajectory actions{where} have shape {actions.shape}; expected ({steps - 1} or {steps}, A) "
@@ -249,8 +251,56 @@ class LoadResult:
         return len(self.trajectories)
 
 
-def handle_malformed(summary: LoadSummary, strict: bool, error: DatasetError, item: str) -> None:
-    """Raise ``error`` when ``strict``; otherwise count ``item`` as skipped ("malformed")."""
+def handle_malformed(summary: LoadSummary, strict: bool, error: DatasetError, item: str,
+                     reason: str = "malformed") -> None:
+    """Raise ``error`` when ``strict``; otherwise count ``item`` as skipped for ``reason`` ("malformed", or
+    "missing" for a demo the file promises but lacks); the example kept names the item and the error."""
     if strict:
         raise error
-    summary.skip("malformed", f"{item}: {error}")
+    summary.skip(reason, f"{item}: {error}")
+
+
+def real_array(value: Any, where: str) -> np.ndarray:
+    """``value`` as a float64 array, refusing what a plain conversion would silently get wrong.
+
+    Only ints and floats pass. Strings / bytes (``np.asarray(b"1.5", float)`` would parse them), complex
+    numbers (the imaginary part would be dropped), booleans, compound (record) and object dtypes raise
+    :class:`DatasetError` naming ``where`` and the dtype found.
+    """
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # e.g. ragged nested lists
+        raise DatasetError(f"{where}: not an array of numbers ({exc})") from exc
+    if array.dtype.kind not in "iuf":
+        raise DatasetError(f"{where} has dtype {describe_dtype(array.dtype)}; expected real numbers (float or int)")
+    return array.astype(np.float64, copy=False)
+
+
+def describe_dtype(dtype: np.dtype) -> str:
+    """``dtype`` in words for an error message, e.g. ``"[('a', '<f8'), ('b', '<i4')] (compound)"``."""
+    kind = {"S": "bytes", "U": "text", "O": "objects", "c": "complex", "b": "bool", "V": "raw bytes",
+            "M": "datetime", "m": "timedelta"}.get(dtype.kind, "")
+    if dtype.names:
+        kind = "compound"
+    return f"{dtype} ({kind})" if kind else str(dtype)
+
+
+def first_non_finite(array: np.ndarray) -> tuple[int, int] | None:
+    """``(step, column)`` of the first NaN / inf in a 2-D array, or ``None``."""
+    bad = np.argwhere(~np.isfinite(array))
+    return None if bad.size == 0 else (int(bad[0][0]), int(bad[0][1]) if bad.shape[1] > 1 else 0)
+
+
+def check_loader_args(downsample: Any, tasks: Any, task_type: type, example: str) -> None:
+    """Refuse loader arguments that would be silently misread: ``downsample`` must be an int >= 1 (0 is a
+    zero slice step, a float a TypeError deep inside); ``tasks`` ``None`` or a list of ``task_type`` (a bare
+    string would be read as a list of its characters)."""
+    if isinstance(downsample, (bool, np.bool_)) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise ValueError(f"downsample={downsample!r}; expected an integer >= 1 (1 keeps every step)")
+    if tasks is None:
+        return
+    if isinstance(tasks, (str, bytes)) or not hasattr(tasks, "__iter__"):
+        raise ValueError(f"tasks={tasks!r}; expected None or a list of task {task_type.__name__}s, e.g. {example}")
+    wrong = [t for t in tasks if not isinstance(t, task_type) or isinstance(t, bool)]
+    if wrong:
+        raise ValueError(f"tasks has {wrong[:3]}, not {task_type.__name__}s; expected e.g. {example}")
