@@ -13,7 +13,7 @@ from gymnasium_robotics.core import GoalEnv
 
 from skill_envs.rendering import make_renderer
 from skill_envs.robots import ARM_DOF, Robot, get_robot_spec
-from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, build_model, table_top
+from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, TABLE_FULL_SIZE, build_model, table_top
 from skill_envs.tasks import make_task
 
 ACTION_DIM = ARM_DOF + 1
@@ -181,7 +181,12 @@ class ManipulationEnv(GoalEnv):
         from which the end-effector position ``eef_pos`` is read. Reach's reward (and a Push / Slide
         reward whose ``reward_reach`` weight is 0, e.g. sparse) is a function of the goals alone, so
         empty infos do; Push / Slide's reach term needs ``eef_pos`` and raises ``ValueError`` without it.
+
+        The goals must have the same shape, ``(3,)`` with one info dict or ``(batch, 3)`` with one info per
+        row (or one dict for all rows); anything else raises ``ValueError`` (``TypeError`` for goals that are
+        not real numbers or an info that is neither a dict nor a sequence of them) naming the shapes.
         """
+        achieved_goal, desired_goal = _check_reward_inputs(achieved_goal, desired_goal, info)
         terms = self.task.reward_terms(achieved_goal, desired_goal, _eef_from_info(info, self.task))
         total = sum(terms.values())
         return float(total) if np.ndim(total) == 0 else total
@@ -206,8 +211,13 @@ class ManipulationEnv(GoalEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Home pose (plus ``init_qpos_noise``), boxes at positions drawn from ``np_random``.
 
-        ``options={"object_xy": array (n_boxes, 2)}`` places the boxes explicitly (table frame).
+        ``options={"object_xy": array (n_boxes, 2)}`` places the boxes explicitly (table frame): finite
+        real numbers, each box wholly on the table top (``|x|, |y| <= 0.4 m`` less the box's half size) and
+        no two boxes' footprints overlapping at any yaw (centres at least the sum of the footprints' radii
+        apart). A refused ``object_xy`` raises ``ValueError`` (``TypeError`` for non-numbers) before the
+        episode is reset.
         """
+        placed = None
         if options is not None:
             if not isinstance(options, dict):
                 raise ValueError(f"reset(options={options!r}): expected None or a dict; the one option is "
@@ -216,19 +226,16 @@ class ManipulationEnv(GoalEnv):
             if unknown:
                 raise ValueError(f"reset(options=...) has unknown keys {unknown}; the one option is 'object_xy' "
                                  f"(box (x, y) positions, shape ({len(self.task.boxes)}, 2))")
+            if "object_xy" in options:  # checked before anything is reset: a refused call changes nothing
+                placed = self._check_object_xy(options["object_xy"])
         super().reset(seed=seed)
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
         home = self.robot_spec.home + self.np_random.uniform(-1, 1, ARM_DOF) * self.init_qpos_noise
         self.robot.set_home(data, home)
-        xy = self.task.sample_object_xy(self.np_random, self.robot_spec)
-        if options and "object_xy" in options:
-            xy = np.asarray(options["object_xy"], dtype=np.float64)
-            if xy.shape != (len(self.task.boxes), 2) or not np.isfinite(xy).all():
-                raise ValueError(
-                    f"options['object_xy'] has shape {xy.shape} or non-finite values; "
-                    f"expected finite (x, y) per box, shape ({len(self.task.boxes)}, 2)"
-                )
+        xy = self.task.sample_object_xy(self.np_random, self.robot_spec)  # drawn either way: same rng stream
+        if placed is not None:
+            xy = placed
         for (x, y), adr, half_z in zip(xy, self.box_qpos_idx, self.box_half_z):
             yaw = self.np_random.uniform(-np.pi / 4, np.pi / 4)
             data.qpos[adr : adr + 3] = self.table_origin + (x, y, half_z)
@@ -282,15 +289,66 @@ class ManipulationEnv(GoalEnv):
 
     # --------------------------------------------------------------------------------- helpers
     def _check_action(self, action) -> np.ndarray:
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != (ACTION_DIM,):
-            raise ValueError(
-                f"action has shape {action.shape}; expected ({ACTION_DIM},): "
-                "7 joint-position deltas + 1 gripper command"
-            )
+        expected = (f"expected a float array of shape ({ACTION_DIM},) in the action space {self.action_space}: "
+                    "7 joint-position deltas + 1 gripper command")
+        if action is None or isinstance(action, (str, bytes, dict, set, frozenset)):
+            raise TypeError(f"action is {_short_repr(action)} ({type(action).__name__}); {expected}")
+        try:
+            raw = np.asarray(action)
+        except (TypeError, ValueError) as exc:  # ragged nested sequences
+            raise ValueError(f"action {_short_repr(action)} is not an array of numbers ({exc}); {expected}") from None
+        if raw.dtype.kind not in "iuf":
+            lost = "; its imaginary part would be dropped" if raw.dtype.kind == "c" else ""
+            raise TypeError(f"action has dtype {raw.dtype} ({_short_repr(action)}){lost}; {expected}")
+        if raw.shape != (ACTION_DIM,):
+            raise ValueError(f"action has shape {raw.shape}; {expected}")
+        action = raw.astype(np.float64, copy=False)
         if not np.isfinite(action).all():
             raise ValueError(f"action contains NaN or inf: {action.tolist()}; pass finite values in [-1, 1]")
         return np.minimum(np.maximum(action, -1.0), 1.0)
+
+    def _check_object_xy(self, value) -> np.ndarray:
+        """``reset(options={"object_xy": value})`` checked: real, finite, on the table, boxes apart."""
+        boxes = self.task.boxes
+        shape = f"({len(boxes)}, 2)"
+        names = ", ".join(b.name for b in boxes)
+        if isinstance(value, (str, bytes, dict, set, frozenset)) or value is None:
+            raise TypeError(f"options['object_xy'] is {_short_repr(value)} ({type(value).__name__}); expected an "
+                            f"array of shape {shape}: the (x, y) of each box ({names}) in the table frame (m)")
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"options['object_xy'] is not an array of numbers ({exc}); expected shape {shape}") from None
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"options['object_xy'] has dtype {raw.dtype}; expected real numbers, shape {shape}: the "
+                            f"(x, y) of each box ({names}) in the table frame (m)")
+        xy = raw.astype(np.float64)
+        if xy.shape != (len(boxes), 2) or not np.isfinite(xy).all():
+            raise ValueError(
+                f"options['object_xy'] has shape {xy.shape} or non-finite values; "
+                f"expected finite (x, y) per box ({names}), shape {shape}"
+            )
+        table = np.array(TABLE_FULL_SIZE[:2]) / 2.0
+        for box, (x, y) in zip(boxes, xy):
+            limit = table - np.array(box.half_size[:2])
+            if abs(x) > limit[0] or abs(y) > limit[1]:
+                raise ValueError(
+                    f"options['object_xy']: the {box.name} box at ({x:.3f}, {y:.3f}) m is off the table; the table "
+                    f"top spans x, y in [-{table[0]:.2f}, {table[0]:.2f}] m around its centre, so a box centre must "
+                    f"lie within |x| <= {limit[0]:.3f}, |y| <= {limit[1]:.3f} m (the robot's default range is x "
+                    f"{self.robot_spec.object_x_range}, y {self.robot_spec.object_y_range})"
+                )
+        radii = [math.hypot(*box.half_size[:2]) for box in boxes]
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                gap = float(np.linalg.norm(xy[i] - xy[j]))
+                if gap < radii[i] + radii[j]:
+                    raise ValueError(
+                        f"options['object_xy']: the {boxes[i].name} and {boxes[j].name} boxes are {gap:.3f} m apart "
+                        f"(centre to centre); they must be at least {radii[i] + radii[j]:.3f} m apart, or they "
+                        "overlap at some yaw and the physics pushes them apart at the first step"
+                    )
+        return xy
 
     def _physics_warnings(self) -> int:
         warning = self.data.warning
@@ -358,3 +416,43 @@ def _eef_from_info(info, task) -> np.ndarray | None:
         f"determine. Pass the info dicts step() returned; with stable-baselines3's HerReplayBuffer, pass "
         f"replay_buffer_kwargs=dict(copy_info_dict=True)"
     )
+
+
+def _short_repr(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _check_reward_inputs(achieved_goal, desired_goal, info) -> tuple[np.ndarray, np.ndarray]:
+    """The goals as float arrays, after checking they are real, of one shape ``(..., 3)``, and that a
+    sequence of infos has one entry per row."""
+    goals = []
+    for name, value in (("achieved_goal", achieved_goal), ("desired_goal", desired_goal)):
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"compute_reward: {name} is not an array of numbers ({exc})") from None
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"compute_reward: {name} has dtype {raw.dtype}; expected real (x, y, z) positions")
+        if raw.ndim == 0 or raw.shape[-1] != 3:
+            raise ValueError(f"compute_reward: {name} has shape {raw.shape}; expected (3,) or (batch, 3): one "
+                             "(x, y, z) goal per row")
+        goals.append(raw.astype(np.float64, copy=False))
+    achieved, desired = goals
+    if achieved.shape != desired.shape:
+        raise ValueError(
+            f"compute_reward: achieved_goal has shape {achieved.shape} but desired_goal {desired.shape}; expected "
+            "the same shape, (3,) for one step or (batch, 3) for a batch (one row per relabelled transition)"
+        )
+    if isinstance(info, dict):
+        return achieved, desired
+    if not isinstance(info, (list, tuple, np.ndarray)):
+        raise TypeError(f"compute_reward: info is a {type(info).__name__}; expected the step's info dict, or a "
+                        "sequence of them (one per goal row)")
+    rows = achieved.shape[0] if achieved.ndim == 2 else None
+    if rows is None or len(info) != rows:
+        raise ValueError(
+            f"compute_reward: {len(info)} infos for goals of shape {achieved.shape}; expected one info dict per "
+            "row of (batch, 3) goals (or a single dict)"
+        )
+    return achieved, desired
