@@ -18,6 +18,9 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
     target env, clipped to the target env's action bounds. The action space is the source robot's skill
     space: ``Box(-source_bound, source_bound, (translator.z_dim,))``.
 
+    A target env whose actions are not raw skills (``skill_action="whitened"``) gets the action that runs
+    the translated skill (its ``action_from_skill``).
+
     ``source_bound`` is the source skill space's bound (``SkillModel.config.z_bound`` of the source robot's
     model); by default the shipped source model's, or, for a robot without one, the target env's bounds.
 
@@ -101,6 +104,9 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
                 f"translation {target} for source skill {source}"
             )
         space = self.env.action_space
+        to_action = getattr(self.env.unwrapped, "action_from_skill", None)
+        if to_action is not None:  # e.g. a whitened skill env: the action that runs the translated skill
+            return to_action(target)
         return np.clip(target, space.low, space.high).astype(space.dtype)
 
 

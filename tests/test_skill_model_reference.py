@@ -8,7 +8,14 @@ import pytest
 import torch
 
 import skill_envs  # noqa: F401
-from skill_envs.skills.model import ActionMapping, Normaliser, SkillModel, SkillModelConfig, SkillModelError
+from skill_envs.skills.model import (
+    ActionMapping,
+    Normaliser,
+    SkillModel,
+    SkillModelConfig,
+    SkillModelError,
+    fit_skill_prior,
+)
 
 
 def reference_model(seed: int = 0) -> SkillModel:
@@ -102,3 +109,63 @@ def test_a_skill_env_runs_a_reference_model_to_the_time_limit():
         assert np.isfinite(reward) and not terminated
         steps += 1
     assert steps == env.unwrapped.max_skill_steps and info["total_low_level_steps"] == 50
+
+
+def _with_prior(model: SkillModel, seed: int = 0) -> SkillModel:
+    rng = np.random.default_rng(seed)
+    basis = rng.normal(0, 1, (16, 16)) * np.r_[np.full(10, 0.8), np.full(6, 0.01)]  # ~10-D, like a corpus
+    model.prior = fit_skill_prior(rng.normal(0, 1, (500, 16)) @ basis.T + 0.3)
+    return model
+
+
+def test_whitened_coordinates_of_the_fitted_skills_are_standard_normal():
+    rng = np.random.default_rng(4)
+    skills = rng.normal(0, 1, (2000, 16)) @ (rng.normal(0, 1, (16, 16)) * 0.5) + 1.0
+    prior = fit_skill_prior(skills)
+    u = prior.to_whitened(skills)
+    np.testing.assert_allclose(u.mean(0), 0, atol=1e-9)
+    np.testing.assert_allclose(np.cov(u, rowvar=False), np.eye(16), atol=1e-6)
+    np.testing.assert_allclose(prior.to_skill(u), skills, atol=1e-9)
+    with pytest.raises(ValueError, match="need"):
+        fit_skill_prior(skills[:10])
+
+
+def test_the_prior_is_saved_and_loaded(tmp_path):
+    model = _with_prior(reference_model())
+    loaded = SkillModel.load(model.save(tmp_path / "m.pt"))
+    np.testing.assert_array_equal(loaded.prior.transform, model.prior.transform)
+    np.testing.assert_array_equal(loaded.prior.mean, model.prior.mean)
+
+
+def test_a_whitened_env_runs_the_skill_its_action_names():
+    model = _with_prior(reference_model())
+    whitened = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model, skill_action="whitened")
+    raw = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model)
+    assert whitened.action_space.high[0] == 2.0 and raw.action_space.high[0] == model.config.z_bound
+    whitened.reset(seed=3), raw.reset(seed=3)
+    u = np.random.default_rng(5).uniform(-0.5, 0.5, 16).astype(np.float32)  # z stays inside z_bound
+    z = whitened.unwrapped.skill_from_action(u)
+    a, *_ = whitened.step(u)
+    b, *_ = raw.step(z.astype(np.float64))
+    np.testing.assert_array_equal(a["observation"], b["observation"])
+    np.testing.assert_allclose(whitened.unwrapped.action_from_skill(z), u, atol=1e-5)
+
+
+def test_whitened_needs_a_prior_and_a_known_name():
+    with pytest.raises(ValueError, match="skill prior"):
+        gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=reference_model(), skill_action="whitened")
+    with pytest.raises(ValueError, match="skill_action='gaussian'"):
+        gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=reference_model(), skill_action="gaussian")
+
+
+def test_the_translated_skill_wrapper_sends_the_action_of_the_translated_skill():
+    from skill_envs.translators import make_translator
+    from skill_envs.wrappers import TranslatedSkillWrapper
+
+    model = _with_prior(reference_model())
+    env = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model, skill_action="whitened")
+    translator = make_translator("identity", source_robot="BaxterLeft", target_robot="Sawyer", z_dim=16)
+    wrapped = TranslatedSkillWrapper(env, translator)
+    z = np.full(16, 0.25)
+    np.testing.assert_allclose(wrapped.action(z), env.unwrapped.action_from_skill(z))
+    assert not np.allclose(wrapped.action(z), z)

@@ -33,8 +33,12 @@ from tqdm import tqdm
 
 from agents.tvi.data import SEGMENT_LENGTHS, SEGMENT_PROBS, fit_action_mapping, fit_normaliser
 from skill_envs.data import Trajectory
-from skill_envs.skills.model import Normaliser, SkillModel
+from skill_envs.skills.model import Normaliser, SkillModel, fit_skill_prior
 from skill_envs.skills.networks import ReferenceDecoder, SegmentEncoder, gaussian_nll, kl_to_standard_normal
+
+
+PRIOR_DEMOS = 1000
+"""Training demos whose encoded skills fit the model's :class:`~skill_envs.skills.model.SkillPrior`."""
 
 
 @dataclass
@@ -228,6 +232,8 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
     }
     model = SkillModel(model_config, normaliser, mapping, encoder=encoder, decoder=decoder, provenance=provenance)
     model.config.z_bound = skill_bound(model, train_trajs)
+    model.prior = fit_skill_prior(np.concatenate([z[starts] for z, starts in model.encode_many(
+        [t.skill_states for t in train_trajs[:PRIOR_DEMOS]])]))
     path = model.save(cfg.out)
     (run_dir / "provenance.json").write_text(json.dumps({**provenance, "history": state["history"]}, indent=2,
                                                          default=str))

@@ -27,8 +27,13 @@ class SkillEnv(gym.Env):
     low-level episode ends.
 
     ## Action Space
-    ``Box(-z_bound, z_bound, (z_dim,), float32)``: ``z_dim`` 16 and ``z_bound`` from the skill model
-    (the range its encoder uses on its corpus).
+    ``skill_action="raw"`` (default): ``Box(-z_bound, z_bound, (z_dim,), float32)``, the skill latent
+    itself (``z_dim`` 16 and ``z_bound`` from the skill model, the range its encoder uses on its corpus).
+    ``skill_action="whitened"``: ``Box(-WHITENED_BOUND, WHITENED_BOUND, (z_dim,), float32)``, coordinates
+    ``u`` of the corpus's skill distribution (``z = mean + transform @ u``, the model's
+    :class:`~skill_envs.skills.SkillPrior`): a uniform or Gaussian ``u`` is a skill like the corpus's,
+    where most of the raw box lies far from any skill the low-level policy was trained on.
+    :meth:`skill_from_action` and :meth:`action_from_skill` convert between the two.
 
     ## Observation Space
     The low-level env's ``Dict(observation, achieved_goal, desired_goal)``, unchanged.
@@ -52,7 +57,8 @@ class SkillEnv(gym.Env):
 
     ## Arguments
     ``robot``, ``task``; ``skill_model``: ``None`` (the model shipped for the robot), a model file path, or
-    a :class:`~skill_envs.skills.SkillModel`; every other keyword goes to the low-level env
+    a :class:`~skill_envs.skills.SkillModel`; ``skill_action``: ``"raw"`` or ``"whitened"`` (needs a model
+    with a skill prior); every other keyword goes to the low-level env
     (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
 
     ## Version History
@@ -60,12 +66,18 @@ class SkillEnv(gym.Env):
     """
 
     metadata = ManipulationEnv.metadata
+    WHITENED_BOUND = 2.0
+    """Bound of the whitened action box (in standard deviations of the corpus's skills)."""
 
     def __init__(self, robot: str = "Sawyer", task: str = "Reach",
-                 skill_model: SkillModel | str | os.PathLike | None = None, **low_level_kwargs: Any):
+                 skill_model: SkillModel | str | os.PathLike | None = None, skill_action: str = "raw",
+                 **low_level_kwargs: Any):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
-        self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, **low_level_kwargs}
+        if skill_action not in ("raw", "whitened"):
+            raise ValueError(f"skill_action={skill_action!r}; expected 'raw' (the skill z) or 'whitened'")
+        self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, "skill_action": skill_action,
+                             **low_level_kwargs}
         if skill_model is None:
             model = load_skill_model(robot)
         elif isinstance(skill_model, SkillModel):
@@ -83,7 +95,15 @@ class SkillEnv(gym.Env):
         self.skill_length = int(model.skill_length)
         self.episode_low_level_steps = int(TASKS[task].max_episode_steps)
         self.max_skill_steps = math.ceil(self.episode_low_level_steps / self.skill_length)
-        bound = float(model.config.z_bound)
+        if skill_action == "whitened" and model.prior is None:
+            raise ValueError(
+                f"skill_action='whitened' needs a skill model with a skill prior; the {robot} model "
+                f"{getattr(model, 'file_sha256', None) or '(in memory)'} has none: use skill_action='raw', or a "
+                "model trained by the reference recipe (skill-bench train-skills --policy-type reference)"
+            )
+        self.skill_action = skill_action
+        self._z_bound = float(model.config.z_bound)
+        bound = self._z_bound if skill_action == "raw" else self.WHITENED_BOUND
         self.action_space = gym.spaces.Box(-bound, bound, shape=(model.z_dim,), dtype=np.float32)
         self.observation_space = self.low_level.observation_space
         self._low_level_steps = 0
@@ -112,7 +132,20 @@ class SkillEnv(gym.Env):
             )
         if not np.isfinite(z).all():
             raise ValueError(f"skill action contains NaN or inf: {z.tolist()}; pass finite values")
-        return np.clip(z, self.action_space.low, self.action_space.high)
+        return self.skill_from_action(np.clip(z, self.action_space.low, self.action_space.high))
+
+    def skill_from_action(self, action) -> np.ndarray:
+        """The skill ``z`` an action runs (the action itself for ``skill_action="raw"``), within ``z_bound``."""
+        action = np.asarray(action, dtype=np.float64)
+        if self.skill_action == "raw":
+            return action
+        return np.clip(self.skill_model.prior.to_skill(action), -self._z_bound, self._z_bound)
+
+    def action_from_skill(self, z) -> np.ndarray:
+        """The action (of this env's action space, clipped to it) that runs skill ``z`` (or the nearest one)."""
+        z = np.asarray(z, dtype=np.float64)
+        action = z if self.skill_action == "raw" else self.skill_model.prior.to_whitened(z)
+        return np.clip(action, self.action_space.low, self.action_space.high).astype(self.action_space.dtype)
 
     def step(self, action):
         if not self._started:

@@ -6,12 +6,14 @@ from skill_envs.skills.model import (
     SkillModel,
     SkillModelConfig,
     SkillModelError,
+    SkillPrior,
+    fit_skill_prior,
     greedy_boundaries,
     load_skill_model,
     shipped_model_path,
 )
 
 __all__ = [
-    "ActionMapping", "Normaliser", "SkillModel", "SkillModelConfig", "SkillModelError", "greedy_boundaries",
+    "ActionMapping", "Normaliser", "SkillModel", "SkillModelConfig", "SkillModelError", "SkillPrior", "fit_skill_prior", "greedy_boundaries",
     "load_skill_model", "shipped_model_path",
 ]

@@ -161,6 +161,45 @@ class ActionMapping:
                 "gripper_threshold": self.gripper_threshold}
 
 
+@dataclass
+class SkillPrior:
+    """The corpus's skill distribution as a Gaussian, and the whitened coordinates ``u`` it defines.
+
+    ``z = mean + transform @ u``; ``transform = V sqrt(Lambda)`` from the eigendecomposition of the encoded
+    corpus skills' covariance (eigenvalues floored at ``floor``), so ``u ~ N(0, I)`` draws skills like the
+    corpus's, and a box in ``u`` is an ellipsoid-shaped region of skills the low-level policy has seen,
+    not a box in ``z`` whose corners lie far from any skill. :func:`fit_skill_prior` fits one.
+    """
+
+    mean: np.ndarray
+    transform: np.ndarray
+
+    def __post_init__(self):
+        self.mean = np.asarray(self.mean, dtype=np.float64)
+        self.transform = np.asarray(self.transform, dtype=np.float64)
+        self._inverse = np.linalg.inv(self.transform)
+
+    def to_skill(self, u: np.ndarray) -> np.ndarray:
+        """Whitened coordinates ``u`` (..., z_dim) -> skills ``z``."""
+        return self.mean + np.asarray(u, dtype=np.float64) @ self.transform.T
+
+    def to_whitened(self, z: np.ndarray) -> np.ndarray:
+        """Skills ``z`` (..., z_dim) -> whitened coordinates ``u``."""
+        return (np.asarray(z, dtype=np.float64) - self.mean) @ self._inverse.T
+
+    def to_dict(self) -> dict:
+        return {"mean": self.mean.tolist(), "transform": self.transform.tolist()}
+
+
+def fit_skill_prior(skills: np.ndarray, floor: float = 1e-4) -> SkillPrior:
+    """A :class:`SkillPrior` of encoded skills ``(N, z_dim)`` (one row per skill, not per step)."""
+    skills = np.asarray(skills, dtype=np.float64)
+    if skills.ndim != 2 or len(skills) <= skills.shape[1]:
+        raise ValueError(f"skills of shape {skills.shape}; need (N > z_dim, z_dim) to fit a skill prior")
+    values, vectors = np.linalg.eigh(np.cov(skills, rowvar=False))
+    return SkillPrior(skills.mean(0), vectors * np.sqrt(np.maximum(values, floor)))
+
+
 class SkillModel:
     """A robot's frozen skill space: ``encode`` trajectories into skills, ``act`` to execute one.
 
@@ -175,7 +214,7 @@ class SkillModel:
     def __init__(self, config: SkillModelConfig, normaliser: Normaliser, mapping: ActionMapping | None = None,
                  *, encoder: SegmentEncoder | None = None, policy: LowLevelPolicy | None = None,
                  segmenter: VariationalSegmenter | None = None, decoder: ReferenceDecoder | None = None,
-                 provenance: dict | None = None):
+                 prior: SkillPrior | None = None, provenance: dict | None = None):
         c = config
         if c.segmentation not in ("learned", "fixed"):
             raise SkillModelError(f"segmentation {c.segmentation!r}; expected 'learned' or 'fixed'")
@@ -195,6 +234,8 @@ class SkillModel:
             self.decoder = decoder or ReferenceDecoder(c.state_dim, c.z_dim, c.decoder_hidden, c.decoder_layers,
                                                        c.max_skill_length)
         self.segmenter = segmenter
+        self.prior = prior
+        """The corpus's skill distribution (``None`` for models trained before it was stored)."""
         self.provenance = dict(provenance or {})
         self.file_sha256: str | None = None
         """sha256 of the file :meth:`load` read this model from (``None`` for a model built in memory)."""
@@ -375,6 +416,7 @@ class SkillModel:
             "policy": None if self.policy is None else _as_float16(self.policy.state_dict()),
             "decoder": None if self.decoder is None else _as_float16(self.decoder.state_dict()),
             "segmenter": None if self.segmenter is None else _as_float16(self.segmenter.state_dict()),
+            "skill_prior": None if self.prior is None else self.prior.to_dict(),
         }
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -499,12 +541,15 @@ class SkillModel:
         segmenter = None
         if blob.get("segmenter") is not None:
             segmenter = weights("segmenter", VariationalSegmenter(c.state_dim, c.segmenter_hidden, c.segmenter_layers))
+        prior = None
+        if blob.get("skill_prior") is not None:
+            prior = parts("skill_prior", SkillPrior, {"mean": (c.z_dim,), "transform": (c.z_dim, c.z_dim)})
         provenance = blob.get("provenance")
         if provenance is not None and not isinstance(provenance, dict):
             raise SkillModelError(
                 f"skill model file {path}: 'provenance' is a {type(provenance).__name__}, expected a dict; {fix}")
         model = cls(config, normaliser, mapping, encoder=encoder, policy=policy, segmenter=segmenter,
-                    decoder=decoder, provenance=provenance)
+                    decoder=decoder, prior=prior, provenance=provenance)
         model.file_sha256 = hashlib.sha256(raw).hexdigest()
         return model
 
