@@ -39,8 +39,10 @@ Example::
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
+import re
 import tempfile
 from importlib import metadata
 from pathlib import Path
@@ -60,6 +62,55 @@ class TranslatorError(ValueError):
     """A translator was built, called or loaded with values that do not fit (the message says which)."""
 
 
+def known_robots() -> list[str]:
+    """The robots of skill_envs (``skill_envs.robots.ROBOTS``): the ones with skill envs and skill models."""
+    from skill_envs.robots import ROBOTS
+
+    return sorted(ROBOTS)
+
+
+def _normalized(name: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", name.lower())
+
+
+def _meant_robots(name: str) -> list[str]:
+    """The robot of skill_envs that ``name`` looks like a misspelling of (case, separators, a typo, a prefix
+    or suffix of it, or the two-arm data name ``Baxter``); empty for none."""
+    robots = known_robots()
+    by_norm = {_normalized(r): r for r in robots}
+    norm = _normalized(name)
+    if norm in by_norm:
+        return [by_norm[norm]]
+    close = difflib.get_close_matches(norm, list(by_norm), n=1, cutoff=0.8)
+    if close:
+        return [by_norm[close[0]]]
+    if len(norm) < 4:
+        return []
+    return [robot for known, robot in by_norm.items() if known.startswith(norm) or norm.startswith(known)]
+
+
+def check_robot_name(name: Any, role: str, *, known_only: bool = False) -> str:
+    """``name`` checked as a translator's ``role`` (``source_robot`` / ``target_robot``); returns it.
+
+    A robot of skill_envs passes. A name that looks like a misspelling of one (``"sawyer"``, ``"Baxter"``,
+    ``"BaxterLft"``) raises :class:`TranslatorError` (a ``ValueError``) listing the known robots. Any other
+    name is a custom robot (a synthetic or third-party skill space) and passes, unless ``known_only``:
+    where a skill model or a shipped file of the robot is looked up, only the known robots can work.
+    """
+    robots = known_robots()
+    if not isinstance(name, str) or not name:
+        raise TranslatorError(f"{role} must be a non-empty robot name, got {name!r}; known robots: {robots}")
+    if name in robots:
+        return name
+    meant = _meant_robots(name)
+    if meant:
+        raise TranslatorError(f"{role}={name!r} is not a robot of skill_envs (did you mean "
+                              f"{' or '.join(map(repr, meant))}?); known robots: {robots}")
+    if known_only:
+        raise TranslatorError(f"{role}={name!r} is not a robot of skill_envs; known robots: {robots}")
+    return name
+
+
 # ---------------------------------------------------------------------------------------- interface
 class Translator(nn.Module):
     """Base class: maps ``source_robot`` skills to ``target_robot`` skills, both ``z_dim``-dimensional.
@@ -67,14 +118,15 @@ class Translator(nn.Module):
     Subclasses implement :meth:`forward` on a float tensor of shape ``(N, z_dim)`` and, when their
     constructor takes extra arguments, :meth:`config` (the keyword arguments that rebuild them; the
     weights travel in the state dict). Two-way models also implement :meth:`inverse`.
+
+    Robot names go through :func:`check_robot_name`: a misspelt robot of skill_envs (``"sawyer"``,
+    ``"Baxter"``) raises :class:`TranslatorError` listing the known robots; other names are custom robots.
     """
 
     def __init__(self, source_robot: str, target_robot: str, z_dim: int):
         super().__init__()
-        if not isinstance(source_robot, str) or not source_robot:
-            raise TranslatorError(f"source_robot must be a non-empty robot name, got {source_robot!r}")
-        if not isinstance(target_robot, str) or not target_robot:
-            raise TranslatorError(f"target_robot must be a non-empty robot name, got {target_robot!r}")
+        check_robot_name(source_robot, "source_robot")
+        check_robot_name(target_robot, "target_robot")
         if isinstance(z_dim, bool) or not isinstance(z_dim, (int, np.integer)) or z_dim < 1:
             raise TranslatorError(f"z_dim must be a positive integer, got {z_dim!r}")
         self._source_robot = source_robot
@@ -210,6 +262,9 @@ def load_translator(
 
     Passing ``source_robot`` / ``target_robot`` / ``z_dim`` checks the file is for those values.
     """
+    for role, want in (("source_robot", source_robot), ("target_robot", target_robot)):
+        if want is not None:
+            check_robot_name(want, role)
     path = Path(path)
     payload = _read_payload(path)
     config = payload["config"]
@@ -223,7 +278,7 @@ def load_translator(
     cls = get_translator_class(payload["name"])
     try:
         translator = cls(**config)
-    except TypeError as err:
+    except (TypeError, TranslatorError) as err:
         raise TranslatorError(f"{path}: cannot rebuild {cls.__name__} from config {config}: {err}") from err
     try:
         translator.load_state_dict(payload["state_dict"])
@@ -323,6 +378,9 @@ def make_translator(name: str, **kwargs: Any) -> Translator:
     ``"density"`` (unless a class was registered under that name) loads the shipped trained translator
     of ``source_robot`` -> ``target_robot`` (:func:`load_shipped_translator`); ``z_dim`` is checked if given.
     """
+    for role in ("source_robot", "target_robot"):
+        if role in kwargs:
+            check_robot_name(kwargs[role], role)
     if name in _FACTORIES and name not in _REGISTRY:
         return _FACTORIES[name](**kwargs)
     return get_translator_class(name)(**kwargs)
@@ -346,6 +404,8 @@ def load_shipped_translator(source_robot: str, target_robot: str, z_dim: int | N
 
     Raises :class:`TranslatorError` naming the shipped pairs when there is none for this pair.
     """
+    check_robot_name(source_robot, "source_robot", known_only=True)  # also keeps the path inside SHIPPED_DIR
+    check_robot_name(target_robot, "target_robot", known_only=True)
     path = shipped_translator_path(source_robot, target_robot)
     if not path.is_file():
         raise TranslatorError(

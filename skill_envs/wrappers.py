@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from skill_envs.translators import Translator, TranslatorError
+from skill_envs.translators import Translator, TranslatorError, known_robots
 
 
 class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
@@ -76,12 +76,20 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
         self.translator = translator
         _warn_if_other_model(translator, skill_model)
         if source_bound is None:
+            if translator.source_robot not in known_robots():  # no skill model to read the bound from
+                raise TranslatorError(
+                    f"TranslatedSkillWrapper: the translator's source robot {translator.source_robot!r} is not a "
+                    f"robot of skill_envs (known robots: {known_robots()}), so its skill space's bound is unknown; "
+                    "pass source_bound= (its SkillModel.config.z_bound), or a translator from a known robot"
+                )
             source_bound = _shipped_bound(translator.source_robot)
         if source_bound is None:
             low, high = target_space.low.copy(), target_space.high.copy()
         else:
-            if not np.isfinite(source_bound) or source_bound <= 0:
-                raise TranslatorError(f"TranslatedSkillWrapper: source_bound {source_bound!r} must be a positive number")
+            if (isinstance(source_bound, (bool, np.bool_)) or not isinstance(source_bound, (int, float, np.number))
+                    or not np.isfinite(source_bound) or source_bound <= 0):
+                raise TranslatorError(f"TranslatedSkillWrapper: source_bound {source_bound!r} must be a positive "
+                                      "finite number (the source skill space's z_bound)")
             low = np.full(z_dim, -source_bound, dtype=target_space.dtype)
             high = np.full(z_dim, source_bound, dtype=target_space.dtype)
         self.action_space = spaces.Box(low=low, high=high, shape=(translator.z_dim,), dtype=target_space.dtype)
