@@ -12,7 +12,12 @@ numbers taken under the same machine load:
                  controllers, 20 Hz control, no renderers, no camera observations;
 * ``fetch``      Gymnasium-Robotics' ``FetchPush-v4``;
 * ``single`` / ``async``  one env against ``gym.make_vec(..., num_envs=2, vectorization_mode="async")``,
-                 counted in total env-steps per second.
+                 counted in total env-steps per second;
+* ``native`` / ``sync``  the native vector env (``vectorization_mode="vector_entry_point"``,
+                 :mod:`skill_envs.envs.vector`) and ``SyncVectorEnv`` at N = 2, 8, 32 (``--native-envs``), same
+                 env, against the same one env;
+* ``skill_native`` / ``skill_seq``  skill-steps/s of the native vector skill env at N = 8 against a
+                 ``SyncVectorEnv`` of 8 skill envs (stepped one after another), ``steps // 14`` skill-steps.
 
 Actions are uniform random from a seeded action space (or a seeded ``numpy`` generator for robosuite),
 drawn before the timer starts.
@@ -45,6 +50,7 @@ from typing import Any, Callable
 import numpy as np
 
 from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.registration import SHIPPED_SKILL_LENGTH
 from skill_envs.scene import N_SUBSTEPS
 
 SECTION = "env_speed"
@@ -52,16 +58,22 @@ SCHEMA_VERSION = 1
 DEFAULT_OUT = Path("runs/speed/env_speed.json")
 DEFAULT_LEADERBOARD = Path("leaderboard.md")
 DEFAULT_ASYNC_ENV = "SkillEnvs/Push-Sawyer-v0"
+DEFAULT_SKILL_NATIVE_ENV = "SkillEnvs/Push-Sawyer-Skill-v0"
+DEFAULT_NATIVE_NUM_ENVS = (2, 8, 32)
+SKILL_STEP_LOW_LEVEL_STEPS = SHIPPED_SKILL_LENGTH  # a skill step is H = 14 low-level steps: skill rows time steps // H
 FETCH_ID = "FetchPush-v4"
 ROBOSUITE_REFS = {"Sawyer": ("Lift", "Sawyer"), "Baxter": ("TwoArmLift", "Baxter")}
 
 # Targets from DESIGN.md "Numbers the product must reach".
-TARGETS = {"vs_robosuite": 4.0, "vs_fetch": 2.0, "vs_bare": 0.85, "async_speedup": 1.7}
+TARGETS = {"vs_robosuite": 4.0, "vs_fetch": 2.0, "vs_bare": 0.85, "async_speedup": 1.7,
+           "native_speedup": 1.8, "skill_native_speedup": 3.0}  # the last two: issue 20, idle 2-core machine
 TARGET_TEXT = {
     "vs_robosuite": "ours / robosuite, same robot (JOINT_POSITION, 20 Hz)",
     "vs_fetch": "ours / FetchPush-v4",
     "vs_bare": f"ours / bare mj_step(nstep={N_SUBSTEPS}) on our own model",
     "async_speedup": "2-env AsyncVectorEnv / one env, total env-steps/s",
+    "native_speedup": "2-env native vector env / one env, total env-steps/s",
+    "skill_native_speedup": "8-env native vector skill env / 8 sequential skill envs, skill-steps/s",
 }
 
 
@@ -93,6 +105,11 @@ class SpeedConfig:
         bare: Measure bare ``mj_step`` on our models.
         async_env_id: Env for the single vs async comparison; ``None`` skips it.
         num_async_envs: Sub-environments of the async vector env.
+        native_num_envs: Sub-env counts of the native and Sync vector env rows (same env as async; they run
+            only with ``async_env_id``); ``()`` skips them (the CLI's default is 2, 8, 32).
+        skill_native_env_id: Skill env of the native vector skill env vs sequential skill envs row;
+            ``None`` skips it (the CLI's default is ``SkillEnvs/Push-Sawyer-Skill-v0``).
+        num_skill_native_envs: Sub-environments of that row (8).
         out: JSON result path.
         leaderboard: Markdown file whose ``env_speed`` section is rewritten; ``None`` skips it.
         progress: Show a tqdm progress bar on stderr.
@@ -109,6 +126,9 @@ class SpeedConfig:
     bare: bool = True
     async_env_id: str | None = DEFAULT_ASYNC_ENV
     num_async_envs: int = 2
+    native_num_envs: tuple[int, ...] = ()
+    skill_native_env_id: str | None = None
+    num_skill_native_envs: int = 8
     out: Path = DEFAULT_OUT
     leaderboard: Path | None = DEFAULT_LEADERBOARD
     progress: bool = True
@@ -137,12 +157,23 @@ class SpeedConfig:
             raise ConfigError(f"unknown env ids {unknown}; expected some of {sorted(known)}")
         if not self.env_ids:
             raise ConfigError("SpeedConfig.env_ids is empty; name at least one SkillEnvs id")
+        if any(not isinstance(n, int) or n < 1 for n in self.native_num_envs):
+            raise ConfigError(f"SpeedConfig.native_num_envs={self.native_num_envs} must be ints >= 1")
+        if self.num_skill_native_envs < 1:
+            raise ConfigError(f"SpeedConfig.num_skill_native_envs={self.num_skill_native_envs} must be >= 1")
+        if self.skill_native_env_id is not None:
+            import skill_envs
+
+            if self.skill_native_env_id not in skill_envs.SKILL_IDS:
+                raise ConfigError(f"unknown skill env id {self.skill_native_env_id!r}; expected one of "
+                                  f"{sorted(skill_envs.SKILL_IDS)}")
         return self
 
     def to_json(self) -> dict[str, Any]:
         """The config as JSON-ready values."""
         out = dataclasses.asdict(self)
         out["env_ids"] = list(self.env_ids)
+        out["native_num_envs"] = list(self.native_num_envs)
         out["out"] = str(self.out)
         out["leaderboard"] = None if self.leaderboard is None else str(self.leaderboard)
         return out
@@ -308,10 +339,11 @@ class Case:
     """One measured thing: a name, its kind, how many steps a measurement times, and its stepper."""
 
     name: str
-    kind: str  # ours | bare | robosuite | fetch | single | async
+    kind: str  # ours | bare | robosuite | fetch | single | async | native | sync | skill_native | skill_seq
     steps: int
     stepper: Stepper
     meta: dict[str, Any] = field(default_factory=dict)
+    warmup: int | None = None  # None: the config's
 
 
 def robot_of(env_id: str) -> str:
@@ -408,6 +440,20 @@ def build_cases(config: SpeedConfig, progress: Callable[[str], None] = lambda _:
         vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async")
         cases.append(Case(f"single:{env_id}", "single", config.steps, GymStepper(gym.make(env_id), seed)))
         cases.append(Case(f"async{n}:{env_id}", "async", config.steps, VectorStepper(vec, seed), {"num_envs": n}))
+        for n in config.native_num_envs:
+            for mode, kind in (("vector_entry_point", "native"), ("sync", "sync")):
+                progress(f"make_vec {env_id} x{n} ({mode})")
+                vec = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)
+                cases.append(Case(f"{kind}{n}:{env_id}", kind, config.steps, VectorStepper(vec, seed), {"num_envs": n}))
+    if config.skill_native_env_id is not None and config.async_env_id is not None:
+        env_id, n = config.skill_native_env_id, config.num_skill_native_envs
+        skill_steps = max(n, config.steps // SKILL_STEP_LOW_LEVEL_STEPS)
+        warmup = min(config.warmup, n)  # one vector step: a skill step is 14 env steps
+        for mode, kind in (("sync", "skill_seq"), ("vector_entry_point", "skill_native")):
+            progress(f"make_vec {env_id} x{n} ({mode})")
+            vec = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)
+            cases.append(Case(f"{kind}{n}:{env_id}", kind, skill_steps, VectorStepper(vec, seed), {"num_envs": n},
+                              warmup=warmup))
     return cases
 
 
@@ -447,7 +493,7 @@ def run_rounds(cases: list[Case], config: SpeedConfig) -> dict[str, dict[str, An
         for r in range(config.repeats):
             for case in cases:
                 bar.set_postfix_str(f"round {r + 1}: {case.name}", refresh=False)
-                m = measure(case.stepper, case.steps, config.warmup)
+                m = measure(case.stepper, case.steps, config.warmup if case.warmup is None else case.warmup)
                 for key in keys:
                     raw[case.name][_plural(key)].append(m[key])
                 bar.update()
@@ -486,7 +532,24 @@ def compute_ratios(raw: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     vec = next((k for k, v in raw.items() if v["kind"] == "async"), None)
     if single and vec:
         ratios[vec] = {"async_speedup": _ratio(raw, vec, single, "async_speedup"), **_cpu_efficiency(raw, vec, single)}
+    for name, entry in raw.items():  # native / Sync vector envs at each N against the one env
+        if single and entry["kind"] in ("native", "sync"):
+            r = {"speedup": _plain_ratio(raw, name, single), **_cpu_efficiency(raw, name, single)}
+            if entry["kind"] == "native" and entry.get("num_envs") == 2:
+                r["native_speedup"] = _ratio(raw, name, single, "native_speedup")
+            ratios[name] = r
+    skill_native = next((k for k, v in raw.items() if v["kind"] == "skill_native"), None)
+    skill_seq = next((k for k, v in raw.items() if v["kind"] == "skill_seq"), None)
+    if skill_native and skill_seq:
+        ratios[skill_native] = {"skill_native_speedup": _ratio(raw, skill_native, skill_seq, "skill_native_speedup"),
+                                **_cpu_efficiency(raw, skill_native, skill_seq)}
     return ratios
+
+
+def _plain_ratio(raw: dict[str, dict], num: str, den: str) -> dict[str, Any]:
+    """``num`` / ``den`` like :func:`_ratio`, for a comparison without a target."""
+    per_round = [a / b for a, b in zip(raw[num]["rates"], raw[den]["rates"])]
+    return {"reference": den, "value": statistics.median(per_round), "per_round": per_round}
 
 
 def _cpu_efficiency(raw: dict[str, dict], vec: str, single: str) -> dict[str, Any]:
@@ -592,6 +655,17 @@ NOTES = [
 ]
 
 
+NATIVE_NOTES = [
+    "native / sync: total env-steps/s of gym.make_vec(num_envs=N, vectorization_mode='vector_entry_point') "
+    "(skill_envs.envs.vector: one process, the sub-envs' mj_step on a thread pool of one thread per usable CPU) "
+    "and of vectorization_mode='sync', same env, vs the same one gym.make env; the 2-env native target (>= 1.8x) "
+    "is set for an idle 2-core machine.",
+    "skill_native / skill_seq: total skill-steps/s (each 14 low-level steps) of the native vector skill env "
+    "(one batched policy call per low-level step for all sub-envs) vs a SyncVectorEnv of as many gym.make skill "
+    "envs, stepped one after another; target >= 3x at N = 8 on an idle 2-core machine.",
+]
+
+
 # -------------------------------------------------------------------------------------------- run
 def _logger(enabled: bool) -> Callable[[str], None]:
     """Progress lines on stderr, or nothing."""
@@ -624,7 +698,7 @@ def run_benchmark(config: SpeedConfig, command: str | None = None) -> dict[str, 
         "measurements": raw,
         "ratios": ratios,
         "summary": summarize(ratios),
-        "notes": NOTES,
+        "notes": NOTES + (NATIVE_NOTES if any(c.kind in ("native", "skill_native") for c in cases) else []),
         "wall_seconds": time.perf_counter() - started,
     }
     atomic_write_json(config.out, result)
@@ -660,17 +734,27 @@ def _rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]], str]:
 
 def _reference_rows(result: dict[str, Any]) -> list[list[str]]:
     labels = {"bare": "ceiling", "robosuite": "robosuite, JOINT_POSITION", "fetch": "gymnasium-robotics",
-              "single": "one env", "async": "total env-steps/s"}
+              "single": "one env", "async": "total env-steps/s", "native": "native vector env, total env-steps/s",
+              "sync": "SyncVectorEnv, total env-steps/s",
+              "skill_native": "native vector skill env, total skill-steps/s",
+              "skill_seq": "SyncVectorEnv of skill envs (sequential), total skill-steps/s"}
+    targeted = {"async_speedup": "vs one env (>=1.7x)", "native_speedup": "vs one env (>=1.8x)",
+                "skill_native_speedup": "vs the sequential skill envs (>=3x)"}
     rows = []
     for name, entry in result["measurements"].items():
         if entry["kind"] == "ours":
             continue
         ratios = result["ratios"].get(name, {})
-        speedup = ratios.get("async_speedup")
-        note = labels[entry["kind"]] + (f", {_fmt_ratio(speedup)} vs one env (>=1.7x)" if speedup else "")
+        key = next((k for k in targeted if k in ratios), None)
+        note = labels[entry["kind"]]
+        if key:
+            note += f", {_fmt_ratio(ratios[key])} {targeted[key]}"
+        elif "speedup" in ratios:
+            note += f", {ratios['speedup']['value']:.2f}x vs one env"
         if ratios.get("cpu_efficiency") is not None:
+            other = "the sequential skill envs" if entry["kind"] == "skill_native" else "one env"
             note += (f"; used {ratios['cores_used']:.2f} cores at {ratios['cpu_efficiency']:.2f}x the "
-                     "env-steps per CPU-second of one env")
+                     f"{'skill-steps' if entry['kind'] == 'skill_native' else 'env-steps'} per CPU-second of {other}")
         rows.append([name, f"{entry['median']:.0f}", note])
     return rows
 
@@ -689,7 +773,8 @@ def _contention_line(result: dict[str, Any]) -> str | None:
     """How busy the machine was: load averages and the lowest CPU share of a single-process measurement."""
     m = result["machine"]
     measurements = result["measurements"].values()
-    shares = [f for e in measurements if e["kind"] != "async" for f in e.get("cpu_fraction", [])]
+    shares = [f for e in measurements if e["kind"] not in ("async", "native", "skill_native")  # several cores
+              for f in e.get("cpu_fraction", [])]
     load = [x for x in (m.get("load_average_start"), m.get("load_average_end")) if x]
     if not shares and not load:
         return None
@@ -755,8 +840,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--no-bare", action="store_true", help="skip bare mj_step")
     g.add_argument("--async-env", default=DEFAULT_ASYNC_ENV, metavar="ID",
                    help=f"env of the single vs async test ({DEFAULT_ASYNC_ENV})")
-    g.add_argument("--no-async", action="store_true", help="skip the single vs async vector env comparison")
+    g.add_argument("--no-async", action="store_true",
+                   help="skip the single vs vector env comparisons (async, and the native / sync / skill rows)")
     g.add_argument("--num-async-envs", type=int, default=2, help="sub-envs of the async vector env (default 2)")
+    g.add_argument("--native-envs", type=int, nargs="+", default=list(DEFAULT_NATIVE_NUM_ENVS), metavar="N",
+                   help="sub-env counts of the native vector env and SyncVectorEnv rows, on the --async-env env "
+                        f"(default {' '.join(map(str, DEFAULT_NATIVE_NUM_ENVS))})")
+    g.add_argument("--no-native", action="store_true", help="skip the native / sync vector env rows")
+    g.add_argument("--skill-native-env", default=DEFAULT_SKILL_NATIVE_ENV, metavar="ID",
+                   help=f"skill env of the native vector skill env vs sequential skill envs row "
+                        f"({DEFAULT_SKILL_NATIVE_ENV})")
+    g.add_argument("--num-skill-native-envs", type=int, default=8, help="sub-envs of that row (default 8)")
+    g.add_argument("--no-skill-native", action="store_true", help="skip the native vector skill env row")
     g.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"result JSON (default {DEFAULT_OUT})")
     g.add_argument("--leaderboard", type=Path, default=DEFAULT_LEADERBOARD,
                    help=f"Markdown file whose env_speed section is rewritten (default {DEFAULT_LEADERBOARD})")
@@ -776,6 +871,9 @@ def config_from_args(args: argparse.Namespace) -> SpeedConfig:
         bare=not args.no_bare,
         async_env_id=None if args.no_async else args.async_env,
         num_async_envs=args.num_async_envs,
+        native_num_envs=() if args.no_native or args.no_async else tuple(args.native_envs),
+        skill_native_env_id=None if args.no_skill_native or args.no_async else args.skill_native_env,
+        num_skill_native_envs=args.num_skill_native_envs,
         out=args.out,
         leaderboard=None if args.no_leaderboard else args.leaderboard,
         progress=not args.no_progress,

@@ -27,13 +27,19 @@ SKILL_IDS = [skill_id(task, robot) for task in TASKS for robot in ROBOTS]
 class _IdEntryPoint:
     """The entry point of one id: builds its env class, refusing a ``robot`` / ``task`` keyword that
     contradicts the id (``gym.make`` merges the caller's keywords over the id's, so
-    ``gym.make("SkillEnvs/Reach-Sawyer-v0", robot="BaxterLeft")`` would otherwise build a Baxter env)."""
+    ``gym.make("SkillEnvs/Reach-Sawyer-v0", robot="BaxterLeft")`` would otherwise build a Baxter env).
 
-    def __init__(self, task: str, robot: str, skill: bool):
-        self.task, self.robot, self.skill = task, robot, skill
+    With ``vector=True`` it is the id's ``vector_entry_point``: ``gym.make_vec(id, num_envs=N,
+    vectorization_mode="vector_entry_point")`` builds the native vector env (:mod:`skill_envs.envs.vector`)."""
+
+    def __init__(self, task: str, robot: str, skill: bool, vector: bool = False):
+        self.task, self.robot, self.skill, self.vector = task, robot, skill, vector
         self.env_id = skill_id(task, robot) if skill else low_level_id(task, robot)
-        self.target = "skill_envs.envs.skill:SkillEnv" if skill else f"skill_envs.envs.low_level:{task}Env"
-        self.__name__ = self.attribute = _attribute(self.env_id)
+        if vector:
+            self.target = f"skill_envs.envs.vector:{'SkillVectorEnv' if skill else 'ManipulationVectorEnv'}"
+        else:
+            self.target = "skill_envs.envs.skill:SkillEnv" if skill else f"skill_envs.envs.low_level:{task}Env"
+        self.__name__ = self.attribute = _attribute(self.env_id, vector)
 
     @property
     def metadata(self) -> dict:  # what gym.make reads from an entry point for render_mode checks
@@ -48,10 +54,11 @@ class _IdEntryPoint:
                 known = ROBOTS if key == "robot" else TASKS
                 instead = (f"make {(skill_id if self.skill else low_level_id)(other['task'], other['robot'])!r} "
                            f"instead" if kwargs[key] in known else f"known {key}s: {sorted(known)}")
-                raise ValueError(f"gym.make({self.env_id!r}, {key}={kwargs[key]!r}): the id fixes "
+                maker = "make_vec" if self.vector else "make"
+                raise ValueError(f"gym.{maker}({self.env_id!r}, {key}={kwargs[key]!r}): the id fixes "
                                  f"{key}={fixed!r}; {instead}, or drop the {key} argument")
         kwargs["robot"] = self.robot
-        if self.skill:
+        if self.skill or self.vector:
             kwargs["task"] = self.task
         else:
             kwargs.pop("task", None)  # the low-level classes fix their task
@@ -61,13 +68,14 @@ class _IdEntryPoint:
         return getattr(importlib.import_module(module), name)(**kwargs)
 
 
-def _attribute(env_id: str) -> str:
-    return "make_" + env_id.split("/")[1].replace("-", "_")
+def _attribute(env_id: str, vector: bool = False) -> str:
+    return ("make_vec_" if vector else "make_") + env_id.split("/")[1].replace("-", "_")
 
 
 def register_envs() -> None:
     """Register ``SkillEnvs/{Reach,Push,Slide}-{Sawyer,BaxterLeft,BaxterRight}-v0`` and their ``-Skill-v0``
-    twins (their time limit in skill steps assumes the shipped models' ``H`` of 14)."""
+    twins (their time limit in skill steps assumes the shipped models' ``H`` of 14), each with the native vector
+    env of :mod:`skill_envs.envs.vector` as its ``vector_entry_point``."""
     for task, task_cls in TASKS.items():
         for robot in ROBOTS:
             env_id = low_level_id(task, robot)
@@ -75,6 +83,7 @@ def register_envs() -> None:
                 gym.register(
                     id=env_id,
                     entry_point=f"{__name__}:{_attribute(env_id)}",
+                    vector_entry_point=f"{__name__}:{_attribute(env_id, vector=True)}",
                     kwargs={"robot": robot},
                     max_episode_steps=task_cls.max_episode_steps,
                 )
@@ -83,6 +92,7 @@ def register_envs() -> None:
                 gym.register(
                     id=skill_env_id,
                     entry_point=f"{__name__}:{_attribute(skill_env_id)}",
+                    vector_entry_point=f"{__name__}:{_attribute(skill_env_id, vector=True)}",
                     kwargs={"robot": robot, "task": task},
                     max_episode_steps=-(-task_cls.max_episode_steps // SHIPPED_SKILL_LENGTH),
                 )
@@ -91,5 +101,6 @@ def register_envs() -> None:
 for _task in TASKS:
     for _robot in ROBOTS:
         for _skill in (False, True):
-            _entry = _IdEntryPoint(_task, _robot, _skill)
-            globals()[_entry.attribute] = _entry
+            for _vector in (False, True):
+                _entry = _IdEntryPoint(_task, _robot, _skill, _vector)
+                globals()[_entry.attribute] = _entry
