@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import shlex
 import sys
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 
@@ -29,6 +32,45 @@ def _arguments_of(module: str) -> Callable[[argparse.ArgumentParser], None]:
 
 class UsageError(Exception):
     """A subcommand's options are invalid; :func:`main` prints the message and exits with status 2."""
+
+
+TRACEBACK_ENV = "SKILL_BENCH_TRACEBACK"
+"""Set to 1 to let an unexpected error (a bug, not a usage or data error) raise with its traceback."""
+
+
+def check_output_path(path: str | os.PathLike, option: str, *, folder: bool = False, name: str = "out") -> Path:
+    """``path`` checked as where a command will write a file (or, ``folder=True``, a folder); returns it.
+
+    Raises ``ValueError`` naming ``option`` (e.g. ``--out``) before anything is written when the path is a
+    folder where a file is wanted (or a file where a folder is), lies under a file, or its nearest existing
+    folder is not writable. ``name`` is the file name the message suggests inside a folder given for a file.
+    """
+    path = Path(path)
+    if folder and path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path} is a file; expected a folder (pass a new or existing folder path)")
+    if not folder and path.is_dir():
+        raise ValueError(f"{option} {path} is a folder; expected a file path, e.g. {path / name}")
+    ancestor = path if folder and path.is_dir() else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{option} {path} lies under {ancestor}, which is a file, not a folder")
+    try:  # a real write, as the run will do (the permission bits say yes to root, even on a read-only mount)
+        with tempfile.TemporaryFile(dir=ancestor):  # no name in the folder on Linux (O_TMPFILE), removed at once
+            pass
+    except OSError as exc:
+        raise ValueError(f"{option} {path}: the folder {ancestor} is not writable ({exc.strerror or exc}); pass a "
+                         "path in a folder you can write") from None
+    return path
+
+
+def _one_line(err: BaseException) -> str:
+    """An error as one line: an OS error as 'what: path', any message's line breaks folded."""
+    if isinstance(err, OSError) and err.strerror and err.filename:
+        text = f"{err.strerror}: {err.filename}" + (f" -> {err.filename2}" if err.filename2 else "")
+    else:
+        text = str(err) or type(err).__name__
+    return " ".join(text.split())
 
 
 @dataclass(frozen=True)
@@ -197,9 +239,26 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
 
 
 # ------------------------------------------------------------------------------------------- main
+def _quiet_third_party_notices() -> None:
+    """Drop gymnasium-robotics' import-time notice (about its Adroit envs' rewards, which skill_envs does not
+    use) so that it does not precede every command's output or error line on stderr."""
+    try:
+        from farama_notifications import notifications
+    except ImportError:
+        return
+    notifications.pop("gymnasium_robotics", None)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (no usage dump: ``train-skills`` has 30 lines of it)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``skill-bench`` parser with every subcommand of :data:`SUBCOMMANDS`."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="skill-bench",
         description="Benchmarks of skill_envs: cross-robot skill transfer environments.",
     )
@@ -212,14 +271,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Parse ``argv`` (default ``sys.argv[1:]``), run the chosen subcommand and return its exit status."""
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the chosen subcommand and return its exit status.
+
+    Every error ends the run with one line on stderr, ``skill-bench <command>: error: <message>``, and exit
+    status 2, never a traceback: usage errors, bad values and data (``ValueError``, ``DatasetError``, ...),
+    files that cannot be read or written (``OSError``), and, as an "internal error", anything else (set
+    ``SKILL_BENCH_TRACEBACK=1`` to get that one's traceback). Ctrl-C exits with status 130.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
+    _quiet_third_party_notices()
     parser = build_parser()
     args = parser.parse_args(argv)
+    prefix = f"skill-bench {args.command}: error:"
     try:
         return args._run(args, argv)
-    except UsageError as err:  # a one-line message, not a traceback
-        parser.exit(2, f"skill-bench {args.command}: error: {err}\n")
+    except (UsageError, ValueError, OSError) as err:  # a one-line message, not a traceback
+        parser.exit(2, f"{prefix} {_one_line(err)}\n")
+    except KeyboardInterrupt:
+        parser.exit(130, f"skill-bench {args.command}: interrupted\n")
+    except Exception as err:
+        if os.environ.get(TRACEBACK_ENV, "") not in ("", "0"):
+            raise
+        parser.exit(2, f"{prefix} internal error, {type(err).__name__}: {_one_line(err)} (set {TRACEBACK_ENV}=1 "
+                       "for the traceback)\n")
 
 
 if __name__ == "__main__":

@@ -175,20 +175,44 @@ def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
         os.close(fd)
 
 
+def check_config(config: CollectConfig) -> None:
+    """Refuse a config that would fail (or collect something else) later: checked before the lock, the workers
+    or any file. Fills in the default task list. Raises ``ValueError`` naming the option, value and range."""
+    from benchmarks.cli import check_output_path
+
+    get_robot_spec(config.robot)  # a clear error for an unknown robot
+    for name, value, low in (("demos", config.demos, 1), ("chunk", config.chunk, 1), ("workers", config.workers, 0),
+                             ("seed", config.seed, 0), ("valid_every", config.valid_every, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            what = " (0: one per core)" if name == "workers" else ""
+            raise ValueError(f"--{name.replace('_', '-')} {value!r}: expected an integer >= {low}{what}")
+    noise = config.action_noise
+    if isinstance(noise, bool) or not isinstance(noise, (int, float, np.number)) or not np.isfinite(noise) \
+            or noise < 0:
+        raise ValueError(f"--action-noise {noise!r}: expected a finite number >= 0 (the std of the noise on the "
+                         f"expert's joint actions; default {CollectConfig.action_noise})")
+    if isinstance(config.tasks, str):  # a bare name would be cycled over letter by letter
+        raise ValueError(f"--tasks {config.tasks!r}: expected a list of tasks, e.g. ({config.tasks!r},)")
+    config.tasks = tuple(config.tasks or robot_tasks(config.robot))
+    unknown = [t for t in config.tasks if t not in TASKS and t not in DIRECTED_TASKS]
+    if unknown:
+        raise ValueError(f"unknown tasks {unknown}; known: {sorted(TASKS) + sorted(DIRECTED_TASKS)}")
+    out = check_output_path(config.out, "--out", name=f"{config.robot.lower()}.hdf5")
+    check_output_path(lock_path(out), "--out (its lock file)")
+
+
 def collect(config: CollectConfig) -> dict:
     """Collect (or finish collecting) the corpus; returns a summary with the success rate per task.
 
     Holds :func:`corpus_lock` on ``config.out`` throughout; refuses ``config.demos`` below the corpus's
     committed demos (the splits would leave the others out).
     """
-    get_robot_spec(config.robot)  # a clear error for an unknown robot
-    config.tasks = tuple(config.tasks or robot_tasks(config.robot))
-    unknown = [t for t in config.tasks if t not in TASKS and t not in DIRECTED_TASKS]
-    if unknown:
-        raise ValueError(f"unknown tasks {unknown}; known: {sorted(TASKS) + sorted(DIRECTED_TASKS)}")
-    if config.demos < 1 or config.chunk < 1:
-        raise ValueError(f"demos={config.demos}, chunk={config.chunk}; both must be >= 1")
-    os.makedirs(os.path.dirname(os.path.abspath(config.out)), exist_ok=True)
+    check_config(config)
+    folder = os.path.dirname(os.path.abspath(config.out))
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:  # e.g. a read-only file system, where the permission bits said yes
+        raise ValueError(f"--out {config.out}: cannot create its folder {folder} ({exc.strerror or exc})") from exc
     with corpus_lock(config.out):
         return _collect_locked(config)
 

@@ -582,6 +582,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "leaderboard.md for quick and paper, nothing for smoke)")
 
 
+def check_run_args(suite: Suite, out_dir: Path, only, leaderboard: str | None) -> None:
+    """Refuse ``--only`` names that are not stages of ``suite`` and an ``--out`` / ``--leaderboard`` that cannot
+    be written, raising ``ValueError`` naming them, so that a refused run leaves nothing behind."""
+    from benchmarks.cli import check_output_path
+
+    names = [stage.name for stage in suite.stages]
+    if only is not None:
+        if isinstance(only, str) or not only:
+            raise ValueError(f"--only {only!r}: expected one or more stage names of suite {suite.name!r}: {names}")
+        unknown = [name for name in only if name not in names]
+        if unknown:
+            raise ValueError(f"--only {' '.join(map(str, unknown))}: not a stage of suite {suite.name!r}; its stages, "
+                             f"in order: {names}")
+    check_output_path(out_dir, "--out", folder=True)
+    if leaderboard:
+        check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
+
+
 def run(suite_name: str, out: str | None = None, executor: str = "local", workers: int = 0,
         command: str = "", only=None, leaderboard: str | None = None) -> int:
     """Runs a suite, prints its summary table; returns 0, or 1 when a stage failed."""
@@ -590,6 +608,7 @@ def run(suite_name: str, out: str | None = None, executor: str = "local", worker
     torch.set_num_threads(1)
     suite = get_suite(suite_name)
     out_dir = Path(out or f"runs/{suite_name}")
+    check_run_args(suite, out_dir, only, leaderboard)  # before any folder, file or worker exists
     try:
         pool = make_executor(executor, workers)
     except ExecutorError as err:

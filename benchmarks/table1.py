@@ -422,7 +422,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="which density method's translators --ship copies (default: the shipped one's)")
 
 
+def _check_int(option: str, value, low: int, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{option} {value!r}: expected an integer >= {low}")
+
+
+def _check_positive(option: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{option} {value!r}: expected a finite number > 0")
+
+
+def check_common_args(args: argparse.Namespace) -> None:
+    """The options of :func:`add_common_arguments` checked, naming the option, value and range: counts >= 1
+    (``--max-trajectories`` too, when given), the learning rate and kernel std finite and > 0."""
+    for option, name in (("--iterations", "iterations"), ("--restarts", "restarts"),
+                         ("--imitation-skills", "imitation_skills"), ("--threads", "threads")):
+        _check_int(option, getattr(args, name), 1)
+    _check_int("--ablation-restarts", getattr(args, "ablation_restarts", 1), 1)
+    _check_int("--max-trajectories", args.max_trajectories, 1, allow_none=True)
+    _check_positive("--learning-rate", args.learning_rate)
+    _check_positive("--kernel-std", args.kernel_std)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds 0,1,2`` -> ``[0, 1, 2]``; anything but distinct integers >= 0 raises ``ValueError`` naming it."""
+    seeds = []
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        if not item.isdigit():
+            raise ValueError(f"--seeds {text!r}: {item!r} is not an integer >= 0; expected comma-separated seeds, "
+                             "e.g. 0,1,2")
+        if int(item) in seeds:
+            raise ValueError(f"--seeds {text!r}: seed {int(item)} is given twice")
+        seeds.append(int(item))
+    if not seeds:
+        raise ValueError(f"--seeds {text!r}: no seeds; expected comma-separated seeds, e.g. 0,1,2")
+    return seeds
+
+
 def settings_from_args(args: argparse.Namespace) -> Table1Settings:
+    check_common_args(args)
     return Table1Settings(iterations=args.iterations, restarts=args.restarts,
                           ablation_restarts=getattr(args, "ablation_restarts", 1), learning_rate=args.learning_rate,
                           kernel_std=args.kernel_std, imitation_skills=args.imitation_skills, split=args.split,
@@ -461,14 +504,24 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Runs (or resumes) Table 1 and its ablations; writes cells, translators and the leaderboard sections."""
     from benchmarks.env_speed import machine_info
 
-    torch.set_num_threads(args.threads)
-    settings = settings_from_args(args)
+    settings = settings_from_args(args)  # every option is checked before anything is read or written
     pairs = _parse_pairs(args.pairs)
-    seeds = [int(s) for s in args.seeds.split(",") if s != ""]
+    if not pairs:
+        raise ValueError(f"--pairs {args.pairs!r}: no pairs; expected comma-separated Source-Target pairs, e.g. "
+                         f"{_pair_name(PAIRS[0])}")
+    seeds = parse_seeds(args.seeds)
     methods = [m for m in args.methods.split(",") if m]
     unknown = set(methods) - set(MAIN_METHODS) - set(ABLATIONS)
     if unknown:
         raise ValueError(f"unknown --methods {sorted(unknown)}; known: {[*MAIN_METHODS, *ABLATIONS]}")
+    if not methods:
+        raise ValueError(f"--methods {args.methods!r}: no methods; known: {[*MAIN_METHODS, *ABLATIONS]}")
+    from benchmarks.cli import check_output_path
+
+    check_output_path(args.out, "--out", folder=True)
+    if args.leaderboard:
+        check_output_path(args.leaderboard, "--leaderboard", name="leaderboard.md")
+    torch.set_num_threads(args.threads)
     all_methods = methods + [m for m in ABLATIONS if args.ablations and m not in methods]
     if args.ablations and "identity" not in all_methods:
         all_methods.append("identity")

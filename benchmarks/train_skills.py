@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import shlex
 from pathlib import Path
 
 from agents.tvi.train import TVIConfig, train
+from benchmarks.cli import check_output_path
 from benchmarks.leaderboard_sections import atomic_write_text, markdown_table
 from skill_envs.data import corpus_info
 from skill_envs.skills.model import ROBOTS, SHIPPED_DIR, SkillModel
@@ -41,8 +43,52 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             help=(field.name == "out" and "model file (default: runs/tvi/<robot>/<robot>.pt)") or None)
 
 
+_AT_LEAST_ONE = ("z_dim", "hidden", "encoder_layers", "policy_layers", "min_skill_length", "max_skill_length",
+                 "skill_length", "segmenter_hidden", "segmenter_layers", "batch_size", "decoder_hidden",
+                 "decoder_layers", "threads", "checkpoint_every", "log_every", "valid_every")
+"""Integer options that must be >= 1 (sizes, lengths, periods; 0 would divide by zero or build nothing)."""
+_UNIT_INTERVAL = ("epsilon_start", "epsilon_end", "baseline_beta")
+_POSITIVE = ("lr", "joint_lr")
+_POLICY_TYPES = ("lstm", "reference")
+
+
+def check_values(values: dict) -> None:
+    """Refuse TVI option values that would fail mid-run (``--batch-size 0`` divided by zero) or train nonsense.
+
+    Integers: the :data:`_AT_LEAST_ONE` ones >= 1, the others (seed, iteration counts, epsilon epochs) >= 0;
+    floats finite, learning rates > 0, probabilities / the baseline factor in [0, 1], the rest >= 0;
+    ``min_skill_length <= max_skill_length``; ``policy_type`` one of :data:`_POLICY_TYPES`. Raises ``ValueError``
+    naming the option, the value and the allowed range, before any file is read.
+    """
+    for field in dataclasses.fields(TVIConfig):
+        flag = "--" + _RENAMED.get(field.name, field.name).replace("_", "-")
+        value = values[field.name]
+        kind = str(field.type)
+        if kind == "int":
+            low = 1 if field.name in _AT_LEAST_ONE else 0
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{flag} {value!r}: expected an integer >= {low}")
+        elif kind == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"{flag} {value!r}: expected a finite number")
+            if field.name in _UNIT_INTERVAL and not 0.0 <= value <= 1.0:
+                raise ValueError(f"{flag} {value!r}: expected a number in [0, 1]")
+            if field.name in _POSITIVE and value <= 0:
+                raise ValueError(f"{flag} {value!r}: expected a learning rate > 0")
+            if value < 0:
+                raise ValueError(f"{flag} {value!r}: expected a number >= 0")
+    if values["min_skill_length"] > values["max_skill_length"]:
+        raise ValueError(f"--min-skill-length {values['min_skill_length']} > --max-skill-length "
+                         f"{values['max_skill_length']}: expected min <= max")
+    if values["policy_type"] not in _POLICY_TYPES:
+        raise ValueError(f"--policy-type {values['policy_type']!r}: expected one of {list(_POLICY_TYPES)}")
+
+
 def config_from_args(args: argparse.Namespace) -> TVIConfig:
     values = {f.name: getattr(args, _RENAMED.get(f.name, f.name)) for f in dataclasses.fields(TVIConfig)}
+    check_values(values)
+    if args.robot not in ROBOTS:
+        raise ValueError(f"--robot {args.robot!r}: expected one of {list(ROBOTS)}")
     info = corpus_info(values["corpus"])
     if info.robot != args.robot:
         raise ValueError(f"corpus {values['corpus']} holds robot {info.robot!r}, not --robot {args.robot!r}")
@@ -50,6 +96,8 @@ def config_from_args(args: argparse.Namespace) -> TVIConfig:
         values["run_dir"] = f"runs/tvi/{args.robot}"
     if values["out"] is None:
         values["out"] = f"{values['run_dir']}/{args.robot}.pt"
+    check_output_path(values["run_dir"], "--run-dir", folder=True)
+    check_output_path(values["out"], "--out", name=f"{args.robot}.pt")
     return TVIConfig(**values)
 
 

@@ -101,6 +101,9 @@ def _atomic_h5(path: Path, copy_existing: bool) -> Iterator[h5py.File]:
 
 
 def _open_for_reading(path: Path) -> h5py.File:
+    if path.is_dir():
+        raise DatasetError(f"corpus file {path} is a folder; expected a robomimic-layout HDF5 file (e.g. "
+                           f"{path / 'sawyer.hdf5'})")
     if not path.is_file():
         raise DatasetError(f"corpus file {path} does not exist; expected a robomimic-layout HDF5 file")
     try:
