@@ -11,7 +11,8 @@ again with the same config. A commit copies the file, so chunks grow with the co
 of what is committed): the copying stays proportional to the corpus size instead of its square.
 
 A run holds an exclusive lock on ``<out>.lock`` (``fcntl.flock``, removed when the run ends), so a second
-run on the same ``--out`` fails at once instead of appending the same demos again. A run never shrinks a
+run on the same ``--out`` fails at once instead of appending the same demos again. Holding it, a run first
+removes the temporary files (``.<name>.tmp-<pid>``) that killed runs' commits left beside the corpus. A run never shrinks a
 corpus: ``--demos`` below the demos already committed is refused.
 """
 
@@ -22,10 +23,13 @@ import contextlib
 import fcntl
 import multiprocessing
 import os
+import re
 import socket
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -145,7 +149,25 @@ def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
 
     Raises :class:`DatasetError` at once, naming the holder (pid, host, start time), when another run holds it.
     """
-    path = lock_path(out)
+    def busy(holder: str, path: str) -> DatasetError:
+        return DatasetError(
+            f"{out} is being written by another collect run ({holder}), which holds the lock {path}: "
+            f"wait for it to finish (a later run with the same config resumes after it), or pass another --out"
+        )
+
+    with exclusive_lock(lock_path(out), busy) as path:
+        yield path
+
+
+@contextlib.contextmanager
+def exclusive_lock(path: str | os.PathLike, busy: Callable[[str, str], Exception]) -> Iterator[str]:
+    """Hold the exclusive, non-blocking ``flock`` of the file ``path`` (created, and removed on exit).
+
+    When another process holds it, raises ``busy(holder, path)`` at once; ``holder`` is what that process wrote
+    into the file (pid, host, start time). The kernel drops the lock of a killed process, so a stale file left
+    behind does not block the next run.
+    """
+    path = os.fspath(path)
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -153,10 +175,7 @@ def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
         except BlockingIOError:
             holder = os.read(fd, 4096).decode(errors="replace").strip() or "a run that is just starting"
             os.close(fd)
-            raise DatasetError(
-                f"{out} is being written by another collect run ({holder}), which holds the lock {path}: "
-                f"wait for it to finish (a later run with the same config resumes after it), or pass another --out"
-            ) from None
+            raise busy(holder, path) from None
         try:  # the holder before us may have removed the file after we opened it: lock the file at `path`
             same = os.path.samestat(os.fstat(fd), os.stat(path))
         except FileNotFoundError:
@@ -173,6 +192,39 @@ def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(path)  # while still locked: a run waiting on this inode re-checks the path and retries
         os.close(fd)
+
+
+_CORPUS_TEMP = re.compile(r"^\.(?P<name>.+)\.tmp-(?P<pid>\d+)$")
+"""The temporary file of a corpus commit (``skill_envs.data.robomimic``): ``.<corpus name>.tmp-<pid>``."""
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_leftover_temp_files(out: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that killed commits of corpus ``out`` left beside it
+    (``.<name>.tmp-<pid>`` whose process is gone); returns them. Call it holding :func:`corpus_lock`."""
+    out = Path(out)
+    removed = []
+    if not out.parent.is_dir():
+        return removed
+    for candidate in out.parent.iterdir():
+        match = _CORPUS_TEMP.match(candidate.name)
+        if not match or match["name"] != out.name or not candidate.is_file() or _pid_alive(int(match["pid"])):
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            candidate.unlink()
+            removed.append(candidate)
+    return removed
 
 
 def check_config(config: CollectConfig) -> None:
@@ -218,6 +270,10 @@ def collect(config: CollectConfig) -> dict:
 
 
 def _collect_locked(config: CollectConfig) -> dict:
+    removed = remove_leftover_temp_files(config.out)
+    if removed:
+        tqdm.write(f"collect: removed {len(removed)} temporary file(s) of killed commits: "
+                   f"{', '.join(p.name for p in removed)}", file=sys.stderr)
     done = existing_demo_count(config.out)
     if done > config.demos:
         raise DatasetError(

@@ -14,6 +14,10 @@ transfer       Table 2 per (pair, task, seed) (:mod:`benchmarks.transfer`), with
 speed          env step rates (:mod:`benchmarks.env_speed`), skill-env overhead, translator speed
 =============  ==================================================================================
 
+A run holds an exclusive lock on its folder (``<out>/.suite.lock``: a second run on the same ``--out`` fails
+at once) and, holding it, first removes the temporary files that killed runs' atomic writes left there
+(:func:`remove_leftover_temp_files`).
+
 Independent cells (robots, pairs x methods x seeds, pairs x tasks x seeds) go through the executor
 (:mod:`benchmarks.executors`). A summary table is printed at the end; ``skill-bench leaderboard runs/NAME``
 writes the leaderboard sections from the run folder's raw JSON (:mod:`benchmarks.leaderboard`).
@@ -22,9 +26,12 @@ writes the leaderboard sections from the run folder's raw JSON (:mod:`benchmarks
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import re
 import shlex
 import sys
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -610,9 +617,64 @@ def run(suite_name: str, out: str | None = None, executor: str = "local", worker
     out_dir = Path(out or f"runs/{suite_name}")
     check_run_args(suite, out_dir, only, leaderboard)  # before any folder, file or worker exists
     try:
-        pool = make_executor(executor, workers)
+        pool = make_executor(executor, workers)  # writes nothing
     except ExecutorError as err:
         raise ValueError(str(err)) from err
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with run_lock(out_dir):
+            removed = remove_leftover_temp_files(out_dir)
+            if removed:
+                print(f"skill-bench run: removed {len(removed)} temporary file(s) of killed runs' writes in "
+                      f"{out_dir}: {', '.join(str(p.relative_to(out_dir)) for p in removed[:5])}"
+                      f"{', ...' if len(removed) > 5 else ''}", file=sys.stderr)
+            return _run_locked(suite, out_dir, pool, command, only, leaderboard)
+    finally:
+        pool.close()
+
+
+RUN_LOCK = ".suite.lock"
+"""The file in a run folder whose ``flock`` a suite run holds (a second run on the folder fails at once)."""
+
+
+@contextlib.contextmanager
+def run_lock(out_dir: Path) -> Iterator[str]:
+    """Hold the exclusive lock of run folder ``out_dir`` (``<out_dir>/.suite.lock``) for a suite run."""
+    from benchmarks.collect import exclusive_lock
+
+    def busy(holder: str, path: str) -> ValueError:
+        return ValueError(f"{out_dir} is in use by another suite run ({holder}), which holds the lock {path}: wait "
+                          "for it to finish (re-running then resumes after it), or pass another --out")
+
+    with exclusive_lock(out_dir / RUN_LOCK, busy) as path:
+        yield path
+
+
+_TEMP_NAMES = re.compile(
+    r"^\.(.+\.tmp"                       # mkstemp(prefix=".<name>.", suffix=".tmp") and ".<name>.tmp" partials
+    r"|.+\.tmp-\d+"                      # a corpus commit: ".<name>.tmp-<pid>"
+    r"|.+\.tmp\.png"                     # a figure: ".<stem>.tmp.png"
+    r"|.+\.(pt|zip|json|hdf5|npz|png|md)\.[a-z0-9_]{8}"  # mkstemp(prefix=".<name>.") of a model / checkpoint
+    r"|.+\.[a-z0-9_]{8}\.png)$"           # mkstemp(prefix=".<stem>.", suffix=".png")
+)
+"""Names of the temporary files the atomic writers (``tempfile.mkstemp`` beside the target, then
+``os.replace``) leave when their process is killed between the two."""
+
+
+def remove_leftover_temp_files(out_dir: Path) -> list[Path]:
+    """Remove what killed runs' atomic writes left in run folder ``out_dir`` (any depth): the hidden
+    temporary files of :data:`_TEMP_NAMES`; returns them. Call it holding :func:`run_lock`: no other suite
+    run writes there then, so every such file is a leftover."""
+    removed = []
+    for candidate in sorted(out_dir.rglob(".*")):
+        if candidate.is_file() and not candidate.is_symlink() and _TEMP_NAMES.match(candidate.name):
+            with contextlib.suppress(FileNotFoundError):
+                candidate.unlink()
+                removed.append(candidate)
+    return removed
+
+
+def _run_locked(suite: Suite, out_dir: Path, pool, command: str, only, leaderboard: str | None) -> int:
     status = 0
     outcomes = []
     try:
@@ -622,8 +684,6 @@ def run(suite_name: str, out: str | None = None, executor: str = "local", worker
     except (RuntimeError, ValueError, FileNotFoundError) as err:
         print(f"skill-bench run: {err}", file=sys.stderr)
         status = 1
-    finally:
-        pool.close()
     from benchmarks.runner import load_stage_outputs, read_done
 
     suite_json = read_done(out_dir / "suite.json") or {"stages": {}}
