@@ -18,6 +18,7 @@ raw files.
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import multiprocessing as mp
@@ -34,6 +35,7 @@ from benchmarks.collect import CollectConfig
 from benchmarks.env_speed import machine_info
 from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
 from skill_envs.demos import record_demo
+from skill_envs.expert import ScriptedExpert, varied_config
 from skill_envs.skills.model import ROBOTS, SkillModel, load_skill_model, shipped_model_path
 from skill_envs.tasks import TASKS
 
@@ -54,8 +56,9 @@ class SkillReplayConfig:
     """First evaluation seed: above every corpus seed (a corpus of N demos uses seeds 0 .. N - 1)."""
     vary: bool = CollectConfig.vary
     """Draw the expert's speeds, heights and posture per demo, as the corpora do."""
-    action_noise: float = CollectConfig.action_noise
-    """Noise on the expert's joint actions, as in the corpora."""
+    action_noise: float = 0.0
+    """Noise on the expert's joint actions (the corpora add ``CollectConfig.action_noise`` as augmentation;
+    the expert's own demos have none)."""
     models: dict[str, str] = field(default_factory=dict)
     """Skill model file per robot (a robot not named uses the model shipped in the package)."""
     out: str = "runs/skill_replay"
@@ -119,8 +122,39 @@ def replay_skills(model: SkillModel, skill_states: np.ndarray, skill_env: gym.En
             "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))}
 
 
+def replay_expert_closed_loop(model: SkillModel, skill_env: gym.Env, seed: int, vary: bool) -> dict:
+    """The expert's strategy executed in skill space, closed loop at the skill level: at every skill step
+    the scripted expert plans its next ``H`` steps from the robot's *actual* state (in a copy of the
+    simulation), the segment it would drive is encoded into one ``z``, and the skill env runs that ``z``.
+    This is what a high-level policy that has learned the expert's skill choices can do; the open-loop
+    replay of :func:`replay_skills` cannot react to anything that drifts. Returns what
+    :func:`replay_skills` returns."""
+    obs, info = skill_env.reset(seed=seed)
+    low = skill_env.unwrapped.low_level
+    rng = np.random.default_rng([seed, 0x5EED])  # the expert variation record_demo draws for this seed
+    expert = ScriptedExpert(low, varied_config(rng) if vary else None)
+    total, any_success, steps, truncated = 0.0, False, 0, False
+    horizon = skill_env.unwrapped.skill_length
+    while not truncated:
+        remaining = skill_env.unwrapped.episode_low_level_steps - int(info["total_low_level_steps"])
+        look_env, look_expert = copy.deepcopy((low, expert))  # one memo: the copy acts in the copied sim
+        states = [look_env.robot.skill_state(look_env.data)]
+        for _ in range(max(2, min(horizon, remaining))):
+            look_env.step(look_expert.act(None))
+            states.append(look_env.robot.skill_state(look_env.data))
+        expert, look_expert.env = look_expert, low  # the expert goes on from its plan's end, in the real sim
+        obs, reward, terminated, truncated, info = skill_env.step(model.encode_segment(np.asarray(states)))
+        total += float(reward)
+        steps += 1
+        any_success = any_success or bool(info["is_success"])
+        truncated = truncated or terminated
+    return {"success": bool(info["is_success"]), "any_success": any_success, "return": total, "skill_steps": steps,
+            "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))}
+
+
 def replay_episode(job: tuple) -> dict:
-    """One (robot, task, seed) job: the expert's demo on that seed, then its replay in skill space."""
+    """One (robot, task, seed) job: the expert's demo on that seed, its open-loop replay in skill space and
+    the expert's closed-loop execution in skill space."""
     robot, task, seed, model_path, vary, action_noise = job
     model = _model(model_path, robot)
     low_id, skill_id = f"SkillEnvs/{task}-{robot}-v0", f"SkillEnvs/{task}-{robot}-Skill-v0"
@@ -129,7 +163,9 @@ def replay_episode(job: tuple) -> dict:
     if key not in _ENVS:
         _ENVS[key] = gym.make(skill_id, skill_model=model)
     replay = replay_skills(model, demo.skill_states, _ENVS[key], seed)
-    return {"seed": seed, "expert_success": bool(demo.success), **{f"replay_{k}": v for k, v in replay.items()}}
+    closed = replay_expert_closed_loop(model, _ENVS[key], seed, vary)
+    return {"seed": seed, "expert_success": bool(demo.success), **{f"replay_{k}": v for k, v in replay.items()},
+            **{f"closed_{k}": v for k, v in closed.items()}}
 
 
 def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
@@ -182,12 +218,17 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
 
 
 def summarise(episodes: list[dict]) -> dict:
+    """Success rates of the expert, the open-loop replay and the closed-loop execution; ``retained`` is a
+    replay's success over the expert's."""
     expert = float(np.mean([e["expert_success"] for e in episodes]))
-    replay = float(np.mean([e["replay_success"] for e in episodes]))
-    return {"expert_success": expert, "replay_success": replay,
-            "replay_any_success": float(np.mean([e["replay_any_success"] for e in episodes])),
-            "replay_return": float(np.mean([e["replay_return"] for e in episodes])),
-            "retained": replay / expert if expert > 0 else float("nan")}
+    out = {"expert_success": expert}
+    for kind in ("replay", "closed"):
+        rate = float(np.mean([e[f"{kind}_success"] for e in episodes]))
+        out |= {f"{kind}_success": rate,
+                f"{kind}_any_success": float(np.mean([e[f"{kind}_any_success"] for e in episodes])),
+                f"{kind}_return": float(np.mean([e[f"{kind}_return"] for e in episodes])),
+                f"{kind}_retained": rate / expert if expert > 0 else float("nan")}
+    return out
 
 
 # ------------------------------------------------------------------------------------------ pictures
@@ -241,30 +282,38 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
 def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, command: str,
                         sheet: str | None = None) -> str:
     """The ``skill_replay`` section, from the raw per-env results."""
-    rows, met = [], 0
+    rows, met = [], {"replay": 0, "closed": 0}
     for name, r in results.items():
-        ok = r["expert_success"] > 0 and r["replay_success"] >= config.target * r["expert_success"]
-        met += ok
-        n = len(r["episodes"])
-        rows.append([f"`{name}`", f"{r['expert_success']:.0%}", f"{r['replay_success']:.0%}",
-                     f"{r['retained']:.0%} {'✓' if ok else '✗'}", f"{r['replay_any_success']:.0%}",
-                     f"{r['replay_return']:.1f}", str(n)])
+        cells = [f"`{name}`", f"{r['expert_success']:.0%}"]
+        for kind in ("replay", "closed"):
+            ok = r["expert_success"] > 0 and r[f"{kind}_success"] >= config.target * r["expert_success"]
+            met[kind] += ok
+            cells += [f"{r[f'{kind}_success']:.0%}", f"{r[f'{kind}_retained']:.0%} {'✓' if ok else '✗'}",
+                      f"{r[f'{kind}_any_success']:.0%}"]
+        rows.append(cells + [f"{r['replay_return']:.1f} / {r['closed_return']:.1f}", str(len(r["episodes"]))])
     any_result = next(iter(results.values()))
     machine = any_result["machine"]
     commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
     models = sorted({f"`{r['fingerprint']['model']}` ({r['fingerprint']['model_sha256'][:10]})"
                      for r in results.values()})
-    table = markdown_table(["env", "expert success", "replay success", f"replay / expert (>= {config.target:.0%})",
-                            "replay success at any step", "replay return", "demos"], rows, "lrrrrrr")
+    target = f"(>= {config.target:.0%})"
+    table = markdown_table(["env", "expert", "open-loop replay", f"retained {target}", "at any step",
+                            "closed loop", f"retained {target}", "at any step", "return (open / closed)", "demos"],
+                           rows, "lrrrrrrrrr")
     text = (
         "## Skill replay: encoded expert demos executed in skill space\n\n"
         f"Generated by `{command}`; commit {commit}; {machine.get('cpu_model', '?')}, "
         f"{machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. The expert's demos on seeds "
         f"{config.first_seed}-{config.first_seed + config.episodes - 1} (no corpus holds them; the corpus's "
-        f"variation and action noise {config.action_noise}) are encoded by each robot's skill model and replayed "
-        "through the registered `-Skill-v0` env as an agent acts (one `z` per skill step, closed loop). Success is "
-        f"`info['is_success']` at the last step. Models: {', '.join(models)}. **Target met on {met} of "
-        f"{len(results)} envs.**\n\n" + table + "\n"
+        f"expert variation, action noise {config.action_noise}), recorded to the time limit. **Open-loop replay**: "
+        "each demo is encoded by the robot's skill model and its skills are sent to the registered `-Skill-v0` env "
+        "one `z` per skill step (the skill the demo is in at that step), the low-level policy running closed loop. "
+        "**Closed loop**: at every skill step the expert plans its next `H` steps from the robot's actual state "
+        "(in a copy of the simulation), that segment is encoded into one `z`, and the skill env runs it: what a "
+        "high-level policy that learned the expert's skill choices can do. Success is `info['is_success']` at "
+        f"the last step. Models: {', '.join(models)}. **Target (replay >= {config.target:.0%} of the expert) met "
+        f"on {met['replay']} of {len(results)} envs open loop, {met['closed']} of {len(results)} closed loop.**"
+        "\n\n" + table + "\n"
     )
     if sheet:
         text += f"\n![Replays in skill space]({sheet})\n"

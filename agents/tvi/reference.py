@@ -12,8 +12,9 @@ track it, so within a skill nothing drifts, and a skill started where the demo's
 
 The encoder is TVI's :class:`~skill_envs.skills.networks.SegmentEncoder` over skill states only (``encode``
 still needs nothing but states, so MIME / Roboturk trajectories encode as before); the loss is the
-reference's Gaussian NLL + ``kl_weight * KL(q(z) || N(0, I))`` over random 12-16 step segments. Skills
-are cut in fixed ``skill_length`` segments (no joint stage). Every iteration's randomness derives from
+reference's Gaussian NLL + ``kl_weight * KL(q(z) || N(0, I))`` over random segments of ``skill_length``
+steps, the length a skill env runs each skill for. Skills are cut in fixed ``skill_length`` segments (no
+joint stage). Every iteration's randomness derives from
 ``(seed, iteration)``, and the checkpoint makes a killed run resume to the same model.
 """
 
@@ -77,13 +78,15 @@ def prepare_references(trajectories: list[Trajectory], normaliser: Normaliser,
 
 
 def reference_batch(data: list[ReferenceTrajectory], batch_size: int, rng: np.random.Generator,
-                    scale: np.ndarray | None = None, start_noise: np.ndarray | None = None):
-    """Random 12-16 step segments: ``states, actions, start, reference`` and ``mask`` tensors; the reference
+                    scale: np.ndarray | None = None, start_noise: np.ndarray | None = None,
+                    lengths: tuple[tuple[int, ...], tuple[float, ...]] = (SEGMENT_LENGTHS, SEGMENT_PROBS)):
+    """Random segments (``lengths``: the lengths and their probabilities, TVI's 12-16 by default, padded to
+    the longest): ``states, actions, start, reference`` and ``mask`` tensors; the reference
     is the targets minus the start state (joints), divided by ``scale``. ``start_noise`` (per joint std,
     normalised units) moves the decoder's start state off the demo while the targets stay the demo's, so
     the decoder learns to steer a skill started off its demo back onto it (the encoder sees the clean
     segment)."""
-    width = max(SEGMENT_LENGTHS)
+    width = max(lengths[0])
     dim = data[0].states.shape[1]
     states = np.zeros((batch_size, width, dim), np.float32)
     actions = np.zeros_like(states)
@@ -91,7 +94,7 @@ def reference_batch(data: list[ReferenceTrajectory], batch_size: int, rng: np.ra
     mask = np.zeros((batch_size, width), np.float32)
     for row in range(batch_size):
         traj = data[rng.integers(len(data))]
-        length = min(int(rng.choice(SEGMENT_LENGTHS, p=SEGMENT_PROBS)), len(traj))
+        length = min(int(rng.choice(lengths[0], p=lengths[1])), len(traj))
         first = int(rng.integers(len(traj) - length + 1))
         cut = slice(first, first + length)
         states[row, :length], actions[row, :length] = traj.states[cut], traj.actions[cut]
@@ -108,12 +111,12 @@ def reference_batch(data: list[ReferenceTrajectory], batch_size: int, rng: np.ra
     return tuple(torch.from_numpy(a) for a in (states, actions, start, reference, mask))
 
 
-def fit_reference_scale(data: list[ReferenceTrajectory], seed: int, batches: int = 40) -> np.ndarray:
+def fit_reference_scale(data: list[ReferenceTrajectory], seed: int, lengths, batches: int = 40) -> np.ndarray:
     """Per-dimension std of the (unscaled) reference over random segments; 1 for the gripper command."""
     rng = np.random.default_rng([seed, 7])
     parts = []
     for _ in range(batches):
-        _, _, _, reference, mask = reference_batch(data, 64, rng)
+        _, _, _, reference, mask = reference_batch(data, 64, rng, lengths=lengths)
         parts.append(reference.numpy()[mask.numpy() > 0])
     scale = np.maximum(np.concatenate(parts).std(0), 1e-3)
     scale[7] = 1.0
@@ -126,6 +129,7 @@ def reference_loss(encoder, decoder, batch, kl_weight: float, gen: torch.Generat
     mean, log_std = encoder(states, actions, mask)
     z = mean + log_std.exp() * torch.randn(mean.shape, generator=gen)
     r_mean, r_log_std = decoder(start, z)
+    r_mean, r_log_std = r_mean[:, :reference.shape[1]], r_log_std[:, :reference.shape[1]]  # horizon >= segments
     nll = (gaussian_nll(r_mean, r_log_std, reference) * mask).sum(1)
     kl = kl_to_standard_normal(mean, log_std)
     loss = (nll + kl_weight * kl).mean()
@@ -136,14 +140,14 @@ def reference_loss(encoder, decoder, batch, kl_weight: float, gen: torch.Generat
 
 @torch.no_grad()
 def validation_error(encoder, decoder, data: list[ReferenceTrajectory], scale: np.ndarray, seed: int,
-                     batch_size: int, batches: int = 8) -> float:
+                     batch_size: int, lengths, batches: int = 8) -> float:
     """Per-step squared error of held-out references (scaled units), z = the encoder's mean."""
     total, steps = 0.0, 0.0
     for i in range(batches):
         states, actions, start, reference, mask = reference_batch(data, batch_size, np.random.default_rng([seed, 99, i]),
-                                                                  scale)
+                                                                  scale, lengths=lengths)
         mean, _ = encoder(states, actions, mask)
-        r_mean, _ = decoder(start, mean)
+        r_mean = decoder(start, mean)[0][:, :reference.shape[1]]
         total += float((((r_mean - reference) ** 2).sum(-1) * mask).sum())
         steps += float(mask.sum())
     return total / steps
@@ -161,7 +165,9 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
     if not train_data:
         raise ValueError(f"corpus {cfg.corpus} has no demos with the env's 8-D actions, which the reference "
                          f"recipe learns from; use --policy-type lstm for state-only data")
-    scale = fit_reference_scale(train_data, cfg.seed)
+    # the skill env runs every skill for skill_length steps: train on segments of exactly that length
+    lengths = ((cfg.skill_length,), (1.0,))
+    scale = fit_reference_scale(train_data, cfg.seed, lengths)
     normaliser.reference_scale = scale
     state_dim = train_data[0].states.shape[1]
     model_config.policy_type = "reference"
@@ -199,7 +205,7 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
         rng = np.random.default_rng([cfg.seed, 11, it])
         gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
         encoder.train(), decoder.train()
-        batch = reference_batch(train_data, cfg.batch_size, rng, scale_t, start_noise)
+        batch = reference_batch(train_data, cfg.batch_size, rng, scale_t, start_noise, lengths)
         loss, nll, squared, kl = reference_loss(encoder, decoder, batch, cfg.kl_weight, gen)
         optimiser.zero_grad()
         loss.backward()
@@ -215,7 +221,7 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
             bar.set_postfix({"nll": f"{nll:.3g}", "se": f"{squared:.3g}"})
         if it % cfg.valid_every == 0 or it == total:
             encoder.eval(), decoder.eval()
-            valid = validation_error(encoder, decoder, valid_data, scale, cfg.seed, cfg.batch_size)
+            valid = validation_error(encoder, decoder, valid_data, scale, cfg.seed, cfg.batch_size, lengths)
             writer.add_scalar("valid/reference_squared_error", valid, it)
             state["history"].append({"iteration": it, "valid_reference_squared_error": valid, "nll": nll, "kl": kl})
         if it % cfg.checkpoint_every == 0 or it == total:

@@ -71,7 +71,8 @@ def test_run_writes_raw_results_skips_finished_envs_and_writes_the_section(tmp_p
         calls.append(job)
         robot, task, seed = job[:3]
         return {"seed": seed, "expert_success": True, "replay_success": seed % 2 == 0, "replay_any_success": True,
-                "replay_return": -1.0, "replay_skill_steps": 4, "replay_final_distance": 0.01}
+                "replay_return": -1.0, "replay_skill_steps": 4, "replay_final_distance": 0.01,
+                "closed_success": True, "closed_any_success": True, "closed_return": -0.5}
 
     class InlinePool:
         def __init__(self, *a, **k):
@@ -97,7 +98,8 @@ def test_run_writes_raw_results_skips_finished_envs_and_writes_the_section(tmp_p
     sr.run(config, progress=False)  # same fingerprint: nothing re-run
     assert len(calls) == 8
     text = sr.leaderboard_section(results, config, "skill-bench skill-replay")
-    assert "Target met on 0 of 2 envs" in text and "| `Push-Sawyer` | 100% | 50% | 50% ✗" in text
+    assert "met on 0 of 2 envs open loop, 2 of 2 closed loop" in text
+    assert "| `Push-Sawyer` | 100% | 50% | 50% ✗ | 100% | 100% | 100% ✓ | 100% |" in text
 
 
 def test_bad_model_arguments_are_refused(tmp_path):
