@@ -188,6 +188,12 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         _module_runner("skill_replay"),
     ),
     Subcommand(
+        "learnability",
+        "SAC+HER and PPO HRL learning the skill envs vs SAC+HER in joint space at equal low-level steps; resumable",
+        _arguments_of("learnability"),
+        _module_runner("learnability"),
+    ),
+    Subcommand(
         "skill-speed",
         "skill-latent env step cost: the frozen policy's overhead over the low-level steps it drives",
         _arguments_of("skill_env_speed"),
