@@ -169,3 +169,33 @@ def test_the_translated_skill_wrapper_sends_the_action_of_the_translated_skill()
     z = np.full(16, 0.25)
     np.testing.assert_allclose(wrapped.action(z), env.unwrapped.action_from_skill(z))
     assert not np.allclose(wrapped.action(z), z)
+
+
+def test_a_flat_encoder_reads_a_short_segment_as_one_that_holds_still_after_its_end():
+    from skill_envs.skills.networks import FlatSegmentEncoder
+
+    torch.manual_seed(0)
+    encoder = FlatSegmentEncoder(8, 16, length=14, hidden=32)
+    states, actions = torch.randn(1, 9, 8), torch.randn(1, 9, 8)
+    short, _ = encoder(states, actions, torch.ones(1, 9))
+    held = torch.cat([states, states[:, -1:].expand(1, 5, 8)], dim=1)
+    still = torch.cat([actions, torch.zeros(1, 5, 8)], dim=1)
+    full, _ = encoder(held, still, torch.ones(1, 14))
+    torch.testing.assert_close(short, full)
+    with pytest.raises(ValueError, match="longer than"):
+        encoder(torch.randn(1, 16, 8), torch.randn(1, 16, 8), torch.ones(1, 16))
+
+
+def test_a_flat_encoder_model_saves_loads_and_encodes(tmp_path):
+    torch.manual_seed(1)
+    config = SkillModelConfig(robot="Sawyer", policy_type="reference", segmentation="fixed", encoder_type="flat",
+                              decoder_hidden=32, decoder_layers=2)
+    normaliser = Normaliser(np.full(8, -2.0), np.full(8, 2.0), np.full(8, 0.01), reference_scale=np.ones(8))
+    model = SkillModel(config, normaliser)
+    loaded = SkillModel.load(model.save(tmp_path / "flat.pt"))
+    states = np.cumsum(np.random.default_rng(0).normal(0, 0.01, (40, 8)), 0)
+    (za, sa), (zb, sb) = model.encode(states), loaded.encode(states)
+    np.testing.assert_array_equal(sa, [0, 14, 28])
+    np.testing.assert_allclose(za, zb, atol=1e-6)
+    with pytest.raises(SkillModelError, match="encoder_type"):
+        SkillModel(SkillModelConfig(robot="Sawyer", encoder_type="conv"), normaliser)

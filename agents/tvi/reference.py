@@ -34,8 +34,8 @@ from tqdm import tqdm
 
 from agents.tvi.data import SEGMENT_LENGTHS, SEGMENT_PROBS, fit_action_mapping, fit_normaliser
 from skill_envs.data import Trajectory
-from skill_envs.skills.model import Normaliser, SkillModel, fit_skill_prior
-from skill_envs.skills.networks import ReferenceDecoder, SegmentEncoder, gaussian_nll, kl_to_standard_normal
+from skill_envs.skills.model import Normaliser, SkillModel, fit_skill_prior, make_encoder
+from skill_envs.skills.networks import ReferenceDecoder, gaussian_nll, kl_to_standard_normal
 
 
 PRIOR_DEMOS = 1000
@@ -174,7 +174,7 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
     model_config.segmentation = "fixed"
 
     torch.manual_seed(cfg.seed)
-    encoder = SegmentEncoder(state_dim, cfg.z_dim, cfg.hidden, cfg.encoder_layers)
+    encoder = make_encoder(model_config)
     decoder = ReferenceDecoder(state_dim, cfg.z_dim, cfg.decoder_hidden, cfg.decoder_layers, cfg.max_skill_length)
     params = [*encoder.parameters(), *decoder.parameters()]
     optimiser = torch.optim.Adam(params, lr=cfg.lr)

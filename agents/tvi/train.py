@@ -133,6 +133,9 @@ class TVIConfig:
     """Width of the reference decoder's MLP (``policy_type=reference``)."""
     decoder_layers: int = 3
     """Hidden layers of the reference decoder's MLP."""
+    encoder_type: str = "lstm"
+    """Reference recipe: ``lstm`` (TVI's segment encoder) or ``flat`` (an MLP over whole fixed-length
+    segments, :class:`~skill_envs.skills.networks.FlatSegmentEncoder`)."""
     start_noise: float = 0.0
     """Reference recipe: std (rad) of the noise on the decoder's start joints, the targets kept the demo's
     (0: off; see :func:`agents.tvi.reference.reference_batch`)."""
@@ -321,7 +324,8 @@ def _model_config(cfg: TVIConfig, robot: str, state_dim: int) -> SkillModelConfi
                             min_skill_length=cfg.min_skill_length, max_skill_length=cfg.max_skill_length,
                             skill_length=cfg.skill_length, segmenter_hidden=cfg.segmenter_hidden,
                             segmenter_layers=cfg.segmenter_layers, policy_type=cfg.policy_type,
-                            decoder_hidden=cfg.decoder_hidden, decoder_layers=cfg.decoder_layers)
+                            decoder_hidden=cfg.decoder_hidden, decoder_layers=cfg.decoder_layers,
+                            encoder_type=cfg.encoder_type)
 
 
 @torch.no_grad()
@@ -353,6 +357,9 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     """
     if cfg.policy_type not in ("lstm", "reference"):
         raise ValueError(f"policy_type {cfg.policy_type!r}; expected 'lstm' or 'reference'")
+    if cfg.encoder_type not in ("lstm", "flat") or (cfg.encoder_type == "flat" and cfg.policy_type != "reference"):
+        raise ValueError(f"encoder_type {cfg.encoder_type!r} with policy_type {cfg.policy_type!r}; 'flat' needs "
+                         "--policy-type reference (fixed-length skills), else use 'lstm'")
     torch.set_num_threads(max(1, cfg.threads))
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

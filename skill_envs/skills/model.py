@@ -30,6 +30,7 @@ import torch
 from skill_envs.skills.networks import (
     FastPolicyStep,
     FastReferenceDecoder,
+    FlatSegmentEncoder,
     LowLevelPolicy,
     ReferenceDecoder,
     SegmentEncoder,
@@ -85,6 +86,9 @@ class SkillModelConfig:
     """Width of the reference decoder's MLP (``policy_type="reference"``)."""
     decoder_layers: int = 3
     """Hidden layers of the reference decoder's MLP."""
+    encoder_type: str = "lstm"
+    """``"lstm"`` (TVI's bidirectional :class:`SegmentEncoder`) or ``"flat"`` (a
+    :class:`FlatSegmentEncoder` over whole ``skill_length``-step segments; fixed segmentation only)."""
 
 
 @dataclass
@@ -223,7 +227,9 @@ class SkillModel:
         self.config = config
         self.normaliser = normaliser
         self.mapping = mapping or ActionMapping()
-        self.encoder = encoder or SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
+        if c.encoder_type not in ("lstm", "flat"):
+            raise SkillModelError(f"encoder_type {c.encoder_type!r}; expected 'lstm' or 'flat'")
+        self.encoder = encoder or make_encoder(c)
         self.policy: LowLevelPolicy | None = None
         self.decoder: ReferenceDecoder | None = None
         if c.policy_type == "lstm":
@@ -528,7 +534,10 @@ class SkillModel:
                     f"(hidden {c.hidden}, z_dim {c.z_dim}, state_dim {c.state_dim}): {problem}; {fix}") from exc
             return module
 
-        encoder = weights("encoder", SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers))
+        if c.encoder_type not in ("lstm", "flat"):
+            raise SkillModelError(f"skill model file {path}: encoder_type {c.encoder_type!r}; expected 'lstm' or "
+                                  f"'flat'; {fix}")
+        encoder = weights("encoder", make_encoder(c))
         policy = decoder = None
         if c.policy_type == "reference":
             if normaliser.reference_scale is None or np.shape(normaliser.reference_scale) != width:
@@ -552,6 +561,14 @@ class SkillModel:
                     decoder=decoder, prior=prior, provenance=provenance)
         model.file_sha256 = hashlib.sha256(raw).hexdigest()
         return model
+
+
+def make_encoder(config: SkillModelConfig) -> SegmentEncoder | FlatSegmentEncoder:
+    """The segment encoder a config names (``encoder_type``)."""
+    c = config
+    if c.encoder_type == "flat":
+        return FlatSegmentEncoder(c.state_dim, c.z_dim, c.skill_length, c.decoder_hidden)
+    return SegmentEncoder(c.state_dim, c.z_dim, c.hidden, c.encoder_layers)
 
 
 def _as_float16(state: dict) -> dict:

@@ -193,3 +193,44 @@ class FastReferenceDecoder:
             x = np.tanh(np.einsum("bi,ij->bj", x, weights) + bias)
         out = np.einsum("bi,ij->bj", x, self.w_mean) + self.b_mean
         return out.reshape(len(x), self.horizon, self.state_dim)
+
+
+class FlatSegmentEncoder(nn.Module):
+    """``q(z | segment)`` for fixed-length skills: an MLP over the whole flattened ``[s_t, a_t]`` segment.
+
+    A reference decoder has to reproduce each step of a skill, and a mean-pooled LSTM blurs *when* things
+    happen; this encoder sees every step in its place. Segments shorter than ``length`` (a trajectory's
+    last skill) are padded with their last state and zero actions, so a padded segment encodes as the
+    segment that holds still after its end.
+    """
+
+    def __init__(self, state_dim: int, z_dim: int, length: int, hidden: int = 256, layers: int = 2):
+        super().__init__()
+        self.length = length
+        widths = [2 * state_dim * length] + [hidden] * layers
+        blocks: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:]):
+            blocks += [nn.Linear(a, b), nn.Tanh()]
+        self.body = nn.Sequential(*blocks)
+        self.head = nn.Linear(hidden, 2 * z_dim)
+
+    def forward(self, states: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor):
+        """(B, L, D) each, ``mask`` (B, L) 1 on a prefix of valid steps (``L <= length``) -> ``(mean, log_std)``."""
+        batch, steps, dim = states.shape
+        if steps > self.length:
+            if bool(mask[:, self.length:].any()):
+                raise ValueError(f"a segment of {int(mask.sum(1).max())} steps is longer than this encoder's "
+                                 f"{self.length}")
+            states, actions, mask = states[:, : self.length], actions[:, : self.length], mask[:, : self.length]
+        elif steps < self.length:
+            pad = self.length - steps
+            states = torch.cat([states, states.new_zeros(batch, pad, dim)], dim=1)
+            actions = torch.cat([actions, actions.new_zeros(batch, pad, dim)], dim=1)
+            mask = torch.cat([mask, mask.new_zeros(batch, pad)], dim=1)
+        last = (mask.sum(1).long().clamp_min(1) - 1)
+        final = states[torch.arange(batch), last].unsqueeze(1)
+        keep = mask.unsqueeze(-1)
+        states = states * keep + final * (1 - keep)
+        actions = actions * keep
+        mean, log_std = self.head(self.body(torch.cat([states, actions], dim=-1).flatten(1))).chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
