@@ -137,10 +137,10 @@ class TrainSkillsStage(Stage):
     seed: int = 0
     pretrain_iterations: int | None = None
     joint_iterations: int | None = None
-    batch_size: int = 32
-    checkpoint_every: int = 500
-    valid_every: int = 500
-    log_every: int = 50
+    batch_size: int | None = None
+    checkpoint_every: int | None = None
+    valid_every: int | None = None
+    log_every: int | None = None
 
     def external_inputs(self) -> list[Path]:
         if not self.shipped:
@@ -167,12 +167,12 @@ class TrainSkillsStage(Stage):
             models = {r: str(p) for r, p in zip(self.robots, self.external_inputs())}
         else:
             corpora = ctx.inputs["collect"]["corpora"]
-            sizes = {k: v for k, v in (("pretrain_iterations", self.pretrain_iterations),
-                                        ("joint_iterations", self.joint_iterations)) if v is not None}
+            sizes = {k: getattr(self, k) for k in ("pretrain_iterations", "joint_iterations", "batch_size",
+                                                    "checkpoint_every", "valid_every", "log_every")
+                     if getattr(self, k) is not None}
             jobs = [{"corpus": str(ctx.path(corpora[r]["path"])), "out": str(ctx.dir / r / f"{r}.pt"),
-                     "run_dir": str(ctx.dir / r), "seed": self.seed, **sizes, "batch_size": self.batch_size,
-                     "checkpoint_every": self.checkpoint_every, "valid_every": self.valid_every,
-                     "log_every": self.log_every, "command": ctx.command, "recipe": self.recipe}
+                     "run_dir": str(ctx.dir / r), "seed": self.seed, **sizes, "command": ctx.command,
+                     "recipe": self.recipe}
                     for r in self.robots]
             paths = ctx.executor.map(_train_skills_cell, jobs, desc="train-skills", labels=list(self.robots))
             models = dict(zip(self.robots, paths))

@@ -151,18 +151,23 @@ class TVIConfig:
 
 RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"config": {}, "segmentation": "learned"},
-    "shipped": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
-    "reference": {"config": {"policy_type": "reference", "lr": 1e-3, "joint_iterations": 0, "batch_size": 64},
-                  "segmentation": "fixed"},
+    "shipped": {"config": {"policy_type": "reference", "encoder_type": "flat", "lr": 1e-3, "joint_iterations": 0,
+                           "pretrain_iterations": 24000, "batch_size": 128, "decoder_hidden": 512,
+                           "start_noise": 0.01, "valid_every": 2000, "checkpoint_every": 2000},
+                "segmentation": "fixed"},
+    "lstm": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
 }
 """Named training recipes: :class:`TVIConfig` overrides plus the written model's ``segmentation``.
 
-``paper`` is the paper's settings (the config defaults, learned segments). ``shipped`` is what the models in
-``skill_envs/skills/models`` were trained with (``tests/test_skill_envs.py`` checks their stored configs
-against it): Adam 1e-3, 1,000 joint iterations, corrective noise 0.5 and fixed-length segments. The
-corrective noise cut the closed-loop joint error on held-out demos 3-6x against the same recipe without it
-(0.296 / 0.095 / 0.080 -> 0.050 / 0.027 / 0.020 rad, Sawyer / BaxterLeft / BaxterRight; ``skill-bench
-skill-quality``).
+``paper`` is the paper's settings (the config defaults: TVI's LSTM policy, learned segments). ``shipped`` is
+what the models in ``skill_envs/skills/models`` were trained with (``tests/test_skill_envs.py`` checks their
+stored configs against it): the reference recipe (:mod:`agents.tvi.reference`: servo-target references
+decoded from ``(s_0, z)``, a flat segment encoder, decoder noise on the start state), fixed 14-step skills.
+``lstm`` is the first shipped models' recipe (TVI's LSTM policy with corrective noise 0.5, Adam 1e-3,
+1,000 joint iterations, fixed segments): the corrective noise cut its closed-loop joint error on held-out
+demos 3-6x (0.296 / 0.095 / 0.080 -> 0.050 / 0.027 / 0.020 rad, Sawyer / BaxterLeft / BaxterRight), but its
+skills replayed the expert's Push and Slide demos in 5-30% of episodes (issue 16); the reference recipe's
+replay numbers are in the leaderboard's ``skill_replay`` section.
 """
 
 

@@ -37,7 +37,7 @@ def _corpus_with_actions(path, n=10, steps=45, seed=0):
 
 
 def _config(tmp_path, **overrides) -> TVIConfig:
-    config, _ = recipe_config("reference", corpus=str(tmp_path / "c.hdf5"), out=str(tmp_path / "m.pt"),
+    config, _ = recipe_config("shipped", corpus=str(tmp_path / "c.hdf5"), out=str(tmp_path / "m.pt"),
                               run_dir=str(tmp_path / "run"), pretrain_iterations=60, checkpoint_every=10,
                               valid_every=20, batch_size=16, decoder_hidden=64, decoder_layers=2)
     for key, value in overrides.items():
