@@ -257,7 +257,7 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
             env.close()
             pick = np.linspace(0, len(frames) - 1, columns).round().astype(int)
             rows.append((f"{task}-{robot} seed {seed}: expert {'solved' if demo.success else 'failed'}, "
-                         f"replay {'solved' if result['success'] else 'failed'}", [frames[i] for i in pick], pick))
+                         f"open-loop replay {'solved' if result['success'] else 'failed'}", [frames[i] for i in pick], pick))
     except Exception as exc:  # a missing rendering backend must not lose the numbers
         print(f"skill replay: contact sheet skipped ({type(exc).__name__}: {exc})")
         return None
@@ -354,8 +354,9 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     results = run(config)
     sheet = contact_sheet(config, Path(config.out) / "replays.png")
     for name, r in results.items():
-        print(f"{name:20s} expert {r['expert_success']:.0%}  replay {r['replay_success']:.0%}  "
-              f"(any step {r['replay_any_success']:.0%})  retained {r['retained']:.0%}")
+        print(f"{name:20s} expert {r['expert_success']:.0%}  open-loop replay {r['replay_success']:.0%} "
+              f"(retained {r['replay_retained']:.0%})  closed loop {r['closed_success']:.0%} "
+              f"(retained {r['closed_retained']:.0%})")
     if not args.no_leaderboard:
         link = args.sheet_link or (str(sheet) if sheet else None)
         write_section(args.leaderboard, SECTION, leaderboard_section(results, config,
