@@ -137,7 +137,7 @@ def test_shipped_models_record_their_provenance():
         assert model.robot == robot
         for key in ("command", "commit", "seed", "corpus", "train_seconds"):
             assert key in model.provenance, (robot, key)
-        assert shipped_model_path(robot).stat().st_size < 1_000_000
+        assert shipped_model_path(robot).stat().st_size < 3_000_000  # reference models: ~1M float16 weights
 
 
 def test_shipped_translators_were_trained_on_the_shipped_models():
