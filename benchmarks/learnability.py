@@ -29,9 +29,11 @@ Files (``--out``, default ``runs/learnability``)::
     curves.png                                             success vs low-level steps, one panel per env
 
 A cell's key holds the env, agent, seed, budgets, evaluation seeds, agent settings, ``skill_action`` and the
-skill model file's path and sha256 (none for ``sac_her_joint``, which uses no skill model); a rerun skips every
-cell whose file holds the same key. The leaderboard's ``learnability`` section (and ``curves.png``) is built only
-from the cell files under ``--out`` whose key matches the current settings, of any env, agent or seed.
+skill model file's sha256 (none for ``sac_her_joint``, which uses no skill model; the path is recorded beside
+the key); a rerun skips every cell whose file holds the same key. A cell loads its skill model once and refuses
+to run when the file's content is no longer the one its key names. The leaderboard's ``learnability`` section
+(and ``curves.png``) is built only from the cell files under ``--out`` whose key matches the current settings, of
+any env, agent or seed.
 """
 
 from __future__ import annotations
@@ -263,7 +265,7 @@ def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
     else:
         path = config.model_path(robot)
         key["skill_action"] = config.skill_action
-        key["skill_model"] = {"path": str(path), "sha256": _model_sha256(path)}
+        key["skill_model_sha256"] = _model_sha256(path)  # the content, not the path: a moved file is the same
     return key
 
 
@@ -302,13 +304,27 @@ class TaskDictObservation(gym.ObservationWrapper):
         return {**observation, "observation": np.asarray(observation["observation"])[: self.task_obs_dim]}
 
 
-def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str) -> gym.Env:
-    """The env ``agent`` trains (and is evaluated) on."""
+def load_cell_model(config: LearnabilityConfig, robot: str, sha256: str | None = None):
+    """The robot's skill model, loaded once for a cell; ``ValueError`` when the file's content is no longer the
+    one the cell's key names (the file was replaced since the key was made)."""
+    from skill_envs.skills.model import load_skill_model
+
+    path = config.model_path(robot)
+    model = load_skill_model(path, robot)
+    if sha256 is not None and model.file_sha256 != sha256:
+        raise ValueError(f"skill model {path} changed during the run (sha256 {sha256[:10]} when the cell was keyed, "
+                         f"{model.file_sha256[:10]} now); rerun once the file stays put")
+    return model
+
+
+def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, model=None) -> gym.Env:
+    """The env ``agent`` trains (and is evaluated) on; ``model``: the skill model (default: loaded from the file)."""
     from skill_envs.registration import low_level_id, skill_id
 
     if agent == "sac_her_joint":
         return gym.make(low_level_id(task, robot))
-    env = gym.make(skill_id(task, robot), skill_model=str(config.model_path(robot)), skill_action=config.skill_action)
+    model = load_cell_model(config, robot) if model is None else model
+    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action)
     if agent == "ppo":
         from skill_envs.wrappers_task import TaskObservationWrapper
 
@@ -336,14 +352,15 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
 
 
-def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int,
-              settings: dict[str, Any]) -> dict[str, Any]:
+def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
     """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts)."""
     from stable_baselines3 import SAC, HerReplayBuffer
     from stable_baselines3.common.callbacks import BaseCallback
 
-    env, eval_env = make_env(config, task, robot, agent), make_env(config, task, robot, agent)
     joint = agent == "sac_her_joint"
+    model = None if joint else load_cell_model(config, robot, key["skill_model_sha256"])
+    env, eval_env = make_env(config, task, robot, agent, model), make_env(config, task, robot, agent, model)
+    settings = key["settings"]
     budget_steps = config.episodes * episode_length(task)
     per_episode = episode_length(task) if joint else env.unwrapped.max_skill_steps
     model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
@@ -397,7 +414,8 @@ def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key:
     """Trains one PPO HRL cell with :func:`agents.hrl.train_hrl` (checkpointed: resumes mid-training)."""
     from agents.hrl import HRLConfig, policy_actor, train_hrl
 
-    env, eval_env = make_env(config, task, robot, "ppo"), make_env(config, task, robot, "ppo")
+    model = load_cell_model(config, robot, key["skill_model_sha256"])
+    env, eval_env = make_env(config, task, robot, "ppo", model), make_env(config, task, robot, "ppo", model)
     hrl = HRLConfig(episodes=config.episodes, seed=seed, episodes_per_update=config.ppo_episodes_per_update)
     run_dir = Path(config.out) / "work" / f"{task}-{robot}" / "ppo" / f"seed{seed}-{key_hash(key)}"
     start = time.perf_counter()
@@ -433,7 +451,7 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
     if agent == "ppo":
         result = train_ppo(config, task, robot, seed, key)
     else:
-        result = train_sac(config, task, robot, agent, seed, key["settings"])
+        result = train_sac(config, task, robot, agent, seed, key)
     final = result.pop("final")
     if machine is None:
         from benchmarks.env_speed import machine_info
@@ -444,6 +462,8 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
 
     cell = {
         "key": key, "agent_label": AGENT_LABEL[agent], "observation": OBSERVATION[agent],
+        "skill_model": None if agent == "sac_her_joint" else {"path": str(config.model_path(robot)),
+                                                              "sha256": key["skill_model_sha256"]},
         "success_rate": final["success_rate"], "mean_return": final["mean_return"], "std_return": final["std_return"],
         "eval": {"seeds": final["seeds"], "successes": final["successes"], "returns": final["returns"],
                  "lengths": final["lengths"]},
@@ -623,8 +643,8 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
     summary += f"; skill ahead of joint on Push and Slide {_mark(checks['per_task']['ahead'], 'pending')}"
     machine = cells[0]["machine"]
     commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
-    models = sorted({f"`{c['key']['skill_model']['path']}` ({c['key']['skill_model']['sha256'][:10]})"
-                     for c in cells if "skill_model" in c["key"]})
+    models = sorted({f"`{c['skill_model']['path']}` ({c['skill_model']['sha256'][:10]})"
+                     for c in cells if c.get("skill_model")})
     seeds_n = sorted({len(s["rates"]) for s in stats.values()})
     text = (
         head

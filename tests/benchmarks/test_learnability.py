@@ -39,7 +39,8 @@ def test_tiny_run_writes_cells_curves_and_section_and_a_rerun_skips_them(tmp_pat
         cell = json.loads(f.read_text())
         key = cell["key"]
         assert key["env"] == REACH and key["seed"] == 0 and key["episodes"] == 6
-        assert len(key["skill_model"]["sha256"]) == 64
+        if key["agent"] != "sac_her_joint":
+            assert len(key["skill_model_sha256"]) == 64 and cell["skill_model"]["sha256"] == key["skill_model_sha256"]
         assert cell["train_episodes"] == 6 and cell["low_level_steps"] == 6 * 50  # every episode runs 50 steps
         assert cell["eval"]["seeds"] == [1_000_000, 1_000_001] and 0 <= cell["success_rate"] <= 1
         assert [p["episodes"] for p in cell["curve"]] == [0, 3, 6]
@@ -79,10 +80,12 @@ def test_the_cell_key_holds_the_skill_model_file_hash(tmp_path):
     with open(copy, "ab") as f:
         f.write(b"\0")
     changed = lb.cell_key(config, "Reach", "Sawyer", "ppo", 0)
-    assert first["skill_model"]["sha256"] != changed["skill_model"]["sha256"]
+    assert first["skill_model_sha256"] != changed["skill_model_sha256"]
     assert lb.cell_path(tmp_path, first) != lb.cell_path(tmp_path, changed)
     joint = lb.cell_key(config, "Reach", "Sawyer", "sac_her_joint", 0)  # uses no skill model
-    assert "skill_model" not in joint and joint["low_level_steps_budget"] == 6 * 50
+    assert "skill_model_sha256" not in joint and joint["low_level_steps_budget"] == 6 * 50
+    with pytest.raises(ValueError, match="changed during the run"):
+        lb.load_cell_model(tiny_config(tmp_path), "Sawyer", "0" * 64)  # the file is not what the key says
 
 
 @pytest.mark.slow
@@ -197,13 +200,24 @@ def fails(argv, capsys, *expected):
     (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
     (["--skill-model", "Robby=x.pt"], ["unknown robots ['Robby']"]),
     (["--skill-model", "Sawyer=/nonexistent/Sawyer.pt"], ["no skill model for Sawyer", "/nonexistent/Sawyer.pt"]),
-    (["--skill-action", "whitened", "--envs", REACH], ["--skill-action whitened", "skill prior"]),
     (["--skill-action", "white"], ["--skill-action", "invalid choice"]),
     (["--leaderboard", "x.md", "--no-leaderboard"], ["--leaderboard and --no-leaderboard"]),
 ])
 def test_bad_options_are_refused_in_one_line(argv, expected, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     fails(["--out", str(tmp_path / "out"), *argv], capsys, *expected)
+    assert not (tmp_path / "out").exists()
+
+
+def test_whitened_actions_need_a_model_with_a_skill_prior(tmp_path, capsys):
+    from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
+
+    normaliser = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.full(8, 0.01))
+    model = SkillModel(SkillModelConfig(robot="Sawyer"), normaliser, ActionMapping())
+    assert model.prior is None
+    path = model.save(tmp_path / "Sawyer.pt")
+    fails(["--skill-action", "whitened", "--envs", REACH, "--skill-model", f"Sawyer={path}", "--out",
+           str(tmp_path / "out"), "--no-leaderboard"], capsys, "--skill-action whitened", "skill prior", str(path))
     assert not (tmp_path / "out").exists()
 
 
