@@ -199,3 +199,11 @@ def test_a_flat_encoder_model_saves_loads_and_encodes(tmp_path):
     np.testing.assert_allclose(za, zb, atol=1e-6)
     with pytest.raises(SkillModelError, match="encoder_type"):
         SkillModel(SkillModelConfig(robot="Sawyer", encoder_type="conv"), normaliser)
+
+
+@pytest.mark.parametrize("bad", [np.full(16, 1 + 1j), "z" * 16, {"z": 1}, np.array(["a"] * 16), None, np.ones(16, bool)])
+def test_a_skill_action_that_is_not_real_numbers_is_refused(bad):
+    env = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=reference_model())
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="expected real numbers"):
+        env.step(bad)

@@ -124,7 +124,12 @@ class SkillEnv(gym.Env):
         return obs, info
 
     def _check_z(self, z) -> np.ndarray:
-        z = np.asarray(z, dtype=np.float64)
+        raw = np.asarray(z) if not isinstance(z, (str, bytes, dict, set)) else None
+        if raw is None or raw.dtype.kind not in "fiu":
+            kind = type(z).__name__ if raw is None else f"{raw.dtype} array"
+            raise TypeError(f"skill action is a {kind}; expected real numbers in {self.action_space} "
+                            f"({'a whitened skill' if self.skill_action == 'whitened' else 'a skill latent z'})")
+        z = raw.astype(np.float64)
         if z.shape != self.action_space.shape:
             raise ValueError(
                 f"skill action has shape {z.shape}; expected {self.action_space.shape}: one "
