@@ -102,6 +102,9 @@ class LearnabilityConfig:
     """Whole episodes per PPO rollout (``episodes`` must be a multiple)."""
     sac_learning_starts: int | None = None
     """SAC's random-action steps before learning (``None``: SB3's 100); at least one episode (HER needs one)."""
+    sac_gradient_steps: int = 1
+    """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
+    updates than a joint-space one; ``H`` (14) here gives it about as many."""
 
     def __post_init__(self) -> None:
         from skill_envs.registration import SKILL_IDS
@@ -160,6 +163,8 @@ def check_config(config: LearnabilityConfig) -> None:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
     if config.skill_action not in ("raw", "whitened"):
         raise ValueError(f"--skill-action {config.skill_action!r}; expected raw or whitened")
+    if config.sac_gradient_steps < 1:
+        raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
         raise ValueError(f"--sac-learning-starts {config.sac_learning_starts}; pass >= 0")
     if "ppo" in config.agents:
@@ -230,9 +235,12 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         one_episode = -(-one_episode // _skill_length(config.model_path(robot)))
     starts = 100 if config.sac_learning_starts is None else config.sac_learning_starts
     starts = max(starts, one_episode)  # HER samples whole episodes: it cannot learn before the first one ends
-    return {"algorithm": "SAC + HerReplayBuffer (stable-baselines3 defaults otherwise)", "policy": "MultiInputPolicy",
-            "n_sampled_goal": 4, "goal_selection_strategy": "future", "copy_info_dict": True,
-            "learning_starts": starts}
+    settings = {"algorithm": "SAC + HerReplayBuffer (stable-baselines3 defaults otherwise)",
+                "policy": "MultiInputPolicy", "n_sampled_goal": 4, "goal_selection_strategy": "future",
+                "copy_info_dict": True, "learning_starts": starts}
+    if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
+        settings["gradient_steps"] = config.sac_gradient_steps
+    return settings
 
 
 _SKILL_LENGTH: dict[str, int] = {}
@@ -366,7 +374,8 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
                 replay_buffer_kwargs=dict(copy_info_dict=True, n_sampled_goal=settings["n_sampled_goal"],
                                           goal_selection_strategy=settings["goal_selection_strategy"]),
-                learning_starts=settings["learning_starts"], seed=seed, device="cpu", verbose=0)
+                learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
+                seed=seed, device="cpu", verbose=0)
     act = lambda obs, episode, step: model.predict(obs, deterministic=True)[0]  # noqa: E731
     curve_seeds = config.eval_seeds()[: config.curve_episodes]
     points = config.curve_points()
@@ -572,7 +581,8 @@ def target_checks(stats: dict[tuple[str, str, str], dict]) -> dict[str, Any]:
     """
     from skill_envs.skills.model import ROBOTS
 
-    envs = sorted({(t, r) for t, r, _ in stats})
+    tasks, robots = list(TARGETS), list(ROBOTS)
+    envs = sorted({(t, r) for t, r, _ in stats}, key=lambda e: (tasks.index(e[0]), robots.index(e[1])))
     per_env: dict[tuple[str, str], dict[str, Any]] = {}
     for task, robot in envs:
         skill = [(stats[(task, robot, a)]["success"], a) for a in SKILL_AGENTS if (task, robot, a) in stats]
@@ -653,7 +663,8 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         f"{machine.get('date', '?')}. Each agent trains {config.episodes} episodes per training seed "
         "(`sac_her_joint`: the same number of **low-level** steps, episodes x episode length, on the joint-space "
         "`-v0` env); `sac_her` and `sac_her_joint` are stable-baselines3 SAC + `HerReplayBuffer` "
-        "(`n_sampled_goal=4`, `future`, `copy_info_dict=True`, SB3's other defaults), `ppo` the transfer harness's "
+        f"(`n_sampled_goal=4`, `future`, `copy_info_dict=True`, `gradient_steps={config.sac_gradient_steps}` per "
+        "env step, SB3's other defaults), `ppo` the transfer harness's "
         "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
         "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "
         f"Skill action space: `{config.skill_action}`. **success**: final-step `info['is_success']` of the "
@@ -770,6 +781,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="whole episodes per PPO rollout")
     parser.add_argument("--sac-learning-starts", type=int, default=None,
                         help="SAC random-action steps before learning (default 100; raised to one episode if below)")
+    parser.add_argument("--sac-gradient-steps", type=int, default=d.sac_gradient_steps,
+                        help="SAC gradient steps per env step (default 1; 14 gives skill-space SAC about as many "
+                             "updates as joint-space SAC at equal low-level steps)")
     parser.add_argument("--out", default=d.out, help="folder of the cell files and curves.png")
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")
@@ -802,7 +816,8 @@ def config_from_args(args: argparse.Namespace) -> LearnabilityConfig:
         envs=tuple(envs), agents=tuple(_split(args.agents)), episodes=args.episodes, seeds=tuple(seeds),
         eval_episodes=args.eval_episodes, curve_every=args.curve_every, curve_episodes=args.curve_episodes,
         skill_models=models, skill_action=args.skill_action, out=args.out, threads=args.threads,
-        ppo_episodes_per_update=args.ppo_episodes_per_update, sac_learning_starts=args.sac_learning_starts)
+        ppo_episodes_per_update=args.ppo_episodes_per_update, sac_learning_starts=args.sac_learning_starts,
+        sac_gradient_steps=args.sac_gradient_steps)
     check_config(config)
     return config
 

@@ -195,6 +195,7 @@ def fails(argv, capsys, *expected):
     (["--curve-episodes", "200"], ["--curve-episodes 200", "1..--eval-episodes (100)"]),
     (["--curve-every", "-1"], ["--curve-every -1"]),
     (["--threads", "0"], ["--threads 0"]),
+    (["--sac-gradient-steps", "0"], ["--sac-gradient-steps 0"]),
     (["--episodes", "15"], ["--episodes 15 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--curve-every", "25"], ["--curve-every 25 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
