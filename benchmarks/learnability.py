@@ -51,6 +51,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from benchmarks.skill_spaces import file_sha256
+
 SECTION = "learnability"
 AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task")
 """Every agent; ``sac_her_task`` is opt-in (not in :data:`DEFAULT_AGENTS`)."""
@@ -195,14 +197,6 @@ def check_config(config: LearnabilityConfig) -> None:
 
 
 # ---------------------------------------------------------------------------------------- cell keys
-def file_sha256(path: str | os.PathLike) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 _SHA_CACHE: dict[tuple[str, float, int], str] = {}
 
 

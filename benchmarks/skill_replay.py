@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import argparse
 import copy
-import hashlib
 import json
 import multiprocessing as mp
 import os
 import shlex
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import gymnasium as gym
@@ -34,6 +33,7 @@ import skill_envs  # noqa: F401  (registers the ids)
 from benchmarks.collect import CollectConfig
 from benchmarks.env_speed import machine_info
 from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from benchmarks.skill_spaces import file_sha256
 from skill_envs.demos import record_demo
 from skill_envs.expert import ScriptedExpert, varied_config
 from skill_envs.skills.model import ROBOTS, SkillModel, load_skill_model, shipped_model_path
@@ -172,7 +172,7 @@ def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
     path = config.model_path(robot)
     return {"robot": robot, "task": task, "seeds": [config.first_seed, config.episodes], "vary": config.vary,
             "action_noise": config.action_noise, "model": str(path),
-            "model_sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+            "model_sha256": file_sha256(path)}
 
 
 def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import platform
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -154,9 +152,10 @@ def validation_error(encoder, decoder, data: list[ReferenceTrajectory], scale: n
 
 
 def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs: list[Trajectory],
-                    model_config, command: str, progress: bool, commit: str, save, skill_bound) -> Path:
+                    model_config, command: str, progress: bool) -> Path:
     """The reference recipe's training loop (``cfg``: a :class:`agents.tvi.train.TVIConfig`); called by
-    :func:`agents.tvi.train.train`, which passes its checkpoint writer ``save`` and ``skill_bound``."""
+    :func:`agents.tvi.train.train`."""
+    from agents.tvi.train import _atomic_torch_save, skill_bound, training_provenance
     run_dir = Path(cfg.run_dir)
     normaliser = fit_normaliser(train_trajs)
     mapping = fit_action_mapping(train_trajs)
@@ -226,16 +225,11 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
             state["history"].append({"iteration": it, "valid_reference_squared_error": valid, "nll": nll, "kl": kl})
         if it % cfg.checkpoint_every == 0 or it == total:
             state["elapsed"] = time.perf_counter() - started
-            save({"config": config_dict, "encoder": encoder.state_dict(), "decoder": decoder.state_dict(),
+            _atomic_torch_save({"config": config_dict, "encoder": encoder.state_dict(), "decoder": decoder.state_dict(),
                   "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(), "state": state}, checkpoint)
     bar.close()
     writer.close()
-    provenance = {
-        "command": command, "commit": commit, "seed": cfg.seed, "corpus": str(cfg.corpus),
-        "train_demos": len(train_data), "valid_demos": len(valid_trajs), "iterations": total,
-        "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cpus", "tvi_config": config_dict, "history": state["history"][-5:],
-    }
+    provenance = training_provenance(cfg, command, len(train_data), len(valid_trajs), state)
     model = SkillModel(model_config, normaliser, mapping, encoder=encoder, decoder=decoder, provenance=provenance)
     model.config.z_bound = skill_bound(model, train_trajs)
     model.prior = fit_skill_prior(np.concatenate([z[starts] for z, starts in model.encode_many(

@@ -206,6 +206,16 @@ def _commit() -> str:
         return "unknown"
 
 
+def training_provenance(cfg: TVIConfig, command: str, train_demos: int, valid_demos: int, state: dict) -> dict:
+    """What a trained model file records of its run (``state``: the loop's iteration, elapsed, history)."""
+    return {
+        "command": command, "commit": _commit(), "seed": cfg.seed, "corpus": str(cfg.corpus),
+        "train_demos": train_demos, "valid_demos": valid_demos, "iterations": state["iteration"],
+        "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cpus", "tvi_config": asdict(cfg), "history": state["history"][-5:],
+    }
+
+
 # ------------------------------------------------------------------------------------------ losses
 def corrective_inputs(states: torch.Tensor, actions: torch.Tensor, prev: torch.Tensor, noise: float,
                       action_scale: torch.Tensor, gen: torch.Generator):
@@ -373,8 +383,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
         from agents.tvi.reference import train_reference
 
         model_cfg = _model_config(cfg, robot, train_trajs[0].skill_states.shape[1])
-        return train_reference(cfg, robot, train_trajs, valid_trajs, model_cfg, command, progress, _commit(),
-                               _atomic_torch_save, skill_bound)
+        return train_reference(cfg, robot, train_trajs, valid_trajs, model_cfg, command, progress)
     normaliser = fit_normaliser(train_trajs)
     action_scale = torch.as_tensor(normaliser.action_scale, dtype=torch.float32)
     mapping = fit_action_mapping(train_trajs)
@@ -480,13 +489,8 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
             save_checkpoint()
     bar.close()
     writer.close()
-    provenance = {
-        "command": command, "commit": _commit(), "seed": cfg.seed, "corpus": str(cfg.corpus),
-        "train_demos": len(train_data), "valid_demos": len(valid_trajs), "iterations": total,
-        "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cpus", "tvi_config": config_dict, "history": state["history"][-5:],
-        "pretrain_best": None if state["best"] is None else {k: state["best"][k] for k in ("valid", "iteration")},
-    }
+    provenance = training_provenance(cfg, command, len(train_data), len(valid_trajs), state)
+    provenance["pretrain_best"] = None if state["best"] is None else {k: state["best"][k] for k in ("valid", "iteration")}
     model = SkillModel(model_cfg, normaliser, mapping, encoder=encoder, policy=policy,
                        segmenter=segmenter if cfg.joint_iterations > 0 else None, provenance=provenance)
     model.config.z_bound = skill_bound(model, train_trajs)
