@@ -347,16 +347,22 @@ def _text_attr(group: h5py.Group, key: str, default: str, where: str) -> str:
     return value
 
 
+def _member(parent: h5py.Group, key: str, where: str, kind: type, expected: str):
+    """``parent[key]``, checked to open and to be a ``kind`` (``h5py.Dataset`` / ``h5py.Group``)."""
+    try:
+        item = parent[key]
+    except (KeyError, OSError) as exc:
+        raise DatasetError(f"{where} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
+    if not isinstance(item, kind):
+        raise DatasetError(f"{where} is a {type(item).__name__}; expected {expected}")
+    return item
+
+
 def _dataset(group: h5py.Group, key: str, where: str, kinds: str, expected: str) -> np.ndarray | None:
     """``group[key]`` read as an array (``None`` when absent), after checking it is a dataset of ``kinds``."""
     if key not in group:
         return None
-    try:
-        item = group[key]
-    except (KeyError, OSError) as exc:
-        raise DatasetError(f"{where}/{key} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
-    if not isinstance(item, h5py.Dataset):
-        raise DatasetError(f"{where}/{key} is a {type(item).__name__}; expected a dataset of {expected}")
+    item = _member(group, key, f"{where}/{key}", h5py.Dataset, f"a dataset of {expected}")
     if item.dtype.kind not in kinds:
         raise DatasetError(f"{where}/{key} has dtype {describe_dtype(item.dtype)}; expected {expected}")
     try:
@@ -367,12 +373,7 @@ def _dataset(group: h5py.Group, key: str, where: str, kinds: str, expected: str)
 
 def _read_demo(data: h5py.Group, path: Path, name: str, robot: str) -> Trajectory:
     where = f"corpus file {path}, data/{name}"
-    try:
-        group = data[name]
-    except (KeyError, OSError) as exc:
-        raise DatasetError(f"{where} cannot be opened ({exc}); a dangling link or a damaged file?") from exc
-    if not isinstance(group, h5py.Group):
-        raise DatasetError(f"{where} is a {type(group).__name__}; expected a group holding 'states' and 'actions'")
+    group = _member(data, name, where, h5py.Group, "a group holding 'states' and 'actions'")
     real, integers = "real numbers (float or int)", "integers"
     arrays = {key: _dataset(group, key, where, kinds, expected)
               for key, kinds, expected in (("states", "iuf", real), ("actions", "iuf", real),
