@@ -16,7 +16,7 @@ Built-in names (:func:`make_translator`):
   robot pair (``make_translator("density", source_robot="BaxterLeft", target_robot="Sawyer")`` is
   :func:`load_shipped_translator`); it exists for the pairs in ``skill_envs/translators_data/``
   (:func:`shipped_translators`), written by ``skill-bench evaluate --table 1 --ship``. Train one for another
-  pair with ``skill-bench train-translator`` (``benchmarks.train_translator``) and load it with
+  pair with ``skill-bench train-translator`` (``benchmarks.commands.train_translator``) and load it with
   :func:`load_translator`.
 
 Third-party translators: subclass :class:`Translator`, implement :meth:`Translator.forward` (and

@@ -4,7 +4,7 @@ import h5py
 import numpy as np
 import pytest
 
-from benchmarks.collect import CollectConfig, collect, robot_tasks
+from benchmarks.commands.collect import CollectConfig, collect, robot_tasks
 from skill_envs.data import DatasetError, read_corpus
 from skill_envs.demos import SKILL_LABELS
 
@@ -52,7 +52,7 @@ def test_corpus_content(tmp_path):
 
 
 def test_chunks_grow_with_the_corpus():
-    from benchmarks.collect import chunk_size
+    from benchmarks.commands.collect import chunk_size
 
     assert [chunk_size(50, n) for n in (0, 50, 200, 400, 1000)] == [50, 50, 50, 100, 250]
 
@@ -66,7 +66,7 @@ def test_resuming_with_another_seed_is_refused(tmp_path):
 
 
 def test_show_demos_replays_the_corpus_exactly(tmp_path):
-    from benchmarks.show_demos import ShowConfig, show
+    from benchmarks.commands.show_demos import ShowConfig, show
 
     config = CollectConfig(robot="BaxterRight", demos=1, out=str(tmp_path / "br.hdf5"), workers=1, tasks=("Reach",))
     collect(config)
@@ -80,7 +80,7 @@ def test_show_demos_replays_the_corpus_exactly(tmp_path):
 
 
 def test_directed_programs_are_collected_and_replayed(tmp_path):
-    from benchmarks.show_demos import ShowConfig, show
+    from benchmarks.commands.show_demos import ShowConfig, show
 
     task = robot_tasks("Sawyer")[3]  # the first directed skill program
     config = CollectConfig(robot="Sawyer", demos=1, out=str(tmp_path / "p.hdf5"), workers=1, tasks=(task,))

@@ -10,7 +10,7 @@ import textwrap
 import h5py
 import pytest
 
-from benchmarks.collect import CollectConfig, collect, corpus_lock, lock_path
+from benchmarks.commands.collect import CollectConfig, collect, corpus_lock, lock_path
 from skill_envs.data import DatasetError, read_corpus
 
 
@@ -30,7 +30,7 @@ def test_a_second_run_on_the_same_out_fails_at_once_naming_the_other_runs_lock(t
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
             import sys, time
-            from benchmarks.collect import corpus_lock
+            from benchmarks.commands.collect import corpus_lock
             with corpus_lock({str(out)!r}):
                 print("locked", flush=True)
                 sys.stdin.readline()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import skill_envs
-from benchmarks.expert_success import run_episode
+from benchmarks.speed.expert_success import run_episode
 
 EPISODES = 6
 

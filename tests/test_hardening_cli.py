@@ -76,7 +76,7 @@ COLLECT_BAD = [
 
 @pytest.mark.parametrize("extra, expected", COLLECT_BAD, ids=[" ".join(c[0]) for c in COLLECT_BAD])
 def test_collect_bad_values_are_refused_before_anything_starts(tmp_path, capsys, monkeypatch, extra, expected):
-    import benchmarks.collect as collect
+    import benchmarks.commands.collect as collect
 
     def no_workers(*args, **kwargs):
         raise AssertionError("a worker pool was started")
@@ -236,18 +236,16 @@ def test_run_paths(places, capsys):
     assert listing(places["root"]) == before
 
 
-def test_suites_module_main_refuses_the_same_way(tmp_path, capsys):
-    from benchmarks import suites
-
+def test_python_dash_m_cli_refuses_the_same_way(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
-        suites.main(["--suite", "smoke", "--out", str(tmp_path / "s"), "--only", "bogus"])
+        cli.main(["run", "--suite", "smoke", "--out", str(tmp_path / "s"), "--only", "bogus"])
     assert info.value.code == 2 and "--only bogus: not a stage" in capsys.readouterr().err
     assert listing(tmp_path) == []
 
 
 # ------------------------------------------------------------------------------ how main reports errors
 def _collect_raising(monkeypatch, error):
-    import benchmarks.collect as collect
+    import benchmarks.commands.collect as collect
 
     def raise_it(config):
         raise error

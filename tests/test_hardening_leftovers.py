@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import cli, suites
-from benchmarks.collect import CollectConfig, collect, remove_leftover_temp_files
+from benchmarks import cli
+from benchmarks.commands import run as run_command
+from benchmarks.harness import locks
+from benchmarks.commands.collect import CollectConfig, collect, remove_leftover_temp_files
 from skill_envs.data import read_corpus
 
 
@@ -63,7 +65,8 @@ def test_collect_run_starts_by_removing_leftovers(tmp_path, capfd):
 LEFTOVERS = [".suite.json.k2j3h4l_.tmp", "collect-1a2b/.Sawyer.hdf5.tmp-4242", "collect-1a2b/.corpora.json.tmp",
              "train-skills-3c4d/.Sawyer.pt.a1b2c3d4", "train-skills-3c4d/run/.checkpoint.pt.zz_9x8y7",
              "transfer-5e6f/cells/.policy.zip.tmp", "transfer-5e6f/.curve.q1w2e3r4.png", "figures/.strip.tmp.png",
-             "transfer-5e6f/.policy.zip.abcdefgh"]
+             "transfer-5e6f/.policy.zip.abcdefgh",
+             "transfer-5e6f/.policy.zip.k2j3h4l_.tmp.zip"]  # the last: skill_envs.common.atomic_path(suffix=".tmp.zip")
 KEPT = ["suite.json", "run.log", ".gitignore", ".suite.lock", ".notes", "collect-1a2b/Sawyer.hdf5",
         "collect-1a2b/.Sawyer.hdf5", "train-skills-3c4d/.Sawyer.pt", "train-skills-3c4d/.Sawyer.pt.tooLONGrandom",
         "train-skills-3c4d/.Sawyer.txt.a1b2c3d4", "figures/strip.tmp.png", "transfer-5e6f/.tmp"]
@@ -80,7 +83,7 @@ def test_suite_leftover_patterns(tmp_path):
     _tree(tmp_path, LEFTOVERS + KEPT)
     (tmp_path / "link").mkdir()
     (tmp_path / "link" / ".target.json.tmp").symlink_to(tmp_path / "suite.json")  # a link is not removed
-    removed = suites.remove_leftover_temp_files(tmp_path)
+    removed = locks.remove_leftover_temp_files(tmp_path)
     assert sorted(str(p.relative_to(tmp_path)) for p in removed) == sorted(LEFTOVERS)
     assert all((tmp_path / name).exists() for name in KEPT)
     assert (tmp_path / "link" / ".target.json.tmp").is_symlink()
@@ -92,16 +95,16 @@ def test_run_removes_leftovers_holding_the_folder_lock(tmp_path, monkeypatch, ca
     seen = {}
 
     def fake_run(suite, out_dir, pool, command, only, leaderboard):
-        seen["lock"] = (out_dir / suites.RUN_LOCK).read_text()
+        seen["lock"] = (out_dir / locks.RUN_LOCK).read_text()
         seen["left"] = [name for name in LEFTOVERS if (out_dir / name).exists()]
         return 0
 
-    monkeypatch.setattr(suites, "_run_locked", fake_run)
+    monkeypatch.setattr(run_command, "_run_locked", fake_run)
     assert cli.main(["run", "--suite", "smoke", "--out", str(out)]) == 0
     assert seen["left"] == [] and seen["lock"].startswith(f"pid {os.getpid()} on ")
     assert f"removed {len(LEFTOVERS)} temporary file(s) of killed runs' writes in {out}" in capsys.readouterr().err
     assert all((out / name).exists() for name in KEPT if name != ".suite.lock")
-    assert not (out / suites.RUN_LOCK).exists()  # released and removed
+    assert not (out / locks.RUN_LOCK).exists()  # released and removed
 
 
 def test_a_second_run_on_a_locked_folder_fails_at_once_and_removes_nothing(tmp_path, capsys):
@@ -111,7 +114,7 @@ def test_a_second_run_on_a_locked_folder_fails_at_once_and_removes_nothing(tmp_p
         [sys.executable, "-c", textwrap.dedent(f"""
             import sys
             from pathlib import Path
-            from benchmarks.suites import run_lock
+            from benchmarks.harness.locks import run_lock
             with run_lock(Path({str(out)!r})):
                 print("locked", flush=True)
                 sys.stdin.readline()

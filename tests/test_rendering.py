@@ -131,7 +131,7 @@ def test_a_backend_that_cannot_create_a_context_is_the_clear_error(monkeypatch):
 
 
 def test_show_demos_without_a_backend_still_writes_the_timelines(tmp_path, monkeypatch, capsys):
-    from benchmarks.show_demos import ShowConfig, show
+    from benchmarks.commands.show_demos import ShowConfig, show
 
     def none(probe=None):
         raise NoRenderingBackendError({"egl": "broke"})

@@ -432,7 +432,8 @@ def test_sb3_sac_her_trains_on_the_native_vector_skill_env():
 
 # --------------------------------------------------------------------------------- skill-bench speed
 def test_speed_benchmark_has_native_sync_and_skill_rows(tmp_path):
-    from benchmarks import cli, env_speed
+    from benchmarks import cli
+    from benchmarks.speed import env_speed
 
     out, board = tmp_path / "speed.json", tmp_path / "board.md"
     argv = ["speed", "--envs", REACH, "--steps", "28", "--warmup", "2", "--repeats", "1", "--no-robosuite",

@@ -6,6 +6,8 @@ from skill_envs.robots.robot import Robot
 from skill_envs.robots.sawyer import SAWYER
 
 ROBOTS: dict[str, RobotSpec] = {spec.name: spec for spec in (SAWYER, BAXTER_LEFT, BAXTER_RIGHT)}
+ROBOT_NAMES: tuple[str, ...] = tuple(ROBOTS)
+"""The robots' names, in the order every table lists them."""
 
 
 def get_robot_spec(name: str) -> RobotSpec:
@@ -16,4 +18,4 @@ def get_robot_spec(name: str) -> RobotSpec:
         raise ValueError(f"unknown robot {name!r}; expected one of {sorted(ROBOTS)}") from None
 
 
-__all__ = ["ARM_DOF", "SKILL_STATE_DIM", "ROBOTS", "Robot", "RobotSpec", "get_robot_spec"]
+__all__ = ["ARM_DOF", "SKILL_STATE_DIM", "ROBOTS", "ROBOT_NAMES", "Robot", "RobotSpec", "get_robot_spec"]

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.networks import (
     FastPolicyStep,
     FastReferenceDecoder,
@@ -40,7 +41,7 @@ from skill_envs.skills.networks import (
 FORMAT = "skill_envs.skill_model"
 VERSION = 1
 SHIPPED_DIR = Path(__file__).resolve().parent / "models"
-ROBOTS = ("Sawyer", "BaxterLeft", "BaxterRight")
+ROBOTS = ROBOT_NAMES  # the robots with a shipped skill model: all of them
 
 
 class SkillModelError(ValueError):

@@ -14,7 +14,7 @@ from agents.translators.common import skill_space, translate_items
 from agents.translators.density import RESTART_STRIDE, density_step, restart_seed, training_kernel_std
 from agents.translators.gmm import gmm_distribution, gmm_log_density
 from agents.translators.synthetic import synthetic_pair
-from benchmarks.translation_metrics import evaluate_translator
+from benchmarks.experiments.translation_metrics import evaluate_translator
 from skill_envs.translators import MLPTranslator, load_translator, make_translator
 
 FAST = DensityConfig(iterations=400, learning_rate=3e-3, n_kernels=300, log_every=100)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents.translators.synthetic import synthetic_pair
-from benchmarks import translation_metrics as tm
+from benchmarks.experiments import translation_metrics as tm
 from skill_envs.translators import IdentityTranslator, MLPTranslator
 
 

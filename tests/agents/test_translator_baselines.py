@@ -9,7 +9,7 @@ import pytest
 
 from agents.translators import AdversarialConfig, train_translator
 from agents.translators.synthetic import synthetic_pair
-from benchmarks.translation_metrics import evaluate_translator
+from benchmarks.experiments.translation_metrics import evaluate_translator
 from skill_envs.translators import MLPTranslator, load_translator
 
 

@@ -10,8 +10,9 @@ import math
 
 import pytest
 
-from benchmarks import cli, env_speed
-from benchmarks.leaderboard_sections import end_marker, read_section, replace_section, start_marker, write_section
+from benchmarks import cli
+from benchmarks.speed import env_speed
+from benchmarks.harness.sections import end_marker, read_section, replace_section, start_marker, write_section
 
 ENV = "SkillEnvs/Reach-Sawyer-v0"
 OTHER_CONTENT_TOP = "# Leaderboard\n\nHand-written intro that must survive.\n"

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks.label_oracle import LabelOracleTranslator
-from benchmarks.translation_metrics import label_accuracy
+from benchmarks.experiments.label_oracle import LabelOracleTranslator
+from benchmarks.experiments.translation_metrics import label_accuracy
 from skill_envs.translators import load_translator, make_translator
 
 PAIR = ("BaxterRight", "Sawyer")

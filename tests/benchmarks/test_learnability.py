@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from benchmarks import cli
-from benchmarks import learnability as lb
-from benchmarks.leaderboard_sections import atomic_write_json, read_section
+from benchmarks.experiments import learnability as lb
+from benchmarks.harness.sections import atomic_write_json, read_section
 
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
 TINY = ["--envs", REACH, "--episodes", "6", "--seeds", "0", "--eval-episodes", "2", "--curve-every", "3",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from benchmarks.skill_quality import plot_skill_space, skill_space_figure
+from benchmarks.experiments.skill_quality import plot_skill_space, skill_space_figure
 from skill_envs.demos import SKILL_LABELS
 
 

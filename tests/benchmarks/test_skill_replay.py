@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import skill_envs  # noqa: F401
-from benchmarks import skill_replay as sr
+from benchmarks.experiments import skill_replay as sr
 from skill_envs.demos import record_demo
 from skill_envs.skills.model import ActionMapping, Normaliser, SkillModel, SkillModelConfig
 

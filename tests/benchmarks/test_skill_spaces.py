@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from benchmarks.skill_spaces import encode_corpus, load_skill_space, start_states
+from benchmarks.experiments.skill_spaces import encode_corpus, load_skill_space, start_states
 from skill_envs.data import Trajectory, read_corpus, write_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.robots import get_robot_spec

@@ -18,9 +18,12 @@ import pytest
 import torch
 
 from agents.tvi.train import RECIPES as TVI_RECIPES
-from benchmarks import runner, suites, table1
-from benchmarks.executors import ExecutorError, LocalExecutor, make_executor
-from benchmarks.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
+from benchmarks import suites
+from benchmarks.commands import run as run_command
+from benchmarks.experiments import table1
+from benchmarks.harness import runner
+from benchmarks.harness.executors import ExecutorError, LocalExecutor, make_executor
+from benchmarks.harness.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[2]
@@ -163,7 +166,7 @@ def test_every_suite_is_consistent():
 
 
 def test_every_suites_table2_uses_the_shipped_translators_method():
-    from benchmarks.table1 import SHIPPED_TRANSLATOR_METHOD
+    from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD
     from skill_envs.translators import SHIPPED_DIR, read_translator_metadata
 
     shipped = {read_translator_metadata(path)["method"] for path in SHIPPED_DIR.glob("*.pt")}
@@ -187,7 +190,7 @@ def test_ray_executor_without_ray_says_how_to_install():
     with pytest.raises(ExecutorError, match=r'pip install -e "\.\[ray\]"'):
         make_executor("ray")
     with pytest.raises(ValueError, match="ray.*pip install"):
-        suites.run("smoke", executor="ray")
+        run_command.run("smoke", executor="ray")
 
 
 # ------------------------------------------------------------------------------ the smoke suite
@@ -212,7 +215,7 @@ def digest(run_dir: Path) -> dict[str, Any]:
 def smoke_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("smoke") / "run"
     started = time.perf_counter()
-    status = suites.run("smoke", out=str(out), command="skill-bench run --suite smoke")
+    status = run_command.run("smoke", out=str(out), command="skill-bench run --suite smoke")
     return out, status, time.perf_counter() - started
 
 
@@ -237,7 +240,7 @@ def test_smoke_suite_end_to_end(smoke_run, capsys):
     cell = json.loads(runner.from_ref(out, stages["transfer"]["outputs"]["cells"][0]).read_text())
     assert Path(cell["config"]["translator"]).resolve() == Path(chosen["BaxterRight-Sawyer"]["file"]).resolve()
     # re-running skips every stage and prints the summary table
-    assert suites.run("smoke", out=str(out)) == 0
+    assert run_command.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out
     for stage in suite["order"]:
         assert f"| {stage} | cached |" in printed
@@ -249,7 +252,7 @@ def test_killed_smoke_run_resumes_to_the_same_results(smoke_run, tmp_path):
     reference, status, _ = smoke_run
     assert status == 0
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "benchmarks.suites", "--suite", "smoke", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "benchmarks.cli", "run", "--suite", "smoke", "--out", str(out)],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     try:
@@ -264,7 +267,7 @@ def test_killed_smoke_run_resumes_to_the_same_results(smoke_run, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)  # the run and its pool workers (its own session)
         proc.wait()
     assert not list(out.glob("transfer/*/done.json")), "the run finished before it was killed"
-    assert suites.run("smoke", out=str(out)) == 0
+    assert run_command.run("smoke", out=str(out)) == 0
     statuses = json.loads((out / "suite.json").read_text())["stages"]
     assert statuses["collect"]["status"] == "cached" and statuses["speed"]["status"] == "ran"
     assert digest(out) == digest(reference)
@@ -276,5 +279,5 @@ def test_killed_smoke_run_resumes_to_the_same_results(smoke_run, tmp_path):
 def test_smoke_suite_on_a_local_ray_instance(smoke_run, tmp_path):
     reference, status, _ = smoke_run
     out = tmp_path / "ray"
-    assert suites.run("smoke", out=str(out), executor="ray", workers=2) == 0
+    assert run_command.run("smoke", out=str(out), executor="ray", workers=2) == 0
     assert digest(out) == digest(reference)

@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-import benchmarks.table1 as table1
+import benchmarks.experiments.table1 as table1
 import skill_envs.translators as tr
-from benchmarks import train_translator as train_cli
-from benchmarks.leaderboard_sections import read_section
+from benchmarks.commands import train_translator as train_cli
+from benchmarks.harness.sections import read_section
 
 PAIR = ("BaxterRight", "BaxterLeft")
 

@@ -14,8 +14,8 @@ import torch
 
 from agents.hrl import evaluate, policy_actor
 from agents.transfer import task_skill_env
-from benchmarks import transfer
-from benchmarks.leaderboard_sections import read_section
+from benchmarks.experiments import transfer
+from benchmarks.harness.sections import read_section
 from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
 from skill_envs.translators import make_translator
 
@@ -174,7 +174,7 @@ def test_gif_shows_source_beside_target(tmp_path, skill_models):
     from PIL import Image
 
     from agents.hrl import HRLConfig, make_ppo
-    from benchmarks.transfer_gif import write_transfer_gif
+    from benchmarks.reports.transfer_gif import write_transfer_gif
 
     source = task_skill_env("BaxterRight", "Reach", skill_models["BaxterRight"])
     model = make_ppo(source, HRLConfig(episodes=2, episodes_per_update=2, hidden_sizes=(8,)))

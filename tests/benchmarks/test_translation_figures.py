@@ -8,8 +8,8 @@ import json
 import pytest
 import torch
 
-import benchmarks.translation_figures as figures
-from benchmarks.leaderboard_sections import read_section
+import benchmarks.reports.translation_figures as figures
+from benchmarks.harness.sections import read_section
 
 PAIR = ("BaxterRight", "Sawyer")
 

@@ -20,8 +20,8 @@ import gymnasium as gym
 import numpy as np
 
 import skill_envs
-from benchmarks.env_speed import machine_info
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.common import machine_info
+from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
 
 TARGET = 0.25
 DEFAULT_ENVS = ("SkillEnvs/Push-Sawyer-Skill-v0", "SkillEnvs/Push-BaxterLeft-Skill-v0")

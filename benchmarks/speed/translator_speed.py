@@ -6,7 +6,7 @@ density step pushes through the network: ``batch`` + ``n_kernels`` tuples, i.e. 
 the ratio ``density / anchor`` says what the GMM terms cost on top of the network. No timed asserts: this
 script reports numbers; the 60 s target is judged from its output.
 
-    python -m benchmarks.translator_speed --iterations 8000 --out runs/translator_speed.json
+    python -m benchmarks.speed.translator_speed --iterations 8000 --out runs/translator_speed.json
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -91,14 +90,3 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         args.out.write_text(json.dumps(report, indent=2))
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.translator_speed [options]``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else argv
-    return run_from_args(parser.parse_args(argv), ["python", "-m", "benchmarks.translator_speed", *argv])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -51,7 +51,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from benchmarks.skill_spaces import file_sha256
+from benchmarks.experiments.skill_spaces import file_sha256
 
 SECTION = "learnability"
 AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task")
@@ -443,7 +443,7 @@ def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key:
 def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, *, command: str = "",
              machine: dict | None = None) -> tuple[dict, bool]:
     """Runs (or finds) one cell; returns ``(cell, ran)``, ``ran`` False when a finished file was reused."""
-    from benchmarks.leaderboard_sections import atomic_write_json
+    from benchmarks.harness.sections import atomic_write_json
 
     key = cell_key(config, task, robot, agent, seed)
     path = cell_path(config.out, key)
@@ -457,7 +457,7 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         result = train_sac(config, task, robot, agent, seed, key)
     final = result.pop("final")
     if machine is None:
-        from benchmarks.env_speed import machine_info
+        from skill_envs.common import machine_info
 
         machine = machine_info()
     import stable_baselines3
@@ -488,7 +488,7 @@ def run(config: LearnabilityConfig, command: str = "", progress: Callable[[str],
     """Every requested cell (finished ones skipped); returns the cells in order."""
     import torch
 
-    from benchmarks.env_speed import machine_info
+    from skill_envs.common import machine_info
 
     check_config(config)
     torch.set_num_threads(config.threads)
@@ -613,7 +613,7 @@ def _pct(x: float) -> str:
 def learnability_section(config: LearnabilityConfig, cells: list[dict], command: str,
                          curves_link: str | None = None) -> str:
     """The ``learnability`` section, from the cell files alone."""
-    from benchmarks.leaderboard_sections import markdown_table
+    from benchmarks.harness.sections import markdown_table
 
     head = "## Learnability: success after a fixed budget, skill space vs joint space\n\n"
     if not cells:
@@ -735,7 +735,7 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
 
 def write_report(config: LearnabilityConfig, command: str, leaderboard: str | None) -> tuple[Path | None, str]:
     """Draws ``curves.png`` and (``leaderboard`` not ``None``) writes the section; returns (png, section text)."""
-    from benchmarks.leaderboard_sections import write_section
+    from benchmarks.harness.sections import write_section
 
     cells = matching_cells(config)
     png = plot_curves(cells, Path(config.out) / "curves.png")
@@ -817,7 +817,7 @@ def config_from_args(args: argparse.Namespace) -> LearnabilityConfig:
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
-    from benchmarks.cli import check_output_path
+    from benchmarks.harness.paths import check_output_path
 
     if args.no_leaderboard and args.leaderboard is not None:
         raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
@@ -826,7 +826,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     check_output_path(config.out, "--out", folder=True)
     if leaderboard:
         check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
-    from benchmarks.collect import exclusive_lock
+    from benchmarks.commands.collect import exclusive_lock
 
     command = shlex.join(["skill-bench", *argv])
     Path(config.out).mkdir(parents=True, exist_ok=True)

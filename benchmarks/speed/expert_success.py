@@ -1,13 +1,12 @@
 """Scripted-expert success rate on every low-level env (target: >= 95% over 100 seeded episodes each).
 
-    python -m benchmarks.expert_success --episodes 100 --out runs/expert/expert_success.json
+    python -m benchmarks.speed.expert_success --episodes 100 --out runs/expert/expert_success.json
 """
 
 from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from dataclasses import asdict, dataclass, field
 
 import gymnasium as gym
@@ -15,8 +14,8 @@ import numpy as np
 from tqdm import tqdm
 
 import skill_envs
-from benchmarks.env_speed import machine_info
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from skill_envs.common import machine_info
+from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
 from skill_envs.expert import ScriptedExpert
 
 
@@ -104,12 +103,18 @@ def leaderboard_section(payload: dict, command: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``skill-bench expert`` / ``python -m benchmarks.expert_success``."""
+    """The options of ``skill-bench expert`` / ``python -m benchmarks.speed.expert_success``."""
     parser.add_argument("--episodes", type=int, default=ExpertBenchmarkConfig.episodes, help="seeded episodes per env")
     parser.add_argument("--env-ids", nargs="*", default=None, help="env ids (default: all nine)")
     parser.add_argument("--out", default=ExpertBenchmarkConfig.out, help="raw results JSON")
     parser.add_argument("--leaderboard", default=ExpertBenchmarkConfig.leaderboard, help="Markdown file to update")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    """``skill-bench expert``: :func:`run` with the command line as provenance."""
+    run(args, command=shlex.join(["skill-bench", *argv]))
+    return 0
 
 
 def run(args: argparse.Namespace, command: str = "skill-bench expert") -> dict:
@@ -128,13 +133,3 @@ def run(args: argparse.Namespace, command: str = "skill-bench expert") -> dict:
         print(f"{env_id:34s} success {result['success_rate']:.1%} over {config.episodes} episodes")
     return payload
 
-
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else list(argv)
-    return run(parser.parse_args(argv), command=shlex.join(["python", "-m", "benchmarks.expert_success", *argv]))
-
-
-if __name__ == "__main__":
-    main()

@@ -11,15 +11,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import math
 import shlex
 from pathlib import Path
+from typing import Any, ClassVar
 
-from agents.tvi.train import TVIConfig, train
-from benchmarks.cli import check_output_path
-from benchmarks.leaderboard_sections import atomic_write_text, markdown_table
+from agents.tvi.train import RECIPES, TVIConfig, recipe_config, train
+from benchmarks.harness.paths import check_output_path
+from benchmarks.harness.runner import Stage, StageContext
+from benchmarks.harness.sections import atomic_write_text, markdown_table
+from skill_envs.common import file_sha256
 from skill_envs.data import corpus_info
-from skill_envs.skills.model import ROBOTS, SHIPPED_DIR, SkillModel
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import ROBOTS, SHIPPED_DIR, SkillModel, shipped_model_path
 
 _RENAMED = {"corpus": "data"}
 
@@ -119,7 +124,7 @@ def write_model_card(models_dir: Path = SHIPPED_DIR) -> Path:
         "# Shipped skill models\n\n"
         "One TVI skill model per robot (`skill_envs.skills.load_skill_model(robot)`), used by the\n"
         "`SkillEnvs/<Task>-<Robot>-Skill-v0` environments. Generated from each file's own provenance by\n"
-        "`benchmarks.train_skills.write_model_card` when a model is trained into this folder.\n\n"
+        "`benchmarks.commands.train_skills.write_model_card` when a model is trained into this folder.\n\n"
         + markdown_table(["robot", "command", "seed", "commit", "demos", "training time", "machine", "size"], rows)
         + "\n"
     )
@@ -133,3 +138,67 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     if Path(path).resolve().parent == SHIPPED_DIR:
         print(f"model card: {write_model_card()}")
     return 0
+
+
+# -------------------------------------------------------------------------------------- suite stage
+@dataclass(frozen=True)
+class TrainSkillsStage(Stage):
+    """A TVI skill model per robot (``shipped=True``: the package's shipped models, nothing trained)."""
+
+    name: ClassVar[str] = "train-skills"
+    needs: ClassVar[tuple[str, ...]] = ("collect",)
+    robots: tuple[str, ...] = ROBOT_NAMES
+    shipped: bool = False
+    """Use the shipped models instead of training."""
+    recipe: str = "shipped"
+    """``agents.tvi.train.RECIPES`` entry to train with: ``shipped`` (how the package's models were made) or
+    ``paper``; the fields below that are not ``None`` override it."""
+    seed: int = 0
+    pretrain_iterations: int | None = None
+    joint_iterations: int | None = None
+    batch_size: int | None = None
+    checkpoint_every: int | None = None
+    valid_every: int | None = None
+    log_every: int | None = None
+
+    def external_inputs(self) -> list[Path]:
+        if not self.shipped:
+            return []
+        paths = [shipped_model_path(r) for r in self.robots]
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise FileNotFoundError(f"the suite uses the shipped skill models, but {missing} are missing: train "
+                                    "them (skill-bench train-skills ... --out <that path>) or run --suite smoke, "
+                                    "which trains its own")
+        return paths
+
+    def code_config(self) -> dict[str, Any]:
+        return {} if self.shipped else {"recipe": RECIPES[self.recipe]}
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        if self.shipped:
+            models = {r: str(p) for r, p in zip(self.robots, self.external_inputs())}
+        else:
+            corpora = ctx.inputs["collect"]["corpora"]
+            sizes = {k: getattr(self, k) for k in ("pretrain_iterations", "joint_iterations", "batch_size",
+                                                    "checkpoint_every", "valid_every", "log_every")
+                     if getattr(self, k) is not None}
+            jobs = [{"corpus": str(ctx.path(corpora[r]["path"])), "out": str(ctx.dir / r / f"{r}.pt"),
+                     "run_dir": str(ctx.dir / r), "seed": self.seed, **sizes, "command": ctx.command,
+                     "recipe": self.recipe}
+                    for r in self.robots]
+            paths = ctx.executor.map(_train_skills_cell, jobs, desc="train-skills", labels=list(self.robots))
+            models = dict(zip(self.robots, paths))
+        out = {r: {"path": ctx.ref(p), "sha256": file_sha256(p)[:16], "shipped": self.shipped} for r, p in models.items()}
+        return {"models": out, "files": [m["path"] for m in out.values()]}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return ", ".join(f"{r}: {'shipped' if m['shipped'] else 'trained'} {m['sha256'][:8]}"
+                         for r, m in outputs["models"].items())
+
+
+def _train_skills_cell(job: dict[str, Any]) -> str:
+    job = dict(job)
+    command, recipe = job.pop("command"), job.pop("recipe")
+    config, segmentation = recipe_config(recipe, **job)
+    return str(train(config, command=command, segmentation=segmentation))

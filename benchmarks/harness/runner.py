@@ -35,8 +35,9 @@ from typing import Any, ClassVar, Sequence
 
 from tqdm import tqdm
 
-from benchmarks.executors import Executor
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table
+from benchmarks.harness.executors import Executor
+from benchmarks.harness.sections import figure_link, markdown_table
+from skill_envs.common import atomic_write_json, machine_info
 
 log = logging.getLogger("skill_bench")
 
@@ -136,6 +137,47 @@ class Stage:
         """One line of results for the end-of-run summary table."""
         return ""
 
+    section_names: ClassVar[tuple[str, ...]] = ()
+    """The leaderboard sections :meth:`sections` can write, in order."""
+
+    @classmethod
+    def sections(cls, done: "FinishedStage") -> dict[str, str]:
+        """``{section name: Markdown}`` of this stage's finished results (from its raw files only)."""
+        return {}
+
+    @classmethod
+    def headline_rows(cls, done: "FinishedStage") -> list[list[str]]:
+        """Rows ``[result, ours, target / paper]`` of the end-of-run results table."""
+        return []
+
+
+@dataclass(frozen=True)
+class FinishedStage:
+    """A finished stage of a run folder, as its leaderboard sections and headline rows read it."""
+
+    run_dir: Path
+    """The run folder."""
+    dir: Path
+    """The stage's keyed folder."""
+    outputs: dict[str, Any]
+    """What :meth:`Stage.run` returned."""
+    output: Path = Path("leaderboard.md")
+    """The leaderboard file being written (images are linked relative to it)."""
+    machine: dict[str, Any] = field(default_factory=dict)
+    """The machine of the run's first invocation (``run.json``)."""
+
+    def path(self, ref: str) -> Path:
+        """A file ref of the outputs as a path."""
+        return from_ref(self.run_dir, ref)
+
+    def load(self, ref: str | os.PathLike) -> dict[str, Any]:
+        """The JSON file at a ref (or path)."""
+        return json.loads(self.path(str(ref)).read_text(encoding="utf-8"))
+
+    def image(self, path: str | os.PathLike) -> str:
+        """A link to ``path`` from the leaderboard (copied under ``docs/figures``; see :func:`figure_link`)."""
+        return figure_link(Path(path), self.output, self.run_dir)
+
 
 @dataclass(frozen=True)
 class Suite:
@@ -212,26 +254,8 @@ def cached_outcome(run_dir: Path, stage: Stage, key: str) -> StageOutcome | None
 
 
 # ---------------------------------------------------------------------------------------- the run
-def git_info() -> dict[str, Any]:
-    import subprocess
-
-    repo = Path(__file__).resolve().parent.parent
-
-    def git(*args):
-        try:
-            return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=10,
-                                  check=True).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return None
-
-    status = git("status", "--porcelain", "--", ".", ":(exclude)leaderboard.md")
-    return {"git_commit": git("rev-parse", "HEAD"), "git_dirty": None if status is None else bool(status)}
-
-
 def invocation_info(suite: Suite, command: str, executor: Executor) -> dict[str, Any]:
     """Provenance of one invocation: command, commit, date, machine."""
-    from benchmarks.env_speed import machine_info
-
     machine = machine_info()
     return {"command": command, "suite": suite.name, "executor": executor.describe(),
             "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -366,5 +390,5 @@ def load_stage_outputs(run_dir: str | os.PathLike) -> dict[str, dict[str, Any]]:
     return found
 
 
-__all__ = ["FAIL_AFTER_ENV", "InjectedFailure", "Stage", "StageContext", "StageOutcome", "Suite", "cache_key",
+__all__ = ["FAIL_AFTER_ENV", "FinishedStage", "InjectedFailure", "Stage", "StageContext", "StageOutcome", "Suite", "cache_key",
            "file_fingerprint", "from_ref", "load_stage_outputs", "run_suite", "summary_table", "to_ref"]

@@ -1,9 +1,9 @@
 """Train one skill translator for one robot pair and write it to a file.
 
 ``skill-bench train-translator --source BaxterLeft --target Sawyer --method density --out runs/t.pt``
-encodes both robots' corpora with their skill models (:mod:`benchmarks.skill_spaces`, cached), trains
+encodes both robots' corpora with their skill models (:mod:`benchmarks.experiments.skill_spaces`, cached), trains
 ``--method`` (``density``, ``density-entropy``, ``density-backward`` -- the shipped variant --,
-``domain-adversarial``, ``cyclegan``, ``state-imitation``; see :mod:`benchmarks.table1` for the settings) on the unlabelled skill spaces, evaluates the Table 1 metrics
+``domain-adversarial``, ``cyclegan``, ``state-imitation``; see :mod:`benchmarks.experiments.table1` for the settings) on the unlabelled skill spaces, evaluates the Table 1 metrics
 with the ground-truth labels, and saves the translator (``Translator.save``) with its training summary and
 metrics as metadata. Load it with ``skill_envs.translators.load_translator(path)``.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import torch
 
-from benchmarks.table1 import (
+from benchmarks.experiments.table1 import (
     MAIN_METHODS,
     _jsonable,
     _objective,
@@ -27,7 +27,7 @@ from benchmarks.table1 import (
     settings_from_args,
     train_method,
 )
-from benchmarks.translation_metrics import MetricsConfig, evaluate_translator
+from benchmarks.experiments.translation_metrics import MetricsConfig, evaluate_translator
 from skill_envs.skills.model import ROBOTS
 
 METHODS = tuple(m for m in MAIN_METHODS if m not in ("identity", "random"))
@@ -74,16 +74,3 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
           f"({seconds:.0f} s) -> {path}")
     return 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.train_translator [options]``."""
-    import sys
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else argv
-    return run_from_args(parser.parse_args(argv), ["train-translator", *argv])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

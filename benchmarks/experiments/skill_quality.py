@@ -22,22 +22,24 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
-import json
-import math
 import shlex
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, ClassVar
 
 import h5py
 import numpy as np
 
-from benchmarks.env_speed import machine_info
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from benchmarks.harness.runner import FinishedStage, Stage, StageContext
+from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
+from skill_envs.common import machine_info
 from skill_envs.data import read_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.directed import DIRECTED_TASKS, Trace, observe
 from skill_envs.envs.manipulation import ManipulationEnv
 from skill_envs.rendering import NoRenderingBackendError, picture_skipped
+from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import SkillModel, load_skill_model
 
 BOUNDARY_TOLERANCE = 2
@@ -372,3 +374,77 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         )
         write_section(args.leaderboard, "skill_quality", body)
     return 0
+
+
+# -------------------------------------------------------------------------------------- suite stage
+@dataclass(frozen=True)
+class SkillQualityStage(Stage):
+    """:mod:`benchmarks.experiments.skill_quality` per robot on its corpus's held-out demos."""
+
+    name: ClassVar[str] = "skill-quality"
+    needs: ClassVar[tuple[str, ...]] = ("collect", "train-skills")
+    robots: tuple[str, ...] = ROBOT_NAMES
+    demos: int = 30
+    """Held-out demos reconstructed in simulation per robot."""
+    seed: int = 0
+    strip: bool = True
+    """Also render the PNG strip of decoded skills."""
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        corpora, models = ctx.inputs["collect"]["corpora"], ctx.inputs["train-skills"]["models"]
+        jobs = [{"robot": r, "data": str(ctx.path(corpora[r]["path"])), "model": str(ctx.path(models[r]["path"])),
+                 "demos": self.demos, "out": str(ctx.dir / r), "seed": self.seed, "strip": self.strip}
+                for r in self.robots]
+        ctx.executor.map(_skill_quality_cell, jobs, desc="skill-quality", labels=list(self.robots))
+        results = {r: {"json": ctx.ref(ctx.dir / r / f"{r}.json"), "plot": ctx.ref(ctx.dir / r / "skill_space.png")}
+                   for r in self.robots}
+        return {"robots": results, "files": [v["json"] for v in results.values()]}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return "see the skill_quality section"
+
+    section_names: ClassVar[tuple[str, ...]] = ("skill_quality",)
+
+    @classmethod
+    def sections(cls, done: FinishedStage) -> dict[str, str]:
+        """The ``skill_quality`` section from each robot's raw JSON (the table of ``skill-bench skill-quality``)."""
+        rows, images, models, demos = [], [], [], set()
+        for robot, refs in done.outputs["robots"].items():
+            res = done.load(refs["json"])
+            rows += quality_rows(res)
+            models.append(f"{robot}: `{Path(res['model']).name}`")
+            demos.add(len(res["reconstruction"]["demos"]))
+            for key in ("plot", "strip"):
+                path = done.path(refs[key]) if key == "plot" else (Path(res["strip"]) if res.get("strip") else None)
+                if path is not None and path.is_file():
+                    what = "skill space" if key == "plot" else "decoded skills"
+                    images.append(f"![{robot} {what}]({done.image(path)})")
+        body = ("## Skill quality (TVI)\n\n"
+                f"From the suite run's skill-quality JSONs. Models: {', '.join(models)}. Held-out (valid-split) "
+                f"demos: {', '.join(str(d) for d in sorted(demos))} per robot reconstructed in simulation; all of "
+                "them for segmentation (boundaries within +-2 steps) and label purity.\n\n"
+                + markdown_table(QUALITY_HEADER, rows) + "\n")
+        if images:
+            body += "\n" + " ".join(images) + "\n"
+        return {"skill_quality": body}
+
+    @classmethod
+    def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
+        rows = []
+        for robot, refs in done.outputs["robots"].items():
+            res = done.load(refs["json"])
+            rows.append([f"{robot} skills: kNN-5 label acc. / boundary F1",
+                         f"{res['purity']['knn5_label_accuracy']:.2f} / {res['segmentation']['learned']['f1']:.2f}",
+                         f"majority {res['purity']['majority_rate']:.2f} / fixed-H "
+                         f"{res['segmentation']['fixed_length']['f1']:.2f}"])
+        return rows
+
+
+def _skill_quality_cell(job: dict[str, Any]) -> str:
+    argv = ["--robot", job["robot"], "--data", job["data"], "--model", job["model"], "--demos", str(job["demos"]),
+            "--out", job["out"], "--leaderboard", "", "--seed", str(job["seed"]),
+            "--strip" if job["strip"] else "--no-strip"]
+    parser = argparse.ArgumentParser(prog="skill-bench skill-quality")
+    add_arguments(parser)  # the command's own defaults for every option the stage leaves out
+    run_from_args(parser.parse_args(argv), ["skill-quality", *argv])
+    return str(Path(job["out"]) / f"{job['robot']}.json")

@@ -15,7 +15,7 @@ always a real target skill (on the target's skill manifold).
 Registered as ``label-oracle`` (entry point ``skill_envs.translators``), so the transfer harness runs it by
 name: ``skill-bench transfer --pair BaxterLeft->Sawyer --task Reach --seed 0 --translator label-oracle
 --methods source hrl zero_shot zero_shot_open_loop``. It encodes ``<corpus_dir>/<robot>.hdf5`` with the
-shipped skill models (the cache of :func:`benchmarks.skill_spaces.load_skill_space`), so the corpora must be
+shipped skill models (the cache of :func:`benchmarks.experiments.skill_spaces.load_skill_space`), so the corpora must be
 there (``skill-bench collect``).
 """
 
@@ -63,7 +63,7 @@ class LabelOracleTranslator(Translator):
         self.register_buffer("target_labels", torch.as_tensor(target.skill_labels()))
 
     def _corpus(self, robot: str) -> SkillCorpus:
-        from benchmarks.skill_spaces import load_skill_space
+        from benchmarks.experiments.skill_spaces import load_skill_space
 
         path = Path(self.corpus_dir) / f"{robot}.hdf5"
         if not path.is_file():

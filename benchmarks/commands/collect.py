@@ -20,26 +20,31 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import multiprocessing
 import os
 import re
-import socket
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
+import torch
+
+from benchmarks.harness.runner import Stage, StageContext
+from skill_envs.common import atomic_write_json
+from benchmarks.harness.locks import exclusive_lock
 from skill_envs.data import CorpusDemo, CorpusWriter, DatasetError, Trajectory, corpus_info, existing_demo_count
 from skill_envs.demos import SKILL_LABELS, Demo, record_demo, record_program_demo
 from skill_envs.directed import DIRECTED_TASKS, MAX_PROGRAM_STEPS, ROBOT_TASKS
 from skill_envs.registration import low_level_id
 from skill_envs.robots import get_robot_spec
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import shipped_model_path
 from skill_envs.tasks import TASKS
 
 
@@ -159,41 +164,6 @@ def corpus_lock(out: str | os.PathLike) -> Iterator[str]:
         yield path
 
 
-@contextlib.contextmanager
-def exclusive_lock(path: str | os.PathLike, busy: Callable[[str, str], Exception]) -> Iterator[str]:
-    """Hold the exclusive, non-blocking ``flock`` of the file ``path`` (created, and removed on exit).
-
-    When another process holds it, raises ``busy(holder, path)`` at once; ``holder`` is what that process wrote
-    into the file (pid, host, start time). The kernel drops the lock of a killed process, so a stale file left
-    behind does not block the next run.
-    """
-    path = os.fspath(path)
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 4096).decode(errors="replace").strip() or "a run that is just starting"
-            os.close(fd)
-            raise busy(holder, path) from None
-        try:  # the holder before us may have removed the file after we opened it: lock the file at `path`
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
-                 .encode())
-        yield path
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(path)  # while still locked: a run waiting on this inode re-checks the path and retries
-        os.close(fd)
-
-
 _CORPUS_TEMP = re.compile(r"^\.(?P<name>.+)\.tmp-(?P<pid>\d+)$")
 """The temporary file of a corpus commit (``skill_envs.data.robomimic``): ``.<corpus name>.tmp-<pid>``."""
 
@@ -230,7 +200,7 @@ def remove_leftover_temp_files(out: str | os.PathLike) -> list[Path]:
 def check_config(config: CollectConfig) -> None:
     """Refuse a config that would fail (or collect something else) later: checked before the lock, the workers
     or any file. Fills in the default task list. Raises ``ValueError`` naming the option, value and range."""
-    from benchmarks.cli import check_output_path
+    from benchmarks.harness.paths import check_output_path
 
     get_robot_spec(config.robot)  # a clear error for an unknown robot
     for name, value, low in (("demos", config.demos, 1), ("chunk", config.chunk, 1), ("workers", config.workers, 0),
@@ -358,3 +328,81 @@ def config_from_args(args: argparse.Namespace) -> CollectConfig:
     return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tasks,
                          workers=args.workers, chunk=args.chunk, vary=not args.no_vary,
                          action_noise=args.action_noise)
+
+
+SHIPPED_CORPUS = "shipped-model-corpus"
+"""A :attr:`CollectStage.reuse` entry: the corpus named in the shipped skill model's provenance."""
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    """``skill-bench collect``: collect (or resume) the corpus and print its size and the expert's success."""
+    summary = collect(config_from_args(args))
+    rates = ", ".join(f"{task} {rate:.1%}" for task, rate in summary["success_rate"].items())
+    print(f"{summary['path']}: {summary['demos']} demos; expert success {rates}")
+    return 0
+
+
+# -------------------------------------------------------------------------------------- suite stage
+@dataclass(frozen=True)
+class CollectStage(Stage):
+    """Demo corpora of the robots (or existing corpora, when ``reuse`` finds one)."""
+
+    name: ClassVar[str] = "collect"
+    robots: tuple[str, ...] = ROBOT_NAMES
+    """Robots to collect for."""
+    demos: int = 2000
+    """Demos per robot (when collecting)."""
+    seed: int = 0
+    """Demo ``i`` uses env seed ``seed + i``."""
+    tasks: tuple[str, ...] | None = None
+    """Tasks cycled over (None: Reach, Push, Slide and the robot's directed tasks)."""
+    chunk: int = 50
+    """Demos per atomic commit."""
+    workers: int = 0
+    """Collection worker processes (0: one per core)."""
+    reuse: tuple[str, ...] = ()
+    """Existing corpora to use instead of collecting, first found wins: path patterns with ``{robot}``, or
+    ``shipped-model-corpus`` (the corpus the shipped skill model was trained on)."""
+
+    def _reusable(self, robot: str) -> Path | None:
+        for pattern in self.reuse:
+            if pattern == SHIPPED_CORPUS:
+                corpus = _shipped_model_corpus(robot)
+                if corpus is not None and corpus.is_file():
+                    return corpus.resolve()
+            elif Path(pattern.format(robot=robot)).is_file():
+                return Path(pattern.format(robot=robot)).resolve()
+        return None
+
+    def external_inputs(self) -> list[Path]:
+        return [p for p in (self._reusable(r) for r in self.robots) if p is not None]
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        corpora = {}
+        for robot in self.robots:
+            existing = self._reusable(robot)
+            if existing is not None:
+                summary, collected = summarize(str(existing)), False
+            else:
+                config = CollectConfig(robot=robot, demos=self.demos, out=str(ctx.dir / f"{robot}.hdf5"),
+                                       seed=self.seed, tasks=self.tasks, workers=self.workers, chunk=self.chunk)
+                summary, collected = collect(config), True
+            corpora[robot] = {"path": ctx.ref(summary["path"]), "demos": summary["demos"], "collected": collected,
+                              "success_rate": summary["success_rate"]}
+        atomic_write_json(ctx.dir / "corpora.json", corpora)
+        return {"corpora": corpora, "files": [ctx.ref(ctx.dir / "corpora.json")]
+                + [c["path"] for c in corpora.values() if c["collected"]]}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return "; ".join(f"{r}: {c['demos']} demos ({'collected' if c['collected'] else 'existing'}), expert "
+                         f"{np.mean(list(c['success_rate'].values())):.0%}" for r, c in outputs["corpora"].items())
+
+
+def _shipped_model_corpus(robot: str) -> Path | None:
+    """The corpus path recorded in the shipped model's provenance (None when there is no model or record)."""
+    path = shipped_model_path(robot)
+    if not path.is_file():
+        return None
+    blob = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain data only: runs no code
+    corpus = (blob.get("provenance") or {}).get("corpus") if isinstance(blob, dict) else None
+    return Path(corpus) if corpus else None

@@ -1,9 +1,9 @@
 """The paper's Table 1 on our skill spaces: skill-tuple distribution matching across robot pairs.
 
 ``skill-bench evaluate --table 1`` encodes each robot's corpus with its frozen skill model
-(:mod:`benchmarks.skill_spaces`, cached), then for every domain pair, method and seed trains a translator on
+(:mod:`benchmarks.experiments.skill_spaces`, cached), then for every domain pair, method and seed trains a translator on
 the *unlabelled* skill spaces and computes every Table 1 metric with the ground-truth labels
-(:func:`benchmarks.translation_metrics.evaluate_translator`):
+(:func:`benchmarks.experiments.translation_metrics.evaluate_translator`):
 
 * methods: ``density`` (ours; ``--restarts`` runs chosen by the unsupervised objective; each restart's
   objective and label accuracy are recorded so the choice's effect is visible), ``domain-adversarial``,
@@ -31,9 +31,9 @@ import os
 import shlex
 import shutil
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -41,14 +41,16 @@ import torch
 from agents.translators import AdversarialConfig, DensityConfig, train_translator
 from agents.translators.density import restart_seed
 from agents.translators.state_imitation import StateImitationConfig, train_state_imitation
-from benchmarks.leaderboard_sections import atomic_write_json, atomic_write_text, markdown_table, write_section
-from benchmarks.skill_spaces import DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space, resolve_model_path
-from benchmarks.skill_spaces import start_states as corpus_start_states
-from benchmarks.translation_metrics import MetricsConfig, evaluate_translator
+from benchmarks.paper import PAPER_PAIRS, PAPER_TABLE1
+from benchmarks.harness.runner import FinishedStage, Stage, StageContext
+from benchmarks.harness.sections import atomic_write_json, atomic_write_text, markdown_table, write_section
+from benchmarks.experiments.skill_spaces import DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space, resolve_model_path
+from benchmarks.experiments.skill_spaces import start_states as corpus_start_states
+from benchmarks.experiments.translation_metrics import MetricsConfig, evaluate_translator
 from skill_envs.skills.model import ROBOTS, load_skill_model
 from skill_envs.translators import Translator, make_translator, shipped_translator_path
 
-PAIRS = (("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer"), ("BaxterRight", "Sawyer"))
+PAIRS = PAPER_PAIRS
 MAIN_METHODS = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan", "state-imitation",
                 "identity", "random")
 VARIANTS = {"density-entropy": {"forward_entropy": True},
@@ -68,18 +70,6 @@ METHOD_NAMES = {"density": "Ours (density)", "density-entropy": "Ours (density) 
                 "state-imitation": "State Im", "identity": "identity", "random": "random",
                 "density-no-forward": "without L_f", "density-no-backward": "without L_b",
                 "density-no-sequence": "without sequence (single skills)"}
-# Paper Table 1: L_f, L_b, Chamfer, cycle error, label accuracy (%), supervised z error.
-PAPER_TABLE1 = {
-    ("BaxterRight", "BaxterLeft"): {
-        "domain-adversarial": (38.1, 43.4, 20.1, 17.4, 10.3, 15.2), "cyclegan": (32.1, 39.8, 17.0, 9.2, 14.2, 14.9),
-        "state-imitation": (45.3, 49.1, 31.0, 24.8, 32.8, 12.3), "density": (14.3, 20.1, 8.2, 10.2, 73.8, 8.1)},
-    ("BaxterLeft", "Sawyer"): {
-        "domain-adversarial": (50.9, 60.1, 24.2, 21.3, 9.8, 14.9), "cyclegan": (38.5, 53.7, 17.1, 8.8, 12.0, 15.4),
-        "state-imitation": (66.5, 73.1, 38.9, 22.4, 19.3, 36.8), "density": (16.8, 33.9, 7.8, 9.0, 68.7, 9.0)},
-    ("BaxterRight", "Sawyer"): {
-        "domain-adversarial": (54.8, 80.2, 21.2, 24.8, 11.1, 19.1), "cyclegan": (47.3, 78.5, 16.7, 10.3, 16.8, 20.1),
-        "state-imitation": (72.5, 85.4, 33.9, 27.7, 20.1, 23.0), "density": (15.4, 36.5, 7.2, 10.1, 64.6, 12.1)},
-}
 TARGET_ACCURACY, TARGET_MARGIN = 0.80, 0.40
 
 
@@ -502,7 +492,7 @@ def _parse_pairs(text: str) -> list[tuple[str, str]]:
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Runs (or resumes) Table 1 and its ablations; writes cells, translators and the leaderboard sections."""
-    from benchmarks.env_speed import machine_info
+    from skill_envs.common import machine_info
 
     settings = settings_from_args(args)  # every option is checked before anything is read or written
     pairs = _parse_pairs(args.pairs)
@@ -516,7 +506,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         raise ValueError(f"unknown --methods {sorted(unknown)}; known: {[*MAIN_METHODS, *ABLATIONS]}")
     if not methods:
         raise ValueError(f"--methods {args.methods!r}: no methods; known: {[*MAIN_METHODS, *ABLATIONS]}")
-    from benchmarks.cli import check_output_path
+    from benchmarks.harness.paths import check_output_path
 
     check_output_path(args.out, "--out", folder=True)
     if args.leaderboard:
@@ -603,7 +593,7 @@ TRANSLATOR_CARD_INTRO = """# Shipped skill translators
 choose) and loaded by `skill_envs.translators.load_shipped_translator(source, target)` or
 `make_translator("density", source_robot=..., target_robot=...)`. Each file's metadata
 (`read_translator_metadata`) names the skill model files (path and SHA-256) it was trained between: a
-translator is only meaningful with those skill models. Generated by `benchmarks.table1.write_translator_card`
+translator is only meaningful with those skill models. Generated by `benchmarks.experiments.table1.write_translator_card`
 when translators are shipped.
 """
 
@@ -622,7 +612,188 @@ def write_translator_card(best: dict[str, Any], command: str, machine: dict[str,
     return card
 
 
+
+# -------------------------------------------------------------------------------------- suite stage
+@dataclass(frozen=True)
+class Table1Stage(Stage):
+    """The paper's Table 1 (and ablations) per (pair, method, seed), through :mod:`benchmarks.experiments.table1`."""
+
+    name: ClassVar[str] = "table1"
+    needs: ClassVar[tuple[str, ...]] = ("collect", "train-skills")
+    pairs: tuple[tuple[str, str], ...] = PAIRS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    methods: tuple[str, ...] = ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan",
+                                "state-imitation", "identity", "random")
+    ablations: bool = True
+    iterations: int = 8000
+    restarts: int = 3
+    ablation_restarts: int = 1
+    learning_rate: float = 1e-4
+    kernel_std: float = 0.5
+    n_kernels: int = 500
+    imitation_skills: int = 300
+    n_labelled: int = 50
+    split: str | None = None
+    max_trajectories: int | None = None
+
+    def settings(self):
+        """The :class:`~benchmarks.experiments.Table1Settings` of this stage (its same-named fields)."""
+        return Table1Settings(**{f.name: getattr(self, f.name) for f in fields(Table1Settings)})
+
+    def all_methods(self) -> list[str]:
+        """The methods plus, with ablations, the ablation variants and identity (as ``table1`` runs them)."""
+        methods = list(self.methods) + [m for m in ABLATIONS if self.ablations and m not in self.methods]
+        if self.ablations and "identity" not in methods:
+            methods.append("identity")
+        return methods
+
+    def code_config(self) -> dict[str, Any]:
+        """The overrides of the density variants and ablations this stage runs (they live in table1's code)."""
+        return {m: (VARIANTS | ABLATIONS)[m] for m in self.all_methods() if m in VARIANTS or m in ABLATIONS}
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        corpora = {r: str(ctx.path(c["path"])) for r, c in ctx.inputs["collect"]["corpora"].items()}
+        models = {r: str(ctx.path(m["path"])) for r, m in ctx.inputs["train-skills"]["models"].items()}
+        settings = self.settings()
+        robots = sorted({r for p in self.pairs for r in p})
+        cache = ctx.dir / "cache"
+        spaces = {}
+        for robot in robots:  # encoded here once; the cells read the cache
+            spaces[robot] = load_skill_space(corpora[robot], robot, models[robot], split=settings.split,
+                                             max_trajectories=settings.max_trajectories, cache_dir=cache)
+        hashes = {r: file_sha256(models[r]) for r in robots}
+        cells = [(tuple(p), m, s) for p in self.pairs for s in self.seeds for m in self.all_methods()]
+        jobs = [{"out": str(ctx.dir), "pair": p, "method": m, "seed": s, "settings": asdict(settings),
+                 "models": models, "corpora": corpora, "hashes": hashes, "cache": str(cache)} for p, m, s in cells]
+        done = ctx.executor.map(_table1_cell, jobs, desc="table1", labels=[f"{p[0]}-{p[1]} {m} seed {s}"
+                                                                         for p, m, s in cells])
+        results = {cell: result for cell, result in zip(cells, done)}
+        best = save_best_density(ctx.dir, [tuple(p) for p in self.pairs], list(self.seeds), results)
+        info = {r: {"skills": s.n_skills, "trajectories": len(s), "model": models[r], "sha256": hashes[r],
+                    "corpus": corpora[r]} for r, s in spaces.items()}
+        summary = {"command": ctx.command, "settings": asdict(settings), "pairs": [list(p) for p in self.pairs],
+                   "seeds": list(self.seeds), "methods": list(self.methods), "all_methods": self.all_methods(),
+                   "ablations": self.ablations, "best_density": best, "skill_spaces": info}
+        atomic_write_json(ctx.dir / "summary.json", _jsonable(summary))
+        cell_refs = [ctx.ref(cell_path(ctx.dir, p, m, s)) for p, m, s in cells]
+        translators = {f"{p[0]}->{p[1]}": ctx.ref(ctx.dir / "translators" / f"{p[0]}-{p[1]}.pt")
+                       for p in self.pairs if f"{p[0]}-{p[1]}" in best}
+        accuracy = {f"{p[0]}->{p[1]}": float(np.mean([results[(tuple(p), "density", s)]["metrics"]["label_accuracy"]
+                                                      for s in self.seeds]))
+                    for p in self.pairs if "density" in self.methods}
+        return {"summary": ctx.ref(ctx.dir / "summary.json"), "cells": cell_refs, "translators": translators,
+                "density_label_accuracy": accuracy,
+                "files": [ctx.ref(ctx.dir / "summary.json"), *cell_refs, *translators.values()]}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        accuracy = outputs.get("density_label_accuracy", {})
+        return "density label acc. " + ", ".join(f"{p} {100 * a:.1f}%" for p, a in accuracy.items()) if accuracy else ""
+
+    section_names: ClassVar[tuple[str, ...]] = ("table1", "table1_ablations")
+
+    @classmethod
+    def sections(cls, done: FinishedStage) -> dict[str, str]:
+        return _suite_sections(done)
+
+    @classmethod
+    def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
+        _, pairs, results = _suite_inputs(done)
+        rows = []
+        for pair in pairs:
+            for method in ("density", "density-entropy", "density-backward", "domain-adversarial", "cyclegan"):
+                values = [c["metrics"]["label_accuracy"] for (p, m, _), c in results.items()
+                          if p == pair and m == method]
+                if values:
+                    paper = PAPER_TABLE1.get(pair, {}).get(method)
+                    ours = method.startswith("density")
+                    values = [100 * v for v in values if v is not None]
+                    mean = f"{np.mean(values):.1f}%" + (f" ± {np.std(values):.1f}" if len(values) > 1 else "")
+                    rows.append([f"Table 1 {pair[0]}→{pair[1]} {method} label acc.", mean,
+                                 (">= 80%" if ours else "") + ("; " if ours and paper else "")
+                                 + (f"paper {paper[4]}%" if paper else "")])
+        return rows
+
+
+def _table1_cell(job: dict[str, Any]) -> dict[str, Any]:
+    settings = Table1Settings(**job["settings"])
+    pair = tuple(job["pair"])
+    spaces = {r: load_skill_space(job["corpora"][r], r, job["models"][r], split=settings.split,
+                                  max_trajectories=settings.max_trajectories, cache_dir=job["cache"]) for r in pair}
+    cell, _ = run_cell(Path(job["out"]), pair, job["method"], job["seed"], spaces, settings, job["models"],
+                              job["corpora"], job["hashes"])
+    return _jsonable(cell)
+
+
+def _suite_inputs(done: FinishedStage):
+    """The table1 stage's summary, pairs and ``{(pair, method, seed): cell}`` from its raw files."""
+    out = done.dir
+    summary = done.load(done.outputs["summary"])
+    pairs = [tuple(p) for p in summary["pairs"]]
+    results = {}
+    for pair in pairs:
+        for method in summary["all_methods"]:
+            for seed in summary["seeds"]:
+                path = cell_path(out, pair, method, seed)
+                if path.is_file():
+                    results[(pair, method, seed)] = json.loads(path.read_text(encoding="utf-8"))
+    return summary, pairs, results
+
+
+def _suite_sections(done: FinishedStage) -> dict[str, str]:
+    """``table1`` (and ``table1_ablations``) of a suite run, through the writers ``skill-bench evaluate`` uses."""
+    summary, pairs, results = _suite_inputs(done)
+    settings = Table1Settings(**summary["settings"])
+    body = table1_body(results, pairs, summary["methods"], summary["seeds"], summary["command"], settings,
+                       done.machine, summary["skill_spaces"])
+    plot = label_accuracy_plot(results, pairs, summary["methods"], summary["seeds"],
+                               done.dir / "plots" / "label_accuracy.png")
+    if plot is not None:
+        body = body.rstrip("\n") + f"\n\n![Table 1 label accuracy]({done.image(plot)})\n"
+    sections = {"table1": body}
+    if summary.get("ablations"):
+        sections["table1_ablations"] = ablation_body(results, pairs, summary["seeds"], summary["command"])
+    return sections
+
+
+def label_accuracy_plot(results: dict, pairs, methods, seeds, out: Path) -> Path | None:
+    """Bar chart: label accuracy per pair and method, mean ± std over seeds, the paper's as markers."""
+    if not results:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(1.6 + 2.2 * len(pairs), 3.4), dpi=100)
+    width = 0.8 / max(1, len(methods))
+    for j, method in enumerate(methods):
+        means, stds, paper = [], [], []
+        for pair in pairs:
+            values = [results[(pair, method, s)]["metrics"]["label_accuracy"] for s in seeds
+                      if (pair, method, s) in results]
+            values = [100 * v for v in values if v is not None and math.isfinite(v)]
+            means.append(np.mean(values) if values else np.nan)
+            stds.append(np.std(values) if values else 0.0)
+            ref = PAPER_TABLE1.get(tuple(pair), {}).get(method)
+            paper.append(ref[4] if ref else np.nan)
+        x = np.arange(len(pairs)) + (j - (len(methods) - 1) / 2) * width
+        ax.bar(x, means, width, yerr=stds, label=METHOD_NAMES.get(method, method), capsize=2)
+        ax.plot(x, paper, "k_", ms=10, mew=2)
+    ax.set_xticks(np.arange(len(pairs)), [f"{a}→{b}" for a, b in pairs], fontsize=8)
+    ax.set_ylabel("label accuracy % (all skills)")
+    ax.set_title("Table 1 label accuracy (bars: ours, mean ± std over seeds; black ticks: paper)", fontsize=8)
+    ax.legend(fontsize=6, ncol=3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(out)
+    return out
+
+
 __all__ = [
+    "Table1Stage",
     "ABLATIONS",
     "MAIN_METHODS",
     "PAIRS",
@@ -634,16 +805,3 @@ __all__ = [
     "train_method",
 ]
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.table1 [options]``."""
-    import sys
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else argv
-    return run_from_args(parser.parse_args(argv), ["evaluate", *argv])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -17,7 +17,7 @@ All metrics take a :class:`~skill_envs.translators.Translator` and two labelled
 * ``supervised_z_error``: mean distance from a translated source skill to the nearest target skill with the
   same true label (skills whose label the target lacks are skipped).
 
-Run as a script (``python -m benchmarks.translation_metrics``) it compares trainers and the identity / random
+Run as a script (``python -m benchmarks.experiments.translation_metrics``) it compares trainers and the identity / random
 references on a synthetic pair with a known correspondence and writes raw JSON.
 """
 
@@ -199,7 +199,7 @@ def evaluate_translator(translator: Translator, source: SkillCorpus, target: Ski
 
 # ------------------------------------------------------------------------------------ synthetic check
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of the synthetic comparison (``python -m benchmarks.translation_metrics``)."""
+    """Options of the synthetic comparison (``python -m benchmarks.experiments.translation_metrics``)."""
     parser.add_argument("--methods", default="density,domain-adversarial,cyclegan,identity,random",
                         help="comma-separated trainers (see agents.translators.TRAINERS) and references")
     parser.add_argument("--iterations", type=int, default=8000, help="training iterations per trainer")
@@ -280,11 +280,11 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.translation_metrics [options]``."""
+    """``python -m benchmarks.experiments.translation_metrics [options]``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_arguments(parser)
     argv = sys.argv[1:] if argv is None else argv
-    return run_from_args(parser.parse_args(argv), ["python", "-m", "benchmarks.translation_metrics", *argv])
+    return run_from_args(parser.parse_args(argv), ["python", "-m", "benchmarks.experiments.translation_metrics", *argv])
 
 
 if __name__ == "__main__":

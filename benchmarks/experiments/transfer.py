@@ -43,35 +43,26 @@ import shlex
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, save_best_density
+from benchmarks.harness.runner import FinishedStage, Stage, StageContext
+from benchmarks.harness.sections import shown_path
+from benchmarks.paper import PAPER_PAIRS, PAPER_TABLE2
+from skill_envs.common import atomic_write_json, machine_info
 from skill_envs.rendering import NoRenderingBackendError, picture_skipped
 from skill_envs.robots import ROBOTS
 from skill_envs.tasks import TASKS
 
-PAIRS = ("BaxterRight->BaxterLeft", "BaxterLeft->Sawyer", "BaxterRight->Sawyer")
+PAIRS = tuple(f"{source}->{target}" for source, target in PAPER_PAIRS)
 """The paper's domain pairs (source->target)."""
 METHODS = ("source", "hrl", "zero_shot", "zero_shot_open_loop", "finetune")
 EVAL_SEED_BASE = 10_000
 """Evaluation episode ``i`` of every method and cell is ``reset(seed=EVAL_SEED_BASE + i)``."""
 BUILTIN_UNTRAINED = ("identity", "random")
 """Translator names built on the fly (no file): references, not learned correspondences."""
-
-# The paper's Table 2 (average reward over 10 episodes): source, HRL (500 ep), zero-shot, fine-tune (50 ep).
-PAPER_TABLE2: dict[tuple[str, str], dict[str, float]] = {
-    ("BaxterRight->BaxterLeft", "Reach"): {"source": 16.4, "hrl": 12.2, "zero_shot": 19.2, "finetune": 20.1},
-    ("BaxterRight->BaxterLeft", "Push"): {"source": 30.1, "hrl": 12.6, "zero_shot": 17.2, "finetune": 19.1},
-    ("BaxterRight->BaxterLeft", "Slide"): {"source": 21.3, "hrl": 10.7, "zero_shot": 13.4, "finetune": 18.9},
-    ("BaxterLeft->Sawyer", "Reach"): {"source": 14.6, "hrl": 13.2, "zero_shot": 18.6, "finetune": 19.1},
-    ("BaxterLeft->Sawyer", "Push"): {"source": 33.4, "hrl": 11.3, "zero_shot": 34.5, "finetune": 37.1},
-    ("BaxterLeft->Sawyer", "Slide"): {"source": 20.4, "hrl": 17.2, "zero_shot": 24.6, "finetune": 38.1},
-    ("BaxterRight->Sawyer", "Reach"): {"source": 16.4, "hrl": 15.2, "zero_shot": 20.8, "finetune": 29.7},
-    ("BaxterRight->Sawyer", "Push"): {"source": 30.1, "hrl": 12.6, "zero_shot": 28.5, "finetune": 32.5},
-    ("BaxterRight->Sawyer", "Slide"): {"source": 21.3, "hrl": 10.7, "zero_shot": 29.1, "finetune": 30.5},
-}
-
 
 # ------------------------------------------------------------------------------------------- config
 @dataclass
@@ -265,7 +256,7 @@ class Cell:
         return {}
 
     def _save(self) -> None:
-        from benchmarks.leaderboard_sections import atomic_write_json
+        from benchmarks.harness.sections import atomic_write_json
 
         atomic_write_json(self.results_path, self.results)
 
@@ -308,7 +299,7 @@ class Cell:
         """:meth:`policy` with the lock held: reads it back when its key matches, else trains it."""
         from agents.hrl import evaluate, policy_actor, save_policy, train_hrl
         from agents.transfer import task_skill_env
-        from benchmarks.leaderboard_sections import atomic_write_json
+        from benchmarks.harness.sections import atomic_write_json
 
         c = self.config
         done_file = store / "result.json"
@@ -525,7 +516,7 @@ class Cell:
         return path
 
     def _gif(self, source: dict) -> Path:
-        from benchmarks.transfer_gif import write_transfer_gif
+        from benchmarks.reports.transfer_gif import write_transfer_gif
 
         c = self.config
         path = write_transfer_gif(source["policy"], c.source, c.target, c.task, self.translator,
@@ -599,7 +590,7 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
     """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
     ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`). ``title`` heads
     it (another title for a second table, e.g. one with another source budget)."""
-    from benchmarks.leaderboard_sections import markdown_table
+    from benchmarks.harness.sections import markdown_table
 
     cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
     groups: dict[tuple[str, str, str], list[dict]] = {}
@@ -715,7 +706,7 @@ def _reach_text(values: list, budget: int) -> str:
 def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None,
                  figures: str | Path | None = None, section: str = "table2", title: str = TABLE2_TITLE) -> Path:
     """Writes :func:`table2_section` into the ``section`` markers of ``leaderboard``."""
-    from benchmarks.leaderboard_sections import write_section
+    from benchmarks.harness.sections import write_section
 
     return write_section(leaderboard, section, table2_section(out_dir, translator, figures, title))
 
@@ -781,7 +772,7 @@ def config_from_args(args: argparse.Namespace) -> CellConfig:
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     import torch
 
-    from benchmarks.env_speed import machine_info
+    from skill_envs.common import machine_info
 
     torch.set_num_threads(max(1, args.threads))
     command = shlex.join(["skill-bench", *argv])
@@ -805,3 +796,158 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                             args.title)
         print(f"{args.section} -> {path}")
     return 0
+
+
+# -------------------------------------------------------------------------------------- suite stage
+@dataclass(frozen=True)
+class TransferStage(Stage):
+    """Table 2 cells through :mod:`benchmarks.experiments.transfer`.
+
+    ``translator="table1:<method>"`` uses, per pair, the table1 stage's translator of that method with the
+    best unsupervised objective over its seeds (as ``skill-bench evaluate --ship --ship-method <method>``
+    picks the shipped one); plain ``"table1"`` is ``"table1:density"``. Any other value is a
+    ``--translator`` value of ``skill-bench transfer``."""
+
+    name: ClassVar[str] = "transfer"
+    needs: ClassVar[tuple[str, ...]] = ("train-skills", "table1")
+    pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
+    tasks: tuple[str, ...] = ("Reach", "Push", "Slide")
+    seeds: tuple[int, ...] = (0, 1, 2)
+    translator: str = f"table1:{SHIPPED_TRANSLATOR_METHOD}"
+    """Default: the method of the shipped translators, so the suite's Table 2 is the one they give."""
+    source_episodes: int = 500
+    hrl_episodes: int = 500
+    finetune_episodes: int = 50
+    finetune_value_warmup: int = 0
+    eval_episodes: int = 10
+    episodes_per_update: int = 10
+    hrl_curve_every: int = 50
+    finetune_curve_every: int = 10
+    methods: tuple[str, ...] = ("source", "hrl", "zero_shot", "zero_shot_open_loop", "finetune")
+
+    def cell_configs(self, ctx: StageContext) -> list[dict[str, Any]]:
+        models = {r: str(ctx.path(m["path"])) for r, m in ctx.inputs["train-skills"]["models"].items()}
+        translators = self.table1_translators(ctx)
+        configs = []
+        for source, target in self.pairs:
+            translator = self.translator
+            if self.table1_method() is not None:
+                path = translators.get(f"{source}-{target}")
+                if path is None:
+                    raise ValueError(f"transfer needs the table1 stage's {self.table1_method()} translator for "
+                                     f"{source}->{target}; add the pair and that method to the table1 stage, or "
+                                     f"set TransferStage.translator (table1:<method>, identity, random, a file)")
+                translator = str(path)
+            for task in self.tasks:
+                for seed in self.seeds:
+                    configs.append(dict(
+                        source=source, target=target, task=task, seed=seed, translator=translator,
+                        skill_models={r: models[r] for r in (source, target)}, source_episodes=self.source_episodes,
+                        hrl_episodes=self.hrl_episodes, finetune_episodes=self.finetune_episodes,
+                        finetune_value_warmup=self.finetune_value_warmup, eval_episodes=self.eval_episodes,
+                        episodes_per_update=self.episodes_per_update,
+                        hrl_curve_every=self.hrl_curve_every, finetune_curve_every=self.finetune_curve_every,
+                        out_dir=str(ctx.dir), methods=tuple(self.methods)))
+        return configs
+
+    def table1_method(self) -> str | None:
+        """The table1 method whose translators the cells use (``None``: ``translator`` names one itself)."""
+        if self.translator == "table1":
+            return "density"
+        return self.translator.split(":", 1)[1] if self.translator.startswith("table1:") else None
+
+    def table1_translators(self, ctx: StageContext) -> dict[str, Path]:
+        """``Source-Target`` -> the best translator of :meth:`table1_method` among the table1 stage's seeds,
+        copied to ``translators/<Source-Target>/<method>.pt`` in this stage's folder (so Table 2 labels its
+        rows by the method; the table1 stage's own files are left as they are)."""
+        method = self.table1_method()
+        if method is None:
+            return {}
+        cells = [ctx.path(ref) for ref in ctx.inputs["table1"].get("cells", [])]
+        results = {}
+        for path in cells:
+            if path.parent.name == method:
+                cell = json.loads(path.read_text())
+                results[(tuple(cell["pair"]), method, cell["seed"])] = cell
+        if not results:
+            raise ValueError(f"TransferStage.translator={self.translator!r}: the table1 stage ran no {method!r} cells; "
+                             f"add {method!r} to its methods or pick another translator")
+        table1_dir = ctx.path(ctx.inputs["table1"]["summary"]).parent
+        seeds = sorted({seed for (_, _, seed) in results})
+        best = save_best_density(table1_dir, [tuple(p) for p in self.pairs], seeds, results, method=method,
+                                        dest_dir=ctx.dir / "translators", dest_name=f"{{pair}}/{method}.pt")
+        atomic_write_json(ctx.dir / "translators.json", best)
+        return {name: Path(entry["file"]) for name, entry in best.items()}
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        configs = self.cell_configs(ctx)
+        # 1. the HRL policies cells share (Source of one cell is HRL of another), each trained once
+        policies: dict[tuple, dict] = {}
+        for c in configs:
+            wanted = set(c["methods"])
+            if wanted & {"source", "zero_shot", "zero_shot_open_loop", "finetune"}:
+                key = (c["source"], c["task"], c["seed"], c["source_episodes"])
+                policies.setdefault(key, {"config": c, "policy": [c["source"], c["source_episodes"]]})
+            if wanted & {"hrl", "finetune"}:
+                key = (c["target"], c["task"], c["seed"], c["hrl_episodes"])
+                policies.setdefault(key, {"config": c, "policy": [c["target"], c["hrl_episodes"]]})
+        jobs = [{**p, "command": ctx.command} for p in policies.values()]
+        ctx.executor.map(_transfer_cell, jobs, desc="transfer policies",
+                         labels=[f"{r} {t} seed {s} {e} ep" for r, t, s, e in policies])
+        # 2. every cell (its policies are now loaded, not trained)
+        jobs = [{"config": c, "command": ctx.command} for c in configs]
+        done = ctx.executor.map(_transfer_cell, jobs, desc="transfer cells",
+                                labels=[f"{c['source']}->{c['target']} {c['task']} seed {c['seed']}" for c in configs])
+        refs = [ctx.ref(path) for path in done]
+        return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "files": refs}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return f"{len(outputs['cells'])} cells; see the table2 section"
+
+    section_names: ClassVar[tuple[str, ...]] = ("table2",)
+
+    @classmethod
+    def sections(cls, done: FinishedStage) -> dict[str, str]:
+        return {"table2": _suite_section(done)}
+
+    @classmethod
+    def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
+        ok = total = 0
+        for ref in done.outputs["cells"]:
+            methods = done.load(ref)["methods"]
+            if "zero_shot" in methods and "hrl" in methods:
+                total += 1
+                ok += methods["zero_shot"]["mean_return"] >= methods["hrl"]["mean_return"]
+        return [["Table 2 cells with zero-shot >= HRL", f"{ok} of {total}", ">= 7 of 9 (full table)"]] if total else []
+
+
+def _transfer_cell(job: dict[str, Any]) -> str:
+    cell = Cell(CellConfig(**job["config"]), job["command"], machine_info())
+    if job.get("policy"):  # only train (or find) the shared policy; the cell itself runs in phase 2
+        robot, episodes = job["policy"]
+        cell.policy(robot, episodes)
+        return ""
+    cell.run()
+    return str(cell.results_path)
+
+
+def _suite_section(done: FinishedStage) -> str:
+    """``table2`` of a suite run through :func:`table2_section`, plus each cell's learning curves."""
+    out_dir = done.path(done.outputs["out_dir"])
+    body = table2_section(shown_path(out_dir)).rstrip("\n")  # the writer globs this path and prints it
+    images, gifs = [], []
+    for ref in done.outputs["cells"]:
+        cell = done.load(ref)
+        c = cell["cell"]
+        curves = cell.get("curves_png")
+        if curves and Path(curves).is_file():
+            images.append(f"![{c['pair']} {c['task']} seed {c['seed']}]({done.image(curves)})")
+        gif = cell.get("gif")  # written by `skill-bench transfer ... --gif` on the suite's cell folder
+        if gif and Path(gif).is_file():
+            gifs.append(f"- {c['pair'].replace('->', '→')} {c['task']} (seed {c['seed']}): "
+                        f"[source strategy beside its zero-shot translation]({done.image(gif)})")
+    if images:
+        body += "\n\nLearning curves (HRL vs fine-tune):\n\n" + " ".join(images)
+    if gifs:
+        body += "\n\nGIFs:\n\n" + "\n".join(gifs)
+    return body + "\n"

@@ -30,10 +30,10 @@ import gymnasium as gym
 import numpy as np
 
 import skill_envs  # noqa: F401  (registers the ids)
-from benchmarks.collect import CollectConfig
-from benchmarks.env_speed import machine_info
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
-from benchmarks.skill_spaces import file_sha256
+from benchmarks.commands.collect import CollectConfig
+from skill_envs.common import machine_info
+from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
+from benchmarks.experiments.skill_spaces import file_sha256
 from skill_envs.demos import record_demo
 from skill_envs.expert import ScriptedExpert, varied_config
 from skill_envs.skills.model import ROBOTS, SkillModel, load_skill_model, shipped_model_path

@@ -186,3 +186,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> ShowConfig:
     return ShowConfig(robot=args.robot, data=args.data, out=args.out or f"runs/demos/{args.robot.lower()}",
                       demos=args.demos, frames=args.frames, width=args.width, height=args.height)
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    """``skill-bench show-demos``: write the contact sheet and the label timelines, print their paths."""
+    for name, path in show(config_from_args(args)).items():
+        print(f"{name}: {path}")
+    return 0

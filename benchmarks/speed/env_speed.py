@@ -27,20 +27,17 @@ Every measurement runs ``warmup`` untimed steps first. Each round measures every
 is the median over rounds and a ratio is the median over rounds of the ratio of the two rates measured in
 that round.
 
-Run ``python -m benchmarks.env_speed --help`` or ``skill-bench speed --help``.
+Run ``python -m benchmarks.speed.env_speed --help`` or ``skill-bench speed --help``.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime as _dt
 import logging
 import os
-import platform
 import shlex
 import statistics
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -49,7 +46,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from benchmarks.leaderboard_sections import atomic_write_json, markdown_table, write_section
+from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
+from skill_envs.common import machine_info
 from skill_envs.registration import SHIPPED_SKILL_LENGTH
 from skill_envs.scene import N_SUBSTEPS
 
@@ -585,59 +583,6 @@ def summarize(ratios: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return summary
 
 
-# ----------------------------------------------------------------------------------- machine info
-def _git(*args: str) -> str | None:
-    repo = Path(__file__).resolve().parent.parent
-    try:
-        out = subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=10, check=True)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip()
-
-
-def _cpu_model() -> str | None:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or None
-
-
-def _version(module: str) -> str | None:
-    try:
-        from importlib.metadata import version
-
-        return version(module)
-    except Exception:  # noqa: BLE001 - an absent package is simply reported as None
-        return None
-
-
-def machine_info() -> dict[str, Any]:
-    """Platform, CPUs, load, library versions and the git commit this run measured."""
-    import mujoco
-
-    status = _git("status", "--porcelain", "--", ".", ":(exclude)leaderboard.md")  # our own output
-    return {
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
-        "load_average_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-        "python": platform.python_version(),
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "gymnasium": _version("gymnasium"),
-        "gymnasium_robotics": _version("gymnasium-robotics"),
-        "robosuite": _version("robosuite"),
-        "git_commit": _git("rev-parse", "HEAD"),
-        "git_dirty": None if status is None else bool(status),
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-    }
-
-
 NOTES = [
     "Random actions from a seeded action space (drawn before the timer starts); envs reset on "
     "termination/truncation, reset time included in the timed window (amortised over 50-150 steps for "
@@ -826,7 +771,7 @@ def write_leaderboard_from_json(json_path: str | os.PathLike, leaderboard: str |
 
 # -------------------------------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``speed`` options (shared by ``skill-bench speed`` and ``python -m benchmarks.env_speed``)."""
+    """The ``speed`` options (shared by ``skill-bench speed`` and ``python -m benchmarks.speed.env_speed``)."""
     g = parser.add_argument_group("env speed")
     g.add_argument("--steps", type=int, help="timed steps per measurement (default 2000; --quick 300)")
     g.add_argument("--robosuite-steps", type=int, help="timed steps per robosuite measurement (500; --quick 100)")
@@ -884,6 +829,11 @@ def config_from_args(args: argparse.Namespace) -> SpeedConfig:
     return config.validate()
 
 
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    """``skill-bench speed``: the benchmark with the options of :func:`add_arguments`."""
+    return run_and_report(config_from_args(args), command=shlex.join(["skill-bench", *argv]), strict=args.strict)
+
+
 def run_and_report(config: SpeedConfig, command: str, strict: bool = False) -> int:
     """Run the benchmark; the exit status is 1 only when ``strict`` and a target is missed."""
     result = run_benchmark(config, command=command)
@@ -892,19 +842,3 @@ def run_and_report(config: SpeedConfig, command: str, strict: bool = False) -> i
         print(f"targets missed: {', '.join(missed)} (see {config.out})", file=sys.stderr)
     return 1 if (missed and strict) else 0
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.env_speed [options]``."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.env_speed", description=__doc__.split("\n\n")[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(argv)
-    try:
-        config = config_from_args(args)
-    except ConfigError as err:
-        parser.error(str(err))
-    return run_and_report(config, shlex.join(["python", "-m", "benchmarks.env_speed", *argv]), strict=args.strict)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -5,7 +5,7 @@ Frames come from the low-level env (``render_mode="rgb_array"``) every ``every``
 skill steps, sparse by default; each half is 320x240 (the GIF 640 px wide), rendered with the backend
 :mod:`skill_envs.rendering` picks (EGL first). Used by ``skill-bench transfer --gif``; callable on its own::
 
-    from benchmarks.transfer_gif import write_transfer_gif
+    from benchmarks.reports.transfer_gif import write_transfer_gif
     write_transfer_gif("runs/transfer/policies/BaxterRight/Push/ep500-seed0/policy.zip",
                        "BaxterRight", "Sawyer", "Push", translator, "push.gif")
 """

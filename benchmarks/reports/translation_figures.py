@@ -7,7 +7,7 @@ S -> T (default the paper's three), into ``--out`` (default ``docs/figures/trans
   translated S skills ``T(z)`` (crosses), each coloured by its own true label, and thin lines from a seeded
   sample of translated skills to their nearest T skill in the full skill space (``torch.cdist``): the
   correspondence that the label-accuracy metric scores (grey: same true label, red: a different one). The
-  title gives :func:`benchmarks.translation_metrics.label_accuracy` over all skills; the points drawn are a
+  title gives :func:`benchmarks.experiments.translation_metrics.label_accuracy` over all skills; the points drawn are a
   seeded subsample.
 * ``<S>-<T>_strip.png`` (unless ``--no-strip``) -- a few S skills (seeded, distinct true labels where
   possible), each as two rows of frames: the skill ``z`` run by S's frozen low-level policy from the state
@@ -21,7 +21,7 @@ S -> T (default the paper's three), into ``--out`` (default ``docs/figures/trans
   and the rest is written.
 * ``figures.json`` -- per pair the files, the translator's label (and, for a translator file, the method and
   seed its metadata names: the shipped "density" file may be a variant), the label accuracy with its
-  per-label breakdown (:func:`benchmarks.translation_metrics.label_breakdown`) and its split into skills of
+  per-label breakdown (:func:`benchmarks.experiments.translation_metrics.label_breakdown`) and its split into skills of
   tasks both corpora have and of the source's own tasks (the corpora's task mixes differ), the models
   (path, SHA-256), corpora and the command that made them (entries of other pairs already there are kept).
 
@@ -35,7 +35,6 @@ import argparse
 import json
 import os
 import shlex
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -47,13 +46,13 @@ import numpy as np
 import torch
 
 from agents.translators.tuples import SkillCorpus
-from benchmarks.leaderboard_sections import atomic_write_json, write_section
-from benchmarks.skill_quality import demo_attrs, skill_frames
-from benchmarks.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space,
+from benchmarks.harness.sections import atomic_write_json, write_section
+from benchmarks.experiments.skill_quality import demo_attrs, skill_frames
+from benchmarks.experiments.skill_spaces import (DEFAULT_CACHE_DIR, EncodedCorpus, file_sha256, load_skill_space,
                                      resolve_model_path)
-from benchmarks.table1 import PAIRS, _parse_pairs, _robot_paths, add_corpus_arguments
-from benchmarks.transfer import BUILTIN_UNTRAINED, resolve_translator, translator_fingerprint
-from benchmarks.translation_metrics import label_breakdown, nearest_labels
+from benchmarks.experiments.table1 import PAIRS, _parse_pairs, _robot_paths, add_corpus_arguments
+from benchmarks.experiments.transfer import BUILTIN_UNTRAINED, resolve_translator, translator_fingerprint
+from benchmarks.experiments.translation_metrics import label_breakdown, nearest_labels
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.envs.manipulation import ManipulationEnv
 from skill_envs.rendering import NoRenderingBackendError, picture_skipped
@@ -98,7 +97,7 @@ def shown_path(path: str | os.PathLike) -> str:
 
 
 def translator_file(spec: str, source: str, target: str, translator_dir: str | os.PathLike) -> Path | None:
-    """The file :func:`benchmarks.transfer.resolve_translator` loads for ``spec`` (None: built, no file)."""
+    """The file :func:`benchmarks.experiments.transfer.resolve_translator` loads for ``spec`` (None: built, no file)."""
     path = Path(spec)
     if path.suffix == ".pt" or path.is_file():
         return path
@@ -465,7 +464,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             index.setdefault("pairs", {})
         except (OSError, ValueError):
             index = {"pairs": {}}
-    from benchmarks.env_speed import machine_info
+    from skill_envs.common import machine_info
 
     machine = machine_info()
     for pair in pairs:
@@ -516,7 +515,7 @@ def section_body(index: dict[str, Any]) -> str:
 
 def _breakdown_lines(entry: dict[str, Any]) -> list[str]:
     """Per-label accuracy and the shared / source-only task split of a ``figures.json`` entry (if it has them)."""
-    from benchmarks.leaderboard_sections import markdown_table
+    from benchmarks.harness.sections import markdown_table
 
     lines = []
     split = entry.get("tasks")
@@ -534,17 +533,3 @@ def _breakdown_lines(entry: dict[str, Any]) -> list[str]:
                                  rows, "lrrrl"), ""]
     return lines
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.translation_figures [options]``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else argv
-    return run_from_args(parser.parse_args(argv), [COMMAND, *argv])
-
-
-__all__ = ["add_arguments", "correspondence_plot", "main", "run_from_args", "translation_strip"]
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""Marked, machine-written sections of ``leaderboard.md`` and atomic file writes.
+"""Marked, machine-written sections of ``leaderboard.md`` and Markdown tables.
 
 Each benchmark owns one section of the leaderboard, delimited by HTML comments that Markdown renders
 invisibly::
@@ -9,7 +9,8 @@ invisibly::
 
 :func:`write_section` replaces the text between (and including) a section's markers, or appends the
 section when the file has none, and leaves every other byte of the file as it was. Writes go to a
-temporary file in the same directory followed by :func:`os.replace`, so a reader never sees half a file.
+temporary file in the same directory followed by :func:`os.replace` (:func:`skill_envs.common.atomic_write_text`),
+so a reader never sees half a file.
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from pathlib import Path
-from typing import Any
+
+from skill_envs.common import atomic_copy, atomic_write_json, atomic_write_text  # noqa: F401  (re-exported)
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -74,30 +75,6 @@ def read_section(text: str, name: str) -> str | None:
     return text[i : text.index(end, i)].strip("\n")
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and :func:`os.replace`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else 0o644)  # mkstemp makes it 0o600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Write ``obj`` as indented JSON to ``path`` atomically (see :func:`atomic_write_text`)."""
-    return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
-
-
 def write_section(path: str | os.PathLike, name: str, body: str, title: str = "# Leaderboard") -> Path:
     """Set section ``name`` of the Markdown file ``path`` to ``body``; create the file if it is missing.
 
@@ -120,6 +97,48 @@ def markdown_table(header: list[str], rows: list[list[str]], align: str | None =
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(rule) + " |"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+
+# --------------------------------------------------------------------------------------- figures
+FIGURES_DIR = Path("docs") / "figures"
+"""Where, next to the leaderboard file, a run's images are copied (``<FIGURES_DIR>/<suite>/``)."""
+
+_KEYED_FOLDER = re.compile(r"[0-9a-f]{12}")
+
+
+def figure_link(path: Path, output: Path, run_dir: Path) -> str:
+    """Copies an image of the run into ``docs/figures/<suite>/`` beside ``output`` and returns its link.
+
+    Run folders are not committed (``runs/`` is ignored), so a leaderboard linking into one shows broken
+    images wherever it is read. The copy's name is the image's path in the run without the stages' keyed
+    folders (``transfer/<key>/cells/A-to-B/Push/m/seed0/curves.png`` ->
+    ``transfer_cells_A-to-B_Push_m_seed0_curves.png``), so re-running a suite replaces its images in place.
+    An identical file already under ``docs/figures`` (e.g. written by the single command) is linked instead
+    of copied again.
+    """
+    path, run_dir = Path(path).resolve(), Path(run_dir).resolve()
+    home = Path(output).resolve().parent
+    data = path.read_bytes()
+    info = json.loads((run_dir / "run.json").read_text(encoding="utf-8")) if (run_dir / "run.json").is_file() else {}
+    try:
+        parts = [p for p in path.relative_to(run_dir).parts if not _KEYED_FOLDER.fullmatch(p)]
+    except ValueError:  # an image outside the run folder (e.g. a strip written elsewhere)
+        parts = [path.name]
+    dest = home / FIGURES_DIR / str(info.get("suite") or run_dir.name) / "_".join(parts)
+    same = [f for f in sorted((home / FIGURES_DIR).rglob(f"*{path.suffix}")) if f != dest and f.is_file()
+            and f.stat().st_size == len(data) and f.read_bytes() == data] if (home / FIGURES_DIR).is_dir() else []
+    if same:
+        dest = same[0]
+    elif not (dest.is_file() and dest.read_bytes() == data):
+        atomic_copy(path, dest)
+    return Path(os.path.relpath(dest, home)).as_posix()
+
+
+def shown_path(path: str | os.PathLike) -> str:
+    """``path`` relative to the working directory when inside it, else absolute."""
+    relative = os.path.relpath(Path(path).resolve())
+    return Path(relative if not relative.startswith("..") else Path(path).resolve()).as_posix()
 
 
 __all__ = [
