@@ -6,7 +6,7 @@ the high-level policy learns. It observes :class:`~skill_envs.wrappers_task.Task
 robot-agnostic task part plus the desired goal, so the same network runs on every robot (zero-shot transfer
 through :class:`~skill_envs.wrappers.TranslatedSkillWrapper`, see :mod:`agents.transfer`).
 
-Settings (REFERENCE.md, "Downstream RL"): clip 0.2, gamma 0.99, GAE lambda 0.97, learning rate 3e-4. The
+Settings (the authors' downstream RL): clip 0.2, gamma 0.99, GAE lambda 0.97, learning rate 3e-4. The
 authors use 3e-4 for the policy and 1e-3 for the value net; SB3's PPO has one optimiser and one learning
 rate for both (shared Adam over the policy and value MLPs, which are separate networks here), so the value
 net also learns at 3e-4.
@@ -39,7 +39,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +51,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
+
+from skill_envs.common import atomic_path, atomic_write_text
 
 # ------------------------------------------------------------------------------------------- config
 
@@ -414,24 +415,12 @@ def _jsonable(obj: Any) -> Any:
 
 
 def _atomic_write_json(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=1)
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0o600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, json.dumps(obj, indent=1))  # no final newline: the progress files of earlier runs
 
 
 def _atomic_save_model(model, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".tmp.zip") as tmp:  # SB3 appends .zip to any other name
+        model.save(tmp)
 
 
 def save_policy(model, path: str | os.PathLike) -> Path:

@@ -13,7 +13,6 @@ import os
 import sys
 from dataclasses import dataclass
 
-
 TRACEBACK_ENV = "SKILL_BENCH_TRACEBACK"
 """Set to 1 to let an unexpected error (a bug, not a usage or data error) raise with its traceback."""
 
@@ -90,7 +89,7 @@ def _quiet_third_party_notices() -> None:
     """Drop gymnasium-robotics' import-time notice (about its Adroit envs' rewards, which skill_envs does not
     use) so that it does not precede every command's output or error line on stderr."""
     try:
-        from farama_notifications import notifications
+        from farama_notifications import notifications  # present only where gymnasium-robotics installed it
     except ImportError:
         return
     notifications.pop("gymnasium_robotics", None)
@@ -103,8 +102,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``skill-bench`` parser with every subcommand of :data:`SUBCOMMANDS`."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``skill-bench`` parser with every subcommand of :data:`SUBCOMMANDS`.
+
+    ``command``: declare the options of that subcommand only (the others are listed with their help, and
+    their modules are not imported); ``None``: of every subcommand. Importing every module (torch, SB3,
+    MuJoCo, the experiments) takes about 3 s on the 2-core machine, so :func:`main` builds only the one it runs.
+    """
     parser = _Parser(
         prog="skill-bench",
         description="Benchmarks of skill_envs: cross-robot skill transfer environments.",
@@ -112,7 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for sub in SUBCOMMANDS:
         p = subparsers.add_parser(sub.name, help=sub.help, description=sub.help)
-        sub.add_arguments(p)
+        if command is None or sub.name == command:
+            sub.add_arguments(p)
         p.set_defaults(_run=sub.run)
     return parser
 
@@ -127,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     _quiet_third_party_notices()
-    parser = build_parser()
+    parser = build_parser(next((a for a in argv if not a.startswith("-")), ""))  # its first word names it
     args = parser.parse_args(argv)
     prefix = f"skill-bench {args.command}: error:"
     try:

@@ -23,10 +23,13 @@ from __future__ import annotations
 from benchmarks.commands.collect import SHIPPED_CORPUS, CollectStage
 from benchmarks.commands.train_skills import TrainSkillsStage
 from benchmarks.experiments.skill_quality import SkillQualityStage
-from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, Table1Stage
+from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, Table1Settings, Table1Stage
 from benchmarks.experiments.transfer import TransferStage
 from benchmarks.harness.runner import Stage, Suite
+from benchmarks.speed.env_speed import SpeedConfig
+from benchmarks.speed.skill_env_speed import SkillSpeedConfig
 from benchmarks.speed.stage import SpeedStage
+from benchmarks.speed.translator_speed import TranslatorSpeedConfig
 
 STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (CollectStage, TrainSkillsStage, SkillQualityStage,
                                                             Table1Stage, TransferStage, SpeedStage)}
@@ -43,12 +46,13 @@ def smoke_suite() -> Suite:
         SkillQualityStage(robots=robots, demos=1, strip=False),
         Table1Stage(pairs=(robots,), seeds=(0,), methods=("density", SHIPPED_TRANSLATOR_METHOD, "domain-adversarial",
                                                           "cyclegan", "identity", "random"),
-                    ablations=True, iterations=20, restarts=2, n_kernels=50, imitation_skills=2),
+                    ablations=True,
+                    settings=Table1Settings(iterations=20, restarts=2, n_kernels=50, imitation_skills=2)),
         TransferStage(pairs=(robots,), tasks=("Reach",), seeds=(0,), source_episodes=2, hrl_episodes=4,
                       finetune_episodes=2, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,
                       finetune_curve_every=2),
-        SpeedStage(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1, robosuite=False,
-                   fetch=False, async_env_id=None),
+        SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
+                                   robosuite=False, fetch=False, async_env_id=None)),
     ))
 
 
@@ -62,12 +66,10 @@ def quick_suite() -> Suite:
         SkillQualityStage(demos=10),
         Table1Stage(seeds=(0,), methods=("density", "density-entropy", "density-backward", "domain-adversarial",
                                           "cyclegan", "identity", "random"),
-                    ablations=False, iterations=2000, restarts=2, max_trajectories=600),
+                    ablations=False, settings=Table1Settings(iterations=2000, restarts=2, max_trajectories=600)),
         TransferStage(seeds=(0,), source_episodes=50, hrl_episodes=50, finetune_episodes=20,
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),
-        SpeedStage(steps=300, robosuite_steps=100, warmup=20, repeats=1,
-                   skill_env_ids=("SkillEnvs/Push-Sawyer-Skill-v0", "SkillEnvs/Push-BaxterLeft-Skill-v0"),
-                   skill_rounds=3, skill_steps=20),
+        SpeedStage(env=SpeedConfig.quick(), skill=SkillSpeedConfig(rounds=3, skills=20)),
     ))
 
 
@@ -79,8 +81,7 @@ def paper_suite() -> Suite:
         SkillQualityStage(demos=30),
         Table1Stage(),
         TransferStage(),
-        SpeedStage(skill_env_ids=("SkillEnvs/Push-Sawyer-Skill-v0", "SkillEnvs/Push-BaxterLeft-Skill-v0"),
-                   translator_iterations=8000),
+        SpeedStage(skill=SkillSpeedConfig(), translator=TranslatorSpeedConfig(iterations=8000)),
     ))
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 import gymnasium as gym
 
 from skill_envs.robots import ROBOTS
@@ -43,6 +45,8 @@ class _IdEntryPoint:
 
     @property
     def metadata(self) -> dict:  # what gym.make reads from an entry point for render_mode checks
+        # here, not at the top: the env module imports gymnasium_robotics (~0.13 s and an import-time warning),
+        # which `import skill_envs` should not pay before an env is made
         from skill_envs.envs.manipulation import ManipulationEnv
 
         return ManipulationEnv.metadata
@@ -63,8 +67,6 @@ class _IdEntryPoint:
         else:
             kwargs.pop("task", None)  # the low-level classes fix their task
         module, name = self.target.split(":")
-        import importlib
-
         return getattr(importlib.import_module(module), name)(**kwargs)
 
 
@@ -77,25 +79,15 @@ def register_envs() -> None:
     twins (their time limit in skill steps assumes the shipped models' ``H`` of 14), each with the native vector
     env of :mod:`skill_envs.envs.vector` as its ``vector_entry_point``."""
     for task, task_cls in TASKS.items():
+        steps = task_cls.max_episode_steps
         for robot in ROBOTS:
-            env_id = low_level_id(task, robot)
-            if env_id not in gym.registry:
-                gym.register(
-                    id=env_id,
-                    entry_point=f"{__name__}:{_attribute(env_id)}",
-                    vector_entry_point=f"{__name__}:{_attribute(env_id, vector=True)}",
-                    kwargs={"robot": robot},
-                    max_episode_steps=task_cls.max_episode_steps,
-                )
-            skill_env_id = skill_id(task, robot)
-            if skill_env_id not in gym.registry:
-                gym.register(
-                    id=skill_env_id,
-                    entry_point=f"{__name__}:{_attribute(skill_env_id)}",
-                    vector_entry_point=f"{__name__}:{_attribute(skill_env_id, vector=True)}",
-                    kwargs={"robot": robot, "task": task},
-                    max_episode_steps=-(-task_cls.max_episode_steps // SHIPPED_SKILL_LENGTH),
-                )
+            for env_id, kwargs, limit in ((low_level_id(task, robot), {"robot": robot}, steps),
+                                          (skill_id(task, robot), {"robot": robot, "task": task},
+                                           -(-steps // SHIPPED_SKILL_LENGTH))):
+                if env_id not in gym.registry:
+                    gym.register(id=env_id, entry_point=f"{__name__}:{_attribute(env_id)}",
+                                 vector_entry_point=f"{__name__}:{_attribute(env_id, vector=True)}",
+                                 kwargs=kwargs, max_episode_steps=limit)
 
 
 for _task in TASKS:

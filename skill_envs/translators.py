@@ -43,7 +43,6 @@ import difflib
 import math
 import os
 import re
-import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
@@ -51,6 +50,9 @@ from typing import Any, Callable
 import numpy as np
 import torch
 from torch import nn
+
+from skill_envs.common import atomic_path
+from skill_envs.robots import ROBOTS
 
 ENTRY_POINT_GROUP = "skill_envs.translators"
 SHIPPED_DIR = Path(__file__).resolve().parent / "translators_data"
@@ -64,8 +66,6 @@ class TranslatorError(ValueError):
 
 def known_robots() -> list[str]:
     """The robots of skill_envs (``skill_envs.robots.ROBOTS``): the ones with skill envs and skill models."""
-    from skill_envs.robots import ROBOTS
-
     return sorted(ROBOTS)
 
 
@@ -212,16 +212,8 @@ class Translator(nn.Module):
             "metadata": dict(metadata or {}),
         }
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(handle, "wb") as file:
-                torch.save(payload, file)
-            os.replace(temp, path)
-        except BaseException:
-            if os.path.exists(temp):
-                os.unlink(temp)
-            raise
+        with atomic_path(path) as temp, open(temp, "wb") as file:
+            torch.save(payload, file)
         return path
 
     @classmethod

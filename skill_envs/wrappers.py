@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from skill_envs.skills.model import ROBOTS, SkillModelError, load_skill_model
 from skill_envs.translators import Translator, TranslatorError, known_robots
 
 
@@ -123,8 +124,6 @@ __all__ = ["TranslatedSkillWrapper"]
 
 def _shipped_bound(robot: str) -> float | None:
     """``z_bound`` of the skill model shipped for ``robot``, or ``None`` when there is none."""
-    from skill_envs.skills.model import ROBOTS, SkillModelError, load_skill_model
-
     if robot not in ROBOTS:
         return None
     try:

@@ -12,6 +12,7 @@ in :data:`TRAINERS`.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Callable
 
 from agents.translators.adversarial import AdversarialConfig, train_cyclegan, train_domain_adversarial
@@ -45,8 +46,6 @@ def train_translator(
     if config is None:
         config = config_cls(**overrides)
     elif overrides:
-        from dataclasses import replace
-
         config = replace(config, **overrides)
     if not isinstance(config, config_cls):
         raise TypeError(f"{method} takes a {config_cls.__name__}, got {type(config).__name__}")

@@ -1,4 +1,4 @@
-"""Adversarial baselines (REFERENCE.md, "Baselines in the code"): domain-adversarial and CycleGAN.
+"""Adversarial baselines of the paper's Table 1: domain-adversarial and CycleGAN.
 
 Both use the same data, skill spaces (tuples, or single skills with ``use_sequence=False``) and translator
 network as the density-matching method, and alternate discriminator and generator phases of
@@ -92,78 +92,94 @@ def _sampler(translator_fn, config: AdversarialConfig, generator: torch.Generato
     return sample
 
 
+class _Run:
+    """What both adversarial trainers set up and finish the same way: the skill spaces, the seeded batch
+    generator, the translator with its Adam, the loss history and the clock."""
+
+    def __init__(self, source: SkillCorpus, target: SkillCorpus, config: AdversarialConfig, two_way: bool):
+        check_pair(source, target)
+        self.config, self.start, self.history = config, time.perf_counter(), []
+        self.src, self.tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        self.translator = MLPTranslator(source.robot, target.robot, source.z_dim, config.hidden, config.layers,
+                                        config.output_std, two_way=two_way, seed=config.seed)
+        self.opt_g = torch.optim.Adam(self.translator.parameters(), lr=config.learning_rate, betas=(0.5, 0.999))
+
+    def discriminator_optimiser(self, *discriminators: nn.Module) -> torch.optim.Adam:
+        params = [p for disc in discriminators for p in disc.parameters()]
+        return torch.optim.Adam(params, lr=self.config.discriminator_learning_rate, betas=(0.5, 0.999))
+
+    def discriminator_phase(self, step: int) -> bool:
+        """Phases alternate every ``phase_iterations`` steps, the discriminator's first."""
+        return (step // self.config.phase_iterations) % 2 == 0
+
+    def log(self, step: int, discriminator_phase: bool, loss: torch.Tensor) -> None:
+        if self.config.log_every and step % self.config.log_every == 0:
+            self.history.append({"iteration": step, "phase": "discriminator" if discriminator_phase else "generator",
+                                 "loss": float(loss.detach())})
+
+    def result(self, method: str) -> TrainResult:
+        self.translator.eval()
+        record = RestartRecord(self.config.seed, float("nan"), self.translator, {}, self.history,
+                               time.perf_counter() - self.start)
+        return TrainResult(method, self.translator, 0, [record], asdict(self.config))
+
+
+def _update(optimiser: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+    optimiser.zero_grad(set_to_none=True)
+    loss.backward()
+    optimiser.step()
+
+
 def train_domain_adversarial(
     source: SkillCorpus, target: SkillCorpus, config: AdversarialConfig = AdversarialConfig()
 ) -> TrainResult:
     """Trains a source->target translator against a target-space tuple discriminator (labels unused)."""
-    check_pair(source, target)
-    start = time.perf_counter()
-    src, tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
-    generator = torch.Generator().manual_seed(config.seed)
-    translator = MLPTranslator(source.robot, target.robot, source.z_dim, config.hidden, config.layers,
-                               config.output_std, seed=config.seed)
+    run = _Run(source, target, config, two_way=False)
+    src, tgt, generator = run.src, run.tgt, run.generator
     disc = _discriminator(tgt, config, config.seed + 1)
-    opt_g = torch.optim.Adam(translator.parameters(), lr=config.learning_rate, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(disc.parameters(), lr=config.discriminator_learning_rate, betas=(0.5, 0.999))
-    sample = _sampler(translator, config, generator)
-    history = []
+    opt_d = run.discriminator_optimiser(disc)
+    sample = _sampler(run.translator, config, generator)
+    kind = config.gan_loss
     for step in range(config.iterations):
         items, keep = _batch(src, config.batch_size, generator)
         real = tgt.flat[torch.randint(len(tgt), (config.batch_size,), generator=generator)]
-        discriminator_phase = (step // config.phase_iterations) % 2 == 0
+        discriminator_phase = run.discriminator_phase(step)
         if discriminator_phase:
             with torch.no_grad():
                 fake = translate_items(sample, items, keep)
-            kind = config.gan_loss
             loss = _adversarial_loss(disc(real), True, kind) + _adversarial_loss(disc(fake), False, kind)
-            opt_d.zero_grad(set_to_none=True)
-            loss.backward()
-            opt_d.step()
+            _update(opt_d, loss)
         else:
-            loss = _adversarial_loss(disc(translate_items(sample, items, keep)), True, config.gan_loss)
-            opt_g.zero_grad(set_to_none=True)
-            loss.backward()
-            opt_g.step()
-        if config.log_every and step % config.log_every == 0:
-            history.append({"iteration": step, "phase": "discriminator" if discriminator_phase else "generator",
-                            "loss": float(loss.detach())})
-    translator.eval()
-    record = RestartRecord(config.seed, float("nan"), translator, {}, history, time.perf_counter() - start)
-    return TrainResult("domain-adversarial", translator, 0, [record], asdict(config))
+            loss = _adversarial_loss(disc(translate_items(sample, items, keep)), True, kind)
+            _update(run.opt_g, loss)
+        run.log(step, discriminator_phase, loss)
+    return run.result("domain-adversarial")
 
 
 def train_cyclegan(
     source: SkillCorpus, target: SkillCorpus, config: AdversarialConfig = AdversarialConfig()
 ) -> TrainResult:
     """Trains a two-way translator (S->T, T->S) with adversarial + cycle-consistency terms (labels unused)."""
-    check_pair(source, target)
-    start = time.perf_counter()
-    src, tgt = skill_space(source, config.use_sequence), skill_space(target, config.use_sequence)
-    generator = torch.Generator().manual_seed(config.seed)
-    translator = MLPTranslator(source.robot, target.robot, source.z_dim, config.hidden, config.layers,
-                               config.output_std, two_way=True, seed=config.seed)
-    forward, backward = translator.net, translator.net_back
+    run = _Run(source, target, config, two_way=True)
+    src, tgt, generator = run.src, run.tgt, run.generator
+    forward, backward = run.translator.net, run.translator.net_back
     disc_t = _discriminator(tgt, config, config.seed + 1)
     disc_s = _discriminator(src, config, config.seed + 2)
-    opt_g = torch.optim.Adam(translator.parameters(), lr=config.learning_rate, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam([*disc_t.parameters(), *disc_s.parameters()], lr=config.discriminator_learning_rate,
-                             betas=(0.5, 0.999))
+    opt_d = run.discriminator_optimiser(disc_t, disc_s)
     to_t, to_s = _sampler(forward, config, generator), _sampler(backward, config, generator)
     kind = config.gan_loss
-    history = []
     for step in range(config.iterations):
         s_items, s_keep = _batch(src, config.batch_size, generator)
         t_items, t_keep = _batch(tgt, config.batch_size, generator)
         s_flat, t_flat = s_items.reshape(len(s_items), -1), t_items.reshape(len(t_items), -1)
-        discriminator_phase = (step // config.phase_iterations) % 2 == 0
+        discriminator_phase = run.discriminator_phase(step)
         if discriminator_phase:
             with torch.no_grad():
                 fake_t, fake_s = translate_items(to_t, s_items, s_keep), translate_items(to_s, t_items, t_keep)
             loss = (_adversarial_loss(disc_t(t_flat), True, kind) + _adversarial_loss(disc_t(fake_t), False, kind)
                     + _adversarial_loss(disc_s(s_flat), True, kind) + _adversarial_loss(disc_s(fake_s), False, kind))
-            opt_d.zero_grad(set_to_none=True)
-            loss.backward()
-            opt_d.step()
+            _update(opt_d, loss)
         else:
             fake_t, fake_s = translate_items(to_t, s_items, s_keep), translate_items(to_s, t_items, t_keep)
             adversarial = _adversarial_loss(disc_t(fake_t), True, kind) + _adversarial_loss(disc_s(fake_s), True, kind)
@@ -172,12 +188,6 @@ def train_cyclegan(
             cycle = (((backward(forward(z_s)) - z_s).square().sum(1) * m_s).sum() / m_s.sum()
                      + ((forward(backward(z_t)) - z_t).square().sum(1) * m_t).sum() / m_t.sum())
             loss = adversarial + config.cycle_weight * cycle
-            opt_g.zero_grad(set_to_none=True)
-            loss.backward()
-            opt_g.step()
-        if config.log_every and step % config.log_every == 0:
-            history.append({"iteration": step, "phase": "discriminator" if discriminator_phase else "generator",
-                            "loss": float(loss.detach())})
-    translator.eval()
-    record = RestartRecord(config.seed, float("nan"), translator, {}, history, time.perf_counter() - start)
-    return TrainResult("cyclegan", translator, 0, [record], asdict(config))
+            _update(run.opt_g, loss)
+        run.log(step, discriminator_phase, loss)
+    return run.result("cyclegan")

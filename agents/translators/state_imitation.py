@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass
 
+import mujoco
 import numpy as np
 import torch
 
@@ -67,8 +68,6 @@ class StateImitationConfig:
 
 def _place_arm(env: ManipulationEnv, skill_state: np.ndarray) -> None:
     """Puts the arm (servos on target) at ``skill_state[:7]`` and the gripper near ``skill_state[7]``."""
-    import mujoco
-
     env.robot.set_home(env.data, np.asarray(skill_state[:7], dtype=np.float64))
     opening = float(np.clip(skill_state[7], 0.0, 1.0))
     env.robot.command_gripper(env.data, 1.0 - 2.0 * opening)

@@ -1,4 +1,4 @@
-"""Skill corpora and skill-tuple spaces (REFERENCE.md, "Skill tuples"; paper section 3.3, Algorithm 1).
+"""Skill corpora and skill-tuple spaces (paper section 3.3, Algorithm 1).
 
 A trajectory's skills are its distinct per-segment ``z`` values. Its skill tuples are the consecutive pairs
 ``(z_i, z_{i+1})``, padded with ``(0, z_1)`` at the start and ``(z_n, 0)`` at the end, so a trajectory of

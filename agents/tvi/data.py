@@ -12,7 +12,8 @@ from skill_envs.skills.model import ActionMapping, Normaliser
 
 SEGMENT_LENGTHS = (12, 13, 14, 15, 16)
 SEGMENT_PROBS = (0.1, 0.2, 0.4, 0.2, 0.1)
-"""Pre-training segment lengths and their probabilities (REFERENCE.md)."""
+"""Pre-training segment lengths and their probabilities (TVI's 12-16 step segments, centred on the
+14-step skill length)."""
 
 
 def fit_normaliser(trajectories: list[Trajectory]) -> Normaliser:

@@ -20,7 +20,6 @@ joint stage). Every iteration's randomness derives from
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -30,9 +29,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from agents.tvi.config import TVIConfig
 from agents.tvi.data import SEGMENT_LENGTHS, SEGMENT_PROBS, fit_action_mapping, fit_normaliser
+from agents.tvi.outputs import save_checkpoint, skill_bound, training_provenance, write_provenance
 from skill_envs.data import Trajectory
-from skill_envs.skills.model import Normaliser, SkillModel, fit_skill_prior, make_encoder
+from skill_envs.skills.model import Normaliser, SkillModel, SkillModelConfig, fit_skill_prior, make_encoder
 from skill_envs.skills.networks import ReferenceDecoder, gaussian_nll, kl_to_standard_normal
 
 
@@ -151,11 +152,9 @@ def validation_error(encoder, decoder, data: list[ReferenceTrajectory], scale: n
     return total / steps
 
 
-def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs: list[Trajectory],
-                    model_config, command: str, progress: bool) -> Path:
-    """The reference recipe's training loop (``cfg``: a :class:`agents.tvi.train.TVIConfig`); called by
-    :func:`agents.tvi.train.train`."""
-    from agents.tvi.train import _atomic_torch_save, skill_bound, training_provenance
+def train_reference(cfg: TVIConfig, robot: str, train_trajs: list[Trajectory], valid_trajs: list[Trajectory],
+                    model_config: SkillModelConfig, command: str, progress: bool) -> Path:
+    """The reference recipe's training loop; called by :func:`agents.tvi.train.train`."""
     run_dir = Path(cfg.run_dir)
     normaliser = fit_normaliser(train_trajs)
     mapping = fit_action_mapping(train_trajs)
@@ -192,6 +191,7 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
             module.load_state_dict(blob[key])
         state = blob["state"]
 
+    # here, not at the top: tensorboard's import adds ~1.6 s, and only a training run writes scalars
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(run_dir / "tb"))
@@ -225,7 +225,7 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
             state["history"].append({"iteration": it, "valid_reference_squared_error": valid, "nll": nll, "kl": kl})
         if it % cfg.checkpoint_every == 0 or it == total:
             state["elapsed"] = time.perf_counter() - started
-            _atomic_torch_save({"config": config_dict, "encoder": encoder.state_dict(), "decoder": decoder.state_dict(),
+            save_checkpoint({"config": config_dict, "encoder": encoder.state_dict(), "decoder": decoder.state_dict(),
                   "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(), "state": state}, checkpoint)
     bar.close()
     writer.close()
@@ -235,6 +235,5 @@ def train_reference(cfg, robot: str, train_trajs: list[Trajectory], valid_trajs:
     model.prior = fit_skill_prior(np.concatenate([z[starts] for z, starts in model.encode_many(
         [t.skill_states for t in train_trajs[:PRIOR_DEMOS]])]))
     path = model.save(cfg.out)
-    (run_dir / "provenance.json").write_text(json.dumps({**provenance, "history": state["history"]}, indent=2,
-                                                         default=str))
+    write_provenance(run_dir, provenance, state["history"])
     return path

@@ -1,6 +1,6 @@
 """Temporal Variational Inference (Shankar & Gupta 2020): train one robot's skill model on its corpus.
 
-Two stages, as in REFERENCE.md:
+Two stages, as in the paper (Shankar & Gupta 2020, section 3 and appendix):
 
 1. **Pre-training** on random 12-16 step segments: the bidirectional :class:`SegmentEncoder` emits one
    ``z`` per segment, the :class:`LowLevelPolicy` reconstructs the segment's actions from
@@ -23,22 +23,16 @@ Every iteration's randomness derives from ``(seed, stage, iteration)``, and a ch
 atomically every ``checkpoint_every`` iterations) holds the networks and optimisers, so a killed run
 resumes where it stopped and ends with the same model as an uninterrupted one.
 
-Entry point: :func:`train` with a :class:`TVIConfig`; CLI ``skill-bench train-skills``.
+Entry point: :func:`train` with a :class:`~agents.tvi.config.TVIConfig`; CLI ``skill-bench train-skills``.
 """
 
 from __future__ import annotations
 
 import copy
-import json
 import math
-import os
-import platform
-import subprocess
-import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, fields
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -53,8 +47,11 @@ from agents.tvi.data import (
     prepare,
     segment_batch,
 )
+from agents.tvi.config import RECIPES, TVIConfig, TVIRun, recipe_config
+from agents.tvi.outputs import save_checkpoint, skill_bound, training_provenance, write_provenance
+from agents.tvi.reference import train_reference
 from skill_envs.data import read_corpus
-from skill_envs.skills.model import SkillModel, SkillModelConfig
+from skill_envs.skills.model import SkillArchitecture, SkillModel, SkillModelConfig
 from skill_envs.skills.networks import (
     LowLevelPolicy,
     SegmentEncoder,
@@ -64,156 +61,10 @@ from skill_envs.skills.networks import (
 )
 
 
-@dataclass
-class TVIConfig:
-    """Everything a TVI run depends on; the run folder's checkpoint is only resumed with the same config."""
-
-    corpus: str
-    """Demonstration corpus (HDF5 written by ``skill-bench collect``)."""
-    out: str
-    """Where the trained skill model file is written."""
-    run_dir: str = "runs/tvi"
-    """Checkpoints and tensorboard logs."""
-    seed: int = 0
-    """Seed of every random choice (segments, batches, noise, initial weights)."""
-    z_dim: int = 16
-    """Skill latent width."""
-    hidden: int = 48
-    """LSTM hidden size."""
-    encoder_layers: int = 4
-    """Layers of the bidirectional encoders."""
-    policy_layers: int = 3
-    """Layers of the low-level policy LSTM."""
-    min_skill_length: int = 12
-    """Shortest skill in the joint stage."""
-    max_skill_length: int = 16
-    """Longest skill in the joint stage."""
-    skill_length: int = 14
-    """``H`` of the skill-latent envs (and the segment length of a pre-training-only model)."""
-    segmenter_hidden: int = 32
-    """Hidden size of the joint stage's termination network (not in the paper: its encoder is also this
-    network; see the module docstring)."""
-    segmenter_layers: int = 2
-    """Layers of the termination network."""
-    kl_weight: float = 1e-3
-    """Weight of KL(q(z) || N(0, I)) (paper: 1e-3 MIME, 1e-4 Roboturk)."""
-    lr: float = 1e-4
-    """Adam learning rate of pre-training (paper: 1e-4)."""
-    grad_clip: float = 1.0
-    """Largest gradient norm per update (0: no clipping). Without it, lr 1e-3 spiked the validation NLL
-    from -7.5 to +3.0 within 1,000 iterations in our Sawyer run."""
-    joint_lr: float = 1e-4
-    """Adam learning rate of the joint stage."""
-    batch_size: int = 32
-    """Segments (pre-training) or trajectories (joint stage) per batch."""
-    pretrain_iterations: int = 12000
-    """Pre-training iterations."""
-    joint_iterations: int = 3000
-    """Joint-stage iterations (0: ship the pre-training model, fixed-length segments)."""
-    epsilon_start: float = 0.3
-    """Epsilon-greedy probability of a random free ``b_t`` at the joint stage's start."""
-    epsilon_end: float = 0.1
-    """... and after ``epsilon_epochs`` epochs."""
-    epsilon_epochs: int = 200
-    """Epochs over which epsilon decays linearly (clipped to the run's length)."""
-    baseline_beta: float = 0.9
-    """Moving-average factor of the REINFORCE baseline."""
-    train_policy_in_joint: bool = False
-    """Also update the low-level policy in the joint stage (frozen by default)."""
-    corrective_noise: float = 0.0
-    """Ours, not the paper's (0: off). Pre-training feeds the policy states perturbed by a random walk whose
-    steps have this std (in units of each dimension's per-step std) and asks for the corrective action
-    back to the demo's next state (DART-like labels from the demo alone): the policy learns to undo its
-    own closed-loop drift. The encoder still sees the clean segment."""
-    policy_type: str = "lstm"
-    """How the model executes a skill: ``lstm`` (TVI's closed-loop policy, chained skill-state changes) or
-    ``reference`` (a decoder of the skill's servo targets, :mod:`agents.tvi.reference`; trains only the
-    ``pretrain_iterations`` stage, on demos that store the env's actions)."""
-    decoder_hidden: int = 256
-    """Width of the reference decoder's MLP (``policy_type=reference``)."""
-    decoder_layers: int = 3
-    """Hidden layers of the reference decoder's MLP."""
-    encoder_type: str = "lstm"
-    """Reference recipe: ``lstm`` (TVI's segment encoder) or ``flat`` (an MLP over whole fixed-length
-    segments, :class:`~skill_envs.skills.networks.FlatSegmentEncoder`)."""
-    start_noise: float = 0.0
-    """Reference recipe: std (rad) of the noise on the decoder's start joints, the targets kept the demo's
-    (0: off; see :func:`agents.tvi.reference.reference_batch`)."""
-    threads: int = 1
-    """torch intra-op threads (1 is fastest for these small LSTMs; run robots in parallel instead)."""
-    checkpoint_every: int = 500
-    """Iterations between checkpoints."""
-    log_every: int = 50
-    """Iterations between tensorboard scalars."""
-    valid_every: int = 500
-    """Iterations between validation NLLs."""
-
-
-RECIPES: dict[str, dict[str, Any]] = {
-    "paper": {"config": {}, "segmentation": "learned"},
-    "shipped": {"config": {"policy_type": "reference", "encoder_type": "flat", "lr": 1e-3, "joint_iterations": 0,
-                           "pretrain_iterations": 24000, "batch_size": 128, "decoder_hidden": 512,
-                           "start_noise": 0.01, "valid_every": 2000, "checkpoint_every": 2000},
-                "segmentation": "fixed"},
-    "lstm": {"config": {"lr": 1e-3, "joint_iterations": 1000, "corrective_noise": 0.5}, "segmentation": "fixed"},
-}
-"""Named training recipes: :class:`TVIConfig` overrides plus the written model's ``segmentation``.
-
-``paper`` is the paper's settings (the config defaults: TVI's LSTM policy, learned segments). ``shipped`` is
-what the models in ``skill_envs/skills/models`` were trained with (``tests/test_skill_envs.py`` checks their
-stored configs against it): the reference recipe (:mod:`agents.tvi.reference`: servo-target references
-decoded from ``(s_0, z)``, a flat segment encoder, decoder noise on the start state), fixed 14-step skills.
-``lstm`` is the first shipped models' recipe (TVI's LSTM policy with corrective noise 0.5, Adam 1e-3,
-1,000 joint iterations, fixed segments): the corrective noise cut its closed-loop joint error on held-out
-demos 3-6x (0.296 / 0.095 / 0.080 -> 0.050 / 0.027 / 0.020 rad, Sawyer / BaxterLeft / BaxterRight), but its
-skills replayed the expert's Push and Slide demos in 5-30% of episodes (issue 16); the reference recipe's
-replay numbers are in the leaderboard's ``skill_replay`` section.
-"""
-
-
-def recipe_config(recipe: str, **fields: Any) -> tuple[TVIConfig, str]:
-    """``(TVIConfig, segmentation)`` of a named recipe; ``fields`` (corpus, out, ...) override it."""
-    if recipe not in RECIPES:
-        raise ValueError(f"unknown TVI recipe {recipe!r}; choose one of {sorted(RECIPES)}")
-    chosen = RECIPES[recipe]
-    return TVIConfig(**{**chosen["config"], **fields}), chosen["segmentation"]
-
-
-def _atomic_torch_save(obj, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _generator(seed: int, stage: int, iteration: int) -> tuple[np.random.Generator, torch.Generator]:
     rng = np.random.default_rng([seed, stage, iteration])
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
     return rng, gen
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=5)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def training_provenance(cfg: TVIConfig, command: str, train_demos: int, valid_demos: int, state: dict) -> dict:
-    """What a trained model file records of its run (``state``: the loop's iteration, elapsed, history)."""
-    return {
-        "command": command, "commit": _commit(), "seed": cfg.seed, "corpus": str(cfg.corpus),
-        "train_demos": train_demos, "valid_demos": valid_demos, "iterations": state["iteration"],
-        "train_seconds": round(state["elapsed"], 1), "machine": f"{platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cpus", "tvi_config": asdict(cfg), "history": state["history"][-5:],
-    }
 
 
 # ------------------------------------------------------------------------------------------ losses
@@ -334,13 +185,8 @@ def _load_data(cfg: TVIConfig):
 
 
 def _model_config(cfg: TVIConfig, robot: str, state_dim: int) -> SkillModelConfig:
-    return SkillModelConfig(robot=robot, state_dim=state_dim, z_dim=cfg.z_dim, hidden=cfg.hidden,
-                            encoder_layers=cfg.encoder_layers, policy_layers=cfg.policy_layers,
-                            min_skill_length=cfg.min_skill_length, max_skill_length=cfg.max_skill_length,
-                            skill_length=cfg.skill_length, segmenter_hidden=cfg.segmenter_hidden,
-                            segmenter_layers=cfg.segmenter_layers, policy_type=cfg.policy_type,
-                            decoder_hidden=cfg.decoder_hidden, decoder_layers=cfg.decoder_layers,
-                            encoder_type=cfg.encoder_type)
+    architecture = {f.name: getattr(cfg, f.name) for f in fields(SkillArchitecture)}
+    return SkillModelConfig(robot=robot, state_dim=state_dim, **architecture)
 
 
 @torch.no_grad()
@@ -355,12 +201,6 @@ def validation_nll(encoder, policy, data: list[Prepared], cfg: TVIConfig, batche
         total += float((gaussian_nll(a_mean, a_log_std, actions) * mask).sum())
         steps += float(mask.sum())
     return total / steps
-
-
-def skill_bound(model: SkillModel, trajectories, max_trajectories: int = 300) -> float:
-    """Bound of the skill-latent action space: 1.1 x the 99.5th percentile of |z| over encoded demos."""
-    z = np.concatenate([model.encode(t.skill_states)[0] for t in trajectories[:max_trajectories] if len(t) > 2])
-    return float(max(1.0, round(1.1 * np.percentile(np.abs(z), 99.5), 1)))
 
 
 def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation: str = "learned") -> Path:
@@ -380,8 +220,6 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     run_dir.mkdir(parents=True, exist_ok=True)
     robot, train_trajs, valid_trajs = _load_data(cfg)
     if cfg.policy_type == "reference":
-        from agents.tvi.reference import train_reference
-
         model_cfg = _model_config(cfg, robot, train_trajs[0].skill_states.shape[1])
         return train_reference(cfg, robot, train_trajs, valid_trajs, model_cfg, command, progress)
     normaliser = fit_normaliser(train_trajs)
@@ -423,11 +261,12 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
             module.load_state_dict(blob[key])
         state = blob["state"]
 
-    def save_checkpoint():
-        _atomic_torch_save({"config": config_dict, "encoder": encoder.state_dict(), "policy": policy.state_dict(),
+    def checkpoint_now():
+        save_checkpoint({"config": config_dict, "encoder": encoder.state_dict(), "policy": policy.state_dict(),
                             "segmenter": segmenter.state_dict(), "pre_opt": pre_opt.state_dict(),
                             "joint_opt": joint_opt.state_dict(), "state": state}, checkpoint)
 
+    # here, not at the top: tensorboard's import adds ~1.6 s, and only a training run writes scalars
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(run_dir / "tb"))
@@ -486,7 +325,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
                 policy.load_state_dict(state["best"]["policy"])
         if it % cfg.checkpoint_every == 0 or it == total:
             state["elapsed"] = time.perf_counter() - started
-            save_checkpoint()
+            checkpoint_now()
     bar.close()
     writer.close()
     provenance = training_provenance(cfg, command, len(train_data), len(valid_trajs), state)
@@ -495,6 +334,9 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
                        segmenter=segmenter if cfg.joint_iterations > 0 else None, provenance=provenance)
     model.config.z_bound = skill_bound(model, train_trajs)
     path = model.save(cfg.out)
-    (run_dir / "provenance.json").write_text(json.dumps({**provenance, "history": state["history"]}, indent=2,
-                                                         default=str))
+    write_provenance(run_dir, provenance, state["history"])
     return path
+
+
+__all__ = ["RECIPES", "TVIConfig", "TVIRun", "corrective_inputs", "joint_loss", "pretrain_loss", "recipe_config",
+           "sample_boundaries", "skill_bound", "train", "training_provenance", "validation_nll"]

@@ -26,24 +26,26 @@ import re
 import sys
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
-from typing import Any, ClassVar
 from pathlib import Path
+from typing import Any, ClassVar
 
 import gymnasium as gym
+import h5py
 import numpy as np
+import torch
 from tqdm import tqdm
 
-import torch
-
+from benchmarks.harness import options
+from benchmarks.harness.locks import exclusive_lock
+from benchmarks.harness.options import add_config_arguments
+from benchmarks.harness.paths import check_output_path
 from benchmarks.harness.runner import Stage, StageContext
 from skill_envs.common import atomic_write_json
-from benchmarks.harness.locks import exclusive_lock
 from skill_envs.data import CorpusDemo, CorpusWriter, DatasetError, Trajectory, corpus_info, existing_demo_count
 from skill_envs.demos import SKILL_LABELS, Demo, record_demo, record_program_demo
 from skill_envs.directed import DIRECTED_TASKS, MAX_PROGRAM_STEPS, ROBOT_TASKS
 from skill_envs.registration import low_level_id
-from skill_envs.robots import get_robot_spec
-from skill_envs.robots import ROBOT_NAMES
+from skill_envs.robots import ROBOT_NAMES, get_robot_spec
 from skill_envs.skills.model import shipped_model_path
 from skill_envs.tasks import TASKS
 
@@ -200,8 +202,6 @@ def remove_leftover_temp_files(out: str | os.PathLike) -> list[Path]:
 def check_config(config: CollectConfig) -> None:
     """Refuse a config that would fail (or collect something else) later: checked before the lock, the workers
     or any file. Fills in the default task list. Raises ``ValueError`` naming the option, value and range."""
-    from benchmarks.harness.paths import check_output_path
-
     get_robot_spec(config.robot)  # a clear error for an unknown robot
     for name, value, low in (("demos", config.demos, 1), ("chunk", config.chunk, 1), ("workers", config.workers, 0),
                              ("seed", config.seed, 0), ("valid_every", config.valid_every, 1)):
@@ -293,8 +293,6 @@ def _collect_locked(config: CollectConfig) -> dict:
 
 def summarize(path: str) -> dict:
     """Success rate per task and demo counts, read back from the corpus file."""
-    import h5py
-
     per_task: dict[str, list[bool]] = {}
     with h5py.File(path, "r") as handle:
         for group in handle["data"].values():
@@ -307,27 +305,15 @@ def summarize(path: str) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``skill-bench collect``."""
-    defaults = CollectConfig()
-    parser.add_argument("--robot", default=defaults.robot)
-    parser.add_argument("--demos", type=int, default=defaults.demos)
-    parser.add_argument("--out", default=None, help="corpus file (default: data/<robot>.hdf5)")
-    parser.add_argument("--seed", type=int, default=defaults.seed)
-    parser.add_argument("--tasks", nargs="+", default=None, choices=[*TASKS, *DIRECTED_TASKS],
-                        help="tasks to cycle over (default: Reach, Push, Slide and the robot's directed tasks)")
-    parser.add_argument("--workers", type=int, default=defaults.workers, help="worker processes (0: one per core)")
-    parser.add_argument("--chunk", type=int, default=defaults.chunk, help="demos per atomic commit (at least; chunks grow to a quarter of the committed demos)")
-    parser.add_argument("--no-vary", action="store_true",
-                        help="nominal expert: the same speeds and posture in every demo")
-    parser.add_argument("--action-noise", type=float, default=defaults.action_noise)
+    """Options of ``skill-bench collect``: the fields of :class:`CollectConfig`."""
+    add_config_arguments(parser, CollectConfig, exclude=("valid_every",), overrides={
+        "out": {"default": None, "help": "corpus file (default: data/<robot>.hdf5)"},
+        "tasks": {"choices": [*TASKS, *DIRECTED_TASKS]}})
 
 
 def config_from_args(args: argparse.Namespace) -> CollectConfig:
-    out = args.out or f"data/{args.robot.lower()}.hdf5"
-    tasks = tuple(args.tasks) if args.tasks else None
-    return CollectConfig(robot=args.robot, demos=args.demos, out=out, seed=args.seed, tasks=tasks,
-                         workers=args.workers, chunk=args.chunk, vary=not args.no_vary,
-                         action_noise=args.action_noise)
+    return options.config_from_args(CollectConfig, args, exclude=("valid_every",),
+                                    out=args.out or f"data/{args.robot.lower()}.hdf5")
 
 
 SHIPPED_CORPUS = "shipped-model-corpus"

@@ -17,6 +17,8 @@ import gymnasium as gym
 import h5py
 import numpy as np
 
+from benchmarks.harness import options
+from skill_envs.common import atomic_path
 from skill_envs.demos import SKILL_LABELS, record_demo
 from skill_envs.registration import low_level_id
 from skill_envs.rendering import NoRenderingBackendError, picture_skipped
@@ -28,27 +30,41 @@ class ShowConfig:
     """Which demos to show and how."""
 
     robot: str = "Sawyer"
+    """Robot whose demos these are (``Sawyer``, ``BaxterLeft``, ``BaxterRight``)."""
     data: str | None = None
-    """Corpus to replay demos from (None: record ``demos`` new ones, one per task in turn)."""
+    """Corpus to replay demos from (none: record ``demos`` new ones, one per task in turn)."""
     out: str = "runs/demos/sawyer"
     """Output folder for ``contact_sheet.png`` and ``label_timelines.png``."""
     demos: int = 3
+    """Demos shown: the corpus's first ones, or as many recorded afresh."""
     frames: int = 5
     """Frames per demo, evenly spaced over the episode."""
     width: int = 240
+    """Width of each rendered frame (pixels)."""
     height: int = 180
+    """Height of each rendered frame (pixels)."""
     camera: str = "frontview"
+    """MuJoCo camera the frames are rendered from."""
 
 
 @dataclass
 class ShownDemo:
+    """One demo to show: what replays it, and its ground-truth skill labels."""
+
     env_id: str
+    """The low-level env the demo ran on."""
     seed: int
+    """The env seed the demo was reset with."""
     actions: np.ndarray
+    """The demo's actions, replayed step by step."""
     labels: np.ndarray
-    states: np.ndarray | None  # stored skill states to check the replay against (None: freshly recorded)
+    """Ground-truth skill label per step."""
+    states: np.ndarray | None
+    """Stored skill states to check the replay against (None: freshly recorded)."""
     task: str = ""
-    segments: np.ndarray | None = None  # skill-instance index per step (None: a corpus without them)
+    """Task name from the corpus (empty: read from ``env_id``)."""
+    segments: np.ndarray | None = None
+    """Skill-instance index per step (None: a corpus without them)."""
 
     @property
     def title(self) -> str:
@@ -103,13 +119,21 @@ def replay(demo: ShownDemo, config: ShowConfig) -> tuple[list[np.ndarray], list[
     return frames, at
 
 
-def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None:
-    """Rows: demos; columns: frames; the active skill label in each frame's corner."""
+def _pyplot():
+    """``matplotlib.pyplot`` on the Agg backend."""
+    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
+    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None:
+    """Rows: demos; columns: frames; the active skill label in each frame's corner."""
+    plt = _pyplot()
     fig, axes = plt.subplots(len(demos), config.frames, figsize=(2.4 * config.frames, 1.9 * len(demos)),
                              squeeze=False)
     for row, demo in enumerate(demos):
@@ -125,18 +149,16 @@ def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None
             if col == 0:
                 ax.set_title(demo.title, fontsize=8, loc="left")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
 
 
 def label_timelines(demos: list[ShownDemo], path: str) -> None:
     """One horizontal bar per demo, coloured by the ground-truth skill label at each step, with a white
     tick at each skill-instance (segment) boundary."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
+    plt = _pyplot()
+    from matplotlib.colors import ListedColormap  # here for the reason in _pyplot
 
     cmap = ListedColormap(plt.get_cmap("tab20").colors[: len(SKILL_LABELS)])
     width = max(len(d.labels) for d in demos)
@@ -154,7 +176,8 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
     ax.legend(handles, SKILL_LABELS, ncol=min(len(SKILL_LABELS), 7), fontsize=7, loc="upper center",
               bbox_to_anchor=(0.5, -0.25), bbox_transform=ax.transAxes)
-    fig.savefig(path, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
+    with atomic_path(path, suffix=".tmp.png") as tmp:
+        fig.savefig(tmp, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
     plt.close(fig)
 
 
@@ -172,20 +195,19 @@ def show(config: ShowConfig) -> dict[str, str]:
     return paths
 
 
+_NOT_OPTIONS = ("camera",)
+"""Fields the command keeps at their defaults."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    defaults = ShowConfig()
-    parser.add_argument("--robot", default=defaults.robot)
-    parser.add_argument("--data", default=None, help="corpus to replay (default: record new demos)")
-    parser.add_argument("--out", default=None, help="output folder (default: runs/demos/<robot>)")
-    parser.add_argument("--demos", type=int, default=defaults.demos)
-    parser.add_argument("--frames", type=int, default=defaults.frames)
-    parser.add_argument("--width", type=int, default=defaults.width)
-    parser.add_argument("--height", type=int, default=defaults.height)
+    """Options of ``skill-bench show-demos``: the fields of :class:`ShowConfig`."""
+    options.add_config_arguments(parser, ShowConfig, exclude=_NOT_OPTIONS, overrides={
+        "out": {"default": None, "help": "output folder (default: runs/demos/<robot>)"}})
 
 
 def config_from_args(args: argparse.Namespace) -> ShowConfig:
-    return ShowConfig(robot=args.robot, data=args.data, out=args.out or f"runs/demos/{args.robot.lower()}",
-                      demos=args.demos, frames=args.frames, width=args.width, height=args.height)
+    return options.config_from_args(ShowConfig, args, exclude=_NOT_OPTIONS,
+                                    out=args.out or f"runs/demos/{args.robot.lower()}")
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from dataclasses import dataclass
 import math
 import shlex
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 from agents.tvi.train import RECIPES, TVIConfig, recipe_config, train
+from benchmarks.harness.options import add_config_arguments
 from benchmarks.harness.paths import check_output_path
 from benchmarks.harness.runner import Stage, StageContext
 from benchmarks.harness.sections import atomic_write_text, markdown_table
@@ -30,22 +31,16 @@ _RENAMED = {"corpus": "data"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``skill-bench train-skills``: ``--robot``, ``--segmentation`` and the fields of ``TVIConfig``."""
     parser.add_argument("--robot", required=True, help="robot whose corpus --data is")
     parser.add_argument("--segmentation", choices=["learned", "fixed"], default="learned",
                         help="how the written model cuts skills: the joint stage's termination network, or fixed "
                              "--skill-length segments (re-running a finished run with another value only "
                              "rewrites the model file)")
-    for field in dataclasses.fields(TVIConfig):
-        name = _RENAMED.get(field.name, field.name)
-        flag = "--" + name.replace("_", "-")
-        if field.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=field.default, dest=name)
-            continue
-        kind = {"int": int, "float": float, "str": str}.get(str(field.type), str)
-        required = field.default is dataclasses.MISSING and field.name != "out"
-        default = None if field.default is dataclasses.MISSING else field.default
-        parser.add_argument(flag, type=kind, default=default, required=required, dest=name,
-                            help=(field.name == "out" and "model file (default: runs/tvi/<robot>/<robot>.pt)") or None)
+    required = {f.name: {"required": True} for f in dataclasses.fields(TVIConfig)
+                if f.default is dataclasses.MISSING and f.name != "out"}
+    add_config_arguments(parser, TVIConfig, rename=_RENAMED, overrides={
+        **required, "out": {"help": "model file (default: runs/tvi/<robot>/<robot>.pt)"}})
 
 
 _AT_LEAST_ONE = ("z_dim", "hidden", "encoder_layers", "policy_layers", "min_skill_length", "max_skill_length",

@@ -3,9 +3,10 @@
 ``skill-bench train-translator --source BaxterLeft --target Sawyer --method density --out runs/t.pt``
 encodes both robots' corpora with their skill models (:mod:`benchmarks.experiments.skill_spaces`, cached), trains
 ``--method`` (``density``, ``density-entropy``, ``density-backward`` -- the shipped variant --,
-``domain-adversarial``, ``cyclegan``, ``state-imitation``; see :mod:`benchmarks.experiments.table1` for the settings) on the unlabelled skill spaces, evaluates the Table 1 metrics
-with the ground-truth labels, and saves the translator (``Translator.save``) with its training summary and
-metrics as metadata. Load it with ``skill_envs.translators.load_translator(path)``.
+``domain-adversarial``, ``cyclegan``, ``state-imitation``; see :mod:`benchmarks.experiments.table1` for the
+settings) on the unlabelled skill spaces, evaluates the Table 1 metrics with the ground-truth labels, and saves
+the translator (``Translator.save``) with its training summary and metrics as metadata. Load it with
+``skill_envs.translators.load_translator(path)``.
 """
 
 from __future__ import annotations
@@ -20,9 +21,9 @@ import torch
 
 from benchmarks.experiments.table1 import (
     MAIN_METHODS,
-    _jsonable,
-    _objective,
     add_common_arguments,
+    chosen_objective,
+    jsonable,
     load_spaces,
     settings_from_args,
     train_method,
@@ -61,10 +62,10 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                                   MetricsConfig(kernel_std=settings.kernel_std, n_kernels=settings.n_kernels,
                                                 seed=args.seed))
     pair = (args.source, args.target)
-    metadata = _jsonable({
+    metadata = jsonable({
         "method": args.method, "seed": args.seed, "pair": list(pair), "settings": asdict(settings),
         "skill_models": {r: {"path": models[r], "sha256": hashes[r]} for r in pair},
-        "objective": _objective(training), "training": training, "metrics": metrics, "train_seconds": seconds,
+        "objective": chosen_objective(training), "training": training, "metrics": metrics, "train_seconds": seconds,
         "command": shlex.join(["skill-bench", *argv]),
     })
     path = translator.save(Path(args.out), metadata=metadata)

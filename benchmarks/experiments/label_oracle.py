@@ -27,8 +27,8 @@ from typing import Any
 import torch
 
 from agents.translators.tuples import SkillCorpus
-from skill_envs.translators import (Translator, TranslatorError, load_translator, make_translator,
-                                    register_translator)
+from benchmarks.experiments.skill_spaces import load_skill_space
+from skill_envs.translators import Translator, TranslatorError, load_translator, make_translator, register_translator
 
 CHUNK = 2048
 """Query rows per ``torch.cdist`` block."""
@@ -63,8 +63,6 @@ class LabelOracleTranslator(Translator):
         self.register_buffer("target_labels", torch.as_tensor(target.skill_labels()))
 
     def _corpus(self, robot: str) -> SkillCorpus:
-        from benchmarks.experiments.skill_spaces import load_skill_space
-
         path = Path(self.corpus_dir) / f"{robot}.hdf5"
         if not path.is_file():
             raise FileNotFoundError(f"label-oracle needs the labelled corpus {path}: run `skill-bench collect` or "

@@ -14,7 +14,9 @@ corpus's ``valid`` split (demos the model never trained on):
   accuracy of held-out skills among the training demos' skills, beside the majority-class rate.
 
 Ground-truth labels are used here only. Results go to JSON (raw) and the ``skill_quality`` section of
-``leaderboard.md``; ``--plot`` writes a PCA picture of the skill space coloured by label.
+``leaderboard.md``, with a PCA picture of the skill space coloured by label (``skill_space.png``) and, with
+``--strip``, a strip of decoded held-out skills per robot (both drawn by
+:mod:`benchmarks.experiments.skill_quality_figures`).
 """
 
 from __future__ import annotations
@@ -30,10 +32,11 @@ from typing import Any, ClassVar
 
 import h5py
 import numpy as np
+import torch
 
 from benchmarks.harness.runner import FinishedStage, Stage, StageContext
-from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
-from skill_envs.common import machine_info
+from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from skill_envs.common import atomic_write_json, machine_info
 from skill_envs.data import read_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.directed import DIRECTED_TASKS, Trace, observe
@@ -109,8 +112,6 @@ def reconstruct(model: SkillModel, traj, env_id: str, seed: int, z: np.ndarray, 
 
 
 def knn_accuracy(train_z, train_y, query_z, query_y, k: int = 5) -> float:
-    import torch
-
     distances = torch.cdist(torch.as_tensor(query_z, dtype=torch.float32), torch.as_tensor(train_z, dtype=torch.float32))
     nearest = distances.topk(min(k, len(train_z)), largest=False).indices.numpy()
     votes = np.asarray(train_y)[nearest]
@@ -173,46 +174,6 @@ def evaluate(model: SkillModel, corpus: str, demos: int = 30, seed: int = 0) -> 
             "segmentation": segmentation, "purity": purity, "skills": (valid_z, valid_y)}
 
 
-def plot_skill_space(results: list[dict], out: Path) -> Path:
-    """PCA of each robot's held-out skills, coloured by true label, written to ``out``."""
-    import matplotlib.pyplot as plt
-
-    fig = skill_space_figure(results)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
-
-
-def skill_space_figure(results: list[dict]):
-    """The figure of :func:`plot_skill_space`; one legend with every label of every robot."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4.5), squeeze=False)
-    cmap = plt.get_cmap("tab20")
-    handles = {}  # label -> a scatter of it: the legend covers every robot's labels, not the last one's
-    for ax, res in zip(axes[0], results):
-        z, y = res["skills"]
-        centred = z - z.mean(0)
-        _, _, vt = np.linalg.svd(centred, full_matrices=False)
-        xy = centred @ vt[:2].T
-        for label in np.unique(y):
-            pick = y == label
-            handles[int(label)] = ax.scatter(xy[pick, 0], xy[pick, 1], s=6, color=cmap(label % 20),
-                                             label=SKILL_LABELS[label])
-        ax.set_title(f"{res['robot']} skill space (PCA of held-out skills)")
-        ax.set_xlabel("PC 1")
-        ax.set_ylabel("PC 2")
-    ordered = [handles[k] for k in sorted(handles)]
-    axes[0][-1].legend(ordered, [SKILL_LABELS[k] for k in sorted(handles)], fontsize=7, markerscale=2,
-                       loc="center left", bbox_to_anchor=(1.0, 0.5))
-    fig.tight_layout()
-    return fig
-
-
 def skill_frames(env: ManipulationEnv, model: SkillModel, z: np.ndarray, steps: int, frames: int,
                  gripper: float = -1.0, actions: np.ndarray | None = None) -> list[np.ndarray]:
     """``frames`` renders of ``env``, evenly spaced over ``steps`` steps from its current state (the first
@@ -240,50 +201,6 @@ def skill_frames(env: ManipulationEnv, model: SkillModel, z: np.ndarray, steps: 
             images.update({int(s): last for s in shots if s > t})
             break
     return [images[int(s)] for s in shots]
-
-
-def decoded_skill_strip(model: SkillModel, corpus: str, out: Path, n_skills: int = 4, frames: int = 4,
-                        seed: int = 0) -> Path:
-    """PNG: ``n_skills`` held-out skills (labelled by their true label) decoded by ``pi`` from the demo's
-    state where the skill starts, ``frames`` snapshots each (the first row is the demo, the second pi)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    valid = [t for t in read_corpus(corpus, split="valid").trajectories if t.labels is not None]
-    rng = np.random.default_rng(seed)
-    picks = [valid[i] for i in rng.choice(len(valid), min(n_skills, len(valid)), replace=False)]
-    attrs = demo_attrs(corpus, [t.meta["demo"] for t in picks])
-    fig, axes = plt.subplots(2 * len(picks), frames, figsize=(2.2 * frames, 2.0 * 2 * len(picks)), squeeze=False)
-    for k, traj in enumerate(picks):
-        a = attrs[traj.meta["demo"]]
-        z, starts = model.encode(traj.skill_states)
-        which = int(rng.integers(len(starts)))
-        begin = int(starts[which])
-        end = int(starts[which + 1]) if which + 1 < len(starts) else len(z)
-        label = SKILL_LABELS[int(np.bincount(traj.labels[begin:end]).argmax())]
-        parts = str(a["env_id"]).split("/")[-1].split("-")
-        for row, decoded in ((2 * k, False), (2 * k + 1, True)):
-            env = ManipulationEnv(robot=parts[1], task=parts[0], render_mode="rgb_array", width=200, height=150)
-            env.reset(seed=int(a["seed"]))
-            gripper = -1.0
-            for action in traj.actions[:begin]:  # exact replay of the demo up to the skill's start
-                env.step(action)
-                gripper = float(action[7])
-            images = skill_frames(env, model, z[begin], end - begin, frames, gripper,
-                                  actions=None if decoded else traj.actions[begin:end])
-            for ax, image in zip(axes[row], images):
-                ax.imshow(image)
-                ax.set_xticks([]), ax.set_yticks([])
-            env.close()
-            axes[row][0].set_ylabel(f"{'pi(z)' if decoded else 'demo'}\n{label}", fontsize=8)
-    fig.suptitle(f"{model.robot}: held-out skills, demo (top) vs decoded by pi (bottom)", fontsize=9)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
 
 
 QUALITY_HEADER = ["robot", "joint err (rad)", "hold err (rad)", "recon. success", "boundary F1 (fixed-H)",
@@ -327,6 +244,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     if len(args.data) != len(args.robot) or (args.model and len(args.model) != len(args.robot)):
         raise ValueError(f"give one --data (and --model) per --robot: {args.robot}, {args.data}, {args.model}")
+    # The figures module here, not at the top: it imports matplotlib, and the parser imports every command's
+    # module (pyplot adds about 0.6 s to each skill-bench start: 0.25 s matplotlib + 0.3 s pyplot, measured here)
+    from benchmarks.experiments.skill_quality_figures import decoded_skill_strip, plot_skill_space
+
     out = Path(args.out)
     figures = Path(args.figures) if args.figures else out
     results = []
@@ -361,7 +282,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         rows = [row for res in results for row in quality_rows(res)]
         strips = [f"[{res['robot']}]({Path(res['strip']).as_posix()})" for res in results if res.get("strip")]
         machine = machine_info()
-        commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+        commit = commit_label(machine)
         body = (
             "## Skill quality (TVI)\n\n"
             f"Generated by `{shlex.join(['skill-bench', *argv])}` on {machine.get('date', '?')}; commit {commit}; "
@@ -422,7 +343,7 @@ class SkillQualityStage(Stage):
         body = ("## Skill quality (TVI)\n\n"
                 f"From the suite run's skill-quality JSONs. Models: {', '.join(models)}. Held-out (valid-split) "
                 f"demos: {', '.join(str(d) for d in sorted(demos))} per robot reconstructed in simulation; all of "
-                "them for segmentation (boundaries within +-2 steps) and label purity.\n\n"
+                f"them for segmentation (boundaries within +-{BOUNDARY_TOLERANCE} steps) and label purity.\n\n"
                 + markdown_table(QUALITY_HEADER, rows) + "\n")
         if images:
             body += "\n" + " ".join(images) + "\n"

@@ -28,15 +28,17 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import skill_envs  # noqa: F401  (registers the ids)
 from benchmarks.commands.collect import CollectConfig
-from skill_envs.common import machine_info
-from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
-from benchmarks.experiments.skill_spaces import file_sha256
+from benchmarks.harness import options
+from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from skill_envs.common import atomic_path, atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
 from skill_envs.expert import ScriptedExpert, varied_config
-from skill_envs.skills.model import ROBOTS, SkillModel, load_skill_model, shipped_model_path
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import SkillModel, load_skill_model, shipped_model_path
 from skill_envs.tasks import TASKS
 
 SECTION = "skill_replay"
@@ -46,7 +48,7 @@ SECTION = "skill_replay"
 class SkillReplayConfig:
     """What to replay, with which models, and where the raw results go."""
 
-    robots: tuple[str, ...] = ROBOTS
+    robots: tuple[str, ...] = ROBOT_NAMES
     """Robots to replay on."""
     tasks: tuple[str, ...] = tuple(TASKS)
     """Tasks to replay (Reach, Push, Slide)."""
@@ -60,7 +62,8 @@ class SkillReplayConfig:
     """Noise on the expert's joint actions (the corpora add ``CollectConfig.action_noise`` as augmentation;
     the expert's own demos have none)."""
     models: dict[str, str] = field(default_factory=dict)
-    """Skill model file per robot (a robot not named uses the model shipped in the package)."""
+    """Skill model file of a robot, ROBOT=PATH (repeatable; a robot not named uses the model shipped in the
+    package)."""
     out: str = "runs/skill_replay"
     """Folder of the raw per-env JSON files and the contact sheet."""
     target: float = 0.9
@@ -179,9 +182,9 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
     """Replay every env (skipping those whose raw file has the same fingerprint); returns env -> result."""
     if config.episodes < 1:
         raise ValueError(f"episodes={config.episodes}; pass at least 1")
-    unknown = sorted(set(config.models) - set(ROBOTS))
+    unknown = sorted(set(config.models) - set(ROBOT_NAMES))
     if unknown:
-        raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOTS)}")
+        raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOT_NAMES)}")
     for robot in config.robots:
         if not config.model_path(robot).is_file():
             raise FileNotFoundError(f"skill model {config.model_path(robot)} for {robot} does not exist")
@@ -203,8 +206,6 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
             for _, fp in todo for seed in config.seeds()]
     workers = config.workers or len(os.sched_getaffinity(0))
     if jobs:
-        from tqdm import tqdm
-
         with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
             episodes = list(tqdm(pool.imap(replay_episode, jobs, chunksize=2), total=len(jobs),
                                  desc="skill replay", disable=not progress))
@@ -237,6 +238,8 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
     ``None`` (with a printed reason) when no rendering backend works."""
     if config.sheet_rows <= 0:
         return None
+    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
+    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -270,11 +273,9 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
             ax.set_xlabel(f"skill step {pick[c]}", fontsize=7)
         axes[r, 0].set_title(title, fontsize=8, loc="left")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
+    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
@@ -293,7 +294,7 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
         rows.append(cells + [f"{r['replay_return']:.1f} / {r['closed_return']:.1f}", str(len(r["episodes"]))])
     any_result = next(iter(results.values()))
     machine = any_result["machine"]
-    commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+    commit = commit_label(machine)
     models = sorted({f"`{r['fingerprint']['model']}` ({r['fingerprint']['model_sha256'][:10]})"
                      for r in results.values()})
     target = f"(>= {config.target:.0%})"
@@ -320,17 +321,19 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
     return text
 
 
+_BY_HAND = ("models",)
+"""Fields whose option is declared by hand (a ``dict`` field: ``--model ROBOT=PATH``, repeatable)."""
+_NOT_OPTIONS = ("vary", "action_noise", "target")
+"""Fields kept at their defaults by the command: the expert's demos as the corpora record them, the target."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = SkillReplayConfig()
-    parser.add_argument("--robots", nargs="+", default=list(d.robots), choices=list(ROBOTS))
-    parser.add_argument("--tasks", nargs="+", default=list(d.tasks), choices=list(TASKS))
-    parser.add_argument("--episodes", type=int, default=d.episodes, help="expert demos per env")
-    parser.add_argument("--first-seed", type=int, default=d.first_seed, help="first evaluation seed")
+    """Options of ``skill-bench skill-replay``: the fields of :class:`SkillReplayConfig`, and where the section
+    goes."""
+    options.add_config_arguments(parser, SkillReplayConfig, exclude=_BY_HAND + _NOT_OPTIONS, overrides={
+        "robots": {"choices": list(ROBOT_NAMES)}, "tasks": {"choices": list(TASKS)}})
     parser.add_argument("--model", action="append", default=[], metavar="ROBOT=PATH",
-                        help="skill model file of a robot (repeatable; default: the shipped models)")
-    parser.add_argument("--out", default=d.out, help="folder of the raw per-env results")
-    parser.add_argument("--sheet-rows", type=int, default=d.sheet_rows, help="replays in the contact sheet")
-    parser.add_argument("--workers", type=int, default=d.workers, help="worker processes (0: one per core)")
+                        help=options.field_docs(SkillReplayConfig)["models"])
     parser.add_argument("--leaderboard", default="leaderboard.md", help="Markdown file whose section is regenerated")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
     parser.add_argument("--sheet-link", default=None,
@@ -338,15 +341,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> SkillReplayConfig:
-    models = {}
-    for item in args.model:
-        robot, sep, path = item.partition("=")
-        if not sep or not path:
-            raise ValueError(f"--model {item!r}; expected ROBOT=PATH, e.g. --model Sawyer=runs/tvi/Sawyer/Sawyer.pt")
-        models[robot] = path
-    return SkillReplayConfig(robots=tuple(args.robots), tasks=tuple(args.tasks), episodes=args.episodes,
-                             first_seed=args.first_seed, models=models, out=args.out, sheet_rows=args.sheet_rows,
-                             workers=args.workers)
+    """The config of the parsed options; ``ValueError`` for a ``--model`` that is not ROBOT=PATH."""
+    return options.config_from_args(SkillReplayConfig, args, exclude=_BY_HAND + _NOT_OPTIONS,
+                                    models=options.robot_items(args.model, "--model"))
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import io
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 import torch
 
 from agents.translators.tuples import SkillCorpus
+from skill_envs.common import atomic_write_bytes, file_sha256
 from skill_envs.data import read_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.skills.model import SkillModel, load_skill_model, shipped_model_path
@@ -126,14 +126,6 @@ def encode_corpus(model: SkillModel, trajectories: Sequence) -> EncodedCorpus:
 
 
 # ------------------------------------------------------------------------------------------ cache
-def file_sha256(path: str | os.PathLike) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def cache_key(model_path: str | os.PathLike, corpus_path: str | os.PathLike, split: str | None,
               max_trajectories: int | None) -> str:
     """Key of an encoded corpus: model file hash, corpus path + size + mtime, split, trajectory cap."""
@@ -178,17 +170,10 @@ def _unflatten(arrays) -> EncodedCorpus:
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """``arrays`` as an ``.npz`` at ``path``, written atomically (a cache entry is never seen half written)."""
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(buffer.getvalue())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def resolve_model_path(robot: str, model: str | os.PathLike | None) -> Path:

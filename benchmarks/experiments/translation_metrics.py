@@ -1,4 +1,4 @@
-"""Table 1 metrics of a skill translator (paper section 4.1; REFERENCE.md "Metrics the code computed").
+"""Table 1 metrics of a skill translator (paper section 4.1).
 
 All metrics take a :class:`~skill_envs.translators.Translator` and two labelled
 :class:`~agents.translators.tuples.SkillCorpus` objects. Labels are used here only, never for training.
@@ -36,9 +36,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.translators import TRAINERS, train_translator
 from agents.translators.common import choose, skill_space, translate_items
 from agents.translators.gmm import AUTHORS_KERNEL_STD, gmm_log_density
+from agents.translators.synthetic import synthetic_pair
 from agents.translators.tuples import SkillCorpus
+from skill_envs.common import atomic_write_text
 from skill_envs.translators import Translator, make_translator
 
 
@@ -217,9 +220,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_synthetic(args: argparse.Namespace) -> dict[str, Any]:
     """Trains and evaluates every method of ``args.methods`` on one synthetic pair; returns raw results."""
-    from agents.translators import TRAINERS, train_translator
-    from agents.translators.synthetic import synthetic_pair
-
     torch.set_num_threads(1)
     pair = synthetic_pair(n_trajectories=args.trajectories, map_kind=args.map_kind,
                           center_layout=getattr(args, "center_layout", "random"), seed=args.seed)
@@ -274,8 +274,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
               f"L_f nll {m['forward_nll']:.2f} L_b nll {m['backward_nll']:.2f} chamfer {m['chamfer_distance']:.2f} "
               f"zerr {m['supervised_z_error']:.2f} ({entry['seconds']:.1f} s){extra}")
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2, default=float))
+        atomic_write_text(args.out, json.dumps(report, indent=2, default=float))
     return 0
 
 

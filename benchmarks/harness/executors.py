@@ -21,6 +21,7 @@ import multiprocessing
 import os
 from typing import Any, Callable, Sequence
 
+import torch
 from tqdm import tqdm
 
 log = logging.getLogger("skill_bench")
@@ -40,12 +41,7 @@ def usable_cpus() -> int:
 def _init_worker() -> None:
     """Worker set-up: one torch thread (cells run side by side). The rendering backend is chosen at a
     worker's first render, or inherited (MUJOCO_GL) from a parent that chose it: skill_envs.rendering."""
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
+    torch.set_num_threads(1)
 
 
 def _call(fn: Callable[[Any], Any], item: Any) -> Any:
@@ -122,7 +118,7 @@ class RayExecutor(Executor):
 
     def __init__(self, workers: int = 0):
         try:
-            import ray
+            import ray  # an optional dependency (pip install -e ".[ray]"): imported only when asked for
         except ImportError as err:
             raise ExecutorError(f"--executor ray needs the optional 'ray' package, which is not installed: "
                                 f"{RAY_INSTALL_HINT}; or use --executor local") from err

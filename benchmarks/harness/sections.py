@@ -100,6 +100,13 @@ def markdown_table(header: list[str], rows: list[list[str]], align: str | None =
 
 
 
+def commit_label(info: dict) -> str:
+    """The commit of a result's provenance (``git_commit`` / ``git_dirty`` of
+    :func:`skill_envs.common.machine_info`) as written in the leaderboard: 10 digits, ``(dirty)`` when the
+    tree had changes, ``unknown`` outside a git checkout."""
+    return (info.get("git_commit") or "unknown")[:10] + (" (dirty)" if info.get("git_dirty") else "")
+
+
 # --------------------------------------------------------------------------------------- figures
 FIGURES_DIR = Path("docs") / "figures"
 """Where, next to the leaderboard file, a run's images are copied (``<FIGURES_DIR>/<suite>/``)."""
@@ -142,6 +149,9 @@ def shown_path(path: str | os.PathLike) -> str:
 
 
 __all__ = [
+    "commit_label",
+    "figure_link",
+    "shown_path",
     "atomic_write_json",
     "atomic_write_text",
     "end_marker",

@@ -13,10 +13,17 @@ skill steps, sparse by default; each half is 320x240 (the GIF 640 px wide), rend
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
+from PIL import Image, ImageDraw
+from stable_baselines3 import PPO
+
+from agents.hrl import policy_actor
+from agents.transfer import task_skill_env, translated_task_env
+from skill_envs.common import atomic_path
 
 
 def record_frames(
@@ -58,8 +65,6 @@ def record_frames(
 
 def side_by_side(left: list[np.ndarray], right: list[np.ndarray], labels: tuple[str, str]) -> list[np.ndarray]:
     """Pairs frames (the shorter run holds its last frame) with a label strip above each half."""
-    from PIL import Image, ImageDraw
-
     n = max(len(left), len(right))
     out = []
     for i in range(n):
@@ -91,12 +96,6 @@ def write_transfer_gif(
     fps: int = 10,
 ) -> Path:
     """Writes the GIF (atomically) and returns its path."""
-    from PIL import Image
-    from stable_baselines3 import PPO
-
-    from agents.hrl import policy_actor
-    from agents.transfer import task_skill_env, translated_task_env
-
     skill_models = skill_models or {}
     model = PPO.load(source_policy, device="cpu")
     act = policy_actor(model)
@@ -113,11 +112,9 @@ def write_transfer_gif(
     frames = side_by_side(left, right, (f"{source} (source) R={source_return:.1f}",
                                         f"{target} zero-shot R={target_return:.1f}"))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.gif")
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    tmp.replace(path)
+    with atomic_path(path, suffix=".tmp.gif") as tmp:  # a temp name the leftover cleaner (harness.locks) knows
+        images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return path
 
 

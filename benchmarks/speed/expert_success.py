@@ -1,6 +1,6 @@
 """Scripted-expert success rate on every low-level env (target: >= 95% over 100 seeded episodes each).
 
-    python -m benchmarks.speed.expert_success --episodes 100 --out runs/expert/expert_success.json
+    skill-bench expert --episodes 100 --out runs/expert/expert_success.json
 """
 
 from __future__ import annotations
@@ -14,8 +14,10 @@ import numpy as np
 from tqdm import tqdm
 
 import skill_envs
-from skill_envs.common import machine_info
-from benchmarks.harness.sections import atomic_write_json, markdown_table, write_section
+from benchmarks.harness import options
+from benchmarks.harness.options import add_config_arguments
+from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from skill_envs.common import atomic_write_json, machine_info
 from skill_envs.expert import ScriptedExpert
 
 
@@ -25,8 +27,8 @@ class ExpertBenchmarkConfig:
 
     episodes: int = 100
     """Seeded episodes per env (seeds 0 .. episodes-1)."""
-    env_ids: list[str] = field(default_factory=lambda: list(skill_envs.LOW_LEVEL_IDS))
-    """Env ids to evaluate."""
+    env_ids: tuple[str, ...] = field(default_factory=lambda: tuple(skill_envs.LOW_LEVEL_IDS))
+    """Env ids to evaluate (default: all nine low-level envs)."""
     out: str = "runs/expert/expert_success.json"
     """Raw per-episode results (JSON, written atomically)."""
     leaderboard: str | None = "leaderboard.md"
@@ -88,7 +90,7 @@ def leaderboard_section(payload: dict, command: str) -> str:
                 f"{np.median(steps):.0f}" if steps else "-",
             ]
         )
-    commit = (machine.get("git_commit") or "unknown")[:10] + (" (dirty)" if machine.get("git_dirty") else "")
+    commit = commit_label(machine)
     table = markdown_table(["env", "successes", f"rate (>= {config['target']:.0%})", "median steps to success"],
                            rows, "lrrr")
     return (
@@ -102,13 +104,24 @@ def leaderboard_section(payload: dict, command: str) -> str:
     )
 
 
+CLI_EXCLUDE = ("target",)
+"""Fields without an option (the target is the benchmark's, not the command line's)."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``skill-bench expert`` / ``python -m benchmarks.speed.expert_success``."""
-    parser.add_argument("--episodes", type=int, default=ExpertBenchmarkConfig.episodes, help="seeded episodes per env")
-    parser.add_argument("--env-ids", nargs="*", default=None, help="env ids (default: all nine)")
-    parser.add_argument("--out", default=ExpertBenchmarkConfig.out, help="raw results JSON")
-    parser.add_argument("--leaderboard", default=ExpertBenchmarkConfig.leaderboard, help="Markdown file to update")
+    """The options of ``skill-bench expert``: the fields of :class:`ExpertBenchmarkConfig` but its target."""
+    add_config_arguments(parser, ExpertBenchmarkConfig, exclude=CLI_EXCLUDE,
+                         overrides={"env_ids": {"nargs": "*", "default": None}})
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
+
+
+def config_from_args(args: argparse.Namespace) -> ExpertBenchmarkConfig:
+    """The :class:`ExpertBenchmarkConfig` of the parsed options (no ``--env-ids``: every env)."""
+    if args.episodes < 1:
+        raise ValueError(f"--episodes={args.episodes}; pass at least 1")
+    env_ids = {"env_ids": tuple(args.env_ids)} if args.env_ids else {}
+    return options.config_from_args(ExpertBenchmarkConfig, args, exclude=(*CLI_EXCLUDE, "env_ids"), **env_ids,
+                                    leaderboard=None if args.no_leaderboard else args.leaderboard)
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
@@ -119,12 +132,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
 def run(args: argparse.Namespace, command: str = "skill-bench expert") -> dict:
     """Evaluate, write the raw JSON atomically, regenerate the leaderboard section, print one line per env."""
-    if args.episodes < 1:
-        raise ValueError(f"--episodes={args.episodes}; pass at least 1")
-    leaderboard = None if args.no_leaderboard else args.leaderboard
-    config = ExpertBenchmarkConfig(episodes=args.episodes, out=args.out, leaderboard=leaderboard)
-    if args.env_ids:
-        config.env_ids = args.env_ids
+    config = config_from_args(args)
     payload = evaluate(config)
     atomic_write_json(config.out, payload)
     if config.leaderboard:
@@ -132,4 +140,3 @@ def run(args: argparse.Namespace, command: str = "skill-bench expert") -> dict:
     for env_id, result in payload["results"].items():
         print(f"{env_id:34s} success {result['success_rate']:.1%} over {config.episodes} episodes")
     return payload
-

@@ -4,14 +4,16 @@ envs' policy overhead (:mod:`benchmarks.speed.skill_env_speed`) and translator t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from benchmarks.harness.runner import FinishedStage, Stage, StageContext
-from benchmarks.harness.sections import markdown_table
 from benchmarks.speed import skill_env_speed, translator_speed
 from benchmarks.speed.env_speed import SpeedConfig, render_markdown, run_benchmark
-from skill_envs.common import atomic_write_json, machine_info
+from benchmarks.speed.skill_env_speed import SkillSpeedConfig
+from benchmarks.speed.translator_speed import TranslatorSpeedConfig
+from skill_envs.common import atomic_write_json
 
 
 @dataclass(frozen=True)
@@ -19,41 +21,25 @@ class SpeedStage(Stage):
     """Env step rates (:mod:`benchmarks.speed.env_speed`), skill-env overhead and translator training speed."""
 
     name: ClassVar[str] = "speed"
-    env_ids: tuple[str, ...] | None = None
-    """Low-level envs measured (None: all 9)."""
-    steps: int = 2000
-    robosuite_steps: int = 500
-    warmup: int = 100
-    repeats: int = 3
-    robosuite: bool = True
-    fetch: bool = True
-    bare: bool = True
-    async_env_id: str | None = "SkillEnvs/Push-Sawyer-v0"
-    skill_env_ids: tuple[str, ...] = ()
-    """Skill-latent envs for the policy-overhead benchmark (shipped models; empty: skipped)."""
-    skill_rounds: int = 5
-    skill_steps: int = 40
-    translator_iterations: int = 0
-    """Density-translator iterations timed (0: skipped)."""
+    env: SpeedConfig = field(default_factory=SpeedConfig)
+    """The env step-rate benchmark. Its JSON goes in the stage folder, with no leaderboard and no progress
+    output, whatever its ``out``, ``leaderboard`` and ``progress`` say."""
+    skill: SkillSpeedConfig | None = None
+    """The skill-latent envs' policy overhead on their shipped models (None: skipped)."""
+    translator: TranslatorSpeedConfig | None = None
+    """Density-translator training speed (None: skipped)."""
 
     def run(self, ctx: StageContext) -> dict[str, Any]:
-        overrides = {} if self.env_ids is None else {"env_ids": tuple(self.env_ids)}
-        config = SpeedConfig(steps=self.steps, robosuite_steps=self.robosuite_steps, warmup=self.warmup,
-                             repeats=self.repeats, robosuite=self.robosuite, fetch=self.fetch, bare=self.bare,
-                             async_env_id=self.async_env_id, out=ctx.dir / "env_speed.json", leaderboard=None,
-                             progress=False, **overrides)
+        config = dataclasses.replace(self.env, out=ctx.dir / "env_speed.json", leaderboard=None, progress=False)
         run_benchmark(config, command=ctx.command)
         files = [ctx.ref(ctx.dir / "env_speed.json")]
         out: dict[str, Any] = {"env_speed": files[0]}
-        if self.skill_env_ids:
-            results = skill_env_speed.measure(list(self.skill_env_ids), self.skill_rounds, self.skill_steps)
-            atomic_write_json(ctx.dir / "skill_env_speed.json", {
-                "command": ctx.command, "machine": machine_info(), "target": skill_env_speed.TARGET,
-                "rounds": self.skill_rounds, "skills": self.skill_steps, "results": results})
+        if self.skill is not None:
+            atomic_write_json(ctx.dir / "skill_env_speed.json", skill_env_speed.benchmark(self.skill, ctx.command))
             out["skill_env_speed"] = ctx.ref(ctx.dir / "skill_env_speed.json")
             files.append(out["skill_env_speed"])
-        if self.translator_iterations:
-            report = translator_speed.measure(self.translator_iterations)
+        if self.translator is not None:
+            report = translator_speed.measure(self.translator)
             atomic_write_json(ctx.dir / "translator_speed.json", {"command": ctx.command, **report})
             out["translator_speed"] = ctx.ref(ctx.dir / "translator_speed.json")
             files.append(out["translator_speed"])
@@ -70,7 +56,7 @@ class SpeedStage(Stage):
         if "skill_env_speed" in done.outputs:
             out["skill_env_speed"] = skill_env_speed.section_body(done.load(done.outputs["skill_env_speed"]))
         if "translator_speed" in done.outputs:
-            out["translator_speed"] = translator_speed_section(done.load(done.outputs["translator_speed"]))
+            out["translator_speed"] = translator_speed.section_body(done.load(done.outputs["translator_speed"]))
         return out
 
     @classmethod
@@ -80,18 +66,4 @@ class SpeedStage(Stage):
                 for key, s in speed["summary"].items()]
 
 
-def translator_speed_section(result: dict[str, Any]) -> str:
-    """The ``translator_speed`` section from :func:`benchmarks.speed.translator_speed.measure`'s JSON."""
-    c = result["config"]
-    rows = [[f"density ({c['iterations']} it, batch {c['batch_size']}, {c['n_kernels']} kernels)",
-             f"{result['density_iterations_per_second']:.0f}", f"{result['seconds_per_8000_iterations']:.1f}",
-             f"<= {result['target_seconds_per_8000']:.0f} "
-             + ("✓" if result["seconds_per_8000_iterations"] <= result["target_seconds_per_8000"] else "✗")],
-            ["bare MLP anchor (same rows)", f"{result['anchor_iterations_per_second']:.0f}", "–", "–"]]
-    return ("## Translator training speed\n\n"
-            f"Generated by `{result['command']}`; {result['threads']} torch thread(s). Density / anchor time ratio "
-            f"{result['ratio_density_over_anchor']:.2f}x.\n\n"
-            + markdown_table(["what", "iterations/s", "s per 8000 it", "target"], rows, "lrrl") + "\n")
-
-
-__all__ = ["SpeedStage", "translator_speed_section"]
+__all__ = ["SpeedStage"]

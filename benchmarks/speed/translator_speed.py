@@ -1,21 +1,20 @@
 """Speed of density-translator training: iterations per second against a bare MLP anchor, in one run.
 
-Target (DESIGN.md): 8,000 iterations (batch 32, 500 kernels) <= 60 s per pair on 2 cores. The anchor is the
-same number of Adam steps on the translator MLP alone (forward + backward of a batch of the size the
-density step pushes through the network: ``batch`` + ``n_kernels`` tuples, i.e. 2 * (32 + 500) skills), so
-the ratio ``density / anchor`` says what the GMM terms cost on top of the network. No timed asserts: this
+Target: 8,000 iterations (batch 32, 500 kernels) <= 60 s per pair on 2 cores (:data:`TARGET_SECONDS_PER_8000`).
+The anchor is the same number of Adam steps on the translator MLP alone (forward + backward of a batch of the
+size the density step pushes through the network: ``batch`` + ``n_kernels`` tuples, i.e. 2 * (32 + 500)
+skills), so the ratio ``density / anchor`` says what the GMM terms cost on top of the network. No timed asserts: this
 script reports numbers; the 60 s target is judged from its output.
 
-    python -m benchmarks.speed.translator_speed --iterations 8000 --out runs/translator_speed.json
+    skill-bench translator-speed --iterations 8000 --out runs/translator_speed.json
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +22,30 @@ import torch
 
 from agents.translators.density import DensityConfig, train_density
 from agents.translators.synthetic import synthetic_pair
+from benchmarks.harness import options
+from benchmarks.harness.options import add_config_arguments
+from benchmarks.harness.sections import markdown_table
+from skill_envs.common import atomic_write_json
 from skill_envs.translators import MLPTranslator
+
+TARGET_SECONDS_PER_8000 = 60.0
+"""The longest 8,000 density-training iterations may take per pair on 2 cores."""
+
+
+@dataclass(frozen=True)
+class TranslatorSpeedConfig:
+    """What :func:`measure` times."""
+
+    iterations: int = 8000
+    """Training iterations to time."""
+    batch_size: int = 32
+    """Batch size."""
+    n_kernels: int = 500
+    """Kernels per GMM."""
+    trajectories: int = 300
+    """Trajectories of the synthetic pair trained on."""
+    threads: int = 1
+    """Torch threads."""
 
 
 def anchor_seconds(iterations: int, rows: int, z_dim: int = 16, seed: int = 0) -> float:
@@ -40,53 +62,63 @@ def anchor_seconds(iterations: int, rows: int, z_dim: int = 16, seed: int = 0) -
     return time.perf_counter() - start
 
 
-def measure(iterations: int = 8000, batch_size: int = 32, n_kernels: int = 500, trajectories: int = 300,
-            threads: int = 1) -> dict[str, Any]:
+def measure(config: TranslatorSpeedConfig = TranslatorSpeedConfig()) -> dict[str, Any]:
     """Times density training and the anchor in the same process; returns raw numbers."""
-    torch.set_num_threads(threads)
-    pair = synthetic_pair(n_trajectories=trajectories, seed=0)
-    config = DensityConfig(iterations=iterations, batch_size=batch_size, n_kernels=n_kernels, log_every=0)
+    iterations, batch_size, n_kernels = config.iterations, config.batch_size, config.n_kernels
+    torch.set_num_threads(config.threads)
+    pair = synthetic_pair(n_trajectories=config.trajectories, seed=0)
+    density_config = DensityConfig(iterations=iterations, batch_size=batch_size, n_kernels=n_kernels, log_every=0)
     anchor = anchor_seconds(iterations, 2 * (batch_size + n_kernels))
     start = time.perf_counter()
-    result = train_density(pair.source.without_labels(), pair.target.without_labels(), config)
+    result = train_density(pair.source.without_labels(), pair.target.without_labels(), density_config)
     density = time.perf_counter() - start
     anchor_after = anchor_seconds(iterations, 2 * (batch_size + n_kernels))  # load drift check
     anchor_mean = 0.5 * (anchor + anchor_after)
     return {
-        "config": asdict(config),
-        "threads": threads,
+        "config": asdict(density_config),
+        "threads": config.threads,
         "density_seconds": density,
         "density_iterations_per_second": iterations / density,
         "anchor_seconds": [anchor, anchor_after],
         "anchor_iterations_per_second": iterations / anchor_mean,
         "ratio_density_over_anchor": density / anchor_mean,
         "seconds_per_8000_iterations": density * 8000 / iterations,
-        "target_seconds_per_8000": 60.0,
+        "target_seconds_per_8000": TARGET_SECONDS_PER_8000,
         "objective": result.restarts[0].objective,
     }
 
 
+def section_body(result: dict[str, Any]) -> str:
+    """The ``translator_speed`` leaderboard section from the JSON of :func:`measure` (with its ``command``)."""
+    c = result["config"]
+    rows = [[f"density ({c['iterations']} it, batch {c['batch_size']}, {c['n_kernels']} kernels)",
+             f"{result['density_iterations_per_second']:.0f}", f"{result['seconds_per_8000_iterations']:.1f}",
+             f"<= {result['target_seconds_per_8000']:.0f} "
+             + ("✓" if result["seconds_per_8000_iterations"] <= result["target_seconds_per_8000"] else "✗")],
+            ["bare MLP anchor (same rows)", f"{result['anchor_iterations_per_second']:.0f}", "–", "–"]]
+    return ("## Translator training speed\n\n"
+            f"Generated by `{result['command']}`; {result['threads']} torch thread(s). Density / anchor time ratio "
+            f"{result['ratio_density_over_anchor']:.2f}x.\n\n"
+            + markdown_table(["what", "iterations/s", "s per 8000 it", "target"], rows, "lrrl") + "\n")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of the translator speed benchmark."""
-    parser.add_argument("--iterations", type=int, default=8000, help="training iterations to time")
-    parser.add_argument("--batch-size", type=int, default=32, help="batch size")
-    parser.add_argument("--n-kernels", type=int, default=500, help="kernels per GMM")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    """Options of the translator speed benchmark: the fields of :class:`TranslatorSpeedConfig`, and ``--out``."""
+    add_config_arguments(parser, TranslatorSpeedConfig, exclude=("trajectories",))
     parser.add_argument("--out", type=Path, default=None, help="raw JSON results file")
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Runs :func:`measure`, prints a summary, writes ``--out``."""
-    report = measure(args.iterations, args.batch_size, args.n_kernels, threads=args.threads)
+    config = options.config_from_args(TranslatorSpeedConfig, args, exclude=("trajectories",))
+    report = measure(config)
     report["command"] = shlex.join(argv)
     print(
         f"density: {report['density_iterations_per_second']:.0f} it/s ({report['density_seconds']:.1f} s for "
-        f"{args.iterations}; {report['seconds_per_8000_iterations']:.1f} s per 8000, target <= 60 s); "
-        f"bare MLP anchor {report['anchor_iterations_per_second']:.0f} it/s; "
+        f"{config.iterations}; {report['seconds_per_8000_iterations']:.1f} s per 8000, target <= "
+        f"{TARGET_SECONDS_PER_8000:.0f} s); bare MLP anchor {report['anchor_iterations_per_second']:.0f} it/s; "
         f"ratio {report['ratio_density_over_anchor']:.2f}x"
     )
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
+        atomic_write_json(args.out, report)
     return 0
-

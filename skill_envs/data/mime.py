@@ -3,7 +3,7 @@
 Raw layout: ``<root>/Task_<i>/<demo>/joint_angles.txt`` (one Python dict literal per line, joint name ->
 angle), ``left_gripper.txt`` and ``right_gripper.txt`` (one number per line, 0-100, scaled to 0-1).
 
-Processing (from the authors' loader, see REFERENCE.md "Real dataset layouts"):
+Processing (after the authors' MIME loader):
 
 * keep only joint lines whose key set is the full set (:data:`MIME_JOINT_KEYS`); count the others in
   ``summary.dropped_lines``;
@@ -34,8 +34,9 @@ import math
 import os
 import pickle
 import re
+from functools import partial
 from pathlib import Path
-from typing import Collection, Sequence
+from typing import Callable, Collection, Iterable, Sequence
 
 import numpy as np
 
@@ -226,35 +227,49 @@ def load_mime_raw(
     if not task_folders:
         raise DatasetError(f"MIME root folder {root} has no Task_<i> folders")
     summary = LoadSummary(source="mime")
+
+    def demos():
+        for task_id, task_folder in task_folders:
+            if tasks is not None and task_id not in tasks:
+                continue
+            for demo_folder in sorted(p for p in task_folder.iterdir() if p.is_dir()):
+                item = f"{task_folder.name}/{demo_folder.name}"
+                if one_handed and task_id in bimanual_tasks:
+                    summary.skip("bimanual_task", item)
+                    continue
+                yield item, partial(_raw_demo, demo_folder, task_id, downsample, one_handed, valid_max_step,
+                                    still_max_step, expected_keys, summary, item)
+
+    return _gathered(demos(), summary, strict)
+
+
+def _raw_demo(demo_folder: Path, task_id: int, downsample: int, one_handed: bool, valid_max_step: float,
+              still_max_step: float, expected_keys: Collection[str], summary: LoadSummary,
+              item: str) -> list[Trajectory]:
+    """The trajectories of one raw demo folder (none when it is skipped and counted)."""
+    task = demo_folder.parent.name
+    full = _read_raw_demo(demo_folder, expected_keys, summary, item)[::downsample]
+    if len(full) < 2:
+        summary.skip("too_short", item)
+        return []
+    if max_step(full[:, :14]) >= valid_max_step:
+        summary.skip("invalid", item)
+        return []
+    meta = {"file": str(demo_folder), "demo": demo_folder.name, "task_id": task_id, "downsample": downsample}
+    if one_handed:
+        return _one_handed_trajectories(full, task, "mime", meta, summary, item, still_max_step)
+    return [Trajectory(full, task=task, robot="Baxter", source="mime", meta=meta)]
+
+
+def _gathered(demos: Iterable[tuple[str, Callable[[], list[Trajectory]]]], summary: LoadSummary,
+              strict: bool) -> LoadResult:
+    """Every ``(item, read)`` demo's trajectories; a malformed one raises, or with ``strict=False`` is counted."""
     trajectories: list[Trajectory] = []
-    for task_id, task_folder in task_folders:
-        if tasks is not None and task_id not in tasks:
-            continue
-        for demo_folder in sorted(p for p in task_folder.iterdir() if p.is_dir()):
-            item = f"{task_folder.name}/{demo_folder.name}"
-            if one_handed and task_id in bimanual_tasks:
-                summary.skip("bimanual_task", item)
-                continue
-            try:
-                full = _read_raw_demo(demo_folder, expected_keys, summary, item)
-                full = full[::downsample]
-                if len(full) < 2:
-                    summary.skip("too_short", item)
-                    continue
-                if max_step(full[:, :14]) >= valid_max_step:
-                    summary.skip("invalid", item)
-                    continue
-                meta = {"file": str(demo_folder), "demo": demo_folder.name, "task_id": task_id,
-                        "downsample": downsample}
-                if one_handed:
-                    made = _one_handed_trajectories(full, task_folder.name, "mime", meta, summary, item,
-                                                    still_max_step)
-                else:
-                    made = [Trajectory(full, task=task_folder.name, robot="Baxter", source="mime", meta=meta)]
-            except DatasetError as exc:
-                handle_malformed(summary, strict, exc, item)
-                continue
-            trajectories += made
+    for item, read in demos:
+        try:
+            trajectories += read()
+        except DatasetError as exc:
+            handle_malformed(summary, strict, exc, item)
     summary.loaded = len(trajectories)
     return LoadResult(trajectories, summary)
 
@@ -296,21 +311,14 @@ def load_mime_processed(
     except (OSError, ValueError, EOFError, pickle.UnpicklingError, ImportError, AttributeError) as exc:
         raise DatasetError(f"{path} is not a readable .npy file ({exc}); it may be truncated or corrupt") from exc
     summary = LoadSummary(source="mime_processed")
-    trajectories: list[Trajectory] = []
     if not isinstance(array, np.ndarray):
         raise DatasetError(f"{path} holds a pickled {type(array).__name__}, not a .npy array; expected "
                            "MIMEDataArray_EEAugmented.npy (an object array of dicts)")
-    for index, entry in enumerate(np.asarray(array, dtype=object).reshape(-1)):
-        item = f"{path.name}[{index}]"
-        try:
-            made = _processed_entry(path, index, entry, downsample, one_handed, bimanual_task_ids, still_max_step,
-                                    summary, item)
-        except DatasetError as exc:
-            handle_malformed(summary, strict, exc, item)
-            continue
-        trajectories += made
-    summary.loaded = len(trajectories)
-    return LoadResult(trajectories, summary)
+    entries = np.asarray(array, dtype=object).reshape(-1)
+    items = [f"{path.name}[{index}]" for index in range(len(entries))]
+    return _gathered(((item, partial(_processed_entry, path, index, entry, downsample, one_handed, bimanual_task_ids,
+                                     still_max_step, summary, item))
+                      for index, (item, entry) in enumerate(zip(items, entries))), summary, strict)
 
 
 _PROCESSED_COLUMNS = [f"{arm} {j}" for arm in ("left", "right") for j in ARM_JOINT_SUFFIXES] + [

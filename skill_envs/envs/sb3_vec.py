@@ -24,6 +24,7 @@ from typing import Any, Sequence
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common import env_util
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 __all__ = ["SB3VecEnv", "make_sb3_vec_env"]
@@ -113,8 +114,6 @@ class SB3VecEnv(VecEnv):
         return [_attr(env, method_name)(*method_args, **method_kwargs) for env in self._sub_envs(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        from stable_baselines3.common import env_util
-
         return [env_util.is_wrapped(env, wrapper_class) for env in self._sub_envs(indices)]
 
 

@@ -28,7 +28,7 @@ Design:
   ``infos["final_obs"]`` / ``infos["final_info"]``) and ``"disabled"`` are accepted as by
   :class:`gymnasium.vector.SyncVectorEnv`.
 * Results are bit-identical to ``gym.vector.SyncVectorEnv([lambda: gym.make(id)] * N)`` given the same
-  seeds and actions (``tests/test_vector_envs.py``). Two documented differences: an info entry whose arrays
+  seeds and actions (``tests/skill_envs/test_vector_envs.py``). Two documented differences: an info entry whose arrays
   differ in shape between sub-envs (a skill step's ``achieved_goals`` when sub-envs ran different numbers of
   low-level steps, e.g. after a physics error or a partial ``reset_mask`` reset) becomes an object array
   instead of the ``ValueError`` ``SyncVectorEnv`` raises; and an exception inside a sub-env's step (a bad

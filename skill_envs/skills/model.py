@@ -20,13 +20,13 @@ from __future__ import annotations
 import hashlib
 import io
 import os
-import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from skill_envs.common import atomic_path
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.networks import (
     FastPolicyStep,
@@ -48,14 +48,14 @@ class SkillModelError(ValueError):
     """A skill model file is missing, corrupt, of another format or version, or for another robot."""
 
 
-@dataclass
-class SkillModelConfig:
-    """Architecture and skill-length constants of a skill model (the paper's appendix sizes)."""
+@dataclass(kw_only=True)
+class SkillArchitecture:
+    """Network sizes and skill lengths of a skill model (the paper's appendix sizes).
 
-    robot: str
-    """Robot whose corpus the model was trained on."""
-    state_dim: int = 8
-    """Skill-state width: 7 arm joints + gripper opening."""
+    :class:`SkillModelConfig` stores them with the model; :class:`agents.tvi.train.TVIConfig` trains with
+    them (both inherit these fields, so each default is written here once).
+    """
+
     z_dim: int = 16
     """Skill latent width."""
     hidden: int = 48
@@ -69,16 +69,12 @@ class SkillModelConfig:
     max_skill_length: int = 16
     """A skill lasts at most this many steps (``b_t`` forced to 1 there)."""
     skill_length: int = 14
-    """``H``: low-level steps one skill-latent env step runs the policy for."""
+    """``H``: low-level steps one skill-latent env step runs the policy for (and the segment length of a
+    pre-training-only model)."""
     segmenter_hidden: int = 48
     """LSTM hidden size of the joint stage's termination network."""
     segmenter_layers: int = 4
     """Layers of the termination network (bidirectional)."""
-    segmentation: str = "learned"
-    """How :meth:`SkillModel.encode` cuts trajectories into skills: ``"learned"`` (the joint stage's
-    termination network) or ``"fixed"`` (``skill_length`` steps each, the pre-training segments)."""
-    z_bound: float = 3.0
-    """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
     policy_type: str = "lstm"
     """How a skill is executed: ``"lstm"`` (TVI's closed-loop policy ``pi(a | s, a_prev, z)`` emitting
     skill-state changes, chained step by step) or ``"reference"`` (a :class:`ReferenceDecoder` turns the
@@ -90,6 +86,27 @@ class SkillModelConfig:
     encoder_type: str = "lstm"
     """``"lstm"`` (TVI's bidirectional :class:`SegmentEncoder`) or ``"flat"`` (a
     :class:`FlatSegmentEncoder` over whole ``skill_length``-step segments; fixed segmentation only)."""
+
+
+@dataclass
+class SkillModelRobot:
+    """The robot a skill model is for and its skill-state width (the first fields of :class:`SkillModelConfig`)."""
+
+    robot: str
+    """Robot whose corpus the model was trained on."""
+    state_dim: int = 8
+    """Skill-state width: 7 arm joints + gripper opening."""
+
+
+@dataclass
+class SkillModelConfig(SkillArchitecture, SkillModelRobot):
+    """A skill model's robot, its :class:`SkillArchitecture`, and how it segments and bounds skills."""
+
+    segmentation: str = "learned"
+    """How :meth:`SkillModel.encode` cuts trajectories into skills: ``"learned"`` (the joint stage's
+    termination network) or ``"fixed"`` (``skill_length`` steps each, the pre-training segments)."""
+    z_bound: float = 3.0
+    """Bound of the skill-latent action space (set at training from the encoder's range on the corpus)."""
 
 
 @dataclass
@@ -439,16 +456,8 @@ class SkillModel:
                         tensor.copy_(tensor.half().float())
         self._fast_policy = self._make_fast_policy()
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             torch.save(self.state_dict(), tmp)
-            os.chmod(tmp, 0o644)  # mkstemp makes it private; a model file is package data
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         return path
 
     @classmethod
@@ -460,8 +469,6 @@ class SkillModel:
         well-formed skill model (missing keys, unknown config fields, wrong tensor shapes) raises
         :class:`SkillModelError` naming the problem.
         """
-        from dataclasses import MISSING, fields
-
         path = Path(path)
         if not path.is_file():
             raise SkillModelError(f"skill model file {path} does not exist")
@@ -560,7 +567,7 @@ class SkillModel:
                 f"skill model file {path}: 'provenance' is a {type(provenance).__name__}, expected a dict; {fix}")
         model = cls(config, normaliser, mapping, encoder=encoder, policy=policy, segmenter=segmenter,
                     decoder=decoder, prior=prior, provenance=provenance)
-        model.file_sha256 = hashlib.sha256(raw).hexdigest()
+        model.file_sha256 = hashlib.sha256(raw).hexdigest()  # of the bytes loaded, not a second read
         return model
 
 

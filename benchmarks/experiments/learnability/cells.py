@@ -1,0 +1,333 @@
+"""Learnability cells: one (env, agent, training seed) each, keyed, trained, evaluated and stored as JSON.
+
+A cell's key (:func:`cell_key`) names everything that changes what the agent learns; :func:`run_cell` skips a
+cell whose file holds the same key, else trains it (:func:`train_sac` or :func:`train_ppo`) and writes the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import stable_baselines3
+import torch
+from stable_baselines3 import SAC, HerReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
+from benchmarks.experiments.learnability.config import (
+    AGENT_LABEL,
+    AGENTS,
+    EVAL_SEED_BASE,
+    KEY_VERSION,
+    OBSERVATION,
+    LearnabilityConfig,
+    check_config,
+    parse_env,
+)
+from skill_envs.common import atomic_write_json, file_sha256, machine_info
+from skill_envs.registration import low_level_id, skill_id
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import load_skill_model
+from skill_envs.tasks import TASKS
+from skill_envs.wrappers_task import TaskObservationWrapper, _task_obs_dim_of
+
+
+# ---------------------------------------------------------------------------------------- cell keys
+def episode_length(task: str) -> int:
+    """Low-level steps of one episode of ``task`` (every episode runs to this time limit)."""
+    return int(TASKS[task].max_episode_steps)
+
+
+def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str) -> dict[str, Any]:
+    """The settings of ``agent`` that change what it learns (they go into the cell key and the JSON)."""
+    if agent == "ppo":
+        hrl = HRLConfig(episodes=config.episodes, episodes_per_update=config.ppo_episodes_per_update)
+        data = hrl.learning_key()
+        data.pop("seed")
+        return {"algorithm": "PPO (agents.hrl)", **data}
+    one_episode = episode_length(task)
+    if agent != "sac_her_joint":  # an episode in skill steps
+        one_episode = -(-one_episode // _skill_length(config.model_path(robot)))
+    starts = 100 if config.sac_learning_starts is None else config.sac_learning_starts
+    starts = max(starts, one_episode)  # HER samples whole episodes: it cannot learn before the first one ends
+    settings = {"algorithm": "SAC + HerReplayBuffer (stable-baselines3 defaults otherwise)",
+                "policy": "MultiInputPolicy", "n_sampled_goal": 4, "goal_selection_strategy": "future",
+                "copy_info_dict": True, "learning_starts": starts}
+    if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
+        settings["gradient_steps"] = config.sac_gradient_steps
+    return settings
+
+
+_SKILL_LENGTH: dict[str, int] = {}
+
+
+def _skill_length(path: Path) -> int:
+    """``H`` of a skill model file (loaded once per file content)."""
+    sha = file_sha256(path)
+    if sha not in _SKILL_LENGTH:
+        _SKILL_LENGTH[sha] = int(load_skill_model(path).skill_length)
+    return _SKILL_LENGTH[sha]
+
+
+def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int) -> dict[str, Any]:
+    """What must match for a stored cell to count as this cell (see the module docstring)."""
+    joint = agent == "sac_her_joint"
+    key: dict[str, Any] = {
+        "version": KEY_VERSION, "task": task, "robot": robot, "agent": agent, "seed": int(seed),
+        "env": low_level_id(task, robot) if joint else skill_id(task, robot),
+        "episodes": config.episodes, "eval_seeds": [EVAL_SEED_BASE, config.eval_episodes],
+        "curve": {"every": config.curve_every, "episodes": config.curve_episodes},
+        "observation": OBSERVATION[agent], "settings": agent_settings(config, agent, task, robot),
+    }
+    if joint:
+        key["low_level_steps_budget"] = config.episodes * episode_length(task)
+    else:
+        path = config.model_path(robot)
+        key["skill_action"] = config.skill_action
+        key["skill_model_sha256"] = file_sha256(path)  # the content, not the path: a moved file is the same
+    return key
+
+
+def key_hash(key: dict) -> str:
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
+
+
+def cell_path(out: str | os.PathLike, key: dict) -> Path:
+    name = f"seed{key['seed']}-{key_hash(key)}.json"
+    return Path(out) / "cells" / f"{key['task']}-{key['robot']}" / key["agent"] / name
+
+
+def load_cell(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+# ------------------------------------------------------------------------------------------ agents
+class TaskDictObservation(gym.ObservationWrapper):
+    """The goal env's ``Dict`` with its ``observation`` cut to the robot-agnostic task part (for HER)."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.task_obs_dim = _task_obs_dim_of(env.unwrapped)
+        spaces = dict(env.observation_space.spaces)
+        old = spaces["observation"]
+        spaces["observation"] = gym.spaces.Box(old.low[: self.task_obs_dim], old.high[: self.task_obs_dim],
+                                               dtype=old.dtype)
+        self.observation_space = gym.spaces.Dict(spaces)
+
+    def observation(self, observation: dict) -> dict:
+        return {**observation, "observation": np.asarray(observation["observation"])[: self.task_obs_dim]}
+
+
+def load_cell_model(config: LearnabilityConfig, robot: str, sha256: str | None = None):
+    """The robot's skill model, loaded once for a cell; ``ValueError`` when the file's content is no longer the
+    one the cell's key names (the file was replaced since the key was made)."""
+    path = config.model_path(robot)
+    model = load_skill_model(path, robot)
+    if sha256 is not None and model.file_sha256 != sha256:
+        raise ValueError(f"skill model {path} changed during the run (sha256 {sha256[:10]} when the cell was keyed, "
+                         f"{model.file_sha256[:10]} now); rerun once the file stays put")
+    return model
+
+
+def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, model=None) -> gym.Env:
+    """The env ``agent`` trains (and is evaluated) on; ``model``: the skill model (default: loaded from the file)."""
+    if agent == "sac_her_joint":
+        return gym.make(low_level_id(task, robot))
+    model = load_cell_model(config, robot) if model is None else model
+    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action)
+    if agent == "ppo":
+        return TaskObservationWrapper(env)
+    if agent == "sac_her_task":
+        return TaskDictObservation(env)
+    return env
+
+
+def _evaluation(env: gym.Env, act: Callable, seeds: list[int]) -> dict[str, Any]:
+    return summary(evaluate(env, act, seeds))
+
+
+def _curve_point(episodes: int, low_level_steps: int, result: dict[str, Any]) -> dict[str, Any]:
+    return {"episodes": int(episodes), "low_level_steps": int(low_level_steps), "success_rate": result["success_rate"],
+            "mean_return": result["mean_return"], "eval_episodes": len(result["seeds"])}
+
+
+def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
+    """The summary of the first ``n`` episodes of an evaluation."""
+    returns, successes = result["returns"][:n], result["successes"][:n]
+    return {"seeds": result["seeds"][:n], "returns": returns, "successes": successes,
+            "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
+
+
+def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
+    """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts)."""
+    joint = agent == "sac_her_joint"
+    model = None if joint else load_cell_model(config, robot, key["skill_model_sha256"])
+    env, eval_env = make_env(config, task, robot, agent, model), make_env(config, task, robot, agent, model)
+    settings = key["settings"]
+    budget_steps = config.episodes * episode_length(task)
+    per_episode = episode_length(task) if joint else env.unwrapped.max_skill_steps
+    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+                replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
+                                      "goal_selection_strategy": settings["goal_selection_strategy"]},
+                learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
+                seed=seed, device="cpu", verbose=0)
+    act = lambda obs, episode, step: model.predict(obs, deterministic=True)[0]
+    curve_seeds = config.eval_seeds()[: config.curve_episodes]
+    points = config.curve_points()
+    state = {"episodes": 0, "low_level_steps": 0, "returns": [], "successes": [], "curve": [], "eval_s": 0.0}
+
+    def evaluate_due() -> None:
+        while points and points[0] <= state["episodes"]:
+            points.pop(0)
+            t = time.perf_counter()
+            result = _evaluation(eval_env, act, curve_seeds)
+            state["eval_s"] += time.perf_counter() - t
+            state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], result))
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                state["low_level_steps"] += int(info.get("low_level_steps", 1))
+                if done:
+                    state["episodes"] += 1
+                    state["returns"].append(float(info["episode"]["r"]) if "episode" in info else float("nan"))
+                    state["successes"].append(float(info.get("is_success", 0.0)))
+            evaluate_due()
+            if joint:
+                return state["low_level_steps"] < budget_steps
+            return state["episodes"] < config.episodes
+
+    evaluate_due()
+    start = time.perf_counter()
+    # The callback stops at the budget; the total only bounds a run whose episodes end early (physics blow-ups).
+    model.learn(total_timesteps=2 * config.episodes * per_episode + 1, callback=Progress(), progress_bar=False)
+    train_s = time.perf_counter() - start
+    t = time.perf_counter()
+    final = _evaluation(eval_env, act, config.eval_seeds())
+    final_s = time.perf_counter() - t
+    last = _first(final, config.curve_episodes)
+    state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], last))
+    env.close(), eval_env.close()
+    return {"final": final, "curve": state["curve"], "train_episodes": state["episodes"],
+            "low_level_steps": state["low_level_steps"], "agent_steps": int(model.num_timesteps),
+            "training_returns": state["returns"], "training_successes": state["successes"],
+            "wall_s": {"train_incl_curve": train_s, "curve_eval": state["eval_s"], "final_eval": final_s}}
+
+
+def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key: dict) -> dict[str, Any]:
+    """Trains one PPO HRL cell with :func:`agents.hrl.train_hrl` (checkpointed: resumes mid-training)."""
+    model = load_cell_model(config, robot, key["skill_model_sha256"])
+    env, eval_env = make_env(config, task, robot, "ppo", model), make_env(config, task, robot, "ppo", model)
+    hrl = HRLConfig(episodes=config.episodes, seed=seed, episodes_per_update=config.ppo_episodes_per_update)
+    run_dir = Path(config.out) / "work" / f"{task}-{robot}" / "ppo" / f"seed{seed}-{key_hash(key)}"
+    start = time.perf_counter()
+    trained = train_hrl(env, hrl, run_dir=run_dir, identity=key, eval_env=eval_env,
+                        eval_seeds=config.eval_seeds()[: config.curve_episodes], evaluate_at=config.curve_points(),
+                        run_name="learnability")
+    train_s = time.perf_counter() - start
+    t = time.perf_counter()
+    final = _evaluation(eval_env, policy_actor(trained.model), config.eval_seeds())
+    final_s = time.perf_counter() - t
+    length = episode_length(task)
+    curve = [_curve_point(p["at_episodes"], p["at_episodes"] * length, p) for p in trained.curve]
+    curve.append(_curve_point(trained.episodes, trained.episodes * length, _first(final, config.curve_episodes)))
+    env.close(), eval_env.close()
+    return {"final": final, "curve": curve, "train_episodes": trained.episodes,
+            "low_level_steps": trained.episodes * length, "agent_steps": int(trained.model.num_timesteps),
+            "training_returns": trained.episode_returns, "training_successes": trained.episode_successes,
+            "resumed_from_episodes": trained.resumed_from,
+            "wall_s": {"train_incl_curve": train_s, "train_total_incl_resumed": trained.wall_s,
+                       "final_eval": final_s}}
+
+
+def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, *, command: str = "",
+             machine: dict | None = None) -> tuple[dict, bool]:
+    """Runs (or finds) one cell; returns ``(cell, ran)``, ``ran`` False when a finished file was reused."""
+    key = cell_key(config, task, robot, agent, seed)
+    path = cell_path(config.out, key)
+    stored = load_cell(path) if path.is_file() else None
+    if stored is not None and stored.get("key") == key:
+        return stored, False
+    start = time.perf_counter()
+    if agent == "ppo":
+        result = train_ppo(config, task, robot, seed, key)
+    else:
+        result = train_sac(config, task, robot, agent, seed, key)
+    final = result.pop("final")
+    if machine is None:
+        machine = machine_info()
+    cell = {
+        "key": key, "agent_label": AGENT_LABEL[agent], "observation": OBSERVATION[agent],
+        "skill_model": None if agent == "sac_her_joint" else {"path": str(config.model_path(robot)),
+                                                              "sha256": key["skill_model_sha256"]},
+        "success_rate": final["success_rate"], "mean_return": final["mean_return"], "std_return": final["std_return"],
+        "eval": {"seeds": final["seeds"], "successes": final["successes"], "returns": final["returns"],
+                 "lengths": final["lengths"]},
+        **result,
+        "wall_s_total": time.perf_counter() - start,
+        "threads": config.threads,
+        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+        "machine": machine, "command": command,
+    }
+    atomic_write_json(path, cell)
+    return cell, True
+
+
+def _print(line: str) -> None:
+    print(line, flush=True)
+
+
+def run(config: LearnabilityConfig, command: str = "", progress: Callable[[str], None] | None = _print) -> list[dict]:
+    """Every requested cell (finished ones skipped); returns the cells in order."""
+    check_config(config)
+    torch.set_num_threads(config.threads)
+    machine = machine_info()
+    cells = []
+    for env_id in config.envs:
+        task, robot = parse_env(env_id)
+        for agent in config.agents:
+            for seed in config.seeds:
+                cell, ran = run_cell(config, task, robot, agent, seed, command=command, machine=machine)
+                cells.append(cell)
+                if progress is not None:
+                    how = f"{cell['wall_s_total']:.0f} s" if ran else "done before, skipped"
+                    progress(f"{task}-{robot} {agent} seed {seed}: success {cell['success_rate']:.0%}, return "
+                             f"{cell['mean_return']:.2f} ({cell['low_level_steps']} low-level steps; {how})")
+    return cells
+
+
+# --------------------------------------------------------------------------------------- stored cells
+def matching_cells(config: LearnabilityConfig) -> list[dict]:
+    """The cell files under ``config.out`` whose key is the key the current settings give (any env / agent /
+    seed), ordered by task, robot, agent, seed."""
+    found = []
+    for path in sorted((Path(config.out) / "cells").glob("*/*/seed*-*.json")):
+        cell = load_cell(path)
+        key = (cell or {}).get("key")
+        if not isinstance(key, dict) or key.get("task") not in TASKS or key.get("robot") not in ROBOT_NAMES \
+                or key.get("agent") not in AGENTS:
+            continue
+        if key.get("agent") != "sac_her_joint" and not config.model_path(key["robot"]).is_file():
+            continue
+        if key == cell_key(config, key["task"], key["robot"], key["agent"], key["seed"]):
+            found.append(cell)
+    tasks, robots = list(TASKS), list(ROBOT_NAMES)
+    found.sort(key=lambda c: (tasks.index(c["key"]["task"]), robots.index(c["key"]["robot"]),
+                              AGENTS.index(c["key"]["agent"]), c["key"]["seed"]))
+    return found
+
+
+
+__all__ = ["TaskDictObservation", "agent_settings", "cell_key", "cell_path", "episode_length", "key_hash",
+           "load_cell", "load_cell_model", "make_env", "matching_cells", "run", "run_cell", "train_ppo", "train_sac"]

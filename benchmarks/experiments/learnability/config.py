@@ -1,0 +1,164 @@
+"""Learnability settings: the agents, the issue-16 targets, :class:`LearnabilityConfig` and its checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import load_skill_model, shipped_model_path
+
+SECTION = "learnability"
+AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task")
+"""Every agent; ``sac_her_task`` is opt-in (not in :data:`DEFAULT_AGENTS`)."""
+DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
+SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo")
+"""Agents that act in skill space (the targets are theirs)."""
+OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full"}
+"""What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
+robot-agnostic task part (+ goals) only."""
+AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
+               "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space"}
+SKILL_ACTIONS = ("raw", "whitened")
+"""The skill envs' action spaces (``skill_action=`` of ``SkillEnvs/<Task>-<Robot>-Skill-v0``)."""
+TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
+"""Issue 16: success in skill space after 500 episodes, on every robot."""
+AHEAD_TASKS = ("Push", "Slide")
+"""Issue 16: skill space ahead of joint space at equal low-level steps on these tasks."""
+EVAL_SEED_BASE = 1_000_000
+"""Evaluation episode ``i`` is ``reset(seed=EVAL_SEED_BASE + i)`` for every agent and cell."""
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+KEY_VERSION = 1
+
+
+@dataclass
+class LearnabilityConfig:
+    """Which cells to run, their budgets and where the files go."""
+
+    envs: tuple[str, ...] = ()
+    """Skill env ids, e.g. SkillEnvs/Reach-Sawyer-Skill-v0 (none: all 9); ``sac_her_joint`` runs on each one's
+    low-level twin."""
+    agents: tuple[str, ...] = DEFAULT_AGENTS
+    """Agents, comma-separated, of sac_her, ppo, sac_her_joint, sac_her_task."""
+    episodes: int = 500
+    """Training episodes per cell (the joint-space agent: this many episodes' low-level steps)."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """Training seeds, e.g. 0,1,2 (SB3 ``seed=``: networks, sampling, the training env's resets)."""
+    eval_episodes: int = 100
+    """Final evaluation episodes, one per seed ``1000000 + i`` (``EVAL_SEED_BASE + i``)."""
+    curve_every: int = 100
+    """Learning-curve evaluation every this many episodes (0: final evaluation only)."""
+    curve_episodes: int = 20
+    """Episodes of each learning-curve evaluation (the first of the evaluation seeds)."""
+    skill_models: dict[str, str] = field(default_factory=dict)
+    """Skill model file of a robot, ROBOT=PATH (repeatable; others: the shipped model)."""
+    skill_action: str = "raw"
+    """The skill envs' action space: ``raw`` (the skill z) or ``whitened`` (needs a model with a skill prior)."""
+    out: str = "runs/learnability"
+    """Folder of the cell files and curves.png."""
+    threads: int = 1
+    """Torch threads."""
+    ppo_episodes_per_update: int = 10
+    """Whole episodes per PPO rollout (``episodes`` must be a multiple)."""
+    sac_learning_starts: int | None = None
+    """SAC's random-action steps before learning (none: SB3's 100); raised to one episode if below (HER needs
+    one)."""
+    sac_gradient_steps: int = 1
+    """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
+    updates than a joint-space one; ``H`` (14) here gives it about as many."""
+
+    def __post_init__(self) -> None:
+        self.envs = tuple(self.envs) or tuple(SKILL_IDS)
+        self.agents, self.seeds = tuple(self.agents), tuple(int(s) for s in self.seeds)
+
+    def model_path(self, robot: str) -> Path:
+        return Path(self.skill_models[robot]) if robot in self.skill_models else shipped_model_path(robot)
+
+    def eval_seeds(self) -> list[int]:
+        return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + self.eval_episodes))
+
+    def curve_points(self) -> list[int]:
+        """Episode counts of the learning-curve evaluations before the final one (0 = before training)."""
+        if not self.curve_every:
+            return []
+        return [p for p in range(0, self.episodes, self.curve_every)]
+
+
+def parse_env(env_id: str) -> tuple[str, str]:
+    """``(task, robot)`` of a skill or low-level id; ``ValueError`` listing the ids otherwise."""
+    if env_id not in SKILL_IDS and env_id not in LOW_LEVEL_IDS:
+        raise ValueError(f"--envs {env_id!r} is not a skill_envs id; expected skill ids like {SKILL_IDS[0]} "
+                         f"(or their low-level twins), one of: {', '.join(SKILL_IDS)}")
+    task, robot = env_id.split("/")[1].split("-")[:2]
+    return task, robot
+
+
+def _check_agents(config: LearnabilityConfig) -> None:
+    unknown = [a for a in config.agents if a not in AGENTS]
+    if unknown or not config.agents:
+        raise ValueError(f"--agents {','.join(config.agents) or '(none)'}: unknown {unknown or 'empty list'}; "
+                         f"agents are {','.join(AGENTS)}")
+    if len(set(config.agents)) != len(config.agents):
+        raise ValueError(f"--agents {','.join(config.agents)} names an agent twice")
+
+
+def _check_budgets(config: LearnabilityConfig) -> None:
+    if config.episodes < 1:
+        raise ValueError(f"--episodes {config.episodes}; pass at least 1")
+    if not config.seeds or min(config.seeds) < 0 or len(set(config.seeds)) != len(config.seeds):
+        raise ValueError(f"--seeds {list(config.seeds)}: pass distinct non-negative integers, e.g. --seeds 0,1,2")
+    if config.eval_episodes < 1:
+        raise ValueError(f"--eval-episodes {config.eval_episodes}; pass at least 1")
+    if config.curve_every < 0:
+        raise ValueError(f"--curve-every {config.curve_every}; pass 0 (no curve) or a positive episode count")
+    if not 1 <= config.curve_episodes <= config.eval_episodes:
+        raise ValueError(f"--curve-episodes {config.curve_episodes} must be in 1..--eval-episodes "
+                         f"({config.eval_episodes}): the curve uses the first of the evaluation seeds")
+    if config.threads < 1:
+        raise ValueError(f"--threads {config.threads}; pass at least 1")
+    if config.skill_action not in SKILL_ACTIONS:
+        raise ValueError(f"--skill-action {config.skill_action!r}; expected raw or whitened")
+    if config.sac_gradient_steps < 1:
+        raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
+    if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
+        raise ValueError(f"--sac-learning-starts {config.sac_learning_starts}; pass >= 0")
+    if "ppo" in config.agents:
+        if config.ppo_episodes_per_update < 1 or config.episodes % config.ppo_episodes_per_update:
+            raise ValueError(f"--episodes {config.episodes} is not a multiple of --ppo-episodes-per-update "
+                             f"{config.ppo_episodes_per_update} (PPO trains on whole rollouts of that many episodes)")
+        bad = [p for p in config.curve_points() if p % config.ppo_episodes_per_update]
+        if bad:
+            raise ValueError(f"--curve-every {config.curve_every} is not a multiple of --ppo-episodes-per-update "
+                             f"{config.ppo_episodes_per_update}: PPO can only be evaluated between rollouts")
+
+
+def _check_skill_models(config: LearnabilityConfig) -> None:
+    unknown_robots = sorted(set(config.skill_models) - set(ROBOT_NAMES))
+    if unknown_robots:
+        raise ValueError(f"--skill-model names unknown robots {unknown_robots}; robots are {list(ROBOT_NAMES)}")
+    if not any(a in SKILL_AGENTS for a in config.agents):
+        return
+    for robot in sorted({parse_env(e)[1] for e in config.envs}):
+        path = config.model_path(robot)
+        if not path.is_file():
+            raise FileNotFoundError(f"no skill model for {robot} at {path}: pass --skill-model {robot}=PATH")
+        if config.skill_action == "whitened" and load_skill_model(path, robot).prior is None:
+            raise ValueError(f"--skill-action whitened needs skill models with a skill prior; the {robot} "
+                             f"model {path} has none (use --skill-action raw, or a model trained by the "
+                             "reference recipe)")
+
+
+def check_config(config: LearnabilityConfig) -> None:
+    """Raises ``ValueError`` naming the option for every bad setting, before anything runs or is written."""
+    for env_id in config.envs:
+        parse_env(env_id)
+    _check_agents(config)
+    _check_budgets(config)
+    _check_skill_models(config)
+
+
+__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "DEFAULT_AGENTS",
+           "EVAL_SEED_BASE", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
+           "LearnabilityConfig", "check_config", "parse_env"]

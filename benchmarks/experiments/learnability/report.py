@@ -1,0 +1,245 @@
+"""The learnability report: the leaderboard's ``learnability`` section and ``curves.png``, from the cell files alone.
+
+Per (task, robot, agent): the mean success over training seeds with a percentile bootstrap interval
+(:func:`aggregate`), the issue-16 targets (:func:`target_checks`), and the learning curves (:func:`plot_curves`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.experiments.learnability.cells import matching_cells
+from benchmarks.experiments.learnability.config import (
+    AGENT_LABEL,
+    AGENTS,
+    AHEAD_TASKS,
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    EVAL_SEED_BASE,
+    SECTION,
+    SKILL_AGENTS,
+    TARGETS,
+    LearnabilityConfig,
+)
+from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from skill_envs.common import atomic_path
+from skill_envs.robots import ROBOT_NAMES
+
+
+def bootstrap_interval(values, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
+                       level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (resampled with replacement, seeded)."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 1:
+        return float(values[0]), float(values[0])
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, len(values), size=(resamples, len(values)))].mean(axis=1)
+    alpha = (1 - level) / 2
+    return float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
+
+
+def aggregate(cells: list[dict]) -> dict[tuple[str, str, str], dict[str, Any]]:
+    """(task, robot, agent) -> mean success over training seeds with its bootstrap interval, returns, counts."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for cell in cells:
+        k = cell["key"]
+        groups.setdefault((k["task"], k["robot"], k["agent"]), []).append(cell)
+    out = {}
+    for name, group in groups.items():
+        rates = [c["success_rate"] for c in group]
+        returns = [c["mean_return"] for c in group]
+        lo, hi = bootstrap_interval(rates)
+        out[name] = {"seeds": [c["key"]["seed"] for c in group], "rates": rates, "success": float(np.mean(rates)),
+                     "ci": (lo, hi), "return": float(np.mean(returns)), "return_std": float(np.std(returns)),
+                     "low_level_steps": int(np.mean([c["low_level_steps"] for c in group])),
+                     "episodes": int(np.mean([c["train_episodes"] for c in group])),
+                     "wall_s": float(np.mean([c["wall_s_total"] for c in group])),
+                     "observation": group[0]["observation"], "cells": group}
+    return out
+
+
+def target_checks(stats: dict[tuple[str, str, str], dict]) -> dict[str, Any]:
+    """The issue-16 checks on aggregated results.
+
+    * per (task, robot): ``target`` -- the best skill-space agent's mean success >= ``TARGETS[task]``
+      (``None`` when no skill-space agent has results), with that agent's name;
+    * per (task, robot) of Push / Slide: ``ahead`` -- ``sac_her`` in skill space has a higher mean success than
+      ``sac_her_joint`` (same learner, observation and low-level steps; ``None`` unless both have results);
+    * per task: ``every_robot`` -- True when all three robots meet the target, False when one measured robot
+      misses it, ``None`` while robots are unmeasured and none missed.
+    """
+    tasks, robots = list(TARGETS), list(ROBOT_NAMES)
+    envs = sorted({(t, r) for t, r, _ in stats}, key=lambda e: (tasks.index(e[0]), robots.index(e[1])))
+    per_env: dict[tuple[str, str], dict[str, Any]] = {}
+    for task, robot in envs:
+        skill = [(stats[(task, robot, a)]["success"], a) for a in SKILL_AGENTS if (task, robot, a) in stats]
+        entry: dict[str, Any] = {"target": None, "best": None, "best_success": None, "ahead": None}
+        if skill:
+            best, agent = max(skill, key=lambda s: (s[0], -SKILL_AGENTS.index(s[1])))
+            entry |= {"target": best >= TARGETS[task], "best": agent, "best_success": best}
+        if task in AHEAD_TASKS and (task, robot, "sac_her") in stats and (task, robot, "sac_her_joint") in stats:
+            skill, joint = stats[(task, robot, "sac_her")], stats[(task, robot, "sac_her_joint")]
+            entry["ahead"] = skill["success"] > joint["success"]
+        per_env[(task, robot)] = entry
+    per_task: dict[str, Any] = {}
+    for task in TARGETS:
+        marks = [per_env.get((task, r), {}).get("target") for r in ROBOT_NAMES]
+        per_task[task] = False if False in marks else (True if all(m is True for m in marks) else None)
+    ahead_marks = [e["ahead"] for (t, _), e in per_env.items() if t in AHEAD_TASKS]
+    per_task["ahead"] = False if False in ahead_marks else (
+        True if len(ahead_marks) == len(AHEAD_TASKS) * len(ROBOT_NAMES) and all(ahead_marks) else None)
+    return {"per_env": per_env, "per_task": per_task}
+
+
+def _mark(value: bool | None, pending: str = "—") -> str:
+    return pending if value is None else ("✓" if value else "✗")
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def learnability_section(config: LearnabilityConfig, cells: list[dict], command: str,
+                         curves_link: str | None = None) -> str:
+    """The ``learnability`` section, from the cell files alone."""
+    head = "## Learnability: success after a fixed budget, skill space vs joint space\n\n"
+    if not cells:
+        return head + f"No finished cells under `{config.out}` for these settings yet (`{command}`).\n"
+    stats = aggregate(cells)
+    checks = target_checks(stats)
+    rows = []
+    for (task, robot, agent), s in stats.items():
+        lo, hi = s["ci"]
+        target = ""
+        if agent in SKILL_AGENTS:
+            target = f"≥{_pct(TARGETS[task])} {_mark(s['success'] >= TARGETS[task])}"
+        rows.append([f"`{task}-{robot}`", f"`{agent}` ({AGENT_LABEL[agent]})", s["observation"],
+                     _pct(s["success"]), f"{_pct(lo)}–{_pct(hi)}" if len(s["rates"]) > 1 else "n=1",
+                     ", ".join(_pct(r) for r in s["rates"]), f"{s['return']:.2f} ± {s['return_std']:.2f}",
+                     str(s["episodes"]), f"{s['low_level_steps']:,}", target, _duration(s["wall_s"])])
+    table = markdown_table(["env", "agent", "obs", "success", "95% CI", "per seed", "return", "episodes",
+                            "low-level steps", "target", "wall / seed"], rows, "lllrrrrrrlr")
+    target_rows = []
+    for (task, robot), e in checks["per_env"].items():
+        best = (f"{_pct(e['best_success'])} (`{e['best']}`) {_mark(e['target'])}" if e["best"] else "—")
+        ahead = "n/a (Reach)" if task not in AHEAD_TASKS else _mark(e["ahead"])
+        if task in AHEAD_TASKS and e["ahead"] is not None:
+            skill, joint = stats[(task, robot, "sac_her")]["success"], stats[(task, robot, "sac_her_joint")]["success"]
+            ahead = f"{_pct(skill)} vs {_pct(joint)} {ahead}"
+        target_rows.append([f"`{task}-{robot}`", f"≥{_pct(TARGETS[task])}", best, ahead])
+    targets = markdown_table(["env", "target (skill space)", "best skill-space agent", "SAC+HER skill vs joint"],
+                             target_rows, "lrrr")
+    summary = "; ".join(f"{task} ≥ {_pct(TARGETS[task])} on every robot {_mark(checks['per_task'][task], 'pending')}"
+                        for task in TARGETS)
+    summary += f"; skill ahead of joint on Push and Slide {_mark(checks['per_task']['ahead'], 'pending')}"
+    machine = cells[0]["machine"]
+    commit = commit_label(machine)
+    models = sorted({f"`{c['skill_model']['path']}` ({c['skill_model']['sha256'][:10]})"
+                     for c in cells if c.get("skill_model")})
+    seeds_n = sorted({len(s["rates"]) for s in stats.values()})
+    text = (
+        head
+        + f"Generated by `{command}` from the cell files under `{config.out}`; commit {commit}; "
+        f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs (shared with other jobs), "
+        f"{machine.get('date', '?')}. Each agent trains {config.episodes} episodes per training seed "
+        "(`sac_her_joint`: the same number of **low-level** steps, episodes x episode length, on the joint-space "
+        "`-v0` env); `sac_her` and `sac_her_joint` are stable-baselines3 SAC + `HerReplayBuffer` "
+        f"(`n_sampled_goal=4`, `future`, `copy_info_dict=True`, `gradient_steps={config.sac_gradient_steps}` per "
+        "env step, SB3's other defaults), `ppo` the transfer harness's "
+        "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
+        "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "
+        f"Skill action space: `{config.skill_action}`. **success**: final-step `info['is_success']` of the "
+        f"deterministic policy on {config.eval_episodes} fixed evaluation seeds ({EVAL_SEED_BASE}.."
+        f"{EVAL_SEED_BASE + config.eval_episodes - 1}), averaged over training seeds (n = "
+        f"{'/'.join(map(str, seeds_n))}); **95% CI**: percentile bootstrap of that mean over the per-seed rates "
+        f"({BOOTSTRAP_RESAMPLES:,} resamples, `numpy.random.default_rng({BOOTSTRAP_SEED})`; coarse with "
+        "few seeds, none with one). "
+        "**return**: mean evaluation return over seeds ± its std over seeds. Skill models: "
+        f"{', '.join(models) or '—'}.\n\n"
+        f"**Targets (issue 16): {summary}.** A target counts the best skill-space agent; skill vs joint compares "
+        "`sac_her` with `sac_her_joint` (same learner and observation, equal low-level steps); — = not measured."
+        "\n\n" + table + "\n\n" + targets + "\n"
+    )
+    if curves_link:
+        every = f"every {config.curve_every} episodes" if config.curve_every else "at the end only"
+        text += (f"\nLearning curves (success on the first {config.curve_episodes} evaluation seeds {every}, "
+                 "against low-level steps; mean over seeds, band = min..max):\n\n"
+                 f"![Learnability curves]({curves_link})\n")
+    return text
+
+
+def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
+    """``success vs low-level steps`` per env (one panel each), one line per agent (mean over seeds, min..max
+    band); written atomically. ``None`` when there are no cells."""
+    if not cells:
+        return None
+    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
+    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stats = aggregate(cells)
+    envs = list(dict.fromkeys((t, r) for t, r, _ in stats))
+    cols = min(3, len(envs))
+    rows = -(-len(envs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    colours = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red"}
+    for ax, (task, robot) in zip(axes.flat, envs):
+        for agent in AGENTS:
+            s = stats.get((task, robot, agent))
+            if s is None:
+                continue
+            curves = [c["curve"] for c in s["cells"]]
+            n = min(len(c) for c in curves)
+            x = np.mean([[p["low_level_steps"] for p in c[:n]] for c in curves], axis=0)
+            y = np.array([[p["success_rate"] for p in c[:n]] for c in curves])
+            ax.plot(x, y.mean(axis=0), marker="o", ms=3, color=colours[agent],
+                    label=f"{agent} ({s['observation']} obs)")
+            if len(curves) > 1:
+                ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=colours[agent], alpha=0.15)
+        ax.axhline(TARGETS[task], color="grey", lw=0.8, ls="--")
+        ax.set_title(f"{task}-{robot}", fontsize=9)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xlabel("low-level steps", fontsize=8)
+        ax.set_ylabel("success", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="upper left")
+    for ax in list(axes.flat)[len(envs):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    path = Path(path)
+    try:
+        with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
+            fig.savefig(tmp, dpi=90)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def write_report(config: LearnabilityConfig, command: str, leaderboard: str | None) -> tuple[Path | None, str]:
+    """Draws ``curves.png`` and (``leaderboard`` not ``None``) writes the section; returns (png, section text)."""
+    cells = matching_cells(config)
+    png = plot_curves(cells, Path(config.out) / "curves.png")
+    link = None
+    if png is not None:
+        base = Path(leaderboard).resolve().parent if leaderboard else Path.cwd()
+        link = os.path.relpath(png.resolve(), base)
+    text = learnability_section(config, cells, command, link)
+    if leaderboard:
+        write_section(leaderboard, SECTION, text)
+    return png, text
+
+
+
+__all__ = ["aggregate", "bootstrap_interval", "learnability_section", "plot_curves", "target_checks",
+           "write_report"]

@@ -1,0 +1,222 @@
+"""The ``table2`` leaderboard section, built from the raw ``results.json`` of every cell under an output
+folder: one row per (translator, pair, task), mean ± std over seeds, the paper's numbers beside ours, and the
+summary checks (zero-shot ≥ HRL, fine-tune ≥ zero-shot, both at the fine-tune budget)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.experiments.transfer.config import METHODS, PAIRS
+from benchmarks.harness.runner import FinishedStage
+from benchmarks.harness.sections import commit_label, markdown_table, shown_path, write_section
+from benchmarks.paper import PAPER_TABLE2
+from skill_envs.common import atomic_copy
+
+TABLE2_TITLE = "Task-strategy transfer (Table 2)"
+"""Heading of the ``table2`` section."""
+TASK_ORDER = ("Reach", "Push", "Slide")
+"""Row order of the tasks within a pair."""
+HEADER = ["pair", "task", "translator", "seeds", "Source", "HRL", "HRL at the fine-tune budget", "Zero-shot",
+          "Zero-shot (open loop)", "Fine-tune", "success HRL / ZS / FT", "episodes to HRL final (HRL / FT)",
+          "ZS ≥ HRL", "FT ≥ ZS", "paper S / HRL / ZS / FT"]
+"""Columns of Table 2."""
+Group = tuple[str, str, str]
+"""(translator label, pair, task): the cells of one row."""
+
+
+def load_cells(out_dir: str | Path) -> list[dict]:
+    """Every cell's ``results.json`` under ``out_dir/cells``."""
+    return [json.loads(p.read_text()) for p in sorted(Path(out_dir).glob("cells/*/*/*/*/results.json"))]
+
+
+def _mean_std(values: list[float]) -> str:
+    if not values:
+        return "–"
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+
+
+def copy_figures(groups: dict[Group, list[dict]], figures: str | Path) -> list[str]:
+    """Copies each (translator, pair, task)'s lowest-seed learning curves and GIF into ``figures`` (atomically,
+    as ``<S>-to-<T>_<Task>[_<translator>]_curves.png`` / ``.gif``); Markdown link lines for the section."""
+    lines = []
+    figures = Path(figures)
+    figures.mkdir(parents=True, exist_ok=True)
+    for (tr, pair, task), runs in groups.items():
+        first = min(runs, key=lambda r: r["cell"]["seed"])
+        stem = f"{first['cell']['source']}-to-{first['cell']['target']}_{task}" + ("" if tr == "density" else f"_{tr}")
+        links = []
+        for key, suffix, what in (("curves_png", "_curves.png", "learning curves"),
+                                  ("gif", ".gif", "GIF: source strategy beside its zero-shot translation")):
+            src = first.get(key)
+            if src and Path(src).is_file():
+                dest = atomic_copy(src, figures / f"{stem}{suffix}")
+                links.append(f"[{what}]({dest.as_posix()})")
+        if links:
+            where = f"{pair.replace('->', '→')} {task} ({tr}, seed {first['cell']['seed']})"
+            lines.append(f"- {where}: " + ", ".join(links))
+    return lines
+
+
+@dataclass
+class _Checks:
+    """One translator's rows of Table 2: pass / fail of each summary check, and the zero-shot means."""
+
+    zs: list[bool] = field(default_factory=list)
+    """Zero-shot ≥ HRL, per row."""
+    ft: list[bool] = field(default_factory=list)
+    """Fine-tune ≥ zero-shot, per row."""
+    same: list[bool] = field(default_factory=list)
+    """Fine-tune ≥ HRL at the fine-tune budget, per row."""
+    zs_same: list[bool] = field(default_factory=list)
+    """Zero-shot ≥ HRL at the fine-tune budget, per row."""
+    zero_shot: list[float] = field(default_factory=list)
+    """Mean zero-shot return of each row."""
+
+
+def _order(key: Group) -> tuple:
+    """Rows by translator, then the paper's pair order, then task order."""
+    pair_order = {p: i for i, p in enumerate(PAIRS)}
+    task_order = {t: i for i, t in enumerate(TASK_ORDER)}
+    return key[0], pair_order.get(key[1], 9), key[1], task_order.get(key[2], 9)
+
+
+def _budget(cfg: dict) -> tuple:
+    """(source, HRL, fine-tune, value-warm-up, eval) episodes of a cell's stored config."""
+    return (cfg["source_episodes"], cfg["hrl_episodes"], cfg["finetune_episodes"],
+            cfg.get("finetune_value_warmup", 0) and cfg["finetune_value_warmup"] * cfg["episodes_per_update"],
+            cfg["eval_episodes"])
+
+
+def _row(key: Group, runs: list[dict], ok: _Checks) -> list[str]:
+    """The Table 2 row of one group's cells (sorted by seed); adds its checks to ``ok``."""
+    tr, pair, task = key
+    values = {m: [r["methods"][m]["mean_return"] for r in runs if m in r["methods"]] for m in METHODS}
+    success = {m: [r["methods"][m]["success_rate"] for r in runs if m in r["methods"]] for m in METHODS}
+    reach = [r.get("episodes_to_reach_hrl_final", {}) for r in runs]
+    means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
+    if means["zero_shot"] is not None:
+        ok.zero_shot.append(means["zero_shot"])
+    hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
+                for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
+    for method, passed in (("finetune", ok.same), ("zero_shot", ok.zs_same)):
+        if hrl_same and means[method] is not None:  # a cell run without the method is not counted
+            passed.append(means[method] >= float(np.mean(hrl_same)))
+    check_zs = check_ft = "–"
+    if means["zero_shot"] is not None and means["hrl"] is not None:
+        ok.zs.append(means["zero_shot"] >= means["hrl"])
+        check_zs = "✓" if ok.zs[-1] else "✗"
+    if means["finetune"] is not None and means["zero_shot"] is not None:
+        ok.ft.append(means["finetune"] >= means["zero_shot"])
+        check_ft = "✓" if ok.ft[-1] else "✗"
+    paper = PAPER_TABLE2.get((pair, task))
+    paper_text = " / ".join(f"{paper[m]:.1f}" for m in ("source", "hrl", "zero_shot", "finetune")) if paper else "–"
+    ft_reach = [x.get("finetune") for x in reach if "finetune" in x]
+    hrl_reach = [x.get("hrl") for x in reach if "hrl" in x]
+    return [
+        pair, task, tr, str(len(runs)),
+        _mean_std(values["source"]), _mean_std(values["hrl"]), _mean_std(hrl_same), _mean_std(values["zero_shot"]),
+        _mean_std(values["zero_shot_open_loop"]), _mean_std(values["finetune"]),
+        " / ".join(f"{np.mean(success[m]):.0%}" if success[m] else "–" for m in ("hrl", "zero_shot", "finetune")),
+        _reach_text(hrl_reach, runs[0]["config"]["hrl_episodes"]) + " / "
+        + _reach_text(ft_reach, runs[0]["config"]["finetune_episodes"]),
+        check_zs, check_ft, paper_text,
+    ]
+
+
+def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None,
+                   title: str = TABLE2_TITLE) -> str:
+    """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
+    ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`). ``title`` heads
+    it (another title for a second table, e.g. one with another source budget)."""
+    cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
+    groups: dict[Group, list[dict]] = {}
+    for r in cells:
+        groups.setdefault((r["cell"]["translator"], r["cell"]["pair"], r["cell"]["task"]), []).append(r)
+    checks: dict[str, _Checks] = {}
+    rows = [_row(key, sorted(groups[key], key=lambda r: r["cell"]["seed"]), checks.setdefault(key[0], _Checks()))
+            for key in sorted(groups, key=_order)]
+    budget_text = "; ".join(f"source {s}, HRL {h}, fine-tune {f} episodes"
+                            + (f" (the first {w} train the value net only)" if w else "") + f", {e} eval episodes"
+                            for s, h, f, w, e in sorted({_budget(r["config"]) for r in cells}))
+    commits = {commit_label(r.get("machine", {})) for r in cells}
+    lines = [
+        f"## {title}",
+        "",
+        (f"Generated from `{out_dir}/cells/*/*/*/*/results.json` by `skill-bench transfer --table-only` (or after a "
+         f"cell); commits {', '.join(sorted(commits)) or '–'}. Budgets: {budget_text or '–'} "
+         "(paper: 500 / 50 / 10). "
+         "Mean ± std over seeds of each seed's mean return over the fixed evaluation seeds; success = final-step "
+         "`is_success`. Our rewards are the shaped rewards of our Reach/Push/Slide tasks, so their scale is not the "
+         "paper's (its numbers are beside ours for the pattern, not the value). 'episodes to HRL final' = target "
+         "episodes until the learning curve first reaches the HRL baseline's final return (median over seeds; "
+         "'>N' = never within the budget)."),
+        "",
+        markdown_table(HEADER, rows, "llllrrrrrrrrrrl") if rows else "(no cells yet)",
+        "",
+    ]
+    if len(checks) <= 1:
+        lines.append(_checks_text(next(iter(checks.values()), _Checks())))
+    else:  # one line per translator; the mean zero-shot return is over that translator's rows
+        lines += [f"- `{tr}`: " + _checks_text(ok) + (f" Mean zero-shot return over its rows: "
+                                                      f"{np.mean(ok.zero_shot):.2f}." if ok.zero_shot else "")
+                  for tr, ok in checks.items()]
+    if figures is not None:
+        links = copy_figures({k: groups[k] for k in sorted(groups, key=_order)}, figures)
+        if links:
+            lines += ["", (f"Figures (copied into `{Path(figures).as_posix()}` from each row's lowest-seed cell "
+                           "folder):"), "", *links]
+    return "\n".join(lines) + "\n"
+
+
+def _checks_text(ok: _Checks) -> str:
+    """The summary sentence of one translator's rows of Table 2."""
+    zs_ok, ft_ok, same_ok, zs_same_ok = ok.zs, ok.ft, ok.same, ok.zs_same
+    return (f"Zero-shot ≥ HRL in {sum(zs_ok)} of {len(zs_ok)} cells (target: ≥ 7 of 9)"
+            + (f"; fine-tune ≥ zero-shot in {sum(ft_ok)} of {len(ft_ok)} (target: 9 of 9)." if ft_ok else ".")
+            + (f" At the same number of target episodes (the fine-tune budget), fine-tune ≥ HRL in {sum(same_ok)} "
+               f"of {len(same_ok)}." if same_ok else "")
+            + (f" With no target episodes, zero-shot ≥ HRL at the fine-tune budget in {sum(zs_same_ok)} of "
+               f"{len(zs_same_ok)}." if zs_same_ok else ""))
+
+
+def _reach_text(values: list, budget: int) -> str:
+    """Median episodes over seeds; a seed that never reached counts as ``>budget``."""
+    if not values:
+        return "–"
+    never = sum(v is None for v in values)
+    if never * 2 >= len(values) + (len(values) % 2 == 0):  # the median is a 'never'
+        return f">{budget}"
+    known = sorted(v for v in values if v is not None) + [float("inf")] * never
+    return str(int(known[(len(known) - 1) // 2]))
+
+
+def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None,
+                 figures: str | Path | None = None, section: str = "table2", title: str = TABLE2_TITLE) -> Path:
+    """Writes :func:`table2_section` into the ``section`` markers of ``leaderboard``."""
+    return write_section(leaderboard, section, table2_section(out_dir, translator, figures, title))
+
+
+def suite_section(done: FinishedStage) -> str:
+    """``table2`` of a suite run through :func:`table2_section`, plus each cell's learning curves."""
+    out_dir = done.path(done.outputs["out_dir"])
+    body = table2_section(shown_path(out_dir)).rstrip("\n")  # the writer globs this path and prints it
+    images, gifs = [], []
+    for ref in done.outputs["cells"]:
+        cell = done.load(ref)
+        c = cell["cell"]
+        curves = cell.get("curves_png")
+        if curves and Path(curves).is_file():
+            images.append(f"![{c['pair']} {c['task']} seed {c['seed']}]({done.image(curves)})")
+        gif = cell.get("gif")  # written by `skill-bench transfer ... --gif` on the suite's cell folder
+        if gif and Path(gif).is_file():
+            gifs.append(f"- {c['pair'].replace('->', '→')} {c['task']} (seed {c['seed']}): "
+                        f"[source strategy beside its zero-shot translation]({done.image(gif)})")
+    if images:
+        body += "\n\nLearning curves (HRL vs fine-tune):\n\n" + " ".join(images)
+    if gifs:
+        body += "\n\nGIFs:\n\n" + "\n".join(gifs)
+    return body + "\n"

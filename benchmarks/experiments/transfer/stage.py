@@ -1,0 +1,147 @@
+"""The suite's ``transfer`` stage: Table 2's cells (pairs x tasks x seeds) with the suite's skill models and
+the table1 stage's translators, their shared policies trained first (each once), then every cell."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, save_best_density
+from benchmarks.experiments.transfer.cell import Cell
+from benchmarks.experiments.transfer.config import NEED_HRL, NEED_SOURCE, CellConfig, TransferBudgets
+from benchmarks.experiments.transfer.report import suite_section
+from benchmarks.harness.runner import FinishedStage, Stage, StageContext
+from benchmarks.paper import PAPER_PAIRS
+from skill_envs.common import atomic_write_json, machine_info
+
+
+@dataclass(frozen=True)
+class TransferStage(Stage, TransferBudgets):
+    """Table 2 cells through :mod:`benchmarks.experiments.transfer`; the budgets and methods of every cell are
+    the :class:`TransferBudgets` fields (the same defaults as ``skill-bench transfer``).
+
+    ``translator="table1:<method>"`` uses, per pair, the table1 stage's translator of that method with the
+    best unsupervised objective over its seeds (as ``skill-bench evaluate --ship --ship-method <method>``
+    picks the shipped one); plain ``"table1"`` is ``"table1:density"``. Any other value is a
+    ``--translator`` value of ``skill-bench transfer``."""
+
+    name: ClassVar[str] = "transfer"
+    needs: ClassVar[tuple[str, ...]] = ("train-skills", "table1")
+    pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
+    """The (source, target) robot pairs."""
+    tasks: tuple[str, ...] = ("Reach", "Push", "Slide")
+    """The tasks of each pair."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """The training seeds of each (pair, task)."""
+    translator: str = f"table1:{SHIPPED_TRANSLATOR_METHOD}"
+    """Default: the method of the shipped translators, so the suite's Table 2 is the one they give."""
+
+    def budgets(self) -> dict[str, Any]:
+        """The :class:`TransferBudgets` fields of this stage, as :class:`CellConfig` keywords."""
+        return {f.name: getattr(self, f.name) for f in fields(TransferBudgets)}
+
+    def cell_configs(self, ctx: StageContext) -> list[dict[str, Any]]:
+        """The :class:`CellConfig` keywords of every cell, pair by pair, task by task, seed by seed."""
+        models = {r: str(ctx.path(m["path"])) for r, m in ctx.inputs["train-skills"]["models"].items()}
+        translators = self.table1_translators(ctx)
+        budgets = {**self.budgets(), "methods": tuple(self.methods)}
+        configs = []
+        for source, target in self.pairs:
+            translator = self.translator
+            if self.table1_method() is not None:
+                path = translators.get(f"{source}-{target}")
+                if path is None:
+                    raise ValueError(f"transfer needs the table1 stage's {self.table1_method()} translator for "
+                                     f"{source}->{target}; add the pair and that method to the table1 stage, or "
+                                     f"set TransferStage.translator (table1:<method>, identity, random, a file)")
+                translator = str(path)
+            for task in self.tasks:
+                for seed in self.seeds:
+                    configs.append(dict(source=source, target=target, task=task, seed=seed, translator=translator,
+                                        skill_models={r: models[r] for r in (source, target)}, **budgets,
+                                        out_dir=str(ctx.dir)))
+        return configs
+
+    def table1_method(self) -> str | None:
+        """The table1 method whose translators the cells use (``None``: ``translator`` names one itself)."""
+        if self.translator == "table1":
+            return "density"
+        return self.translator.split(":", 1)[1] if self.translator.startswith("table1:") else None
+
+    def table1_translators(self, ctx: StageContext) -> dict[str, Path]:
+        """``Source-Target`` -> the best translator of :meth:`table1_method` among the table1 stage's seeds,
+        copied to ``translators/<Source-Target>/<method>.pt`` in this stage's folder (so Table 2 labels its
+        rows by the method; the table1 stage's own files are left as they are)."""
+        method = self.table1_method()
+        if method is None:
+            return {}
+        cells = [ctx.path(ref) for ref in ctx.inputs["table1"].get("cells", [])]
+        results = {}
+        for path in cells:
+            if path.parent.name == method:
+                cell = json.loads(path.read_text())
+                results[(tuple(cell["pair"]), method, cell["seed"])] = cell
+        if not results:
+            raise ValueError(f"TransferStage.translator={self.translator!r}: the table1 stage ran no {method!r} cells; "
+                             f"add {method!r} to its methods or pick another translator")
+        table1_dir = ctx.path(ctx.inputs["table1"]["summary"]).parent
+        seeds = sorted({seed for (_, _, seed) in results})
+        best = save_best_density(table1_dir, [tuple(p) for p in self.pairs], seeds, results, method=method,
+                                 dest_dir=ctx.dir / "translators", dest_name=f"{{pair}}/{method}.pt")
+        atomic_write_json(ctx.dir / "translators.json", best)
+        return {name: Path(entry["file"]) for name, entry in best.items()}
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        configs = self.cell_configs(ctx)
+        # 1. the HRL policies cells share (Source of one cell is HRL of another), each trained once
+        policies: dict[tuple, dict] = {}
+        for c in configs:
+            wanted = set(c["methods"])
+            if wanted & NEED_SOURCE:
+                key = (c["source"], c["task"], c["seed"], c["source_episodes"])
+                policies.setdefault(key, {"config": c, "policy": [c["source"], c["source_episodes"]]})
+            if wanted & NEED_HRL:
+                key = (c["target"], c["task"], c["seed"], c["hrl_episodes"])
+                policies.setdefault(key, {"config": c, "policy": [c["target"], c["hrl_episodes"]]})
+        jobs = [{**p, "command": ctx.command} for p in policies.values()]
+        ctx.executor.map(_transfer_cell, jobs, desc="transfer policies",
+                         labels=[f"{r} {t} seed {s} {e} ep" for r, t, s, e in policies])
+        # 2. every cell (its policies are now loaded, not trained)
+        jobs = [{"config": c, "command": ctx.command} for c in configs]
+        done = ctx.executor.map(_transfer_cell, jobs, desc="transfer cells",
+                                labels=[f"{c['source']}->{c['target']} {c['task']} seed {c['seed']}" for c in configs])
+        refs = [ctx.ref(path) for path in done]
+        return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "files": refs}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return f"{len(outputs['cells'])} cells; see the table2 section"
+
+    section_names: ClassVar[tuple[str, ...]] = ("table2",)
+
+    @classmethod
+    def sections(cls, done: FinishedStage) -> dict[str, str]:
+        return {"table2": suite_section(done)}
+
+    @classmethod
+    def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
+        ok = total = 0
+        for ref in done.outputs["cells"]:
+            methods = done.load(ref)["methods"]
+            if "zero_shot" in methods and "hrl" in methods:
+                total += 1
+                ok += methods["zero_shot"]["mean_return"] >= methods["hrl"]["mean_return"]
+        return [["Table 2 cells with zero-shot >= HRL", f"{ok} of {total}", ">= 7 of 9 (full table)"]] if total else []
+
+
+def _transfer_cell(job: dict[str, Any]) -> str:
+    """Executor job: one cell (returns its ``results.json`` path), or with ``job["policy"]`` only the shared
+    policy ``[robot, episodes]`` of a cell (returns ``""``)."""
+    cell = Cell(CellConfig(**job["config"]), job["command"], machine_info())
+    if job.get("policy"):  # only train (or find) the shared policy; the cell itself runs in phase 2
+        robot, episodes = job["policy"]
+        cell.policies.policy(robot, episodes)
+        return ""
+    cell.run()
+    return str(cell.results_path)

@@ -1,0 +1,229 @@
+"""skill-bench learnability: a tiny real run writes cells and a section; reruns skip finished cells; the
+section's targets can fail; bad options are refused before anything runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks import cli
+from benchmarks.experiments import learnability as lb
+from benchmarks.experiments.learnability import cells as lb_cells
+from benchmarks.harness.sections import atomic_write_json, read_section
+
+REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
+TINY = ["--envs", REACH, "--episodes", "6", "--seeds", "0", "--eval-episodes", "2", "--curve-every", "3",
+        "--curve-episodes", "2", "--ppo-episodes-per-update", "3", "--sac-learning-starts", "8"]
+
+
+def tiny_config(out, **kw) -> lb.LearnabilityConfig:
+    base = dict(envs=(REACH,), agents=("sac_her", "ppo"), episodes=6, seeds=(0,), eval_episodes=2, curve_every=3,
+                curve_episodes=2, ppo_episodes_per_update=3, sac_learning_starts=8, out=str(out))
+    return lb.LearnabilityConfig(**(base | kw))
+
+
+def cell_files(out: Path) -> list[Path]:
+    return sorted((out / "cells").rglob("*.json"))
+
+
+def test_tiny_run_writes_cells_curves_and_section_and_a_rerun_skips_them(tmp_path, monkeypatch, capsys):
+    out, board = tmp_path / "learn", tmp_path / "lb.md"
+    argv = ["learnability", *TINY, "--agents", "sac_her,ppo", "--out", str(out), "--leaderboard", str(board)]
+    assert cli.main(argv) == 0
+    files = cell_files(out)
+    assert [f.parent.name for f in files] == ["ppo", "sac_her"]
+    for f in files:
+        cell = json.loads(f.read_text())
+        key = cell["key"]
+        assert key["env"] == REACH and key["seed"] == 0 and key["episodes"] == 6
+        if key["agent"] != "sac_her_joint":
+            assert len(key["skill_model_sha256"]) == 64 and cell["skill_model"]["sha256"] == key["skill_model_sha256"]
+        assert cell["train_episodes"] == 6 and cell["low_level_steps"] == 6 * 50  # every episode runs 50 steps
+        assert cell["eval"]["seeds"] == [1_000_000, 1_000_001] and 0 <= cell["success_rate"] <= 1
+        assert [p["episodes"] for p in cell["curve"]] == [0, 3, 6]
+        assert [p["low_level_steps"] for p in cell["curve"]] == [0, 150, 300]
+        assert cell["wall_s_total"] > 0 and cell["machine"]["cpus_usable"] >= 1
+        assert cell["command"].startswith("skill-bench learnability --envs")
+        assert cell["observation"] == {"sac_her": "full", "ppo": "task"}[key["agent"]]
+    assert (out / "curves.png").stat().st_size > 1000
+    section = read_section(board.read_text(), "learnability")
+    assert "`Reach-Sawyer` | `sac_her`" in section and "`Reach-Sawyer` | `ppo`" in section
+    assert "| full |" in section and "| task |" in section and "![Learnability curves](learn/curves.png)" in section
+    capsys.readouterr()
+
+    # A rerun with the same settings trains nothing and leaves the cell files as they were.
+    before = {f: f.read_bytes() for f in files}
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a finished cell was trained again")
+
+    monkeypatch.setattr(lb_cells, "train_sac", refuse)  # run_cell looks the trainers up in its own module
+    monkeypatch.setattr(lb_cells, "train_ppo", refuse)
+    assert cli.main(argv) == 0
+    assert "done before, skipped" in capsys.readouterr().out
+    assert {f: f.read_bytes() for f in cell_files(out)} == before
+    # Another budget is another cell: it would train.
+    with pytest.raises(AssertionError, match="trained again"):
+        lb.run(tiny_config(out, eval_episodes=3), progress=None)
+
+
+def test_the_cell_key_holds_the_skill_model_file_hash(tmp_path):
+    from skill_envs.skills.model import shipped_model_path
+
+    copy = tmp_path / "Sawyer.pt"
+    shutil.copy(shipped_model_path("Sawyer"), copy)
+    config = tiny_config(tmp_path, skill_models={"Sawyer": str(copy)})
+    first = lb.cell_key(config, "Reach", "Sawyer", "ppo", 0)
+    with open(copy, "ab") as f:
+        f.write(b"\0")
+    changed = lb.cell_key(config, "Reach", "Sawyer", "ppo", 0)
+    assert first["skill_model_sha256"] != changed["skill_model_sha256"]
+    assert lb.cell_path(tmp_path, first) != lb.cell_path(tmp_path, changed)
+    joint = lb.cell_key(config, "Reach", "Sawyer", "sac_her_joint", 0)  # uses no skill model
+    assert "skill_model_sha256" not in joint and joint["low_level_steps_budget"] == 6 * 50
+    with pytest.raises(ValueError, match="changed during the run"):
+        lb.load_cell_model(tiny_config(tmp_path), "Sawyer", "0" * 64)  # the file is not what the key says
+
+
+@pytest.mark.slow
+def test_cells_are_reproducible_from_their_seeds(tmp_path):
+    results = []
+    for name in ("a", "b"):
+        config = tiny_config(tmp_path / name, sac_learning_starts=4)
+        results.append([c["eval"]["returns"] + [p["mean_return"] for p in c["curve"]]
+                        for c in lb.run(config, progress=None)])
+    assert results[0] == results[1]
+
+
+# ---------------------------------------------------------------------------------- the section
+def synthetic_cell(config, task, robot, agent, seed, success, ret=1.0):
+    key = lb.cell_key(config, task, robot, agent, seed)
+    cell = {"key": key, "observation": lb.OBSERVATION[agent], "success_rate": success, "mean_return": ret,
+            "train_episodes": config.episodes, "low_level_steps": config.episodes * lb.episode_length(task),
+            "wall_s_total": 60.0, "machine": {"cpu_model": "test cpu", "cpus_usable": 2, "git_commit": "abc"},
+            "curve": [{"episodes": 0, "low_level_steps": 0, "success_rate": 0.0, "mean_return": 0.0},
+                      {"episodes": config.episodes, "low_level_steps": config.episodes * lb.episode_length(task),
+                       "success_rate": success, "mean_return": ret}]}
+    atomic_write_json(lb.cell_path(config.out, key), cell)
+    return cell
+
+
+def fill(config, rates: dict[tuple[str, str, str], list[float]]):
+    for (task, robot, agent), values in rates.items():
+        for seed, rate in enumerate(values):
+            synthetic_cell(config, task, robot, agent, seed, rate)
+
+
+ROBOTS = ("Sawyer", "BaxterLeft", "BaxterRight")
+
+
+def test_section_marks_targets_met_and_missed(tmp_path):
+    config = tiny_config(tmp_path / "out", episodes=500, seeds=(0, 1, 2), curve_every=100, ppo_episodes_per_update=10)
+    rates = {}
+    for robot in ROBOTS:
+        rates[("Reach", robot, "sac_her")] = [1.0, 0.9, 0.95]  # mean 0.95 >= 0.9
+        rates[("Push", robot, "sac_her")] = [0.8, 0.8, 0.8]
+        rates[("Push", robot, "sac_her_joint")] = [0.1, 0.2, 0.0]
+        rates[("Slide", robot, "ppo")] = [0.6, 0.6, 0.6]
+        rates[("Slide", robot, "sac_her")] = [0.3, 0.3, 0.3]
+        rates[("Slide", robot, "sac_her_joint")] = [0.2, 0.2, 0.2]
+    rates[("Push", "BaxterLeft", "sac_her")] = [0.6, 0.7, 0.65]  # 0.65 < 0.7: misses, still ahead of joint
+    rates[("Slide", "BaxterRight", "sac_her_joint")] = [0.5, 0.4, 0.45]  # joint ahead of sac_her's 0.3
+    fill(config, rates)
+    synthetic_cell(tiny_config(tmp_path / "out", episodes=50), "Reach", "Sawyer", "sac_her", 0, 0.0)  # stale
+    cells = lb.matching_cells(config)
+    assert len(cells) == sum(len(v) for v in rates.values())  # the other budget's cell is left out
+
+    checks = lb.target_checks(lb.aggregate(cells))
+    env = checks["per_env"]
+    assert env[("Reach", "Sawyer")]["target"] is True
+    assert env[("Push", "BaxterLeft")]["target"] is False and env[("Push", "BaxterLeft")]["ahead"] is True
+    assert env[("Slide", "Sawyer")]["best"] == "ppo" and env[("Slide", "Sawyer")]["target"] is True
+    assert env[("Slide", "BaxterRight")]["ahead"] is False and env[("Slide", "Sawyer")]["ahead"] is True
+    assert checks["per_task"] == {"Reach": True, "Push": False, "Slide": True, "ahead": False}
+
+    section = lb.learnability_section(config, cells, "skill-bench learnability")
+    assert "Reach ≥ 90% on every robot ✓; Push ≥ 70% on every robot ✗; Slide ≥ 50% on every robot ✓; " \
+           "skill ahead of joint on Push and Slide ✗" in section
+    assert "| `Push-BaxterLeft` | ≥70% | 65% (`sac_her`) ✗ | 65% vs 10% ✓ |" in section
+    assert "| `Slide-BaxterRight` | ≥50% | 60% (`ppo`) ✓ | 30% vs 45% ✗ |" in section
+    assert "| `Reach-Sawyer` | ≥90% | 95% (`sac_her`) ✓ | n/a (Reach) |" in section
+
+
+def test_unmeasured_robots_leave_a_target_pending_not_met(tmp_path):
+    config = tiny_config(tmp_path / "out", episodes=500, curve_every=100, ppo_episodes_per_update=10)
+    fill(config, {("Reach", "Sawyer", "sac_her"): [1.0], ("Push", "Sawyer", "sac_her"): [0.9],
+                  ("Push", "Sawyer", "sac_her_joint"): [0.9]})  # equal is not ahead
+    checks = lb.target_checks(lb.aggregate(lb.matching_cells(config)))
+    assert checks["per_task"] == {"Reach": None, "Push": None, "Slide": None, "ahead": False}
+    section = lb.learnability_section(config, lb.matching_cells(config), "cmd")
+    assert "Reach ≥ 90% on every robot pending" in section and "| n=1 |" in section
+
+
+def test_bootstrap_interval_is_seeded_and_brackets_the_mean():
+    rates = [0.2, 0.5, 0.9]
+    lo, hi = lb.bootstrap_interval(rates)
+    assert (lo, hi) == lb.bootstrap_interval(rates)
+    assert 0.2 <= lo < np.mean(rates) < hi <= 0.9
+    assert lb.bootstrap_interval([0.4]) == (0.4, 0.4)
+    assert lb.bootstrap_interval([0.7, 0.7]) == (0.7, 0.7)
+
+
+# ------------------------------------------------------------------------------------ bad options
+def fails(argv, capsys, *expected):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["learnability", *argv])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for text in expected:
+        assert text in err, f"{text!r} not in {err!r}"
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--envs", "SkillEnvs/Reach-sawyer-Skill-v0"], ["--envs", "SkillEnvs/Reach-Sawyer-Skill-v0"]),
+    (["--envs", REACH, "SkillEnvs/Reach-Sawyer-v0"], ["--envs names an env twice"]),
+    (["--agents", "sac,ppo"], ["--agents", "unknown ['sac']", "sac_her_joint"]),
+    (["--agents", "ppo,ppo"], ["names an agent twice"]),
+    (["--episodes", "0"], ["--episodes 0"]),
+    (["--seeds", "0,x"], ["--seeds 'x'"]),
+    (["--seeds", "1,1"], ["--seeds [1, 1]", "distinct"]),
+    (["--eval-episodes", "0"], ["--eval-episodes 0"]),
+    (["--curve-episodes", "200"], ["--curve-episodes 200", "1..--eval-episodes (100)"]),
+    (["--curve-every", "-1"], ["--curve-every -1"]),
+    (["--threads", "0"], ["--threads 0"]),
+    (["--sac-gradient-steps", "0"], ["--sac-gradient-steps 0"]),
+    (["--episodes", "15"], ["--episodes 15 is not a multiple of --ppo-episodes-per-update 10"]),
+    (["--curve-every", "25"], ["--curve-every 25 is not a multiple of --ppo-episodes-per-update 10"]),
+    (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
+    (["--skill-model", "Robby=x.pt"], ["--skill-model 'Robby=x.pt'", "ROBOT one of ['Sawyer', 'BaxterLeft', 'BaxterRight']"]),
+    (["--skill-model", "Sawyer=/nonexistent/Sawyer.pt"], ["no skill model for Sawyer", "/nonexistent/Sawyer.pt"]),
+    (["--skill-action", "white"], ["--skill-action", "invalid choice"]),
+    (["--leaderboard", "x.md", "--no-leaderboard"], ["--leaderboard and --no-leaderboard"]),
+])
+def test_bad_options_are_refused_in_one_line(argv, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    fails(["--out", str(tmp_path / "out"), *argv], capsys, *expected)
+    assert not (tmp_path / "out").exists()
+
+
+def test_whitened_actions_need_a_model_with_a_skill_prior(tmp_path, capsys):
+    from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
+
+    normaliser = Normaliser(np.full(8, -3.0), np.full(8, 3.0), np.full(8, 0.01))
+    model = SkillModel(SkillModelConfig(robot="Sawyer"), normaliser, ActionMapping())
+    assert model.prior is None
+    path = model.save(tmp_path / "Sawyer.pt")
+    fails(["--skill-action", "whitened", "--envs", REACH, "--skill-model", f"Sawyer={path}", "--out",
+           str(tmp_path / "out"), "--no-leaderboard"], capsys, "--skill-action whitened", "skill prior", str(path))
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    fails(["--out", str(target), "--no-leaderboard"], capsys, "--out", "is a file")
