@@ -15,7 +15,11 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 import h5py
+import matplotlib
 import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure  # the object API: no pyplot backend, safe headless
+from matplotlib.patches import Rectangle
 
 from benchmarks.harness import options
 from skill_envs.common import atomic_path
@@ -119,23 +123,10 @@ def replay(demo: ShownDemo, config: ShowConfig) -> tuple[list[np.ndarray], list[
     return frames, at
 
 
-def _pyplot():
-    """``matplotlib.pyplot`` on the Agg backend."""
-    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
-    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None:
     """Rows: demos; columns: frames; the active skill label in each frame's corner."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(demos), config.frames, figsize=(2.4 * config.frames, 1.9 * len(demos)),
-                             squeeze=False)
+    fig = Figure(figsize=(2.4 * config.frames, 1.9 * len(demos)))
+    axes = fig.subplots(len(demos), config.frames, squeeze=False)
     for row, demo in enumerate(demos):
         frames, at = replay(demo, config)
         for col, ax in enumerate(axes[row]):
@@ -151,21 +142,18 @@ def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None
     fig.tight_layout()
     with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
         fig.savefig(tmp, dpi=100)
-    plt.close(fig)
 
 
 def label_timelines(demos: list[ShownDemo], path: str) -> None:
     """One horizontal bar per demo, coloured by the ground-truth skill label at each step, with a white
     tick at each skill-instance (segment) boundary."""
-    plt = _pyplot()
-    from matplotlib.colors import ListedColormap  # here for the reason in _pyplot
-
-    cmap = ListedColormap(plt.get_cmap("tab20").colors[: len(SKILL_LABELS)])
+    cmap = ListedColormap(matplotlib.colormaps["tab20"].colors[: len(SKILL_LABELS)])
     width = max(len(d.labels) for d in demos)
     grid = np.full((len(demos), width), np.nan)
     for row, demo in enumerate(demos):
         grid[row, : len(demo.labels)] = demo.labels
-    fig, ax = plt.subplots(figsize=(8, 1.0 + 0.4 * len(demos)))
+    fig = Figure(figsize=(8, 1.0 + 0.4 * len(demos)))
+    ax = fig.subplots()
     ax.imshow(grid, aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(SKILL_LABELS) - 0.5, interpolation="nearest")
     for row, demo in enumerate(demos):
         if demo.segments is not None:
@@ -173,12 +161,11 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
                 ax.plot([cut - 0.5, cut - 0.5], [row - 0.4, row + 0.4], color="white", linewidth=1.2)
     ax.set_yticks(range(len(demos)), [d.title for d in demos], fontsize=7)
     ax.set_xlabel("control step (20 Hz)")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
+    handles = [Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
     ax.legend(handles, SKILL_LABELS, ncol=min(len(SKILL_LABELS), 7), fontsize=7, loc="upper center",
               bbox_to_anchor=(0.5, -0.25), bbox_transform=ax.transAxes)
     with atomic_path(path, suffix=".tmp.png") as tmp:
         fig.savefig(tmp, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
-    plt.close(fig)
 
 
 def show(config: ShowConfig) -> dict[str, str]:

@@ -244,8 +244,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     if len(args.data) != len(args.robot) or (args.model and len(args.model) != len(args.robot)):
         raise ValueError(f"give one --data (and --model) per --robot: {args.robot}, {args.data}, {args.model}")
-    # The figures module here, not at the top: it imports matplotlib, and the parser imports every command's
-    # module (pyplot adds about 0.6 s to each skill-bench start: 0.25 s matplotlib + 0.3 s pyplot, measured here)
+    # here, not at the top: the figures module imports this one's demo_attrs and skill_frames (a cycle)
     from benchmarks.experiments.skill_quality_figures import decoded_skill_strip, plot_skill_space
 
     out = Path(args.out)

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from matplotlib.figure import Figure  # the object API: no pyplot backend, safe headless
 from tqdm import tqdm
 
 import skill_envs  # noqa: F401  (registers the ids)
@@ -238,13 +239,6 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
     ``None`` (with a printed reason) when no rendering backend works."""
     if config.sheet_rows <= 0:
         return None
-    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
-    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     order = [(r, t) for t in ("Push", "Slide", "Reach") if t in config.tasks for r in config.robots]
     rows = []
     try:
@@ -264,7 +258,8 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
     except Exception as exc:  # a missing rendering backend must not lose the numbers
         print(f"skill replay: contact sheet skipped ({type(exc).__name__}: {exc})")
         return None
-    fig, axes = plt.subplots(len(rows), columns, figsize=(2.4 * columns, 2.1 * len(rows)), squeeze=False)
+    fig = Figure(figsize=(2.4 * columns, 2.1 * len(rows)))
+    axes = fig.subplots(len(rows), columns, squeeze=False)
     for r, (title, frames, pick) in enumerate(rows):
         for c, frame in enumerate(frames):
             ax = axes[r, c]
@@ -275,7 +270,6 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
     fig.tight_layout()
     with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
         fig.savefig(tmp, dpi=90)
-    plt.close(fig)
     return path
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure  # the object API: no pyplot backend, safe headless
 
 from benchmarks.experiments.learnability.cells import matching_cells
 from benchmarks.experiments.learnability.config import (
@@ -181,18 +182,12 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
     band); written atomically. ``None`` when there are no cells."""
     if not cells:
         return None
-    # matplotlib here, not at the top: the parser imports every command's module, and pyplot adds about 0.6 s to
-    # each skill-bench start (measured: 0.25 s matplotlib + 0.3 s pyplot on this machine, torch already loaded)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     stats = aggregate(cells)
     envs = list(dict.fromkeys((t, r) for t, r, _ in stats))
     cols = min(3, len(envs))
     rows = -(-len(envs) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     colours = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red"}
     for ax, (task, robot) in zip(axes.flat, envs):
         for agent in AGENTS:
@@ -218,11 +213,8 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
         ax.set_visible(False)
     fig.tight_layout()
     path = Path(path)
-    try:
-        with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
+    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
+        fig.savefig(tmp, dpi=90)
     return path
 
 
