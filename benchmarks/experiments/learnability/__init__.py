@@ -63,8 +63,6 @@ from benchmarks.experiments.learnability.config import (
                                                        AGENT_LABEL,
                                                        AGENTS,
                                                        AHEAD_TASKS,
-                                                       BOOTSTRAP_RESAMPLES,
-                                                       BOOTSTRAP_SEED,
                                                        DEFAULT_AGENTS,
                                                        EVAL_SEED_BASE,
                                                        KEY_VERSION,
@@ -79,12 +77,12 @@ from benchmarks.experiments.learnability.config import (
 )
 from benchmarks.experiments.learnability.report import (
                                                        aggregate,
-                                                       bootstrap_interval,
                                                        learnability_section,
                                                        plot_curves,
                                                        target_checks,
                                                        write_report,
 )
+from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
 
 __all__ = [
     "AGENTS",

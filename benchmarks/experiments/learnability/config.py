@@ -28,8 +28,6 @@ AHEAD_TASKS = ("Push", "Slide")
 """Issue 16: skill space ahead of joint space at equal low-level steps on these tasks."""
 EVAL_SEED_BASE = 1_000_000
 """Evaluation episode ``i`` is ``reset(seed=EVAL_SEED_BASE + i)`` for every agent and cell."""
-BOOTSTRAP_RESAMPLES = 10_000
-BOOTSTRAP_SEED = 0
 KEY_VERSION = 1
 
 
@@ -159,6 +157,6 @@ def check_config(config: LearnabilityConfig) -> None:
     _check_skill_models(config)
 
 
-__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "DEFAULT_AGENTS",
+__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "DEFAULT_AGENTS",
            "EVAL_SEED_BASE", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
            "LearnabilityConfig", "check_config", "parse_env"]

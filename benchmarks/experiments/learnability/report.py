@@ -18,8 +18,6 @@ from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
     AHEAD_TASKS,
-    BOOTSTRAP_RESAMPLES,
-    BOOTSTRAP_SEED,
     EVAL_SEED_BASE,
     SECTION,
     SKILL_AGENTS,
@@ -27,20 +25,9 @@ from benchmarks.experiments.learnability.config import (
     LearnabilityConfig,
 )
 from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
 from skill_envs.common import atomic_path
 from skill_envs.robots import ROBOT_NAMES
-
-
-def bootstrap_interval(values, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
-                       level: float = 0.95) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``values`` (resampled with replacement, seeded)."""
-    values = np.asarray(values, dtype=float)
-    if len(values) == 1:
-        return float(values[0]), float(values[0])
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), size=(resamples, len(values)))].mean(axis=1)
-    alpha = (1 - level) / 2
-    return float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
 
 
 def aggregate(cells: list[dict]) -> dict[tuple[str, str, str], dict[str, Any]]:

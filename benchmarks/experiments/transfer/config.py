@@ -64,8 +64,9 @@ class TransferBudgets:
     paper's): the source's critic predicts another robot's returns. They count in ``finetune_episodes``. Off
     by default: over Table 2's 27 cells one warm-up rollout did not help (fine-tune - zero-shot +1.2 with it,
     +2.0 without; the session-4 note in issue 6 has the table)."""
-    eval_episodes: int = 10
-    """Evaluation episodes per method (paper: 10)."""
+    eval_episodes: int = 100
+    """Evaluation episodes per method, on the fixed seeds EVAL_SEED_BASE + i (paper: 10; 100 give success
+    rates to a few points)."""
     episodes_per_update: int = 10
     """Whole episodes per PPO rollout."""
     hrl_curve_every: int = 50

@@ -1,6 +1,12 @@
 """The ``table2`` leaderboard section, built from the raw ``results.json`` of every cell under an output
-folder: one row per (translator, pair, task), mean ± std over seeds, the paper's numbers beside ours, and the
-summary checks (zero-shot ≥ HRL, fine-tune ≥ zero-shot, both at the fine-tune budget)."""
+folder, one row per (translator, pair, task):
+
+1. **success** (the primary table): final-step ``is_success`` on the fixed evaluation seeds, the mean over
+   training seeds with a 95% bootstrap interval (:func:`benchmarks.harness.stats.success_summary`), the
+   zero-shot retention (zero-shot success / source success) and the summary counts against the targets of
+   :data:`RETENTION_TARGETS`, :data:`ZERO_SHOT_TARGET` and :data:`FINETUNE_TARGET`;
+2. **returns** beside it: mean ± std over seeds, the paper's numbers beside ours, and the return checks
+   (zero-shot ≥ HRL, fine-tune ≥ zero-shot, both at the fine-tune budget)."""
 
 from __future__ import annotations
 
@@ -13,6 +19,7 @@ import numpy as np
 from benchmarks.experiments.transfer.config import METHODS, PAIRS
 from benchmarks.harness.runner import FinishedStage
 from benchmarks.harness.sections import commit_label, markdown_table, shown_path, write_section
+from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from skill_envs.common import atomic_copy
 
@@ -20,6 +27,17 @@ TABLE2_TITLE = "Task-strategy transfer (Table 2)"
 """Heading of the ``table2`` section."""
 TASK_ORDER = ("Reach", "Push", "Slide")
 """Row order of the tasks within a pair."""
+SUCCESS_HEADER = ["pair", "task", "translator", "seeds × eval episodes", "Source", "HRL", "Zero-shot",
+                  "Zero-shot (open loop)", "Fine-tune", "retention ZS / Source", "ZS ≥ HRL", "FT ≥ HRL"]
+"""Columns of the success table (success % with its 95% interval)."""
+RETENTION_TARGETS = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
+"""Zero-shot success retained (zero-shot / source success) that a translator should reach, per pair."""
+ZERO_SHOT_TARGET = 7
+"""Cells (of the paper's 9) where zero-shot success should be at least the HRL baseline's."""
+FINETUNE_TARGET = 9
+"""Cells (of 9) where fine-tuning (50 episodes) should be at least the HRL baseline (500 episodes)."""
+BASELINE_TRANSLATORS = ("domain-adversarial", "cyclegan", "state-imitation")
+"""The learned baseline translators whose retention ours should at least double."""
 HEADER = ["pair", "task", "translator", "seeds", "Source", "HRL", "HRL at the fine-tune budget", "Zero-shot",
           "Zero-shot (open loop)", "Fine-tune", "success HRL / ZS / FT", "episodes to HRL final (HRL / FT)",
           "ZS ≥ HRL", "FT ≥ ZS", "paper S / HRL / ZS / FT"]
@@ -127,6 +145,116 @@ def _row(key: Group, runs: list[dict], ok: _Checks) -> list[str]:
     ]
 
 
+def method_success(runs: list[dict], method: str) -> dict | None:
+    """:func:`~benchmarks.harness.stats.success_summary` of ``method`` over a row's cells (one per training
+    seed); ``None`` when no cell ran it."""
+    per_seed = [r["methods"][method]["successes"] for r in runs if method in r["methods"]]
+    return success_summary(per_seed) if per_seed else None
+
+
+def _pct_interval(stats: dict | None) -> str:
+    return "–" if stats is None else f"{stats['mean']:.0%} [{stats['low']:.0%}, {stats['high']:.0%}]"
+
+
+def retention(stats: dict[str, dict | None]) -> float | None:
+    """Zero-shot success / source success (``None`` when either is missing or the source never succeeds)."""
+    source, zero_shot = stats.get("source"), stats.get("zero_shot")
+    if source is None or zero_shot is None or source["mean"] <= 0:
+        return None
+    return zero_shot["mean"] / source["mean"]
+
+
+@dataclass
+class _SuccessChecks:
+    """One translator's rows of the success table: each row's retention and its checks."""
+
+    retention: dict[tuple[str, str], float | None] = field(default_factory=dict)
+    """(pair, task) -> retention."""
+    retention_ok: list[bool] = field(default_factory=list)
+    """Retention ≥ the pair's target, per row with a retention."""
+    zs: list[bool] = field(default_factory=list)
+    """Zero-shot success ≥ HRL success, per row."""
+    ft: list[bool] = field(default_factory=list)
+    """Fine-tune success ≥ HRL success, per row."""
+    ran: set[str] = field(default_factory=set)
+    """The methods some row ran."""
+
+
+def _mark(passed: bool | None) -> str:
+    return "–" if passed is None else ("✓" if passed else "✗")
+
+
+def _success_row(key: Group, runs: list[dict], ok: _SuccessChecks) -> list[str]:
+    """The success-table row of one group's cells; adds its checks to ``ok``."""
+    tr, pair, task = key
+    stats = {m: method_success(runs, m) for m in METHODS}
+    ok.ran |= {m for m, v in stats.items() if v is not None}
+    kept = retention(stats)
+    ok.retention[(pair, task)] = kept
+    if kept is not None and pair in RETENTION_TARGETS:
+        ok.retention_ok.append(kept >= RETENTION_TARGETS[pair])
+    checks = {}
+    for name, method, passed in (("zs", "zero_shot", ok.zs), ("ft", "finetune", ok.ft)):
+        checks[name] = None
+        if stats[method] is not None and stats["hrl"] is not None and max(stats[method]["mean"], stats["hrl"]["mean"]):
+            checks[name] = stats[method]["mean"] >= stats["hrl"]["mean"]  # both at 0%: nothing solved, not counted
+            passed.append(checks[name])
+    episodes = {len(r["methods"][m]["successes"]) for r in runs for m in METHODS if m in r["methods"]}
+    target = RETENTION_TARGETS.get(pair)
+    return [pair, task, tr, f"{len(runs)} × {'/'.join(map(str, sorted(episodes)))}",
+            *(_pct_interval(stats[m]) for m in METHODS),
+            "–" if kept is None else f"{kept:.0%}" + (f" {_mark(kept >= target)}" if target is not None else ""),
+            _mark(checks["zs"]), _mark(checks["ft"])]
+
+
+def _doubling(checks: dict[str, _SuccessChecks], tr: str) -> tuple[int, int] | None:
+    """(rows where ``tr``'s retention is ≥ twice the best baseline translator's, rows compared); ``None``
+    without a baseline translator in the table."""
+    baselines = [checks[b] for b in BASELINE_TRANSLATORS if b in checks and b != tr]
+    if not baselines:
+        return None
+    wins = total = 0
+    for cell, kept in checks[tr].retention.items():
+        best = [b.retention.get(cell) for b in baselines if b.retention.get(cell) is not None]
+        if kept is None or not best:
+            continue
+        total += 1
+        wins += kept >= 2 * max(best)
+    return wins, total
+
+
+def _success_summary_text(checks: dict[str, _SuccessChecks], tr: str) -> str:
+    ok = checks[tr]
+    text = (f"retention ≥ target (80% BaxterRight→BaxterLeft, 60% the Sawyer pairs) in {sum(ok.retention_ok)} "
+            f"of {len(ok.retention_ok)} rows; zero-shot ≥ HRL in {sum(ok.zs)} of {len(ok.zs)} (target: ≥ "
+            f"{ZERO_SHOT_TARGET} of 9)")
+    if "finetune" in ok.ran:
+        text += f"; fine-tune ≥ HRL in {sum(ok.ft)} of {len(ok.ft)} (target: {FINETUNE_TARGET} of 9)"
+    doubling = _doubling(checks, tr)
+    if doubling is not None and tr not in BASELINE_TRANSLATORS:
+        text += f"; retention ≥ 2 × the best baseline translator's in {doubling[0]} of {doubling[1]}"
+    return text + "."
+
+
+def success_lines(groups: dict[Group, list[dict]]) -> list[str]:
+    """The success table and its summary lines (one per translator)."""
+    checks: dict[str, _SuccessChecks] = {}
+    rows = [_success_row(key, sorted(groups[key], key=lambda r: r["cell"]["seed"]),
+                         checks.setdefault(key[0], _SuccessChecks()))
+            for key in sorted(groups, key=_order)]
+    over = {"seeds" if len(runs) > 1 else "episodes" for runs in groups.values()}
+    lines = ["### Success (final-step `is_success` on the fixed evaluation seeds)", "",
+             "Mean over training seeds of each seed's success rate, with a 95% percentile bootstrap interval "
+             + ("over training seeds" if over == {"seeds"} else "over training seeds (rows with one seed: over "
+                "its evaluation episodes)")
+             + " (10,000 resamples, seed 0). Retention = zero-shot success / source success (✓: at least the "
+               "pair's target; – where the source never succeeds). A check where both methods are at 0% is "
+               "not counted (–): neither solved the task.", "",
+             markdown_table(SUCCESS_HEADER, rows, "llllrrrrrrll") if rows else "(no cells yet)", ""]
+    lines += [f"- `{tr}`: " + _success_summary_text(checks, tr) for tr in checks]
+    return lines
+
+
 def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None,
                    title: str = TABLE2_TITLE) -> str:
     """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
@@ -149,11 +277,15 @@ def table2_section(out_dir: str | Path, translator: str | None = None, figures: 
         (f"Generated from `{out_dir}/cells/*/*/*/*/results.json` by `skill-bench transfer --table-only` (or after a "
          f"cell); commits {', '.join(sorted(commits)) or '–'}. Budgets: {budget_text or '–'} "
          "(paper: 500 / 50 / 10). "
-         "Mean ± std over seeds of each seed's mean return over the fixed evaluation seeds; success = final-step "
-         "`is_success`. Our rewards are the shaped rewards of our Reach/Push/Slide tasks, so their scale is not the "
-         "paper's (its numbers are beside ours for the pattern, not the value). 'episodes to HRL final' = target "
+         "Returns: mean ± std over seeds of each seed's mean return over the fixed evaluation seeds. Our rewards "
+         "are the shaped rewards of our Reach/Push/Slide tasks, so their scale is not the paper's (its numbers "
+         "are beside ours for the pattern, not the value). 'episodes to HRL final' = target "
          "episodes until the learning curve first reaches the HRL baseline's final return (median over seeds; "
          "'>N' = never within the budget)."),
+        "",
+        *success_lines(groups),
+        "",
+        "### Returns (the paper's numbers beside ours)",
         "",
         markdown_table(HEADER, rows, "llllrrrrrrrrrrl") if rows else "(no cells yet)",
         "",

@@ -126,13 +126,21 @@ class TransferStage(Stage, TransferBudgets):
 
     @classmethod
     def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
-        ok = total = 0
+        ok = total = solved = compared = 0
         for ref in done.outputs["cells"]:
             methods = done.load(ref)["methods"]
             if "zero_shot" in methods and "hrl" in methods:
+                zero_shot, hrl = methods["zero_shot"], methods["hrl"]
                 total += 1
-                ok += methods["zero_shot"]["mean_return"] >= methods["hrl"]["mean_return"]
-        return [["Table 2 cells with zero-shot >= HRL", f"{ok} of {total}", ">= 7 of 9 (full table)"]] if total else []
+                ok += zero_shot["mean_return"] >= hrl["mean_return"]
+                if max(zero_shot["success_rate"], hrl["success_rate"]) > 0:  # both at 0%: nothing to compare
+                    compared += 1
+                    solved += zero_shot["success_rate"] >= hrl["success_rate"]
+        if not total:
+            return []
+        return [["Table 2 cells with zero-shot success >= HRL (cells where either succeeds)", f"{solved} of {compared}",
+                 ">= 7 of 9 (full table)"],
+                ["Table 2 cells with zero-shot return >= HRL", f"{ok} of {total}", ">= 7 of 9 (full table)"]]
 
 
 def _transfer_cell(job: dict[str, Any]) -> str:

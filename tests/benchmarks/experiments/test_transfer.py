@@ -95,6 +95,10 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
 
     section = read_section(board.read_text(), "table2")
     assert "| BaxterRight->Sawyer | Reach | random | 1 |" in section and "16.4 / 15.2 / 20.8 / 29.7" in section
+    # the success table comes first: one row per cell group, each method's rate with its interval
+    assert section.index("### Success") < section.index("### Returns")
+    zs = methods["zero_shot"]["success_rate"]
+    assert f"| BaxterRight->Sawyer | Reach | random | 1 × 2 | " in section and f"{zs:.0%} [" in section
     figures = tmp_path / "figures"
     assert run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--figures", str(figures)]) == 0
     copied = figures / "BaxterRight-to-Sawyer_Reach_random_curves.png"

@@ -55,7 +55,7 @@ def t1_cell(method: str, seed: int, accuracy: float) -> dict:
 
 
 def t2_cell(seed: int, zero_shot: float) -> dict:
-    method = lambda r: {"mean_return": r, "success_rate": 0.5}  # noqa: E731
+    method = lambda r: {"mean_return": r, "success_rate": 0.5, "successes": [1.0, 0.0]}  # noqa: E731
     return {"cell": {"pair": "BaxterRight->Sawyer", "source": PAIR[0], "target": PAIR[1], "task": "Reach",
                      "seed": seed, "translator": "BaxterRight-Sawyer"},
             "config": {"source_episodes": 10, "hrl_episodes": 20, "finetune_episodes": 10, "eval_episodes": 5},
@@ -210,7 +210,9 @@ def test_reduced_suite_sections_go_beside_the_full_ones(fixture_run, tmp_path):
 def test_headline_rows_and_missing_run_folder(fixture_run, tmp_path):
     rows = leaderboard.headline_rows(fixture_run, STAGES)
     assert ["Table 1 BaxterRight→Sawyer density label acc.", "70.0% ± 10.0", ">= 80%; paper 64.6%"] in rows
-    assert ["Table 2 cells with zero-shot >= HRL", "1 of 2", ">= 7 of 9 (full table)"] in rows
+    assert ["Table 2 cells with zero-shot return >= HRL", "1 of 2", ">= 7 of 9 (full table)"] in rows
+    assert ["Table 2 cells with zero-shot success >= HRL (cells where either succeeds)", "2 of 2",
+            ">= 7 of 9 (full table)"] in rows
     with pytest.raises(FileNotFoundError, match="no suite.json"):
         leaderboard.sections(tmp_path / "nothing", STAGES)
 

@@ -1,0 +1,63 @@
+"""The success table of Table 2 from raw cell results: rates, intervals, retention and the target counts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from benchmarks.experiments.transfer import METHODS, table2_section
+from benchmarks.experiments.transfer.report import retention
+
+
+def _cell(root: Path, pair: str, task: str, translator: str, seed: int, rates: dict[str, float], n: int = 10):
+    source, target = pair.split("->")
+    methods = {}
+    for method in METHODS:
+        k = round(rates.get(method, 0.0) * n)
+        successes = [1.0] * k + [0.0] * (n - k)
+        methods[method] = {"successes": successes, "returns": [float(s) for s in successes],
+                           "mean_return": k / n, "std_return": 0.0, "success_rate": k / n, "curve": []}
+    results = {"cell": {"pair": pair, "source": source, "target": target, "task": task, "seed": seed,
+                        "translator": translator},
+               "config": {"source_episodes": 500, "hrl_episodes": 500, "finetune_episodes": 50,
+                          "finetune_value_warmup": 0, "episodes_per_update": 10, "eval_episodes": n},
+               "machine": {"git_commit": "abc", "git_dirty": False}, "methods": methods}
+    path = root / "cells" / f"{source}-to-{target}" / task / translator / f"seed{seed}" / "results.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results))
+
+
+def test_success_rows_retention_and_counts(tmp_path):
+    pair = "BaxterRight->BaxterLeft"
+    ours = {"source": 1.0, "hrl": 0.2, "zero_shot": 0.9, "zero_shot_open_loop": 0.5, "finetune": 1.0}
+    for seed in (0, 1, 2):
+        _cell(tmp_path, pair, "Reach", "density", seed, ours)
+        _cell(tmp_path, pair, "Reach", "cyclegan", seed, {**ours, "zero_shot": 0.3})
+        _cell(tmp_path, pair, "Push", "density", seed, {"source": 0.5, "zero_shot": 0.2})  # below the target
+        _cell(tmp_path, pair, "Slide", "density", seed, {})  # nothing solved: checks not counted
+    body = table2_section(tmp_path)
+    assert body.index("### Success") < body.index("### Returns")
+    assert f"| {pair} | Reach | density | 3 × 10 | 100% [100%, 100%] | 20% [20%, 20%] | 90% [90%, 90%] |" in body
+    assert "| 90% ✓ |" in body and "| 40% ✗ |" in body  # Reach retention 0.9 >= 0.8, Push 0.2 / 0.5 < 0.8
+    density = next(line for line in body.splitlines() if line.startswith("- `density`: retention"))
+    assert "retention ≥ target (80% BaxterRight→BaxterLeft, 60% the Sawyer pairs) in 1 of 2 rows" in density
+    assert "zero-shot ≥ HRL in 2 of 2" in density  # Reach 90 >= 20, Push 20 >= 0; Slide 0 = 0 not counted
+    assert "fine-tune ≥ HRL in 1 of 1" in density  # Push and Slide: fine-tune and HRL both 0%, not counted
+    assert "retention ≥ 2 × the best baseline translator's in 1 of 1" in density  # 0.9 >= 2 x 0.3
+    cyclegan = next(line for line in body.splitlines() if line.startswith("- `cyclegan`: retention"))
+    assert "2 × the best baseline" not in cyclegan
+
+
+def test_retention_needs_a_source_that_succeeds():
+    assert retention({"source": {"mean": 0.0}, "zero_shot": {"mean": 0.5}}) is None
+    assert retention({"source": {"mean": 0.5}, "zero_shot": None}) is None
+    assert retention({"source": {"mean": 0.5}, "zero_shot": {"mean": 0.25}}) == 0.5
+
+
+def test_intervals_widen_with_disagreeing_seeds(tmp_path):
+    for seed, rate in enumerate((0.0, 0.5, 1.0)):
+        _cell(tmp_path, "BaxterLeft->Sawyer", "Push", "density", seed, {"source": rate})
+    body = table2_section(tmp_path)
+    row = next(line for line in body.splitlines() if line.startswith("| BaxterLeft->Sawyer | Push | density | 3 × 10"))
+    source = row.split(" | ")[4]
+    assert source.startswith("50% [") and source != "50% [50%, 50%]"
