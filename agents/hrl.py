@@ -35,11 +35,14 @@ Example::
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import dataclasses
 import json
 import os
+import re
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -48,8 +51,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from skill_envs.common import atomic_path, atomic_write_text
@@ -157,18 +163,91 @@ def make_ppo(env: gym.Env, config: HRLConfig):
     """A fresh SB3 PPO with a Gaussian MLP policy on ``env`` (a flat-Box observation env, one copy)."""
     check_config(config)
     n_steps, batch_size = rollout_steps(config, env)
-    policy_kwargs = {
-        "net_arch": {"pi": list(config.hidden_sizes), "vf": list(config.hidden_sizes)},
-        "activation_fn": torch.nn.Tanh,
-        "log_std_init": config.log_std_init,
-    }
     return PPO(
         "MlpPolicy", _vec_env(env), learning_rate=config.learning_rate, n_steps=n_steps, batch_size=batch_size,
         n_epochs=config.n_epochs, gamma=config.gamma, gae_lambda=config.gae_lambda, clip_range=config.clip_range,
         ent_coef=config.ent_coef, vf_coef=config.vf_coef, max_grad_norm=config.max_grad_norm,
-        policy_kwargs=policy_kwargs, tensorboard_log=config.tensorboard_log, seed=config.seed,
+        policy_kwargs=policy_kwargs(config), tensorboard_log=config.tensorboard_log, seed=config.seed,
         device=config.device, verbose=config.verbose,
     )
+
+
+def policy_kwargs(config: HRLConfig) -> dict[str, Any]:
+    """The SB3 ``policy_kwargs`` of :func:`make_ppo`'s Gaussian MLP policy."""
+    return {"net_arch": {"pi": list(config.hidden_sizes), "vf": list(config.hidden_sizes)},
+            "activation_fn": torch.nn.Tanh, "log_std_init": config.log_std_init}
+
+
+class PolicyFileError(ValueError):
+    """A policy file that cannot be loaded without running code from it, or that is not a policy file."""
+
+
+def _file_data(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``data`` JSON of an SB3 ``.zip`` (read as text: nothing in it is unpickled)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return json.loads(archive.read("data"))
+    except (OSError, zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise PolicyFileError(f"{path} is not an SB3 policy file ({err}); delete it to train it again") from None
+
+
+def pickled_entries(path: str | os.PathLike) -> set[str]:
+    """The entries of an SB3 ``.zip`` whose values are pickled (SB3 unpickles them, running code, on load)."""
+    return {key for key, value in _file_data(path).items() if isinstance(value, dict) and ":serialized:" in value}
+
+
+_ACTIVATIONS = {repr(cls): cls for cls in (torch.nn.Tanh, torch.nn.ReLU)}
+"""The activations a policy file may name (by the ``repr`` SB3 writes beside the pickle)."""
+
+
+def file_settings(path: str | os.PathLike) -> tuple[dict[str, Any], float, float]:
+    """``(policy_kwargs, learning_rate, clip_range)`` of a :func:`make_ppo` policy file, read from the plain
+    text SB3 writes beside each pickle (``ast.literal_eval`` of the reprs, activations from a fixed list)."""
+    data = _file_data(path)
+    try:
+        kwargs = data["policy_kwargs"]
+        arch = kwargs["net_arch"]
+        arch = ast.literal_eval(arch) if isinstance(arch, str) else arch
+        arch = {key: [int(units) for units in arch[key]] for key in ("pi", "vf")}  # plain lists of widths only
+        settings = {"net_arch": arch, "activation_fn": _ACTIVATIONS[kwargs["activation_fn"]],
+                    "log_std_init": float(kwargs["log_std_init"])}
+        clip = re.fullmatch(r"ConstantSchedule\(val=([-+0-9.eE]+)\)", data["clip_range"]["value_schedule"])
+        return settings, float(data["learning_rate"]), float(clip.group(1))
+    except (KeyError, TypeError, ValueError, SyntaxError, AttributeError) as err:
+        raise PolicyFileError(f"{path}: its policy settings are not those agents.hrl.make_ppo writes ({err!r}); "
+                              "delete it to train it again") from None
+
+
+def trusted_objects(path: str | os.PathLike, observation_space: gym.Space, action_space: gym.Space,
+                    config: HRLConfig | None = None) -> dict[str, Any]:
+    """Every pickled entry of a :func:`make_ppo` policy file, rebuilt here, so that loading takes these instead
+    of unpickling the file's (SB3 ``custom_objects``): the policy class and buffer class are this module's,
+    the spaces the env's, the policy settings and schedules ``config``'s (None: read as text from the file,
+    :func:`file_settings`). Buffers and the last observation start empty; SB3 refills them when training
+    continues."""
+    if config is None:
+        kwargs, learning_rate, clip_range = file_settings(path)
+    else:
+        kwargs, learning_rate, clip_range = policy_kwargs(config), config.learning_rate, config.clip_range
+    return {"policy_class": ActorCriticPolicy, "policy_kwargs": kwargs,
+            "observation_space": observation_space, "action_space": action_space,
+            "rollout_buffer_class": RolloutBuffer, "clip_range": FloatSchedule(clip_range),
+            "lr_schedule": FloatSchedule(learning_rate), "_last_obs": None, "_last_episode_starts": None,
+            "ep_info_buffer": None, "ep_success_buffer": None}
+
+
+def load_policy(path: str | os.PathLike, observation_space: gym.Space, action_space: gym.Space,
+                config: HRLConfig | None = None, **load_kwargs):
+    """``PPO.load`` that runs no code from the file: the weights are read as tensors only (SB3 loads them
+    with ``weights_only=True``) and every pickled entry is replaced by :func:`trusted_objects`. A file with a
+    pickled entry this module does not write is refused with :class:`PolicyFileError` naming it."""
+    objects = {**trusted_objects(path, observation_space, action_space, config),
+               **load_kwargs.pop("custom_objects", {})}
+    unknown = pickled_entries(path) - set(objects)
+    if unknown:
+        raise PolicyFileError(f"{path} holds pickled entries {sorted(unknown)} that loading would run as code; it "
+                              "was not written by agents.hrl.save_policy: delete it to train it again")
+    return PPO.load(path, custom_objects=objects, **load_kwargs)
 
 
 def load_ppo(path: str | os.PathLike, env: gym.Env, config: HRLConfig, *, seed: int | None = None):
@@ -179,14 +258,14 @@ def load_ppo(path: str | os.PathLike, env: gym.Env, config: HRLConfig, *, seed: 
     """
     check_config(config)
     n_steps, batch_size = rollout_steps(config, env)
-    model = PPO.load(
-        path, env=_vec_env(env), device=config.device,
+    model = load_policy(
+        path, env.observation_space, env.action_space, config, env=_vec_env(env), device=config.device,
         custom_objects={"n_steps": n_steps, "batch_size": batch_size, "n_epochs": config.n_epochs,
                         "gamma": config.gamma, "gae_lambda": config.gae_lambda, "ent_coef": config.ent_coef,
                         "vf_coef": config.vf_coef, "max_grad_norm": config.max_grad_norm,
                         "learning_rate": config.learning_rate, "clip_range": config.clip_range,
                         "tensorboard_log": config.tensorboard_log, "verbose": config.verbose},
-    )  # PPO.load applies these before building the rollout buffer and schedules, then loads the weights
+    )  # load applies these before building the rollout buffer and schedules, then loads the weights
     model.set_random_seed(config.seed if seed is None else seed)
     return model
 
@@ -437,7 +516,13 @@ __all__ = [
     "episode_skill_steps",
     "episodes_to_reach",
     "evaluate",
+    "PolicyFileError",
+    "load_policy",
     "load_ppo",
+    "file_settings",
+    "pickled_entries",
+    "policy_kwargs",
+    "trusted_objects",
     "make_ppo",
     "policy_actor",
     "rollout_steps",

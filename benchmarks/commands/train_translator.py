@@ -51,8 +51,8 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Trains, evaluates, saves; prints the metrics."""
     if args.source == args.target:
         raise ValueError(f"--source and --target are both {args.source}; pick two different robots")
+    settings = settings_from_args(args)  # checks every option (--threads >= 1 too) before anything runs
     torch.set_num_threads(args.threads)
-    settings = settings_from_args(args)
     spaces, models, corpora, hashes = load_spaces([args.source, args.target], args, settings)
     started = time.perf_counter()
     translator, training, _ = train_method(args.method, spaces[args.source], spaces[args.target], settings,

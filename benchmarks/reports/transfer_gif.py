@@ -19,9 +19,8 @@ from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw
-from stable_baselines3 import PPO
 
-from agents.hrl import policy_actor
+from agents.hrl import load_policy, policy_actor
 from agents.transfer import task_skill_env, translated_task_env
 from skill_envs.common import atomic_path
 
@@ -97,10 +96,11 @@ def write_transfer_gif(
 ) -> Path:
     """Writes the GIF (atomically) and returns its path."""
     skill_models = skill_models or {}
-    model = PPO.load(source_policy, device="cpu")
-    act = policy_actor(model)
     render = {"render_mode": "rgb_array", "width": width, "height": height}
     source_env = task_skill_env(source, task, skill_models.get(source), **render)
+    model = load_policy(source_policy, source_env.observation_space, source_env.action_space,
+                        device="cpu")  # runs no code from the file; its settings are read from it as text
+    act = policy_actor(model)
     target_env = translated_task_env(target, task, translator, skill_models.get(target),
                                      source_action_space=model.action_space, **render)
     try:

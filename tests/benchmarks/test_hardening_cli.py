@@ -198,6 +198,15 @@ def test_evaluate_bad_values_are_refused_before_anything_runs(tmp_path, capsys, 
     assert listing(tmp_path) == []
 
 
+@pytest.mark.parametrize("extra, expected", [(["--threads", "0"], "--threads 0: expected an integer >= 1"),
+                                             (["--iterations", "0"], "--iterations 0: expected an integer >= 1")])
+def test_train_translator_bad_values_are_refused_before_anything_runs(tmp_path, capsys, extra, expected):
+    argv = ["train-translator", "--source", "BaxterRight", "--target", "BaxterLeft", "--out",
+            str(tmp_path / "t.pt"), "--data", f"BaxterRight={tmp_path / 'absent.hdf5'}", *extra]
+    line = fails(argv, capsys, expected)
+    assert "internal error" not in line and listing(tmp_path) == []
+
+
 def test_evaluate_paths(places, capsys):
     before = listing(places["root"])
     fails(["evaluate", "--out", str(places["file"])], capsys, f"--out {places['file']} is a file; expected a folder")

@@ -10,10 +10,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3 import PPO
-
 from agents import hrl  # called as hrl.train_hrl, so a test can count the training runs by patching it
-from agents.transfer import open_loop_actor, translated_task_env
+from agents.transfer import open_loop_actor, task_skill_env, translated_task_env
 from benchmarks.experiments.transfer.config import NEED_HRL, NEED_SOURCE, CellConfig
 from benchmarks.experiments.transfer.figures import plot_curves
 from benchmarks.experiments.transfer.inputs import CellInputs
@@ -105,6 +103,15 @@ class Cell:
         return self._method("hrl", self.policies.fingerprint(c.target, c.hrl_episodes),
                             lambda: self._trained(c.target, c.hrl_episodes, "episode_returns", "episode_successes"))
 
+    def _source_policy(self, source: dict):
+        """The trained source policy, loaded without running code from its file (:func:`agents.hrl.load_policy`)."""
+        c = self.config
+        env = task_skill_env(c.source, c.task, str(self.inputs.models[c.source]))
+        model = hrl.load_policy(source["policy"], env.observation_space, env.action_space, self.policies.hrl_base,
+                                device="cpu")
+        env.close()
+        return model
+
     def _translated_fingerprint(self, source: dict, **extra) -> dict:
         return {"source": source["fingerprint"], "translator": self.inputs.translator_hash,
                 "target_skill_model": self.inputs.model_hashes[self.config.target],
@@ -117,14 +124,14 @@ class Cell:
 
     def _zero_shot(self, source: dict) -> dict:
         def compute():
-            model = PPO.load(source["policy"], device="cpu")
+            model = self._source_policy(source)
             return hrl.evaluate(self._translated_env(model), hrl.policy_actor(model), self.config.eval_seeds)
 
         return self._method("zero_shot", self._translated_fingerprint(source), compute)
 
     def _open_loop(self, source: dict) -> dict:
         def compute():
-            model = PPO.load(source["policy"], device="cpu")
+            model = self._source_policy(source)
             return hrl.evaluate(self._translated_env(model), open_loop_actor(source["skills"]), self.config.eval_seeds)
 
         return self._method("zero_shot_open_loop", self._translated_fingerprint(source), compute)
@@ -138,7 +145,7 @@ class Cell:
         fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points)
 
         def compute():
-            model = PPO.load(source["policy"], device="cpu")
+            model = self._source_policy(source)
             env, eval_env = self._translated_env(model), self._translated_env(model)
             run = hrl.train_hrl(env, config, init=source["policy"], run_dir=run_dir,
                                 identity={"translated": self._translated_fingerprint(source)},
