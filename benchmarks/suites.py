@@ -36,6 +36,12 @@ STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (CollectStage, TrainS
 """Stage name -> class, in suite order (the leaderboard asks each finished stage's class for its sections)."""
 
 
+PAPER_TABLE2_TRANSLATORS = (f"table1:{SHIPPED_TRANSLATOR_METHOD}", "table1:domain-adversarial", "table1:cyclegan",
+                            "table1:state-imitation", "identity", "random", "label-oracle")
+"""Table 2's translators in the paper suite: ours (the shipped method), the learned baselines, the lower bounds
+(identity, random) and the label-oracle diagnostic (an upper bound that reads the true labels)."""
+
+
 def smoke_suite() -> Suite:
     """Every stage with tiny sizes, on its own tiny corpora and models (CI; about a minute on 2 cores)."""
     robots = ("BaxterRight", "Sawyer")
@@ -50,7 +56,7 @@ def smoke_suite() -> Suite:
                     settings=Table1Settings(iterations=20, restarts=2, n_kernels=50, imitation_skills=2)),
         TransferStage(pairs=(robots,), tasks=("Reach",), seeds=(0,), source_episodes=2, hrl_episodes=4,
                       finetune_episodes=2, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,
-                      finetune_curve_every=2),
+                      finetune_curve_every=2, translators=(f"table1:{SHIPPED_TRANSLATOR_METHOD}", "identity")),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -80,7 +86,7 @@ def paper_suite() -> Suite:
         TrainSkillsStage(),
         SkillQualityStage(demos=30),
         Table1Stage(),
-        TransferStage(),
+        TransferStage(translators=PAPER_TABLE2_TRANSLATORS),
         SpeedStage(skill=SkillSpeedConfig(), translator=TranslatorSpeedConfig(iterations=8000)),
     ))
 
@@ -95,4 +101,4 @@ def get_suite(name: str) -> Suite:
     return SUITES[name]()
 
 
-__all__ = ["STAGES", "SUITES", "get_suite", "paper_suite", "quick_suite", "smoke_suite"]
+__all__ = ["PAPER_TABLE2_TRANSLATORS", "STAGES", "SUITES", "get_suite", "paper_suite", "quick_suite", "smoke_suite"]

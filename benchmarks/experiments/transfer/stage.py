@@ -17,15 +17,25 @@ from benchmarks.paper import PAPER_PAIRS
 from skill_envs.common import atomic_write_json, machine_info
 
 
+def table1_method(spec: str) -> str | None:
+    """The table1 method a translator spec names (``"table1:<method>"``; plain ``"table1"`` is density), or
+    ``None`` for any other spec (a ``--translator`` value of ``skill-bench transfer``)."""
+    if spec == "table1":
+        return "density"
+    return spec.split(":", 1)[1] if spec.startswith("table1:") else None
+
+
 @dataclass(frozen=True)
 class TransferStage(Stage, TransferBudgets):
     """Table 2 cells through :mod:`benchmarks.experiments.transfer`; the budgets and methods of every cell are
     the :class:`TransferBudgets` fields (the same defaults as ``skill-bench transfer``).
 
-    ``translator="table1:<method>"`` uses, per pair, the table1 stage's translator of that method with the
-    best unsupervised objective over its seeds (as ``skill-bench evaluate --ship --ship-method <method>``
-    picks the shipped one); plain ``"table1"`` is ``"table1:density"``. Any other value is a
-    ``--translator`` value of ``skill-bench transfer``."""
+    Each entry of ``translators`` gives every (pair, task, seed) a cell: ``"table1:<method>"`` uses, per pair,
+    the table1 stage's translator of that method with the best unsupervised objective over its seeds (as
+    ``skill-bench evaluate --ship --ship-method <method>`` picks the shipped one); plain ``"table1"`` is
+    ``"table1:density"``; any other value is a ``--translator`` value of ``skill-bench transfer`` (``identity``,
+    ``random``, ``label-oracle``, a file). The source and HRL policies do not depend on the translator: the
+    cells of one (pair, task, seed) share them."""
 
     name: ClassVar[str] = "transfer"
     needs: ClassVar[tuple[str, ...]] = ("train-skills", "table1")
@@ -35,48 +45,48 @@ class TransferStage(Stage, TransferBudgets):
     """The tasks of each pair."""
     seeds: tuple[int, ...] = (0, 1, 2)
     """The training seeds of each (pair, task)."""
-    translator: str = f"table1:{SHIPPED_TRANSLATOR_METHOD}"
+    translators: tuple[str, ...] = (f"table1:{SHIPPED_TRANSLATOR_METHOD}",)
     """Default: the method of the shipped translators, so the suite's Table 2 is the one they give."""
 
     def budgets(self) -> dict[str, Any]:
         """The :class:`TransferBudgets` fields of this stage, as :class:`CellConfig` keywords."""
         return {f.name: getattr(self, f.name) for f in fields(TransferBudgets)}
 
+    def table1_methods(self) -> list[str]:
+        """The table1 methods whose translators the cells use, in ``translators`` order."""
+        return [m for m in (table1_method(spec) for spec in self.translators) if m is not None]
+
     def cell_configs(self, ctx: StageContext) -> list[dict[str, Any]]:
-        """The :class:`CellConfig` keywords of every cell, pair by pair, task by task, seed by seed."""
+        """The :class:`CellConfig` keywords of every cell: translator by translator, pair by pair, task by task,
+        seed by seed."""
+        if not self.translators:
+            raise ValueError("TransferStage.translators is empty; name at least one (e.g. 'table1:density')")
         models = {r: str(ctx.path(m["path"])) for r, m in ctx.inputs["train-skills"]["models"].items()}
-        translators = self.table1_translators(ctx)
+        from_table1 = {method: self.table1_translators(ctx, method) for method in self.table1_methods()}
         budgets = {**self.budgets(), "methods": tuple(self.methods)}
         configs = []
-        for source, target in self.pairs:
-            translator = self.translator
-            if self.table1_method() is not None:
-                path = translators.get(f"{source}-{target}")
-                if path is None:
-                    raise ValueError(f"transfer needs the table1 stage's {self.table1_method()} translator for "
-                                     f"{source}->{target}; add the pair and that method to the table1 stage, or "
-                                     f"set TransferStage.translator (table1:<method>, identity, random, a file)")
-                translator = str(path)
-            for task in self.tasks:
-                for seed in self.seeds:
-                    configs.append(dict(source=source, target=target, task=task, seed=seed, translator=translator,
-                                        skill_models={r: models[r] for r in (source, target)}, **budgets,
-                                        out_dir=str(ctx.dir)))
+        for spec in self.translators:
+            method = table1_method(spec)
+            for source, target in self.pairs:
+                translator = spec
+                if method is not None:
+                    path = from_table1[method].get(f"{source}-{target}")
+                    if path is None:
+                        raise ValueError(f"transfer needs the table1 stage's {method} translator for "
+                                         f"{source}->{target}; add the pair and that method to the table1 stage, or "
+                                         "change TransferStage.translators (table1:<method>, identity, random, a file)")
+                    translator = str(path)
+                for task in self.tasks:
+                    for seed in self.seeds:
+                        configs.append(dict(source=source, target=target, task=task, seed=seed,
+                                            translator=translator, **budgets, out_dir=str(ctx.dir),
+                                            skill_models={r: models[r] for r in (source, target)}))
         return configs
 
-    def table1_method(self) -> str | None:
-        """The table1 method whose translators the cells use (``None``: ``translator`` names one itself)."""
-        if self.translator == "table1":
-            return "density"
-        return self.translator.split(":", 1)[1] if self.translator.startswith("table1:") else None
-
-    def table1_translators(self, ctx: StageContext) -> dict[str, Path]:
-        """``Source-Target`` -> the best translator of :meth:`table1_method` among the table1 stage's seeds,
-        copied to ``translators/<Source-Target>/<method>.pt`` in this stage's folder (so Table 2 labels its
-        rows by the method; the table1 stage's own files are left as they are)."""
-        method = self.table1_method()
-        if method is None:
-            return {}
+    def table1_translators(self, ctx: StageContext, method: str) -> dict[str, Path]:
+        """``Source-Target`` -> the best translator of table1 ``method`` among the table1 stage's seeds, copied
+        to ``translators/<Source-Target>/<method>.pt`` in this stage's folder (so Table 2 labels its rows by the
+        method; the table1 stage's own files are left as they are)."""
         cells = [ctx.path(ref) for ref in ctx.inputs["table1"].get("cells", [])]
         results = {}
         for path in cells:
@@ -84,13 +94,13 @@ class TransferStage(Stage, TransferBudgets):
                 cell = json.loads(path.read_text())
                 results[(tuple(cell["pair"]), method, cell["seed"])] = cell
         if not results:
-            raise ValueError(f"TransferStage.translator={self.translator!r}: the table1 stage ran no {method!r} cells; "
-                             f"add {method!r} to its methods or pick another translator")
+            raise ValueError(f"TransferStage.translators names table1:{method}, but the table1 stage ran no {method!r} "
+                             f"cells; add {method!r} to its methods or pick another translator")
         table1_dir = ctx.path(ctx.inputs["table1"]["summary"]).parent
         seeds = sorted({seed for (_, _, seed) in results})
         best = save_best_density(table1_dir, [tuple(p) for p in self.pairs], seeds, results, method=method,
                                  dest_dir=ctx.dir / "translators", dest_name=f"{{pair}}/{method}.pt")
-        atomic_write_json(ctx.dir / "translators.json", best)
+        atomic_write_json(ctx.dir / f"translators_{method}.json", best)
         return {name: Path(entry["file"]) for name, entry in best.items()}
 
     def run(self, ctx: StageContext) -> dict[str, Any]:
@@ -111,7 +121,8 @@ class TransferStage(Stage, TransferBudgets):
         # 2. every cell (its policies are now loaded, not trained)
         jobs = [{"config": c, "command": ctx.command} for c in configs]
         done = ctx.executor.map(_transfer_cell, jobs, desc="transfer cells",
-                                labels=[f"{c['source']}->{c['target']} {c['task']} seed {c['seed']}" for c in configs])
+                                labels=[f"{c['source']}->{c['target']} {c['task']} seed {c['seed']} "
+                                 f"{Path(c['translator']).stem}" for c in configs])
         refs = [ctx.ref(path) for path in done]
         return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "files": refs}
 

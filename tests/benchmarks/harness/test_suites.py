@@ -21,7 +21,7 @@ from agents.tvi.train import RECIPES as TVI_RECIPES
 from benchmarks import suites
 from benchmarks.commands import run as run_command
 from benchmarks.experiments import table1
-from benchmarks.harness import runner
+from benchmarks.harness import leaderboard, runner
 from benchmarks.harness.executors import ExecutorError, LocalExecutor, make_executor
 from benchmarks.harness.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
 
@@ -173,11 +173,12 @@ def test_every_suites_table2_uses_the_shipped_translators_method():
     assert shipped == {SHIPPED_TRANSLATOR_METHOD}
     for name in suites.SUITES:
         suite = suites.get_suite(name)
-        assert suite.stage("transfer").table1_method() == SHIPPED_TRANSLATOR_METHOD, name
+        assert suite.stage("transfer").table1_methods()[0] == SHIPPED_TRANSLATOR_METHOD, name
         assert SHIPPED_TRANSLATOR_METHOD in suite.stage("table1").methods, name
-    assert suites.TransferStage(translator="table1").table1_method() == "density"
-    assert suites.TransferStage(translator="table1:cyclegan").table1_method() == "cyclegan"
-    assert suites.TransferStage(translator="identity").table1_method() is None
+    assert suites.TransferStage(translators=("table1",)).table1_methods() == ["density"]
+    assert suites.TransferStage(translators=("table1:cyclegan", "identity", "table1")).table1_methods() == [
+        "cyclegan", "density"]
+    assert suites.TransferStage(translators=("identity", "label-oracle")).table1_methods() == []
 
 
 def test_local_executor_keeps_order_across_processes():
@@ -232,13 +233,19 @@ def test_smoke_suite_end_to_end(smoke_run, capsys):
     assert all(not m["shipped"] for m in models.values())
     tb = list((stages["train-skills"]["dir"]).glob("*/tb/events.out.tfevents.*"))
     assert len(tb) == 2  # tensorboard events of TVI, one per robot
-    assert len(stages["transfer"]["outputs"]["cells"]) == 1
+    assert len(stages["transfer"]["outputs"]["cells"]) == 2  # one cell per translator: the shipped method, identity
     assert stages["table1"]["outputs"]["translators"]
     # Table 2 ran with the table1 stage's translator of the shipped method, copied into the transfer folder
-    chosen = json.loads((stages["transfer"]["dir"] / "translators.json").read_text())
+    chosen = json.loads((stages["transfer"]["dir"] / "translators_density-backward.json").read_text())
     assert [entry["method"] for entry in chosen.values()] == ["density-backward"]
-    cell = json.loads(runner.from_ref(out, stages["transfer"]["outputs"]["cells"][0]).read_text())
-    assert Path(cell["config"]["translator"]).resolve() == Path(chosen["BaxterRight-Sawyer"]["file"]).resolve()
+    cells = [json.loads(runner.from_ref(out, ref).read_text()) for ref in stages["transfer"]["outputs"]["cells"]]
+    assert Path(cells[0]["config"]["translator"]).resolve() == Path(chosen["BaxterRight-Sawyer"]["file"]).resolve()
+    assert cells[1]["cell"]["translator"] == "identity"
+    # the two translators' cells share the source and HRL policies: trained once, the same numbers in both
+    assert cells[0]["methods"]["source"]["returns"] == cells[1]["methods"]["source"]["returns"]
+    assert cells[0]["methods"]["hrl"]["returns"] == cells[1]["methods"]["hrl"]["returns"]
+    table2 = leaderboard.sections(out, suites.STAGES)["table2"]  # one summary line per translator
+    assert "- `density-backward`: retention" in table2 and "- `identity`: retention" in table2
     # re-running skips every stage and prints the summary table
     assert run_command.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out
