@@ -142,14 +142,14 @@ class Cell:
         config = replace(self.policies.hrl_config(c.finetune_episodes, run_dir),
                          value_warmup_episodes=c.finetune_value_warmup_episodes)
         points = c.curve_points(c.finetune_episodes, c.finetune_curve_every)
-        fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points)
+        fp = self._translated_fingerprint(source, config=config.learning_key(), curve=points, curve_seeds=c.curve_seeds)
 
         def compute():
             model = self._source_policy(source)
             env, eval_env = self._translated_env(model), self._translated_env(model)
             run = hrl.train_hrl(env, config, init=source["policy"], run_dir=run_dir,
                                 identity={"translated": self._translated_fingerprint(source)},
-                                eval_env=eval_env, eval_seeds=c.eval_seeds, evaluate_at=points,
+                                eval_env=eval_env, eval_seeds=c.curve_seeds, evaluate_at=points,
                                 run_name=f"{c.task}-{c.pair.replace('->', '-to-')}__finetune__{c.seed}")
             hrl.save_policy(run.model, run_dir / "policy.zip")
             final = hrl.evaluate(eval_env, hrl.policy_actor(run.model), c.eval_seeds)
@@ -170,10 +170,12 @@ class Cell:
 
 def episodes_to_reach_hrl_final(methods: dict[str, dict], config: CellConfig) -> dict | None:
     """Target episodes until HRL's and Fine-tune's curves first reach the HRL baseline's final return (None
-    without the HRL baseline)."""
+    without the HRL baseline). The threshold is the HRL curve's own last point, evaluated on the curve seeds
+    like every point it is compared with (the same as the final return when the curve uses every seed)."""
     if "hrl" not in methods:
         return None
-    threshold = methods["hrl"]["mean_return"]
+    last = [p for p in methods["hrl"].get("curve", []) if p["episodes"] == config.hrl_episodes]
+    threshold = last[0]["mean_return"] if last else methods["hrl"]["mean_return"]
     reach = {"threshold_hrl_final_return": threshold, "hrl_budget": config.hrl_episodes,
              "finetune_budget": config.finetune_episodes}
     for name in ("hrl", "finetune"):

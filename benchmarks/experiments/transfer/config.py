@@ -67,6 +67,9 @@ class TransferBudgets:
     eval_episodes: int = 100
     """Evaluation episodes per method, on the fixed seeds EVAL_SEED_BASE + i (paper: 10; 100 give success
     rates to a few points)."""
+    curve_eval_episodes: int = 20
+    """Evaluation episodes of each learning-curve point: the first this many evaluation seeds (at most
+    eval_episodes). The curves show the trend; every final number uses all eval_episodes."""
     episodes_per_update: int = 10
     """Whole episodes per PPO rollout."""
     hrl_curve_every: int = 50
@@ -86,6 +89,11 @@ class TransferBudgets:
     def eval_seeds(self) -> list[int]:
         """The evaluation seeds of every method (:data:`EVAL_SEED_BASE` on)."""
         return [EVAL_SEED_BASE + i for i in range(self.eval_episodes)]
+
+    @property
+    def curve_seeds(self) -> list[int]:
+        """The evaluation seeds of every learning-curve point (the first :attr:`curve_eval_episodes`)."""
+        return self.eval_seeds[: self.curve_eval_episodes]
 
     def curve_points(self, episodes: int, every: int) -> list[int]:
         """Learning-curve points of a run of ``episodes``: 0, the end, every ``every`` episodes, and every
@@ -109,6 +117,8 @@ class TransferBudgets:
                              f"{self.finetune_episodes}")
         if self.eval_episodes < 1:
             raise ValueError(f"--eval-episodes {self.eval_episodes} must be >= 1")
+        if self.curve_eval_episodes < 1:
+            raise ValueError(f"--curve-eval-episodes {self.curve_eval_episodes} must be >= 1")
         unknown = set(self.methods) - set(METHODS)
         if unknown:
             raise ValueError(f"unknown methods {sorted(unknown)}; expected some of {list(METHODS)}")

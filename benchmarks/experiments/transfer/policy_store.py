@@ -37,7 +37,7 @@ class PolicyStore:
         c = self.config
         return {"robot": robot, "skill_model": self.inputs.model_hashes[robot], "episodes": episodes,
                 "config": self.hrl_config(episodes, Path(".")).learning_key(), "eval_seeds": c.eval_seeds,
-                "curve": c.curve_points(episodes, c.hrl_curve_every)}
+                "curve": c.curve_points(episodes, c.hrl_curve_every), "curve_seeds": c.curve_seeds}
 
     def policy(self, robot: str, episodes: int) -> dict:
         """Trains (or loads) the HRL policy of ``robot`` on the task: shared between cells (under a file lock,
@@ -48,7 +48,8 @@ class PolicyStore:
         config = self.hrl_config(episodes, store)
         key = json.loads(json.dumps({
             "robot": robot, "task": c.task, "skill_model": self.inputs.model_hashes[robot],
-            "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points}))
+            "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points,
+            "curve_seeds": c.curve_seeds}))
         store.mkdir(parents=True, exist_ok=True)
         with open(store / ".lock", "w") as lock:  # parallel cells sharing this policy: one trains, the rest wait
             fcntl.flock(lock, fcntl.LOCK_EX)
@@ -66,7 +67,7 @@ class PolicyStore:
         env, eval_env = task_skill_env(robot, c.task, model_path), task_skill_env(robot, c.task, model_path)
         start = time.perf_counter()
         run = hrl.train_hrl(env, config, run_dir=store, identity={"skill_model": self.inputs.model_hashes[robot]},
-                            eval_env=eval_env, eval_seeds=c.eval_seeds, evaluate_at=points,
+                            eval_env=eval_env, eval_seeds=c.curve_seeds, evaluate_at=points,
                             run_name=f"{c.task}-{robot}__hrl__{c.seed}")
         hrl.save_policy(run.model, store / "policy.zip")
         final = hrl.evaluate(eval_env, hrl.policy_actor(run.model), c.eval_seeds)

@@ -109,6 +109,12 @@ def _budget(cfg: dict) -> tuple:
             cfg["eval_episodes"])
 
 
+def _curve_values(runs: list[dict], method: str, episodes: int) -> list[float]:
+    """The mean returns of ``method``'s learning-curve points at ``episodes``, one per cell that has one."""
+    return [p["mean_return"] for r in runs if method in r["methods"]
+            for p in r["methods"][method].get("curve", []) if p["episodes"] == episodes]
+
+
 def _row(key: Group, runs: list[dict], ok: _Checks) -> list[str]:
     """The Table 2 row of one group's cells (sorted by seed); adds its checks to ``ok``."""
     tr, pair, task = key
@@ -118,11 +124,14 @@ def _row(key: Group, runs: list[dict], ok: _Checks) -> list[str]:
     means = {m: float(np.mean(v)) if v else None for m, v in values.items()}
     if means["zero_shot"] is not None:
         ok.zero_shot.append(means["zero_shot"])
-    hrl_same = [p["mean_return"] for r in runs if "hrl" in r["methods"]
-                for p in r["methods"]["hrl"].get("curve", []) if p["episodes"] == r["config"]["finetune_episodes"]]
-    for method, passed in (("finetune", ok.same), ("zero_shot", ok.zs_same)):
-        if hrl_same and means[method] is not None:  # a cell run without the method is not counted
-            passed.append(means[method] >= float(np.mean(hrl_same)))
+    budget = runs[0]["config"]["finetune_episodes"]
+    hrl_same = _curve_values(runs, "hrl", budget)
+    # compared on the learning curves' own evaluation seeds: fine-tune's curve at its budget and at 0 episodes
+    # (the zero-shot policy); the final numbers when a cell has no curve
+    for method, passed, at in (("finetune", ok.same, budget), ("zero_shot", ok.zs_same, 0)):
+        mine = _curve_values(runs, "finetune", at) or ([means[method]] if means[method] is not None else [])
+        if hrl_same and mine and means[method] is not None:  # a cell run without the method is not counted
+            passed.append(float(np.mean(mine)) >= float(np.mean(hrl_same)))
     check_zs = check_ft = "–"
     if means["zero_shot"] is not None and means["hrl"] is not None:
         ok.zs.append(means["zero_shot"] >= means["hrl"])

@@ -61,3 +61,24 @@ def test_intervals_widen_with_disagreeing_seeds(tmp_path):
     row = next(line for line in body.splitlines() if line.startswith("| BaxterLeft->Sawyer | Push | density | 3 × 10"))
     source = row.split(" | ")[4]
     assert source.startswith("50% [") and source != "50% [50%, 50%]"
+
+
+def test_curves_evaluate_on_the_first_seeds_and_finals_on_all():
+    import pytest
+
+    from benchmarks.experiments.transfer import CellConfig
+    from benchmarks.experiments.transfer.cell import episodes_to_reach_hrl_final
+
+    config = CellConfig(source="BaxterRight", target="Sawyer", task="Reach", eval_episodes=100, curve_eval_episodes=20)
+    assert config.curve_seeds == config.eval_seeds[:20] and len(config.eval_seeds) == 100
+    assert CellConfig(source="BaxterRight", target="Sawyer", task="Reach", eval_episodes=5).curve_seeds == \
+        CellConfig(source="BaxterRight", target="Sawyer", task="Reach", eval_episodes=5).eval_seeds
+    with pytest.raises(ValueError, match="--curve-eval-episodes 0 must be >= 1"):
+        CellConfig(source="BaxterRight", target="Sawyer", task="Reach", curve_eval_episodes=0)
+    # the threshold is the HRL curve's last point (same seeds as every point), not the 100-seed final return
+    curve = [{"episodes": 0, "mean_return": 1.0}, {"episodes": 250, "mean_return": 3.0},
+             {"episodes": 500, "mean_return": 4.0}]
+    methods = {"hrl": {"mean_return": 3.5, "curve": curve},
+               "finetune": {"curve": [{"episodes": 0, "mean_return": 2.0}, {"episodes": 50, "mean_return": 4.5}]}}
+    reach = episodes_to_reach_hrl_final(methods, config)
+    assert reach["threshold_hrl_final_return"] == 4.0 and reach["hrl"] == 500 and reach["finetune"] == 50
