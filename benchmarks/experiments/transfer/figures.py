@@ -17,30 +17,39 @@ CURVES = (("hrl", "tab:blue", "HRL (from scratch)"), ("finetune", "tab:red", "Fi
 
 
 def plot_curves(methods: dict[str, dict], config: CellConfig, translator_label: str, path: Path) -> Path | None:
-    """Writes the figure of ``methods`` (a cell's stored results) to ``path`` (atomically); None (and no file)
-    when the cell has neither learning curve."""
+    """Writes the figure of ``methods`` (a cell's stored results) to ``path`` (atomically): success (left, the
+    primary metric) and mean return (right) of HRL and Fine-tune against the target episodes, with the
+    Zero-shot and Source results as lines; None (and no file) when the cell has neither learning curve."""
     if "hrl" not in methods and "finetune" not in methods:
         return None
     c = config
-    fig = Figure(figsize=(6, 3.6), dpi=100)
-    ax = fig.subplots()
+    fig = Figure(figsize=(10, 3.6), dpi=100)
+    success_ax, return_ax = fig.subplots(1, 2)
+    curve_seeds = set()
     for name, color, label in CURVES:
         if name not in methods:
             continue
         curve = sorted(methods[name]["curve"], key=lambda p: p["episodes"])
+        curve_seeds |= {len(p.get("seeds", ())) for p in curve}
         x = [p["episodes"] for p in curve]
+        success_ax.plot(x, [p["success_rate"] for p in curve], "o-", color=color, label=label, ms=3)
         y = np.array([p["mean_return"] for p in curve])
         sd = np.array([p["std_return"] for p in curve])
-        ax.plot(x, y, "o-", color=color, label=label, ms=3)
-        ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.15)
-    if "zero_shot" in methods:
-        ax.axhline(methods["zero_shot"]["mean_return"], color="tab:red", ls=":", lw=1, label="Zero-shot")
-    if "source" in methods:
-        ax.axhline(methods["source"]["mean_return"], color="gray", ls="--", lw=1, label=f"Source ({c.source})")
-    ax.set_xlabel(f"target-robot ({c.target}) training episodes")
-    ax.set_ylabel(f"mean return, {c.eval_episodes} eval episodes")
-    ax.set_title(f"{c.task}, {c.pair}, seed {c.seed}, translator {translator_label}", fontsize=9)
-    ax.legend(fontsize=7)
+        return_ax.plot(x, y, "o-", color=color, label=label, ms=3)
+        return_ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.15)
+    for key, ax in (("success_rate", success_ax), ("mean_return", return_ax)):
+        if "zero_shot" in methods:
+            ax.axhline(methods["zero_shot"][key], color="tab:red", ls=":", lw=1, label="Zero-shot")
+        if "source" in methods:
+            ax.axhline(methods["source"][key], color="gray", ls="--", lw=1, label=f"Source ({c.source})")
+        ax.set_xlabel(f"target-robot ({c.target}) training episodes")
+    points = "/".join(str(n) for n in sorted(curve_seeds - {0})) or str(len(c.curve_seeds))
+    success_ax.set_ylabel(f"success (final step; curve {points} eps)")
+    success_ax.set_ylim(-0.03, 1.03)
+    return_ax.set_ylabel("mean return")
+    fig.suptitle(f"{c.task}, {c.pair}, seed {c.seed}, translator {translator_label}; lines: final results on "
+                 f"{c.eval_episodes} eval episodes", fontsize=9)
+    success_ax.legend(fontsize=7)
     fig.tight_layout()
     with atomic_path(path, suffix=".tmp.png") as tmp:  # a temp name the leftover cleaner (harness.locks) knows
         fig.savefig(tmp)
