@@ -221,7 +221,7 @@ def smoke_run(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_smoke_suite_end_to_end(smoke_run, capsys):
+def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     out, status, seconds = smoke_run
     assert status == 0, (out / "run.log").read_text()[-3000:]
     suite = json.loads((out / "suite.json").read_text())
@@ -244,7 +244,7 @@ def test_smoke_suite_end_to_end(smoke_run, capsys):
     # the two translators' cells share the source and HRL policies: trained once, the same numbers in both
     assert cells[0]["methods"]["source"]["returns"] == cells[1]["methods"]["source"]["returns"]
     assert cells[0]["methods"]["hrl"]["returns"] == cells[1]["methods"]["hrl"]["returns"]
-    table2 = leaderboard.sections(out, suites.STAGES)["table2"]  # one summary line per translator
+    table2 = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]  # a line per translator
     assert "- `density-backward`: retention" in table2 and "- `identity`: retention" in table2
     # re-running skips every stage and prints the summary table
     assert run_command.run("smoke", out=str(out)) == 0
