@@ -191,19 +191,22 @@ def _file_data(path: str | os.PathLike) -> dict[str, Any]:
         raise PolicyFileError(f"{path} is not an SB3 policy file ({err}); delete it to train it again") from None
 
 
-def pickled_entries(path: str | os.PathLike) -> set[str]:
-    """The entries of an SB3 ``.zip`` whose values are pickled (SB3 unpickles them, running code, on load)."""
-    return {key for key, value in _file_data(path).items() if isinstance(value, dict) and ":serialized:" in value}
+def pickled_entries(path: str | os.PathLike, data: dict[str, Any] | None = None) -> set[str]:
+    """The entries of an SB3 ``.zip`` whose values are pickled (SB3 unpickles them, running code, on load);
+    ``data``: the file's ``data`` JSON when already read."""
+    data = _file_data(path) if data is None else data
+    return {key for key, value in data.items() if isinstance(value, dict) and ":serialized:" in value}
 
 
 _ACTIVATIONS = {repr(cls): cls for cls in (torch.nn.Tanh, torch.nn.ReLU)}
 """The activations a policy file may name (by the ``repr`` SB3 writes beside the pickle)."""
 
 
-def file_settings(path: str | os.PathLike) -> tuple[dict[str, Any], float, float]:
+def file_settings(path: str | os.PathLike, data: dict[str, Any] | None = None) -> tuple[dict[str, Any], float, float]:
     """``(policy_kwargs, learning_rate, clip_range)`` of a :func:`make_ppo` policy file, read from the plain
-    text SB3 writes beside each pickle (``ast.literal_eval`` of the reprs, activations from a fixed list)."""
-    data = _file_data(path)
+    text SB3 writes beside each pickle (``ast.literal_eval`` of the reprs, activations from a fixed list);
+    ``data``: the file's ``data`` JSON when already read."""
+    data = _file_data(path) if data is None else data
     try:
         kwargs = data["policy_kwargs"]
         arch = kwargs["net_arch"]
@@ -219,14 +222,14 @@ def file_settings(path: str | os.PathLike) -> tuple[dict[str, Any], float, float
 
 
 def trusted_objects(path: str | os.PathLike, observation_space: gym.Space, action_space: gym.Space,
-                    config: HRLConfig | None = None) -> dict[str, Any]:
+                    config: HRLConfig | None = None, data: dict[str, Any] | None = None) -> dict[str, Any]:
     """Every pickled entry of a :func:`make_ppo` policy file, rebuilt here, so that loading takes these instead
     of unpickling the file's (SB3 ``custom_objects``): the policy class and buffer class are this module's,
     the spaces the env's, the policy settings and schedules ``config``'s (None: read as text from the file,
     :func:`file_settings`). Buffers and the last observation start empty; SB3 refills them when training
     continues."""
     if config is None:
-        kwargs, learning_rate, clip_range = file_settings(path)
+        kwargs, learning_rate, clip_range = file_settings(path, data)
     else:
         kwargs, learning_rate, clip_range = policy_kwargs(config), config.learning_rate, config.clip_range
     return {"policy_class": ActorCriticPolicy, "policy_kwargs": kwargs,
@@ -241,9 +244,10 @@ def load_policy(path: str | os.PathLike, observation_space: gym.Space, action_sp
     """``PPO.load`` that runs no code from the file: the weights are read as tensors only (SB3 loads them
     with ``weights_only=True``) and every pickled entry is replaced by :func:`trusted_objects`. A file with a
     pickled entry this module does not write is refused with :class:`PolicyFileError` naming it."""
-    objects = {**trusted_objects(path, observation_space, action_space, config),
+    data = _file_data(path)  # read once for both checks
+    objects = {**trusted_objects(path, observation_space, action_space, config, data),
                **load_kwargs.pop("custom_objects", {})}
-    unknown = pickled_entries(path) - set(objects)
+    unknown = pickled_entries(path, data) - set(objects)
     if unknown:
         raise PolicyFileError(f"{path} holds pickled entries {sorted(unknown)} that loading would run as code; it "
                               "was not written by agents.hrl.save_policy: delete it to train it again")

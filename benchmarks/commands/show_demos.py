@@ -22,7 +22,7 @@ from matplotlib.figure import Figure  # the object API: no pyplot backend, safe 
 from matplotlib.patches import Rectangle
 
 from benchmarks.harness import options
-from skill_envs.common import atomic_path
+from benchmarks.harness.sections import save_png
 from skill_envs.demos import SKILL_LABELS, record_demo
 from skill_envs.registration import low_level_id
 from skill_envs.rendering import NoRenderingBackendError, picture_skipped
@@ -140,8 +140,7 @@ def contact_sheet(demos: list[ShownDemo], config: ShowConfig, path: str) -> None
             if col == 0:
                 ax.set_title(demo.title, fontsize=8, loc="left")
     fig.tight_layout()
-    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
-        fig.savefig(tmp, dpi=100)
+    save_png(fig, path, dpi=100)
 
 
 def label_timelines(demos: list[ShownDemo], path: str) -> None:
@@ -164,8 +163,7 @@ def label_timelines(demos: list[ShownDemo], path: str) -> None:
     handles = [Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(SKILL_LABELS))]
     ax.legend(handles, SKILL_LABELS, ncol=min(len(SKILL_LABELS), 7), fontsize=7, loc="upper center",
               bbox_to_anchor=(0.5, -0.25), bbox_transform=ax.transAxes)
-    with atomic_path(path, suffix=".tmp.png") as tmp:
-        fig.savefig(tmp, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
+    save_png(fig, path, dpi=100, bbox_inches="tight")  # keeps the legend below the axes in the picture
 
 
 def show(config: ShowConfig) -> dict[str, str]:

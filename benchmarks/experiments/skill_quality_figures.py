@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # after the backend is chosen
 import numpy as np
 
 from benchmarks.experiments.skill_quality import demo_attrs, skill_frames
-from skill_envs.common import atomic_path
+from benchmarks.harness.sections import save_png
 from skill_envs.data import read_corpus
 from skill_envs.demos import SKILL_LABELS
 from skill_envs.envs.manipulation import ManipulationEnv
@@ -25,8 +25,7 @@ from skill_envs.skills.model import SkillModel
 def _save(fig, out: Path, **savefig) -> Path:
     """Write ``fig`` to ``out`` atomically (see :func:`skill_envs.common.atomic_path`) and close it."""
     try:
-        with atomic_path(out, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
-            fig.savefig(tmp, **savefig)
+        save_png(fig, out, **savefig)
     finally:
         plt.close(fig)
     return out

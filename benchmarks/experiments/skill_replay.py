@@ -34,8 +34,8 @@ from tqdm import tqdm
 import skill_envs  # noqa: F401  (registers the ids)
 from benchmarks.commands.collect import CollectConfig
 from benchmarks.harness import options
-from benchmarks.harness.sections import commit_label, markdown_table, write_section
-from skill_envs.common import atomic_path, atomic_write_json, file_sha256, machine_info
+from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
+from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
 from skill_envs.expert import ScriptedExpert, varied_config
 from skill_envs.robots import ROBOT_NAMES
@@ -268,8 +268,7 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
             ax.set_xlabel(f"skill step {pick[c]}", fontsize=7)
         axes[r, 0].set_title(title, fontsize=8, loc="left")
     fig.tight_layout()
-    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
-        fig.savefig(tmp, dpi=90)
+    save_png(fig, path, dpi=90)
     return path
 
 

@@ -64,12 +64,15 @@ def run_section(run_dir: Path, stages: dict[str, dict]) -> str:
 
 
 # ------------------------------------------------------------------------------------------ driver
-def finished_stages(run_dir: str | os.PathLike, output: str | os.PathLike = DEFAULT_OUTPUT) -> dict[str, FinishedStage]:
-    """Every finished stage of ``run_dir``, in suite order, as its sections read it."""
+def finished_stages(run_dir: str | os.PathLike, output: str | os.PathLike = DEFAULT_OUTPUT,
+                    records: dict[str, dict] | None = None) -> dict[str, FinishedStage]:
+    """Every finished stage of ``run_dir``, in suite order, as its sections read it (``records``: its
+    :func:`~benchmarks.harness.runner.load_stage_outputs`, when already read)."""
     run_dir = Path(run_dir)
     machine = (read_done(run_dir / "run.json") or {}).get("machine", {})
+    records = load_stage_outputs(run_dir) if records is None else records
     return {name: FinishedStage(run_dir, Path(record["dir"]), record["outputs"], Path(output), machine)
-            for name, record in load_stage_outputs(run_dir).items()}
+            for name, record in records.items()}
 
 
 def sections(run_dir: str | os.PathLike, stage_classes: Mapping[str, type[Stage]],
@@ -78,8 +81,9 @@ def sections(run_dir: str | os.PathLike, stage_classes: Mapping[str, type[Stage]
     :meth:`~benchmarks.harness.runner.Stage.sections` (``stage_classes``: stage name -> class), images linked
     relative to ``output``."""
     run_dir = Path(run_dir)
-    out = {"run": run_section(run_dir, load_stage_outputs(run_dir))}
-    for name, done in finished_stages(run_dir, output).items():
+    records = load_stage_outputs(run_dir)
+    out = {"run": run_section(run_dir, records)}
+    for name, done in finished_stages(run_dir, output, records).items():
         if name in stage_classes:
             out.update(stage_classes[name].sections(done))
     return out

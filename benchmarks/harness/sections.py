@@ -20,7 +20,7 @@ import os
 import re
 from pathlib import Path
 
-from skill_envs.common import atomic_copy, atomic_write_json, atomic_write_text  # noqa: F401  (re-exported)
+from skill_envs.common import atomic_copy, atomic_path, atomic_write_json, atomic_write_text  # noqa: F401
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -142,6 +142,14 @@ def figure_link(path: Path, output: Path, run_dir: Path) -> str:
     return Path(os.path.relpath(dest, home)).as_posix()
 
 
+def save_png(fig, path: str | os.PathLike, **savefig) -> Path:
+    """Write matplotlib figure ``fig`` to ``path`` as PNG atomically (:func:`skill_envs.common.atomic_path`, with
+    a temporary name the leftover cleaner of :mod:`benchmarks.harness.locks` knows); ``savefig``: its keywords."""
+    with atomic_path(path, suffix=".tmp.png") as tmp:
+        fig.savefig(tmp, format="png", **savefig)
+    return Path(path)
+
+
 def shown_path(path: str | os.PathLike) -> str:
     """``path`` relative to the working directory when inside it, else absolute."""
     relative = os.path.relpath(Path(path).resolve())
@@ -151,6 +159,7 @@ def shown_path(path: str | os.PathLike) -> str:
 __all__ = [
     "commit_label",
     "figure_link",
+    "save_png",
     "shown_path",
     "atomic_write_json",
     "atomic_write_text",

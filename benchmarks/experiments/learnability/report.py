@@ -24,9 +24,8 @@ from benchmarks.experiments.learnability.config import (
     TARGETS,
     LearnabilityConfig,
 )
-from benchmarks.harness.sections import commit_label, markdown_table, write_section
+from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
 from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
-from skill_envs.common import atomic_path
 from skill_envs.robots import ROBOT_NAMES
 
 
@@ -200,8 +199,7 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
         ax.set_visible(False)
     fig.tight_layout()
     path = Path(path)
-    with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format from the suffix
-        fig.savefig(tmp, dpi=90)
+    save_png(fig, path, dpi=90)
     return path
 
 

@@ -23,9 +23,8 @@ from benchmarks.experiments.table1.methods import (
     Table1Settings,
 )
 from benchmarks.harness.runner import FinishedStage
-from benchmarks.harness.sections import commit_label, markdown_table
+from benchmarks.harness.sections import commit_label, markdown_table, save_png
 from benchmarks.paper import PAPER_TABLE1
-from skill_envs.common import atomic_path
 
 METRIC_COLUMNS = (("forward_nll", ".1f", 1.0), ("backward_nll", ".1f", 1.0), ("chamfer_distance", ".2f", 1.0),
                   ("cycle_error", ".2f", 1.0), ("label_accuracy", ".1f", 100.0), ("label_accuracy_50", ".1f", 100.0),
@@ -216,8 +215,7 @@ def label_accuracy_plot(results: dict, pairs, methods, seeds, out: Path) -> Path
     ax.set_title("Table 1 label accuracy (bars: ours, mean ± std over seeds; black ticks: paper)", fontsize=8)
     ax.legend(fontsize=6, ncol=3)
     fig.tight_layout()
-    with atomic_path(out, suffix=".png") as tmp:
-        fig.savefig(tmp)
+    save_png(fig, out)
     return out
 
 

@@ -35,6 +35,7 @@ class Cell:
                                    machine)
         self.skipped: list[str] = []
         """The methods this run found done."""
+        self._source_model: tuple[str, Any] | None = None
 
     @property
     def results_path(self) -> Path:
@@ -104,13 +105,16 @@ class Cell:
                             lambda: self._trained(c.target, c.hrl_episodes, "episode_returns", "episode_successes"))
 
     def _source_policy(self, source: dict):
-        """The trained source policy, loaded without running code from its file (:func:`agents.hrl.load_policy`)."""
-        c = self.config
-        env = task_skill_env(c.source, c.task, str(self.inputs.models[c.source]))
-        model = hrl.load_policy(source["policy"], env.observation_space, env.action_space, self.policies.hrl_base,
-                                device="cpu")
-        env.close()
-        return model
+        """The trained source policy, loaded once per cell (zero-shot, open loop and fine-tune all read it)
+        without running code from its file (:func:`agents.hrl.load_policy`)."""
+        if self._source_model is None or self._source_model[0] != source["policy"]:
+            c = self.config
+            env = task_skill_env(c.source, c.task, str(self.inputs.models[c.source]))
+            model = hrl.load_policy(source["policy"], env.observation_space, env.action_space,
+                                    self.policies.hrl_base, device="cpu")
+            env.close()
+            self._source_model = (source["policy"], model)
+        return self._source_model[1]
 
     def _translated_fingerprint(self, source: dict, **extra) -> dict:
         return {"source": source["fingerprint"], "translator": self.inputs.translator_hash,

@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.figure import Figure  # the object API: no pyplot backend, so plotting is safe headless
 
 from benchmarks.experiments.transfer.config import CellConfig
-from skill_envs.common import atomic_path
+from benchmarks.harness.sections import save_png
 
 CURVES = (("hrl", "tab:blue", "HRL (from scratch)"), ("finetune", "tab:red", "Fine-tune (from translated source)"))
 """Method, colour and legend of each learning curve."""
@@ -51,6 +51,4 @@ def plot_curves(methods: dict[str, dict], config: CellConfig, translator_label: 
                  f"{c.eval_episodes} eval episodes", fontsize=9)
     success_ax.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path, suffix=".tmp.png") as tmp:  # a temp name the leftover cleaner (harness.locks) knows
-        fig.savefig(tmp)
-    return path
+    return save_png(fig, path)

@@ -15,16 +15,14 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from agents.translators.tuples import SkillCorpus
-from skill_envs.common import atomic_path
+from benchmarks.harness.sections import save_png
 from skill_envs.demos import SKILL_LABELS
 
 
 def save_figure(fig: Figure, path: Path, dpi: int = 110) -> Path:
     """Saves a matplotlib figure as PNG atomically (:func:`skill_envs.common.atomic_path`: a temporary file in
     the same folder, given a new file's mode, then ``os.replace``)."""
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
-    return path
+    return save_png(fig, path, dpi=dpi)
 
 
 def pca_basis(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
