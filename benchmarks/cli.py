@@ -50,6 +50,8 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
                "timeline plot", "benchmarks.commands.show_demos"),
     Subcommand("train-skills", "train a robot's TVI skill model (encoder + low-level policy) on its corpus; resumable",
                "benchmarks.commands.train_skills"),
+    Subcommand("train-prior", "fit a robot's state-conditioned skill prior p(z | s) to its corpus (the skill envs' "
+               "skill_action='prior')", "benchmarks.commands.train_prior"),
     Subcommand("train-translator", "train one translator (density / domain-adversarial / cyclegan / ...) between two "
                "robots' skill spaces", "benchmarks.commands.train_translator"),
     # experiments

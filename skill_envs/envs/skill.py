@@ -14,7 +14,24 @@ import numpy as np
 
 from skill_envs.envs.manipulation import ManipulationEnv
 from skill_envs.skills.model import SkillModel, load_skill_model
+from skill_envs.skills.state_prior import StatePrior, load_state_prior, shipped_prior_path
 from skill_envs.tasks import TASKS
+
+
+SKILL_ACTIONS = ("raw", "whitened", "prior")
+"""The skill env's action parameterisations (``skill_action=``)."""
+ACTION_WORDS = {"raw": "a skill latent z", "whitened": "a whitened skill",
+                "prior": "a skill in the state prior's coordinates"}
+
+
+def _load_prior(state_prior, model: SkillModel) -> StatePrior:
+    """``state_prior`` as given (a :class:`StatePrior` or a file), or the shipped prior of the robot's model."""
+    if isinstance(state_prior, StatePrior):
+        if state_prior.model is not model and state_prior.model_sha256 != model.file_sha256:
+            raise ValueError(f"state_prior belongs to another {state_prior.robot} skill model "
+                             f"({(state_prior.model_sha256 or 'in memory')[:10]}); pass the prior of this one")
+        return state_prior
+    return load_state_prior(shipped_prior_path(model.robot) if state_prior is None else state_prior, model)
 
 
 class SkillEnv(gym.Env):
@@ -33,7 +50,11 @@ class SkillEnv(gym.Env):
     ``u`` of the corpus's skill distribution (``z = mean + transform @ u``, the model's
     :class:`~skill_envs.skills.SkillPrior`): a uniform or Gaussian ``u`` is a skill like the corpus's,
     where most of the raw box lies far from any skill the low-level policy was trained on.
-    :meth:`skill_from_action` and :meth:`action_from_skill` convert between the two.
+    ``skill_action="prior"``: the same box, in coordinates of the state-conditioned skill prior
+    ``p(z | s)`` (:class:`~skill_envs.skills.state_prior.StatePrior`, SPiRL's prior), ``z = mean(s) +
+    scale_tril(s) @ u`` at the robot's skill state ``s`` where the step starts: the skills the corpus used from
+    states like this one. It reads the robot's state only (never the goal), so hindsight relabelling stays exact.
+    :meth:`skill_from_action` and :meth:`action_from_skill` convert between an action and its skill.
 
     ## Observation Space
     The low-level env's ``Dict(observation, achieved_goal, desired_goal)``, unchanged.
@@ -57,8 +78,10 @@ class SkillEnv(gym.Env):
 
     ## Arguments
     ``robot``, ``task``; ``skill_model``: ``None`` (the model shipped for the robot), a model file path, or
-    a :class:`~skill_envs.skills.SkillModel`; ``skill_action``: ``"raw"`` or ``"whitened"`` (needs a model
-    with a skill prior); every other keyword goes to the low-level env
+    a :class:`~skill_envs.skills.SkillModel`; ``skill_action``: ``"raw"``, ``"whitened"`` (needs a model
+    with a skill prior) or ``"prior"``; ``state_prior`` (for ``"prior"``): ``None`` (the prior shipped for the
+    shipped model), a prior file path, or a :class:`~skill_envs.skills.state_prior.StatePrior` of this skill
+    model; every other keyword goes to the low-level env
     (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
 
     ## Version History
@@ -71,13 +94,15 @@ class SkillEnv(gym.Env):
 
     def __init__(self, robot: str = "Sawyer", task: str = "Reach",
                  skill_model: SkillModel | str | os.PathLike | None = None, skill_action: str = "raw",
-                 **low_level_kwargs: Any):
+                 state_prior: StatePrior | str | os.PathLike | None = None, **low_level_kwargs: Any):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
-        if skill_action not in ("raw", "whitened"):
-            raise ValueError(f"skill_action={skill_action!r}; expected 'raw' (the skill z) or 'whitened'")
+        if skill_action not in SKILL_ACTIONS:
+            raise ValueError(f"skill_action={skill_action!r}; expected 'raw' (the skill z), 'whitened' or 'prior'")
+        if state_prior is not None and skill_action != "prior":
+            raise ValueError(f"state_prior is given but skill_action={skill_action!r}; pass skill_action='prior'")
         self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, "skill_action": skill_action,
-                             **low_level_kwargs}
+                             "state_prior": state_prior, **low_level_kwargs}
         if skill_model is None:
             model = load_skill_model(robot)
         elif isinstance(skill_model, SkillModel):
@@ -101,6 +126,9 @@ class SkillEnv(gym.Env):
                 f"{getattr(model, 'file_sha256', None) or '(in memory)'} has none: use skill_action='raw', or a "
                 "model trained by the reference recipe (skill-bench train-skills --policy-type reference)"
             )
+        self.state_prior: StatePrior | None = None
+        if skill_action == "prior":
+            self.state_prior = _load_prior(state_prior, model)
         self.skill_action = skill_action
         self._z_bound = float(model.config.z_bound)
         bound = self._z_bound if skill_action == "raw" else self.WHITENED_BOUND
@@ -128,7 +156,7 @@ class SkillEnv(gym.Env):
         if raw is None or raw.dtype.kind not in "fiu":
             kind = type(z).__name__ if raw is None else f"{raw.dtype} array"
             raise TypeError(f"skill action is a {kind}; expected real numbers in {self.action_space} "
-                            f"({'a whitened skill' if self.skill_action == 'whitened' else 'a skill latent z'})")
+                            f"({ACTION_WORDS[self.skill_action]})")
         z = raw.astype(np.float64)
         if z.shape != self.action_space.shape:
             raise ValueError(
@@ -144,13 +172,26 @@ class SkillEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if self.skill_action == "raw":
             return action
-        return np.clip(self.skill_model.prior.to_skill(action), -self._z_bound, self._z_bound)
+        if self.skill_action == "prior":
+            z = self.state_prior.to_skill(self._skill_state(), action)
+        else:
+            z = self.skill_model.prior.to_skill(action)
+        return np.clip(z, -self._z_bound, self._z_bound)
 
     def action_from_skill(self, z) -> np.ndarray:
         """The action (of this env's action space, clipped to it) that runs skill ``z`` (or the nearest one)."""
         z = np.asarray(z, dtype=np.float64)
-        action = z if self.skill_action == "raw" else self.skill_model.prior.to_whitened(z)
+        if self.skill_action == "raw":
+            action = z
+        elif self.skill_action == "prior":
+            action = self.state_prior.to_action(self._skill_state(), z)
+        else:
+            action = self.skill_model.prior.to_whitened(z)
         return np.clip(action, self.action_space.low, self.action_space.high).astype(self.action_space.dtype)
+
+    def _skill_state(self) -> np.ndarray:
+        """The robot's skill state now (where the next skill starts)."""
+        return self.low_level.robot.skill_state(self.low_level.data)
 
     def step(self, action):
         if not self._started:

@@ -93,6 +93,8 @@ def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         path = config.model_path(robot)
         key["skill_action"] = config.skill_action
         key["skill_model_sha256"] = file_sha256(path)  # the content, not the path: a moved file is the same
+        if config.skill_action == "prior":
+            key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
     return key
 
 
@@ -145,7 +147,8 @@ def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, mode
     if agent == "sac_her_joint":
         return gym.make(low_level_id(task, robot))
     model = load_cell_model(config, robot) if model is None else model
-    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action)
+    extra = {"state_prior": config.prior_path(robot)} if config.skill_action == "prior" else {}
+    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action, **extra)
     if agent == "ppo":
         return TaskObservationWrapper(env)
     if agent == "sac_her_task":

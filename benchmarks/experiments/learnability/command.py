@@ -22,8 +22,8 @@ from benchmarks.harness.options import robot_items
 from benchmarks.harness.paths import check_output_path
 from skill_envs.registration import skill_id
 
-_BY_HAND = ("skill_models",)
-"""Fields whose option is declared by hand (a ``dict`` field: ``--skill-model ROBOT=PATH``, repeatable)."""
+_BY_HAND = ("skill_models", "state_priors")
+"""Fields whose option is declared by hand (``dict`` fields: ``--skill-model ROBOT=PATH``, repeatable)."""
 
 
 def _split(values) -> list[str]:
@@ -38,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "envs": {"metavar": "ID"}, "seeds": {"type": str}, "skill_action": {"choices": SKILL_ACTIONS}})
     parser.add_argument(options.flag("skill_model"), action="append", default=[], metavar="ROBOT=PATH",
                         help=options.field_docs(LearnabilityConfig)["skill_models"])
+    parser.add_argument(options.flag("state_prior"), action="append", default=[], metavar="ROBOT=PATH",
+                        help=options.field_docs(LearnabilityConfig)["state_priors"])
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
@@ -56,12 +58,14 @@ def _seeds(values) -> tuple[int, ...]:
 def config_from_args(args: argparse.Namespace) -> LearnabilityConfig:
     """The checked config of the parsed options (``ValueError`` naming the option otherwise)."""
     models = robot_items(args.skill_model, "--skill-model")
+    priors = robot_items(args.state_prior, "--state-prior")
     seeds = _seeds(args.seeds)
     envs = [skill_id(*parse_env(e)) for e in (args.envs or [])]  # a low-level id names its skill twin
     if len(set(envs)) != len(envs):
         raise ValueError(f"--envs names an env twice: {args.envs}")
     config = options.config_from_args(LearnabilityConfig, args, exclude=_BY_HAND, envs=tuple(envs),
-                                      agents=tuple(_split(args.agents)), seeds=seeds, skill_models=models)
+                                      agents=tuple(_split(args.agents)), seeds=seeds, skill_models=models,
+                                      state_priors=priors)
     check_config(config)
     return config
 

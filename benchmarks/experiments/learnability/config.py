@@ -7,7 +7,9 @@ from pathlib import Path
 
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
 from skill_envs.robots import ROBOT_NAMES
+from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.skills.model import load_skill_model, shipped_model_path
+from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
 AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task")
@@ -20,8 +22,6 @@ OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_he
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
                "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space"}
-SKILL_ACTIONS = ("raw", "whitened")
-"""The skill envs' action spaces (``skill_action=`` of ``SkillEnvs/<Task>-<Robot>-Skill-v0``)."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
 AHEAD_TASKS = ("Push", "Slide")
@@ -53,7 +53,10 @@ class LearnabilityConfig:
     skill_models: dict[str, str] = field(default_factory=dict)
     """Skill model file of a robot, ROBOT=PATH (repeatable; others: the shipped model)."""
     skill_action: str = "raw"
-    """The skill envs' action space: ``raw`` (the skill z) or ``whitened`` (needs a model with a skill prior)."""
+    """The skill envs' action space: ``raw`` (the skill z), ``whitened`` (needs a model with a skill prior) or
+    ``prior`` (the state-conditioned skill prior's coordinates; needs the robot's prior file)."""
+    state_priors: dict[str, str] = field(default_factory=dict)
+    """State prior file of a robot, ROBOT=PATH (repeatable; others: the shipped prior), for ``--skill-action prior``."""
     out: str = "runs/learnability"
     """Folder of the cell files and curves.png."""
     threads: int = 1
@@ -73,6 +76,10 @@ class LearnabilityConfig:
 
     def model_path(self, robot: str) -> Path:
         return Path(self.skill_models[robot]) if robot in self.skill_models else shipped_model_path(robot)
+
+    def prior_path(self, robot: str) -> Path:
+        """The robot's state prior file (``--skill-action prior``)."""
+        return Path(self.state_priors[robot]) if robot in self.state_priors else shipped_prior_path(robot)
 
     def eval_seeds(self) -> list[int]:
         return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + self.eval_episodes))
@@ -117,7 +124,7 @@ def _check_budgets(config: LearnabilityConfig) -> None:
     if config.threads < 1:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
-        raise ValueError(f"--skill-action {config.skill_action!r}; expected raw or whitened")
+        raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
@@ -133,7 +140,7 @@ def _check_budgets(config: LearnabilityConfig) -> None:
 
 
 def _check_skill_models(config: LearnabilityConfig) -> None:
-    unknown_robots = sorted(set(config.skill_models) - set(ROBOT_NAMES))
+    unknown_robots = sorted((set(config.skill_models) | set(config.state_priors)) - set(ROBOT_NAMES))
     if unknown_robots:
         raise ValueError(f"--skill-model names unknown robots {unknown_robots}; robots are {list(ROBOT_NAMES)}")
     if not any(a in SKILL_AGENTS for a in config.agents):
@@ -146,6 +153,8 @@ def _check_skill_models(config: LearnabilityConfig) -> None:
             raise ValueError(f"--skill-action whitened needs skill models with a skill prior; the {robot} "
                              f"model {path} has none (use --skill-action raw, or a model trained by the "
                              "reference recipe)")
+        if config.skill_action == "prior":
+            load_state_prior(config.prior_path(robot), load_skill_model(path, robot))  # names what is wrong
 
 
 def check_config(config: LearnabilityConfig) -> None:

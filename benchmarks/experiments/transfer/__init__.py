@@ -9,7 +9,10 @@ source robot S, target robot T and task:
 * **Zero-shot** -- the Source policy acting on T through the translator (closed loop, observing T's
   robot-agnostic task observation) and **open loop** (S's recorded skill sequences replayed through the
   translator on the same evaluation seeds);
-* **Fine-tune** -- PPO from the Source policy's weights on T through the translator, ``--finetune-episodes``.
+* **Fine-tune** -- PPO from the Source policy's weights on T through the translator, ``--finetune-episodes``;
+* opt-in baselines on T (``--methods ... sac_her sac_her_joint``): the learnability benchmark's SB3 **SAC + HER**
+  in T's skill space for ``--hrl-episodes`` episodes, and in T's joint space for the same low-level steps
+  (:mod:`~.baselines`; shared by the cells of every pair with target T, like the policies).
 
 Every method is scored by :func:`agents.hrl.evaluate` on the same ``--eval-episodes`` fixed seeds
 (``10_000 + i``; the deterministic mean action of the policy). Learning curves of HRL and Fine-tune (the
@@ -20,6 +23,7 @@ Files (``--out-dir``, default ``runs/transfer``)::
 
     policies/<Robot>/<Task>/ep<N>-seed<k>/   a trained policy (policy.zip, result.json, checkpoint, tb/);
                                             shared: Source of one cell can be HRL of another
+    baselines/<Robot>/<Task>/<agent>/ep<N>-seed<k>/result.json   a SAC + HER baseline (shared)
     cells/<S>-to-<T>/<Task>/<translator>/seed<k>/
         results.json    raw per-episode results of every method, curves, timings, provenance
         finetune/       the fine-tuning run (checkpoint, progress, policy.zip, tb/)
@@ -31,14 +35,18 @@ evaluation seeds) matches, and resume unfinished training from its last checkpoi
 rebuilds the ``table2`` section from every ``results.json`` under ``--out-dir``; ``--table-only`` does only that.
 
 Modules: :mod:`~.config` (CellConfig, its budgets, the constants), :mod:`~.inputs` (skill models, translator
-resolution and fingerprints), :mod:`~.policy_store` (the shared HRL policies), :mod:`~.results`
+resolution and fingerprints), :mod:`~.policy_store` (the shared HRL policies), :mod:`~.baselines` (the shared
+SAC + HER baselines), :mod:`~.results`
 (``results.json``), :mod:`~.cell` (the methods), :mod:`~.figures` (learning curves), :mod:`~.report` (the
 ``table2`` section), :mod:`~.stage` (the suite stage) and :mod:`~.command` (``skill-bench transfer``).
 """
 
+from benchmarks.experiments.transfer.baselines import BaselineStore
 from benchmarks.experiments.transfer.cell import Cell, run_cell
 from benchmarks.experiments.transfer.command import add_arguments, config_from_args, run_from_args
 from benchmarks.experiments.transfer.config import (
+    ALL_METHODS,
+    BASELINES,
     BUILTIN_UNTRAINED,
     EVAL_SEED_BASE,
     METHODS,
@@ -61,7 +69,8 @@ from benchmarks.experiments.transfer.stage import TransferStage
 from benchmarks.paper import PAPER_TABLE2
 
 __all__ = [
-    "BUILTIN_UNTRAINED", "EVAL_SEED_BASE", "METHODS", "PAIRS", "PAPER_TABLE2", "TABLE2_TITLE", "Cell", "CellConfig",
+    "ALL_METHODS", "BASELINES", "BUILTIN_UNTRAINED", "EVAL_SEED_BASE", "METHODS", "PAIRS", "PAPER_TABLE2",
+    "TABLE2_TITLE", "BaselineStore", "Cell", "CellConfig",
     "CellInputs", "CellResults", "CellSpec", "PolicyStore", "TransferBudgets", "TransferStage", "add_arguments",
     "config_from_args", "copy_figures", "load_cells", "parse_pair", "resolve_translator", "run_cell",
     "run_from_args", "skill_model_path", "table2_section", "translator_fingerprint", "write_table2",

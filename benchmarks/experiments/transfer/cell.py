@@ -1,6 +1,7 @@
-"""One Table 2 cell: its methods (Source, HRL, Zero-shot closed and open loop, Fine-tune), each skipped on a
-rerun when its stored fingerprint matches. What it reads is :class:`CellInputs`', the shared policies are
-:class:`PolicyStore`'s, what it writes is :class:`CellResults`'."""
+"""One Table 2 cell: its methods (Source, HRL, the opt-in SAC + HER baselines, Zero-shot closed and open loop,
+Fine-tune), each skipped on a rerun when its stored fingerprint matches. What it reads is :class:`CellInputs`', the
+shared policies are :class:`PolicyStore`'s, the shared baselines :class:`BaselineStore`'s, what it writes is
+:class:`CellResults`'."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from typing import Any
 
 from agents import hrl  # called as hrl.train_hrl, so a test can count the training runs by patching it
 from agents.transfer import open_loop_actor, task_skill_env, translated_task_env
-from benchmarks.experiments.transfer.config import NEED_HRL, NEED_SOURCE, CellConfig
+from benchmarks.experiments.transfer.baselines import BaselineStore
+from benchmarks.experiments.transfer.config import BASELINES, NEED_HRL, NEED_SOURCE, CellConfig
 from benchmarks.experiments.transfer.figures import plot_curves
 from benchmarks.experiments.transfer.inputs import CellInputs
 from benchmarks.experiments.transfer.policy_store import PolicyStore
@@ -28,6 +30,7 @@ class Cell:
         c = self.config = config
         self.inputs = CellInputs(c)
         self.policies = PolicyStore(c, self.inputs)
+        self.baselines = BaselineStore(c, self.inputs)
         self.dir = (Path(c.out_dir) / "cells" / f"{c.source}-to-{c.target}" / c.task / self.inputs.translator_label
                     / f"seed{c.seed}")
         """The cell's folder."""
@@ -50,6 +53,9 @@ class Cell:
         source = self._source() if wanted & NEED_SOURCE else None
         if wanted & NEED_HRL:
             self._hrl()
+        for name in BASELINES:
+            if name in wanted:
+                self._baseline(name)
         if "zero_shot" in wanted:
             self._zero_shot(source)
         if "zero_shot_open_loop" in wanted:
@@ -103,6 +109,9 @@ class Cell:
         c = self.config
         return self._method("hrl", self.policies.fingerprint(c.target, c.hrl_episodes),
                             lambda: self._trained(c.target, c.hrl_episodes, "episode_returns", "episode_successes"))
+
+    def _baseline(self, name: str) -> dict:
+        return self._method(name, self.baselines.fingerprint(name), lambda: self.baselines.method_result(name))
 
     def _source_policy(self, source: dict):
         """The trained source policy, loaded once per cell (zero-shot, open loop and fine-tune all read it)

@@ -12,7 +12,7 @@ import time
 import torch
 
 from benchmarks.experiments.transfer.cell import run_cell
-from benchmarks.experiments.transfer.config import METHODS, PAIRS, CellConfig, CellSpec, parse_pair
+from benchmarks.experiments.transfer.config import ALL_METHODS, PAIRS, CellConfig, CellSpec, parse_pair
 from benchmarks.experiments.transfer.report import TABLE2_TITLE, write_table2
 from benchmarks.harness import options
 from benchmarks.harness.options import robot_items
@@ -24,7 +24,7 @@ _BY_HAND = ("source", "target", "skill_models")
 _OVERRIDES = {
     "task": {"choices": sorted(TASKS)},
     "finetune_value_warmup": {"metavar": "ROLLOUTS"},
-    "methods": {"choices": METHODS},
+    "methods": {"choices": ALL_METHODS},
     "gif": {"action": "store_true"},
 }
 """argparse keywords beyond the field's own: choices, a metavar, ``--gif`` as a plain switch."""
@@ -60,11 +60,13 @@ def config_from_args(args: argparse.Namespace) -> CellConfig:
 
 def _print_results(results: dict, seconds: float) -> None:
     """Each method's return and success, episodes to reach the HRL final return, the figure and time."""
-    for name in METHODS:
+    for name in ALL_METHODS:
         m = results["methods"].get(name)
         if m is not None:
+            budget = f"; {m['train_episodes']} episodes, {m['low_level_steps']} low-level steps" \
+                if "low_level_steps" in m else ""
             print(f"{name:>20}: return {m['mean_return']:8.2f} ± {m['std_return']:.2f}  "
-                  f"success {m['success_rate']:.0%}  ({m.get('wall_s', 0):.1f} s)")
+                  f"success {m['success_rate']:.0%}  ({m.get('wall_s', 0):.1f} s{budget})")
     reach = results.get("episodes_to_reach_hrl_final")
     if reach:
         print(f"episodes to reach HRL final return {reach['threshold_hrl_final_return']:.2f}: "

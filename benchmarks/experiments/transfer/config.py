@@ -14,7 +14,13 @@ from skill_envs.tasks import TASKS
 PAIRS = tuple(f"{source}->{target}" for source, target in PAPER_PAIRS)
 """The paper's domain pairs (source->target)."""
 METHODS = ("source", "hrl", "zero_shot", "zero_shot_open_loop", "finetune")
-"""The methods of a cell, in the order they run."""
+"""The default methods of a cell, in the order they run."""
+BASELINES = ("sac_her", "sac_her_joint")
+"""Opt-in baselines on the target robot (``--methods``): the learnability benchmark's SAC + HER in the target's
+skill space for ``hrl_episodes`` episodes, and in its joint space for the same low-level steps
+(:mod:`benchmarks.experiments.transfer.baselines`). They depend on neither the source nor the translator."""
+ALL_METHODS = METHODS[:2] + BASELINES + METHODS[2:]
+"""Every method a cell can run, in the order they run (the baselines beside HRL)."""
 NEED_SOURCE = frozenset({"source", "zero_shot", "zero_shot_open_loop", "finetune"})
 """The methods that need the Source policy."""
 NEED_HRL = frozenset({"hrl", "finetune"})
@@ -78,7 +84,8 @@ class TransferBudgets:
     finetune_curve_every: int = 10
     """Fine-tuning learning-curve evaluation every this many episodes."""
     methods: tuple[str, ...] = METHODS
-    """Methods to run (the ones they need are run too)."""
+    """Methods to run (the ones they need are run too); sac_her and sac_her_joint (SAC + HER baselines on the
+    target robot at the HRL budget) are opt-in."""
 
     @property
     def finetune_value_warmup_episodes(self) -> int:
@@ -119,9 +126,13 @@ class TransferBudgets:
             raise ValueError(f"--eval-episodes {self.eval_episodes} must be >= 1")
         if self.curve_eval_episodes < 1:
             raise ValueError(f"--curve-eval-episodes {self.curve_eval_episodes} must be >= 1")
-        unknown = set(self.methods) - set(METHODS)
+        unknown = set(self.methods) - set(ALL_METHODS)
         if unknown:
-            raise ValueError(f"unknown methods {sorted(unknown)}; expected some of {list(METHODS)}")
+            raise ValueError(f"unknown methods {sorted(unknown)}; expected some of {list(ALL_METHODS)}")
+        baselines = [m for m in self.methods if m in BASELINES]
+        if baselines and self.hrl_episodes < 1:
+            raise ValueError(f"--methods {' '.join(baselines)} train for --hrl-episodes episodes; pass "
+                             f"--hrl-episodes >= 1 (it is {self.hrl_episodes})")
 
 
 @dataclass(frozen=True)
@@ -129,7 +140,7 @@ class CellConfig(TransferBudgets, CellSpec):
     """One Table 2 cell and its budgets (fields: :class:`CellSpec`'s, :class:`TransferBudgets`', then these)."""
 
     out_dir: str = "runs/transfer"
-    """Root of policies/ and cells/."""
+    """Root of policies/, baselines/ and cells/."""
     gif: bool = False
     """Write transfer.gif (Source on S beside Zero-shot on T, eval seed 0)."""
 

@@ -4,7 +4,9 @@ folder, one row per (translator, pair, task):
 1. **success** (the primary table): final-step ``is_success`` on the fixed evaluation seeds, the mean over
    training seeds with a 95% bootstrap interval (:func:`benchmarks.harness.stats.success_summary`), the
    zero-shot retention (zero-shot success / source success) and the summary counts against the targets of
-   :data:`RETENTION_TARGETS`, :data:`ZERO_SHOT_TARGET` and :data:`FINETUNE_TARGET`;
+   :data:`RETENTION_TARGETS`, :data:`ZERO_SHOT_TARGET` and :data:`FINETUNE_TARGET`; the opt-in SAC + HER baselines
+   (:data:`BASELINE_COLUMNS`) get a column each, and fine-tune ≥ both baselines at the HRL budget (HRL and
+   SAC + HER) a count, only when some cell ran them;
 2. **returns** beside it: mean ± std over seeds, the paper's numbers beside ours, and the return checks
    (zero-shot ≥ HRL, fine-tune ≥ zero-shot, both at the fine-tune budget)."""
 
@@ -16,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.experiments.transfer.config import METHODS, PAIRS
+from benchmarks.experiments.transfer.config import ALL_METHODS, BASELINES, METHODS, PAIRS
 from benchmarks.harness.runner import FinishedStage
 from benchmarks.harness.sections import commit_label, markdown_table, shown_path, write_section
 from benchmarks.harness.stats import success_summary
@@ -29,13 +31,19 @@ TASK_ORDER = ("Reach", "Push", "Slide")
 """Row order of the tasks within a pair."""
 SUCCESS_HEADER = ["pair", "task", "translator", "seeds × eval episodes", "Source", "HRL", "Zero-shot",
                   "Zero-shot (open loop)", "Fine-tune", "retention ZS / Source", "ZS ≥ HRL", "FT ≥ HRL"]
-"""Columns of the success table (success % with its 95% interval)."""
+"""Columns of the success table (success % with its 95% interval); :data:`BASELINE_COLUMNS` go after HRL and
+:data:`BOTH_BASELINES_COLUMN` last when some cell ran them."""
+BASELINE_COLUMNS = {"sac_her": "SAC+HER", "sac_her_joint": "SAC+HER (joint space)"}
+"""Success-table column of each opt-in baseline (:data:`~benchmarks.experiments.transfer.config.BASELINES`)."""
+BOTH_BASELINES_COLUMN = "FT ≥ HRL & SAC+HER"
+"""Success-table column of the check fine-tune ≥ both baselines at the HRL budget (shown with ``sac_her``)."""
 RETENTION_TARGETS = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 """Zero-shot success retained (zero-shot / source success) that a translator should reach, per pair."""
 ZERO_SHOT_TARGET = 7
 """Cells (of the paper's 9) where zero-shot success should be at least the HRL baseline's."""
 FINETUNE_TARGET = 9
-"""Cells (of 9) where fine-tuning (50 episodes) should be at least the HRL baseline (500 episodes)."""
+"""Cells (of 9) where fine-tuning (50 episodes) should be at least the HRL baseline (500 episodes), and at least
+both baselines of that budget (HRL and SAC + HER)."""
 BASELINE_TRANSLATORS = ("domain-adversarial", "cyclegan", "state-imitation")
 """The learned baseline translators whose retention ours should at least double."""
 HEADER = ["pair", "task", "translator", "seeds", "Source", "HRL", "HRL at the fine-tune budget", "Zero-shot",
@@ -185,6 +193,10 @@ class _SuccessChecks:
     """Zero-shot success ≥ HRL success, per row."""
     ft: list[bool] = field(default_factory=list)
     """Fine-tune success ≥ HRL success, per row."""
+    ft_both: list[bool] = field(default_factory=list)
+    """Fine-tune success ≥ both HRL's and SAC + HER's (the baselines at the HRL budget), per row."""
+    hrl_budgets: set[int] = field(default_factory=set)
+    """The HRL budgets (episodes) of the rows."""
     ran: set[str] = field(default_factory=set)
     """The methods some row ran."""
 
@@ -193,11 +205,23 @@ def _mark(passed: bool | None) -> str:
     return "–" if passed is None else ("✓" if passed else "✗")
 
 
-def _success_row(key: Group, runs: list[dict], ok: _SuccessChecks) -> list[str]:
-    """The success-table row of one group's cells; adds its checks to ``ok``."""
+def finetune_beats_both(stats: dict[str, dict | None]) -> bool | None:
+    """Fine-tune success ≥ both baselines at the HRL budget (HRL and SAC + HER); ``None`` (not counted) when a
+    row lacks one of the three or all three are at 0% (nothing solved)."""
+    rates = [stats.get(m) for m in ("finetune", "hrl", "sac_her")]
+    if any(r is None for r in rates) or not max(r["mean"] for r in rates):
+        return None
+    finetune, hrl, sac_her = (r["mean"] for r in rates)
+    return finetune >= hrl and finetune >= sac_her
+
+
+def _success_row(key: Group, runs: list[dict], ok: _SuccessChecks, baselines: tuple[str, ...] = ()) -> list[str]:
+    """The success-table row of one group's cells, with a column per ``baselines`` (and the fine-tune ≥ both
+    check with ``sac_her``); adds its checks to ``ok``."""
     tr, pair, task = key
-    stats = {m: method_success(runs, m) for m in METHODS}
+    stats = {m: method_success(runs, m) for m in ALL_METHODS}
     ok.ran |= {m for m, v in stats.items() if v is not None}
+    ok.hrl_budgets |= {r["config"]["hrl_episodes"] for r in runs}
     kept = retention(stats)
     ok.retention[(pair, task)] = kept
     if kept is not None and pair in RETENTION_TARGETS:
@@ -208,12 +232,25 @@ def _success_row(key: Group, runs: list[dict], ok: _SuccessChecks) -> list[str]:
         if stats[method] is not None and stats["hrl"] is not None and max(stats[method]["mean"], stats["hrl"]["mean"]):
             checks[name] = stats[method]["mean"] >= stats["hrl"]["mean"]  # both at 0%: nothing solved, not counted
             passed.append(checks[name])
-    episodes = {len(r["methods"][m]["successes"]) for r in runs for m in METHODS if m in r["methods"]}
+    both = finetune_beats_both(stats)
+    if both is not None:
+        ok.ft_both.append(both)
+    episodes = {len(r["methods"][m]["successes"]) for r in runs for m in ALL_METHODS if m in r["methods"]}
     target = RETENTION_TARGETS.get(pair)
+    columns = [m for m in ALL_METHODS if m in METHODS or m in baselines]
     return [pair, task, tr, f"{len(runs)} × {'/'.join(map(str, sorted(episodes)))}",
-            *(_pct_interval(stats[m]) for m in METHODS),
+            *(_pct_interval(stats[m]) for m in columns),
             "–" if kept is None else f"{kept:.0%}" + (f" {_mark(kept >= target)}" if target is not None else ""),
-            _mark(checks["zs"]), _mark(checks["ft"])]
+            _mark(checks["zs"]), _mark(checks["ft"]), *([_mark(both)] if "sac_her" in baselines else [])]
+
+
+def success_header(baselines: tuple[str, ...] = ()) -> list[str]:
+    """:data:`SUCCESS_HEADER` with a column per baseline in ``baselines`` after HRL (and
+    :data:`BOTH_BASELINES_COLUMN` last with ``sac_her``)."""
+    header = list(SUCCESS_HEADER)
+    at = header.index("HRL") + 1
+    header[at:at] = [BASELINE_COLUMNS[b] for b in BASELINES if b in baselines]
+    return header + ([BOTH_BASELINES_COLUMN] if "sac_her" in baselines else [])
 
 
 def _doubling(checks: dict[str, _SuccessChecks], tr: str) -> tuple[int, int] | None:
@@ -239,6 +276,10 @@ def _success_summary_text(checks: dict[str, _SuccessChecks], tr: str) -> str:
             f"{ZERO_SHOT_TARGET} of 9)")
     if "finetune" in ok.ran:
         text += f"; fine-tune ≥ HRL in {sum(ok.ft)} of {len(ok.ft)} (target: {FINETUNE_TARGET} of 9)"
+    if {"finetune", "sac_her"} <= ok.ran:
+        budget = f"{next(iter(ok.hrl_budgets))}-episode" if len(ok.hrl_budgets) == 1 else "HRL-budget"
+        text += (f"; fine-tune ≥ both {budget} baselines (SAC+HER and HRL) in {sum(ok.ft_both)} of "
+                 f"{len(ok.ft_both)} (target: {FINETUNE_TARGET} of 9)")
     doubling = _doubling(checks, tr)
     if doubling is not None and tr not in BASELINE_TRANSLATORS:
         text += f"; retention ≥ 2 × the best baseline translator's in {doubling[0]} of {doubling[1]}"
@@ -248,9 +289,12 @@ def _success_summary_text(checks: dict[str, _SuccessChecks], tr: str) -> str:
 def success_lines(groups: dict[Group, list[dict]]) -> list[str]:
     """The success table and its summary lines (one per translator)."""
     checks: dict[str, _SuccessChecks] = {}
+    baselines = tuple(b for b in BASELINES if any(b in r["methods"] for runs in groups.values() for r in runs))
     rows = [_success_row(key, sorted(groups[key], key=lambda r: r["cell"]["seed"]),
-                         checks.setdefault(key[0], _SuccessChecks()))
+                         checks.setdefault(key[0], _SuccessChecks()), baselines)
             for key in sorted(groups, key=_order)]
+    header = success_header(baselines)
+    checks_shown = 2 + ("sac_her" in baselines)  # the ✓ / ✗ columns at the end
     over = {"seeds" if len(runs) > 1 else "episodes" for runs in groups.values()}
     lines = ["### Success (final-step `is_success` on the fixed evaluation seeds)", "",
              "Mean over training seeds of each seed's success rate, with a 95% percentile bootstrap interval "
@@ -258,8 +302,14 @@ def success_lines(groups: dict[Group, list[dict]]) -> list[str]:
                 "its evaluation episodes)")
              + " (10,000 resamples, seed 0). Retention = zero-shot success / source success (✓: at least the "
                "pair's target; – where the source never succeeds). A check where both methods are at 0% is "
-               "not counted (–): neither solved the task.", "",
-             markdown_table(SUCCESS_HEADER, rows, "llllrrrrrrll") if rows else "(no cells yet)", ""]
+               "not counted (–): neither solved the task."
+             + (" SAC+HER: the learnability benchmark's SB3 SAC + HER on the target robot (its defaults; it observes "
+                "the robot's proprioception too), in the target's skill space for the HRL budget's episodes; "
+                "joint space: on the target's low-level env for the same low-level steps. Both depend on neither "
+                "the source nor the translator (one run per target, task and seed). Fine-tune ≥ both baselines "
+                "(HRL and SAC+HER) is not counted where all three are at 0%." if baselines else ""), "",
+             markdown_table(header, rows, "llll" + "r" * (len(header) - 4 - checks_shown) + "l" * checks_shown)
+             if rows else "(no cells yet)", ""]
     lines += [f"- `{tr}`: " + _success_summary_text(checks, tr) for tr in checks]
     return lines
 

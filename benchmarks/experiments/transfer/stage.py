@@ -1,5 +1,6 @@
 """The suite's ``transfer`` stage: Table 2's cells (pairs x tasks x seeds) with the suite's skill models and
-the table1 stage's translators, their shared policies trained first (each once), then every cell."""
+the table1 stage's translators, their shared policies (and the opt-in SAC + HER baselines) trained first (each
+once), then every cell."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, save_best_density
+from benchmarks.experiments.transfer.baselines import learnability_settings
 from benchmarks.experiments.transfer.cell import Cell
-from benchmarks.experiments.transfer.config import NEED_HRL, NEED_SOURCE, CellConfig, TransferBudgets
+from benchmarks.experiments.transfer.config import BASELINES, NEED_HRL, NEED_SOURCE, CellConfig, TransferBudgets
 from benchmarks.experiments.transfer.report import suite_section
 from benchmarks.harness.runner import FinishedStage, Stage, StageContext
 from benchmarks.paper import PAPER_PAIRS
@@ -35,7 +37,10 @@ class TransferStage(Stage, TransferBudgets):
     ``skill-bench evaluate --ship --ship-method <method>`` picks the shipped one); plain ``"table1"`` is
     ``"table1:density"``; any other value is a ``--translator`` value of ``skill-bench transfer`` (``identity``,
     ``random``, ``label-oracle``, a file). The source and HRL policies do not depend on the translator: the
-    cells of one (pair, task, seed) share them."""
+    cells of one (pair, task, seed) share them, and so do the SAC + HER baselines (``methods`` with ``sac_her`` /
+    ``sac_her_joint``, off by default: at 500 episodes joint-space SAC took 10 min on Reach and 23 min on Push per
+    (target, task, seed) on the 2-core machine, Slide's 100k low-level steps more) across the pairs with the same
+    target."""
 
     name: ClassVar[str] = "transfer"
     needs: ClassVar[tuple[str, ...]] = ("train-skills", "table1")
@@ -51,6 +56,11 @@ class TransferStage(Stage, TransferBudgets):
     def budgets(self) -> dict[str, Any]:
         """The :class:`TransferBudgets` fields of this stage, as :class:`CellConfig` keywords."""
         return {f.name: getattr(self, f.name) for f in fields(TransferBudgets)}
+
+    def code_config(self) -> dict[str, Any]:
+        """The learnability settings the SAC + HER baselines take from code, when the stage runs one (so the
+        default stage keeps its key)."""
+        return {"sac_baselines": learnability_settings()} if set(self.methods) & set(BASELINES) else {}
 
     def table1_methods(self) -> list[str]:
         """The table1 methods whose translators the cells use, in ``translators`` order."""
@@ -105,7 +115,8 @@ class TransferStage(Stage, TransferBudgets):
 
     def run(self, ctx: StageContext) -> dict[str, Any]:
         configs = self.cell_configs(ctx)
-        # 1. the HRL policies cells share (Source of one cell is HRL of another), each trained once
+        # 1. the HRL policies cells share (Source of one cell is HRL of another) and the SAC + HER baselines of
+        # each target, each trained once
         policies: dict[tuple, dict] = {}
         for c in configs:
             wanted = set(c["methods"])
@@ -115,9 +126,13 @@ class TransferStage(Stage, TransferBudgets):
             if wanted & NEED_HRL:
                 key = (c["target"], c["task"], c["seed"], c["hrl_episodes"])
                 policies.setdefault(key, {"config": c, "policy": [c["target"], c["hrl_episodes"]]})
+            for agent in (a for a in BASELINES if a in wanted):
+                key = (c["target"], c["task"], c["seed"], c["hrl_episodes"], agent)
+                policies.setdefault(key, {"config": c, "baseline": agent})
         jobs = [{**p, "command": ctx.command} for p in policies.values()]
         ctx.executor.map(_transfer_cell, jobs, desc="transfer policies",
-                         labels=[f"{r} {t} seed {s} {e} ep" for r, t, s, e in policies])
+                         labels=[f"{k[0]} {k[1]} seed {k[2]} {k[3]} ep" + (f" {k[4]}" if len(k) > 4 else "")
+                                 for k in policies])
         # 2. every cell (its policies are now loaded, not trained)
         jobs = [{"config": c, "command": ctx.command} for c in configs]
         done = ctx.executor.map(_transfer_cell, jobs, desc="transfer cells",
@@ -156,11 +171,14 @@ class TransferStage(Stage, TransferBudgets):
 
 def _transfer_cell(job: dict[str, Any]) -> str:
     """Executor job: one cell (returns its ``results.json`` path), or with ``job["policy"]`` only the shared
-    policy ``[robot, episodes]`` of a cell (returns ``""``)."""
+    policy ``[robot, episodes]`` of a cell, with ``job["baseline"]`` only its shared baseline (returns ``""``)."""
     cell = Cell(CellConfig(**job["config"]), job["command"], machine_info())
     if job.get("policy"):  # only train (or find) the shared policy; the cell itself runs in phase 2
         robot, episodes = job["policy"]
         cell.policies.policy(robot, episodes)
+        return ""
+    if job.get("baseline"):
+        cell.baselines.baseline(job["baseline"])
         return ""
     cell.run()
     return str(cell.results_path)

@@ -227,3 +227,19 @@ def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
     target = tmp_path / "file"
     target.write_text("x")
     fails(["--out", str(target), "--no-leaderboard"], capsys, "--out", "is a file")
+
+
+def test_prior_actions_key_the_prior_file_and_need_one_that_fits(tmp_path, capsys):
+    from skill_envs.skills.state_prior import shipped_prior_path
+
+    copy = tmp_path / "Sawyer-prior.pt"
+    shutil.copy(shipped_prior_path("Sawyer"), copy)
+    config = tiny_config(tmp_path, skill_action="prior", state_priors={"Sawyer": str(copy)})
+    first = lb.cell_key(config, "Reach", "Sawyer", "sac_her", 0)
+    assert first["skill_action"] == "prior" and len(first["state_prior_sha256"]) == 64
+    env = lb_cells.make_env(config, "Reach", "Sawyer", "sac_her")
+    assert env.unwrapped.skill_action == "prior" and env.unwrapped.state_prior.file_sha256 == first["state_prior_sha256"]
+    copy.write_bytes(copy.read_bytes()[:200])  # a damaged prior: refused before anything runs, naming the fix
+    fails(["--skill-action", "prior", "--envs", REACH, "--state-prior", f"Sawyer={copy}", "--out",
+           str(tmp_path / "out"), "--no-leaderboard"], capsys, "unreadable", "skill-bench train-prior")
+    assert not (tmp_path / "out").exists()

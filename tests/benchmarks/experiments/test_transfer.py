@@ -47,10 +47,14 @@ def skill_models(tmp_path_factory) -> dict[str, str]:
     return paths
 
 
-def run_cli(argv: list[str]) -> int:
+def _parse(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     transfer.add_arguments(parser)
-    return transfer.run_from_args(parser.parse_args(argv), argv)
+    return parser.parse_args(argv)
+
+
+def run_cli(argv: list[str]) -> int:
+    return transfer.run_from_args(_parse(argv), argv)
 
 
 def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
@@ -229,3 +233,68 @@ def test_parallel_cells_train_each_shared_policy_once(tmp_path, skill_models, mo
     cells = tmp_path / "out" / "cells" / "BaxterRight-to-Sawyer" / "Reach"
     a, b = (json.loads((cells / t / "seed0" / "results.json").read_text())["methods"] for t in ("random", "identity"))
     assert a["source"]["returns"] == b["source"]["returns"] and a["hrl"]["returns"] == b["hrl"]["returns"]
+
+
+def test_sac_her_baselines_run_on_the_cell_seeds_are_shared_and_shown(tmp_path, skill_models, monkeypatch):
+    """The opt-in baselines: the learnability benchmark's SAC + HER on the target (skill space, HRL's episodes;
+    joint space, HRL's low-level steps), on the cell's evaluation seeds, stored once per target and read back by
+    another translator's cell and by a rerun; the table shows their columns and the fine-tune ≥ both count."""
+    from benchmarks.experiments.learnability import cells as learnability_cells
+    from benchmarks.experiments.transfer.stage import _transfer_cell
+
+    out, board = tmp_path / "out", tmp_path / "leaderboard.md"
+    argv = ["--pair", "BaxterRight->Sawyer", "--task", "Reach", "--seed", "0", "--out-dir", str(out),
+            "--leaderboard", str(board), *TINY, "--methods", "hrl", "sac_her", "sac_her_joint", "finetune"]
+    for robot, path in skill_models.items():
+        argv += ["--skill-model", f"{robot}={path}"]
+    # the suite stage's first phase trains a shared baseline on its own (here the joint-space one)
+    config = transfer.config_from_args(_parse([*argv, "--translator", "identity"]))
+    assert _transfer_cell({"config": dataclasses.asdict(config), "command": "", "baseline": "sac_her_joint"}) == ""
+    assert run_cli([*argv, "--translator", "random"]) == 0
+    cell = out / "cells" / "BaxterRight-to-Sawyer" / "Reach"
+    methods = json.loads((cell / "random" / "seed0" / "results.json").read_text())["methods"]
+    assert {"source", "hrl", "sac_her", "sac_her_joint", "finetune"} == set(methods)  # finetune needs the source
+    assert methods["sac_her"]["trained_now"] and not methods["sac_her_joint"]["trained_now"]
+    for name, env in (("sac_her", "SkillEnvs/Reach-Sawyer-Skill-v0"), ("sac_her_joint", "SkillEnvs/Reach-Sawyer-v0")):
+        m = methods[name]
+        assert m["env"] == env and m["fingerprint"]["env"] == env, name
+        assert m["seeds"] == [10_000, 10_001] and len(m["successes"]) == 2 and 0 <= m["success_rate"] <= 1, name
+        assert m["mean_return"] == pytest.approx(np.mean(m["returns"])), name
+        assert m["train_episodes"] == 4 and m["low_level_steps"] == 4 * 50, name  # HRL's episodes and steps
+        assert Path(m["baseline_file"]) == out / "baselines" / "Sawyer" / "Reach" / name / "ep4-seed0" / "result.json"
+    assert methods["sac_her_joint"]["agent_steps"] == 4 * 50 and methods["sac_her"]["agent_steps"] < 4 * 50
+    section = read_section(board.read_text(), "table2")
+    assert "| HRL | SAC+HER | SAC+HER (joint space) | Zero-shot |" in section and "| FT ≥ HRL & SAC+HER |" in section
+    assert "fine-tune ≥ both 4-episode baselines (SAC+HER and HRL) in " in section
+
+    # another translator's cell and a rerun read the stored baselines: nothing is trained again
+    def refuse(*args, **kwargs):
+        raise AssertionError("a stored baseline was trained again")
+
+    monkeypatch.setattr(learnability_cells, "train_sac", refuse)
+    assert run_cli([*argv, "--translator", "identity"]) == 0
+    other = json.loads((cell / "identity" / "seed0" / "results.json").read_text())["methods"]
+    for name in ("sac_her", "sac_her_joint"):
+        assert not other[name]["trained_now"] and other[name]["returns"] == methods[name]["returns"]
+    assert run_cli([*argv, "--translator", "random"]) == 0
+    rerun = json.loads((cell / "random" / "seed0" / "results.json").read_text())
+    assert {"sac_her", "sac_her_joint"} <= set(rerun["timings"]["last_run_skipped"])
+    # another HRL budget is another baseline
+    with pytest.raises(AssertionError, match="trained again"):
+        run_cli([*argv, "--translator", "random", "--hrl-episodes", "6"])
+
+
+def test_baselines_are_opt_in_and_keep_the_suites_keys():
+    from benchmarks.suites import SUITES
+
+    assert not set(transfer.METHODS) & set(transfer.BASELINES)
+    assert transfer.TransferStage().code_config() == {}  # the default stage's cache key is unchanged
+    for build in SUITES.values():
+        for stage in build().stages:
+            if isinstance(stage, transfer.TransferStage):
+                assert not set(stage.methods) & set(transfer.BASELINES) and stage.code_config() == {}
+    with_baselines = transfer.TransferStage(methods=(*transfer.METHODS, "sac_her"))
+    assert set(with_baselines.code_config()["sac_baselines"]) == {"skill_action", "sac_learning_starts",
+                                                                   "sac_gradient_steps"}
+    with pytest.raises(ValueError, match="--hrl-episodes >= 1"):
+        transfer.CellConfig(source="BaxterLeft", target="Sawyer", task="Push", hrl_episodes=0, methods=("sac_her",))

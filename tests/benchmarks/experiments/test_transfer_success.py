@@ -6,13 +6,14 @@ import json
 from pathlib import Path
 
 from benchmarks.experiments.transfer import METHODS, table2_section
-from benchmarks.experiments.transfer.report import retention
+from benchmarks.experiments.transfer.report import finetune_beats_both, retention
 
 
-def _cell(root: Path, pair: str, task: str, translator: str, seed: int, rates: dict[str, float], n: int = 10):
+def _cell(root: Path, pair: str, task: str, translator: str, seed: int, rates: dict[str, float], n: int = 10,
+          methods_run: tuple[str, ...] = METHODS):
     source, target = pair.split("->")
     methods = {}
-    for method in METHODS:
+    for method in methods_run:
         k = round(rates.get(method, 0.0) * n)
         successes = [1.0] * k + [0.0] * (n - k)
         methods[method] = {"successes": successes, "returns": [float(s) for s in successes],
@@ -82,3 +83,31 @@ def test_curves_evaluate_on_the_first_seeds_and_finals_on_all():
                "finetune": {"curve": [{"episodes": 0, "mean_return": 2.0}, {"episodes": 50, "mean_return": 4.5}]}}
     reach = episodes_to_reach_hrl_final(methods, config)
     assert reach["threshold_hrl_final_return"] == 4.0 and reach["hrl"] == 500 and reach["finetune"] == 50
+
+
+def test_finetune_against_both_baselines_counts_and_can_fail(tmp_path):
+    with_sac = (*METHODS, "sac_her", "sac_her_joint")
+    rows = {"Reach": {"hrl": 0.2, "sac_her": 0.6, "sac_her_joint": 0.9, "finetune": 0.7},  # ≥ both: passes
+            "Push": {"hrl": 0.1, "sac_her": 0.5, "finetune": 0.3},  # ≥ HRL but below SAC + HER: fails
+            "Slide": {"sac_her_joint": 0.4}}  # HRL, SAC + HER and fine-tune all at 0%: not counted
+    for task, rates in rows.items():
+        for seed in (0, 1):
+            _cell(tmp_path, "BaxterLeft->Sawyer", task, "density", seed, rates, methods_run=with_sac)
+    body = table2_section(tmp_path)
+    assert "| HRL | SAC+HER | SAC+HER (joint space) | Zero-shot |" in body and "| FT ≥ HRL & SAC+HER |" in body
+    reach = next(line for line in body.splitlines() if line.startswith("| BaxterLeft->Sawyer | Reach | density"))
+    assert "| 20% [20%, 20%] | 60% [60%, 60%] | 90% [90%, 90%] |" in reach and reach.endswith("| ✓ | ✓ |")
+    push = next(line for line in body.splitlines() if line.startswith("| BaxterLeft->Sawyer | Push | density"))
+    assert push.endswith("| ✓ | ✗ |")  # fine-tune ≥ HRL, not ≥ both
+    slide = next(line for line in body.splitlines() if line.startswith("| BaxterLeft->Sawyer | Slide | density"))
+    assert slide.endswith("| – | – |")
+    summary = next(line for line in body.splitlines() if line.startswith("- `density`: retention"))
+    assert "fine-tune ≥ HRL in 2 of 2" in summary
+    assert "fine-tune ≥ both 500-episode baselines (SAC+HER and HRL) in 1 of 2 (target: 9 of 9)" in summary
+    # a row without SAC + HER is not compared; cells without any baseline keep the table as it was
+    assert finetune_beats_both({"finetune": {"mean": 0.5}, "hrl": {"mean": 0.1}, "sac_her": None}) is None
+    assert finetune_beats_both({"finetune": {"mean": 0.0}, "hrl": {"mean": 0.0}, "sac_her": {"mean": 0.1}}) is False
+    plain = tmp_path / "plain"
+    _cell(plain, "BaxterLeft->Sawyer", "Reach", "density", 0, rows["Reach"])
+    body = table2_section(plain)
+    assert "SAC+HER" not in body and "fine-tune ≥ both" not in body

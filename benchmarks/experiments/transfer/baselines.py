@@ -1,0 +1,114 @@
+"""The SAC + HER baselines on a cell's target robot (opt-in methods ``sac_her`` and ``sac_her_joint``), trained
+and evaluated by the learnability benchmark's own code (:func:`benchmarks.experiments.learnability.cells.train_sac`,
+with :class:`~benchmarks.experiments.learnability.config.LearnabilityConfig`'s defaults for every agent setting):
+
+* ``sac_her`` -- SB3 SAC + ``HerReplayBuffer`` in the target's skill space (the registered ``-Skill-v0`` env with
+  the cell's skill model; it observes the task part and the robot's proprioception), ``hrl_episodes`` episodes;
+* ``sac_her_joint`` -- the same agent on the target's low-level (joint-space) env for as many low-level steps as
+  the HRL baseline's ``hrl_episodes`` episodes (every episode runs to the task's time limit).
+
+Both are scored on the cell's fixed evaluation seeds (:data:`~benchmarks.experiments.transfer.config.EVAL_SEED_BASE`
+on; final-step ``is_success``, :func:`agents.hrl.evaluate`), like every other method. They depend on neither the
+source robot nor the translator, so cells share them: each is stored once under
+``<out_dir>/baselines/<Robot>/<Task>/<agent>/ep<N>-seed<k>/result.json`` (trained under a file lock, read back by
+every cell whose key matches). No policy file is kept (``train_sac`` returns results, not the model)."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from benchmarks.experiments.learnability import cells as learnability  # called as learnability.train_sac (patchable)
+from benchmarks.experiments.learnability.config import AGENT_LABEL, OBSERVATION, LearnabilityConfig, check_config
+from benchmarks.experiments.transfer.config import BASELINES, CellConfig
+from benchmarks.experiments.transfer.inputs import CellInputs
+from skill_envs.common import atomic_write_json
+from skill_envs.registration import skill_id
+
+
+@dataclass
+class _OnCellSeeds(LearnabilityConfig):
+    """A learnability config evaluated on a Table 2 cell's evaluation seeds instead of the learnability ones."""
+
+    cell_eval_seeds: tuple[int, ...] = ()
+    """The cell's evaluation seeds (``CellConfig.eval_seeds``)."""
+
+    def eval_seeds(self) -> list[int]:
+        return list(self.cell_eval_seeds)
+
+
+def learnability_settings() -> dict[str, Any]:
+    """The agent settings the baselines take from :class:`LearnabilityConfig`'s defaults (the ones that are not a
+    budget, an evaluation or a file): part of the transfer stage's cache key when it runs a baseline."""
+    default = LearnabilityConfig()
+    return {"skill_action": default.skill_action, "sac_learning_starts": default.sac_learning_starts,
+            "sac_gradient_steps": default.sac_gradient_steps}
+
+
+class BaselineStore:
+    """Train-or-load of the SAC + HER baselines of the cell's target robot, task, seed and budgets."""
+
+    def __init__(self, config: CellConfig, inputs: CellInputs):
+        self.config = config
+        self.inputs = inputs
+        self.root = Path(config.out_dir) / "baselines"
+        """Where the baselines of every cell under ``out_dir`` are stored."""
+
+    def learnability_config(self) -> LearnabilityConfig:
+        """The learnability config of the target's baselines: the HRL budget, the cell's seeds and skill model."""
+        c = self.config
+        return _OnCellSeeds(envs=(skill_id(c.task, c.target),), agents=BASELINES, episodes=c.hrl_episodes,
+                            seeds=(c.seed,), eval_episodes=c.eval_episodes, curve_every=c.hrl_curve_every,
+                            curve_episodes=len(c.curve_seeds), skill_models={c.target: str(self.inputs.models[c.target])},
+                            out=str(self.root), cell_eval_seeds=tuple(c.eval_seeds), **learnability_settings())
+
+    def fingerprint(self, agent: str) -> dict:
+        """What a stored baseline depends on: the learnability cell key (env, budget, settings, skill model's
+        hash, curve) with the cell's evaluation seeds."""
+        c = self.config
+        key = learnability.cell_key(self.learnability_config(), c.task, c.target, agent, c.seed)
+        return {**key, "eval_seeds": c.eval_seeds}
+
+    def path(self, agent: str) -> Path:
+        c = self.config
+        return self.root / c.target / c.task / agent / f"ep{c.hrl_episodes}-seed{c.seed}" / "result.json"
+
+    def baseline(self, agent: str) -> dict:
+        """The trained (or stored) baseline ``agent``, with ``trained_now``: shared between cells (under a file
+        lock, so cells run in parallel train it once)."""
+        if agent not in BASELINES:
+            raise ValueError(f"unknown baseline {agent!r}; expected one of {list(BASELINES)}")
+        key = json.loads(json.dumps(self.fingerprint(agent)))
+        done = self.path(agent)
+        done.parent.mkdir(parents=True, exist_ok=True)
+        with open(done.parent / ".lock", "w") as lock:  # parallel cells sharing this baseline: one trains
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if done.is_file():
+                saved = json.loads(done.read_text())
+                if saved.get("key") == key:
+                    return {**saved, "trained_now": False}
+            config = self.learnability_config()
+            check_config(config)
+            start = time.perf_counter()
+            trained = learnability.train_sac(config, self.config.task, self.config.target, agent, self.config.seed,
+                                             key)
+            saved = {"key": key, **trained, "wall_s_this_run": time.perf_counter() - start}
+            atomic_write_json(done, saved)
+        return {**saved, "trained_now": True}
+
+    def method_result(self, agent: str) -> dict:
+        """The baseline as a cell's method result: its final evaluation (the cell's seeds), its training budget
+        (episodes, low-level steps, agent steps), curve and training episodes."""
+        trained = self.baseline(agent)
+        final = trained["final"]
+        return {"agent": AGENT_LABEL[agent], "env": trained["key"]["env"], "observation": OBSERVATION[agent],
+                "settings": trained["key"]["settings"], "baseline_file": str(self.path(agent)),
+                "trained_now": trained["trained_now"], "train_wall_s": trained["wall_s"]["train_incl_curve"],
+                "train_episodes": trained["train_episodes"], "low_level_steps": trained["low_level_steps"],
+                "agent_steps": trained["agent_steps"], "curve": trained["curve"],
+                "episode_returns": trained["training_returns"], "episode_successes": trained["training_successes"],
+                **final}
