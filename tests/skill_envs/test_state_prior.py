@@ -122,3 +122,19 @@ def test_shipped_priors_load_for_the_shipped_models():
         prior = env.unwrapped.state_prior
         assert prior.model_sha256 == env.unwrapped.skill_model.file_sha256
         assert prior.provenance["valid_nll"] < prior.provenance["marginal_valid_nll"]
+
+
+def test_native_vector_env_acts_in_prior_coordinates_like_single_envs(prior_file):
+    vec = gym.make_vec("SkillEnvs/Reach-Sawyer-Skill-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       skill_action="prior", state_prior=prior_file)
+    singles = [gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_action="prior", state_prior=prior_file)
+               for _ in range(2)]
+    vec.reset(seed=[0, 1])
+    for i, env in enumerate(singles):
+        env.reset(seed=i)
+    actions = np.random.default_rng(0).uniform(-1, 1, (2, 16)).astype(np.float32)
+    obs, rewards, *_ = vec.step(actions)
+    for i, env in enumerate(singles):
+        single_obs, single_reward, *_ = env.step(actions[i])
+        np.testing.assert_array_equal(obs["observation"][i], single_obs["observation"])
+        assert rewards[i] == single_reward
