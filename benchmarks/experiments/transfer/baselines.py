@@ -1,6 +1,6 @@
 """The SAC + HER baselines on a cell's target robot (opt-in methods ``sac_her`` and ``sac_her_joint``), trained
 and evaluated by the learnability benchmark's own code (:func:`benchmarks.experiments.learnability.cells.train_sac`,
-with :class:`~benchmarks.experiments.learnability.config.LearnabilityConfig`'s defaults for every agent setting):
+with the strongest measured agent settings, :data:`STRONGEST_SAC`):
 
 * ``sac_her`` -- SB3 SAC + ``HerReplayBuffer`` in the target's skill space (the registered ``-Skill-v0`` env with
   the cell's skill model; it observes the task part and the robot's proprioception), ``hrl_episodes`` episodes;
@@ -28,6 +28,7 @@ from benchmarks.experiments.transfer.config import BASELINES, CellConfig
 from benchmarks.experiments.transfer.inputs import CellInputs
 from skill_envs.common import atomic_write_json
 from skill_envs.registration import skill_id
+from skill_envs.skills.model import load_skill_model
 
 
 @dataclass
@@ -41,12 +42,19 @@ class _OnCellSeeds(LearnabilityConfig):
         return list(self.cell_eval_seeds)
 
 
+STRONGEST_SAC = {"sac_her": {"skill_action": "whitened", "sac_learning_starts": None, "sac_gradient_steps": 14},
+                 "sac_her_joint": {"sac_learning_starts": None, "sac_gradient_steps": 1}}
+"""The strongest SAC + HER settings the learnability benchmark measured, per baseline (Reach-Sawyer, 500 episodes,
+100 evaluation seeds). Skill space: whitened actions with 14 gradient steps per skill step reached 37% / 51%
+success (seeds 0 / 1), against 4-10% with SB3's defaults on raw actions, 41% with 28 gradient steps, 24% in the
+state prior's coordinates (seed 0) and 23% on task-only observations (issue 16 notes). Joint space: SB3's
+defaults (one gradient step per low-level step), 70%."""
+
+
 def learnability_settings() -> dict[str, Any]:
-    """The agent settings the baselines take from :class:`LearnabilityConfig`'s defaults (the ones that are not a
-    budget, an evaluation or a file): part of the transfer stage's cache key when it runs a baseline."""
-    default = LearnabilityConfig()
-    return {"skill_action": default.skill_action, "sac_learning_starts": default.sac_learning_starts,
-            "sac_gradient_steps": default.sac_gradient_steps}
+    """The agent settings of the baselines that are not a budget, an evaluation or a file (:data:`STRONGEST_SAC`):
+    part of the transfer stage's cache key when it runs a baseline."""
+    return json.loads(json.dumps(STRONGEST_SAC))
 
 
 class BaselineStore:
@@ -55,22 +63,36 @@ class BaselineStore:
     def __init__(self, config: CellConfig, inputs: CellInputs):
         self.config = config
         self.inputs = inputs
+        self._model = None
         self.root = Path(config.out_dir) / "baselines"
         """Where the baselines of every cell under ``out_dir`` are stored."""
 
-    def learnability_config(self) -> LearnabilityConfig:
-        """The learnability config of the target's baselines: the HRL budget, the cell's seeds and skill model."""
+    def learnability_config(self, agent: str) -> LearnabilityConfig:
+        """The learnability config of baseline ``agent``: the HRL budget, the cell's seeds and skill model, and the
+        agent's :data:`STRONGEST_SAC` settings (raw actions for a skill model without a skill prior to whiten with;
+        the cell key, stored with the result, records which)."""
         c = self.config
         return _OnCellSeeds(envs=(skill_id(c.task, c.target),), agents=BASELINES, episodes=c.hrl_episodes,
                             seeds=(c.seed,), eval_episodes=c.eval_episodes, curve_every=c.hrl_curve_every,
                             curve_episodes=len(c.curve_seeds), skill_models={c.target: str(self.inputs.models[c.target])},
-                            out=str(self.root), cell_eval_seeds=tuple(c.eval_seeds), **learnability_settings())
+                            out=str(self.root), cell_eval_seeds=tuple(c.eval_seeds), **self._settings(agent))
+
+    def _settings(self, agent: str) -> dict[str, Any]:
+        settings = dict(STRONGEST_SAC[agent])
+        if settings.get("skill_action") == "whitened" and self._target_model().prior is None:
+            settings["skill_action"] = "raw"
+        return settings
+
+    def _target_model(self):
+        if self._model is None:
+            self._model = load_skill_model(self.inputs.models[self.config.target], self.config.target)
+        return self._model
 
     def fingerprint(self, agent: str) -> dict:
         """What a stored baseline depends on: the learnability cell key (env, budget, settings, skill model's
         hash, curve) with the cell's evaluation seeds."""
         c = self.config
-        key = learnability.cell_key(self.learnability_config(), c.task, c.target, agent, c.seed)
+        key = learnability.cell_key(self.learnability_config(agent), c.task, c.target, agent, c.seed)
         return {**key, "eval_seeds": c.eval_seeds}
 
     def path(self, agent: str) -> Path:
@@ -91,7 +113,7 @@ class BaselineStore:
                 saved = json.loads(done.read_text())
                 if saved.get("key") == key:
                     return {**saved, "trained_now": False}
-            config = self.learnability_config()
+            config = self.learnability_config(agent)
             check_config(config)
             start = time.perf_counter()
             trained = learnability.train_sac(config, self.config.task, self.config.target, agent, self.config.seed,

@@ -303,7 +303,7 @@ def success_lines(groups: dict[Group, list[dict]]) -> list[str]:
              + " (10,000 resamples, seed 0). Retention = zero-shot success / source success (✓: at least the "
                "pair's target; – where the source never succeeds). A check where both methods are at 0% is "
                "not counted (–): neither solved the task."
-             + (" SAC+HER: the learnability benchmark's SB3 SAC + HER on the target robot (its defaults; it observes "
+             + (" SAC+HER: the learnability benchmark's SB3 SAC + HER on the target robot (its strongest measured settings, `transfer.baselines.STRONGEST_SAC`; it observes "
                 "the robot's proprioception too), in the target's skill space for the HRL budget's episodes; "
                 "joint space: on the target's low-level env for the same low-level steps. Both depend on neither "
                 "the source nor the translator (one run per target, task and seed). Fine-tune ≥ both baselines "

@@ -294,7 +294,8 @@ def test_baselines_are_opt_in_and_keep_the_suites_keys():
             if isinstance(stage, transfer.TransferStage):
                 assert not set(stage.methods) & set(transfer.BASELINES) and stage.code_config() == {}
     with_baselines = transfer.TransferStage(methods=(*transfer.METHODS, "sac_her"))
-    assert set(with_baselines.code_config()["sac_baselines"]) == {"skill_action", "sac_learning_starts",
-                                                                   "sac_gradient_steps"}
+    settings = with_baselines.code_config()["sac_baselines"]
+    assert settings["sac_her"] == {"skill_action": "whitened", "sac_learning_starts": None, "sac_gradient_steps": 14}
+    assert settings["sac_her_joint"]["sac_gradient_steps"] == 1
     with pytest.raises(ValueError, match="--hrl-episodes >= 1"):
         transfer.CellConfig(source="BaxterLeft", target="Sawyer", task="Push", hrl_episodes=0, methods=("sac_her",))
