@@ -19,8 +19,9 @@ import torch
 from torch.distributions import MultivariateNormal
 from tqdm import tqdm
 
+from agents.tvi.train import corpus_split
+
 from skill_envs.common import atomic_write_text, file_sha256, machine_info
-from skill_envs.data.robomimic import read_corpus
 from skill_envs.skills.model import SkillModel, fit_skill_prior, load_skill_model
 from skill_envs.skills.state_prior import PRIORS_DIR, StatePrior, StatePriorNet, shipped_prior_path
 
@@ -65,14 +66,11 @@ def skill_pairs(model: SkillModel, skill_states: list[np.ndarray]) -> tuple[np.n
 
 
 def _split(corpus: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    trajectories = read_corpus(corpus).trajectories
-    try:
-        valid_names = {t.meta["demo"] for t in read_corpus(corpus, split="valid").trajectories}
-    except ValueError:
-        valid_names = set()
-    train = [t.skill_states for t in trajectories if t.meta.get("demo") not in valid_names]
-    valid = [t.skill_states for t in trajectories if t.meta.get("demo") in valid_names]
-    if not valid:  # no held-out split in the file: hold out every tenth demo
+    """Skill states of the corpus's train and valid demos (:func:`agents.tvi.train.corpus_split`; every tenth
+    demo held out where the corpus has no valid split)."""
+    _, train, valid = corpus_split(corpus)
+    train, valid = [t.skill_states for t in train], [t.skill_states for t in valid]
+    if not valid:
         valid, train = train[::10], [s for i, s in enumerate(train) if i % 10]
     return train, valid
 

@@ -167,16 +167,17 @@ def joint_loss(segmenter, encoder, policy, batch, cfg: TVIConfig, epsilon: float
 
 
 # ------------------------------------------------------------------------------------------ training
-def _load_data(cfg: TVIConfig):
-    result = read_corpus(cfg.corpus)
-    trajectories = result.trajectories
+def corpus_split(corpus) -> tuple[str, list, list]:
+    """(robot, train, valid) trajectories of a one-robot corpus: ``valid`` is its ``mask/valid`` split (empty if it
+    has none), ``train`` the rest (all of them when nothing else is left)."""
+    trajectories = read_corpus(corpus).trajectories
     if not trajectories:
-        raise ValueError(f"corpus {cfg.corpus} holds no demonstrations")
+        raise ValueError(f"corpus {corpus} holds no demonstrations")
     robots = {t.robot for t in trajectories}
     if len(robots) != 1:
-        raise ValueError(f"corpus {cfg.corpus} mixes robots {sorted(robots)}; train one skill model per robot")
+        raise ValueError(f"corpus {corpus} mixes robots {sorted(robots)}; train one skill model per robot")
     try:
-        valid_names = {t.meta["demo"] for t in read_corpus(cfg.corpus, split="valid").trajectories}
+        valid_names = {t.meta["demo"] for t in read_corpus(corpus, split="valid").trajectories}
     except ValueError:
         valid_names = set()
     train = [t for t in trajectories if t.meta.get("demo") not in valid_names] or trajectories
@@ -218,7 +219,7 @@ def train(cfg: TVIConfig, command: str = "", progress: bool = True, segmentation
     torch.set_num_threads(max(1, cfg.threads))
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    robot, train_trajs, valid_trajs = _load_data(cfg)
+    robot, train_trajs, valid_trajs = corpus_split(cfg.corpus)
     if cfg.policy_type == "reference":
         model_cfg = _model_config(cfg, robot, train_trajs[0].skill_states.shape[1])
         return train_reference(cfg, robot, train_trajs, valid_trajs, model_cfg, command, progress)

@@ -54,6 +54,16 @@ def exclusive_lock(path: str | os.PathLike, busy: Callable[[str, str], Exception
         os.close(fd)
 
 
+@contextlib.contextmanager
+def waiting_lock(folder: str | os.PathLike) -> Iterator[None]:
+    """Hold the exclusive ``flock`` of ``<folder>/.lock``, waiting for another holder to finish (the file stays):
+    parallel jobs that share one result (a Table 2 policy or baseline) let the first compute it and the rest
+    read it back."""
+    with open(Path(folder) / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 RUN_LOCK = ".suite.lock"
 """The file in a run folder whose ``flock`` a suite run holds (a second run on the folder fails at once)."""
 

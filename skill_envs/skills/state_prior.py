@@ -88,13 +88,16 @@ class StatePrior:
     @torch.no_grad()
     def params(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Raw skill states ``(..., state_dim)`` -> ``mean (..., z_dim)``, ``scale_tril (..., z_dim, z_dim)``."""
+        mean, tril = self.net(self._normalised(states))
+        return mean.double().numpy(), tril.double().numpy()
+
+    def _normalised(self, states: np.ndarray) -> torch.Tensor:
+        """Raw skill states -> the network's input (the skill model's normalisation), shape checked."""
         states = np.asarray(states, dtype=np.float64)
         if states.shape[-1] != self.net.state_dim:
             raise ValueError(f"skill states of shape {states.shape}; expected (..., {self.net.state_dim}) for "
                              f"{self.robot}")
-        normalised = torch.as_tensor(self.model.normaliser.state(states), dtype=torch.float32)
-        mean, tril = self.net(normalised)
-        return mean.double().numpy(), tril.double().numpy()
+        return torch.as_tensor(self.model.normaliser.state(states), dtype=torch.float32)
 
     def to_skill(self, states: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Prior coordinates ``u`` at skill states ``states`` -> skills ``z = mean(s) + scale_tril(s) @ u``."""
@@ -110,9 +113,7 @@ class StatePrior:
     @torch.no_grad()
     def log_prob(self, states: np.ndarray, z: np.ndarray) -> np.ndarray:
         """``log p(z | s)`` per row (nats)."""
-        normalised = torch.as_tensor(self.model.normaliser.state(np.asarray(states, dtype=np.float64)),
-                                     dtype=torch.float32)
-        return self.net.distribution(normalised).log_prob(torch.as_tensor(z, dtype=torch.float32)).double().numpy()
+        return self.net.distribution(self._normalised(states)).log_prob(torch.as_tensor(z, dtype=torch.float32)).double().numpy()
 
     def save(self, path: str | os.PathLike) -> Path:
         """Weights, shape and the skill model's sha256 in one file, written atomically."""

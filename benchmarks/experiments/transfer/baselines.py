@@ -15,7 +15,6 @@ every cell whose key matches). No policy file is kept (``train_sac`` returns res
 
 from __future__ import annotations
 
-import fcntl
 import json
 import time
 from dataclasses import dataclass
@@ -26,9 +25,9 @@ from benchmarks.experiments.learnability import cells as learnability  # called 
 from benchmarks.experiments.learnability.config import AGENT_LABEL, OBSERVATION, LearnabilityConfig, check_config
 from benchmarks.experiments.transfer.config import BASELINES, CellConfig
 from benchmarks.experiments.transfer.inputs import CellInputs
+from benchmarks.harness.locks import waiting_lock
 from skill_envs.common import atomic_write_json
 from skill_envs.registration import skill_id
-from skill_envs.skills.model import load_skill_model
 
 
 @dataclass
@@ -63,7 +62,6 @@ class BaselineStore:
     def __init__(self, config: CellConfig, inputs: CellInputs):
         self.config = config
         self.inputs = inputs
-        self._model = None
         self.root = Path(config.out_dir) / "baselines"
         """Where the baselines of every cell under ``out_dir`` are stored."""
 
@@ -79,14 +77,9 @@ class BaselineStore:
 
     def _settings(self, agent: str) -> dict[str, Any]:
         settings = dict(STRONGEST_SAC[agent])
-        if settings.get("skill_action") == "whitened" and self._target_model().prior is None:
+        if settings.get("skill_action") == "whitened" and not self.inputs.target_has_prior:
             settings["skill_action"] = "raw"
         return settings
-
-    def _target_model(self):
-        if self._model is None:
-            self._model = load_skill_model(self.inputs.models[self.config.target], self.config.target)
-        return self._model
 
     def fingerprint(self, agent: str) -> dict:
         """What a stored baseline depends on: the learnability cell key (env, budget, settings, skill model's
@@ -107,8 +100,7 @@ class BaselineStore:
         key = json.loads(json.dumps(self.fingerprint(agent)))
         done = self.path(agent)
         done.parent.mkdir(parents=True, exist_ok=True)
-        with open(done.parent / ".lock", "w") as lock:  # parallel cells sharing this baseline: one trains
-            fcntl.flock(lock, fcntl.LOCK_EX)
+        with waiting_lock(done.parent):  # parallel cells sharing this baseline: one trains, the rest wait
             if done.is_file():
                 saved = json.loads(done.read_text())
                 if saved.get("key") == key:

@@ -77,6 +77,8 @@ class CellInputs:
         probe = task_skill_env(c.target, c.task, str(self.models[c.target]))
         self.z_dim = int(probe.unwrapped.skill_model.z_dim)
         """Skill dimension of the target robot's model (the translator's output)."""
+        self.target_has_prior = probe.unwrapped.skill_model.prior is not None
+        """Whether the target's model has a skill prior (so its skill env can take whitened actions)."""
         probe.close()
         self.translator, self.translator_label = resolve_translator(
             c.translator, c.source, c.target, self.z_dim, c.translator_dir)

@@ -4,7 +4,6 @@ wait for the one training it) and read back by every cell whose key matches."""
 
 from __future__ import annotations
 
-import fcntl
 import json
 import time
 from dataclasses import replace
@@ -14,6 +13,7 @@ from agents import hrl  # called as hrl.train_hrl, so a test can count the train
 from agents.transfer import task_skill_env
 from benchmarks.experiments.transfer.config import CellConfig
 from benchmarks.experiments.transfer.inputs import CellInputs
+from benchmarks.harness.locks import waiting_lock
 from skill_envs.common import atomic_write_json
 
 
@@ -51,8 +51,7 @@ class PolicyStore:
             "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points,
             "curve_seeds": c.curve_seeds}))
         store.mkdir(parents=True, exist_ok=True)
-        with open(store / ".lock", "w") as lock:  # parallel cells sharing this policy: one trains, the rest wait
-            fcntl.flock(lock, fcntl.LOCK_EX)
+        with waiting_lock(store):  # parallel cells sharing this policy: one trains, the rest wait
             return self._policy_locked(robot, store, key, config, points)
 
     def _policy_locked(self, robot: str, store: Path, key: dict, config: hrl.HRLConfig, points: list[int]) -> dict:
