@@ -18,7 +18,6 @@ raw files.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import multiprocessing as mp
 import os
@@ -32,12 +31,12 @@ from matplotlib.figure import Figure  # the object API: no pyplot backend, safe 
 from tqdm import tqdm
 
 import skill_envs  # noqa: F401  (registers the ids)
+from agents.expert_skills import expert_skill_rollout
 from benchmarks.commands.collect import CollectConfig
 from benchmarks.harness import options
 from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
-from skill_envs.expert import ScriptedExpert, varied_config
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import SkillModel, load_skill_model, shipped_model_path
 from skill_envs.tasks import TASKS
@@ -127,33 +126,15 @@ def replay_skills(model: SkillModel, skill_states: np.ndarray, skill_env: gym.En
 
 
 def replay_expert_closed_loop(model: SkillModel, skill_env: gym.Env, seed: int, vary: bool) -> dict:
-    """The expert's strategy executed in skill space, closed loop at the skill level: at every skill step
-    the scripted expert plans its next ``H`` steps from the robot's *actual* state (in a copy of the
-    simulation), the segment it would drive is encoded into one ``z``, and the skill env runs that ``z``.
-    This is what a high-level policy that has learned the expert's skill choices can do; the open-loop
-    replay of :func:`replay_skills` cannot react to anything that drifts. Returns what
-    :func:`replay_skills` returns."""
-    obs, info = skill_env.reset(seed=seed)
-    low = skill_env.unwrapped.low_level
-    rng = np.random.default_rng([seed, 0x5EED])  # the expert variation record_demo draws for this seed
-    expert = ScriptedExpert(low, varied_config(rng) if vary else None)
-    total, any_success, steps, truncated = 0.0, False, 0, False
-    horizon = skill_env.unwrapped.skill_length
-    while not truncated:
-        remaining = skill_env.unwrapped.episode_low_level_steps - int(info["total_low_level_steps"])
-        look_env, look_expert = copy.deepcopy((low, expert))  # one memo: the copy acts in the copied sim
-        states = [look_env.robot.skill_state(look_env.data)]
-        for _ in range(max(2, min(horizon, remaining))):
-            look_env.step(look_expert.act(None))
-            states.append(look_env.robot.skill_state(look_env.data))
-        expert, look_expert.env = look_expert, low  # the expert goes on from its plan's end, in the real sim
-        obs, reward, terminated, truncated, info = skill_env.step(model.encode_segment(np.asarray(states)))
-        total += float(reward)
-        steps += 1
-        any_success = any_success or bool(info["is_success"])
-        truncated = truncated or terminated
-    return {"success": bool(info["is_success"]), "any_success": any_success, "return": total, "skill_steps": steps,
-            "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))}
+    """The expert's strategy executed in skill space, closed loop at the skill level
+    (:func:`agents.expert_skills.expert_skill_rollout`): at every skill step the scripted expert plans its next
+    ``H`` steps from the robot's *actual* state, that segment is encoded into one ``z`` and the skill env runs
+    it. This is what a high-level policy that has learned the expert's skill choices can do; the open-loop
+    replay of :func:`replay_skills` cannot react to anything that drifts. ``model`` must be the env's skill
+    model. Returns what :func:`replay_skills` returns."""
+    if skill_env.unwrapped.skill_model is not model:
+        raise ValueError("replay_expert_closed_loop: skill_env runs another skill model than the one given")
+    return expert_skill_rollout(skill_env, seed, vary)
 
 
 def replay_episode(job: tuple) -> dict:

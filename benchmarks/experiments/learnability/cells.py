@@ -6,6 +6,7 @@ cell whose file holds the same key, else trains it (:func:`train_sac` or :func:`
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -21,10 +22,13 @@ import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.demo_sac import DAGGER_SEED_BASE, EXPERT_SEED_BASE, CloneConfig, PriorKLPolicy, expert_clone_data, fit_prior
+from agents.expert_skills import load_expert_skills
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
+    DEMO_AGENTS,
     EVAL_SEED_BASE,
     KEY_VERSION,
     OBSERVATION,
@@ -32,6 +36,7 @@ from benchmarks.experiments.learnability.config import (
     check_config,
     parse_env,
 )
+from benchmarks.harness.locks import waiting_lock
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
@@ -63,7 +68,28 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                 "copy_info_dict": True, "learning_starts": starts}
     if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
         settings["gradient_steps"] = config.sac_gradient_steps
+    if agent in DEMO_AGENTS:
+        settings |= {"policy": "agents.demo_sac.PriorKLPolicy (KL to the cloned expert instead of entropy)",
+                     "target_kl": config.demo_target_kl, "clone_fit_steps": config.demo_clone_steps,
+                     "clone_fit_seed": "the cell's training seed", "clone_data": clone_data_key(config, task, robot)}
     return settings
+
+
+def clone_config(config: LearnabilityConfig) -> CloneConfig:
+    return CloneConfig(expert_episodes=config.demo_expert_episodes, dagger_rounds=config.demo_dagger_rounds,
+                       dagger_episodes=config.demo_dagger_episodes, steps=config.demo_clone_steps)
+
+
+def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[str, Any]:
+    """What the expert data a ``sac_her_demo`` cell clones depend on (cells of every seed share them)."""
+    key = {"env": skill_id(task, robot), "skill_action": config.skill_action,
+           "skill_model_sha256": file_sha256(config.model_path(robot)),
+           "expert_episodes": config.demo_expert_episodes, "expert_seed_base": EXPERT_SEED_BASE,
+           "dagger_rounds": config.demo_dagger_rounds, "dagger_episodes": config.demo_dagger_episodes,
+           "dagger_seed_base": DAGGER_SEED_BASE, "dagger_fit_steps": config.demo_clone_steps, "expert_variation": True}
+    if config.skill_action == "prior":
+        key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
+    return key
 
 
 _SKILL_LENGTH: dict[str, int] = {}
@@ -172,20 +198,68 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
 
 
+def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
+    extra = {"target_entropy": -float(settings["target_kl"])} if demo else {}
+    return SAC(PriorKLPolicy if demo else "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+               replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
+                                     "goal_selection_strategy": settings["goal_selection_strategy"]},
+               learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
+               seed=seed, device="cpu", verbose=0, **extra)
+
+
+def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict, env: gym.Env):
+    """The expert data of a ``sac_her_demo`` cell: read from ``<out>/demos`` when a file of the same key is
+    there, else collected (the expert, then the DAgger rounds) and written there with its record."""
+    data_key = settings["clone_data"]
+    folder = Path(config.out) / "demos" / f"{task}-{robot}"
+    path = folder / f"{key_hash(data_key)}.npz"
+    record = path.with_suffix(".json")
+    folder.mkdir(parents=True, exist_ok=True)
+    with waiting_lock(folder):
+        stored = load_cell(record) if record.is_file() else None
+        if stored is not None and stored.get("key") == data_key and path.is_file():
+            try:
+                return load_expert_skills(path), stored
+            except ValueError:
+                pass  # unreadable: collect again
+        env_kwargs = {"skill_model": str(config.model_path(robot))}
+        if config.skill_action == "prior":
+            env_kwargs["state_prior"] = str(config.prior_path(robot))
+        start = time.perf_counter()
+        data, rounds = expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),
+                                         skill_action=config.skill_action, progress=False, **env_kwargs)
+        data.save(path)
+        stored = {"key": data_key, "rounds": rounds, "pairs": len(data), "wall_s": time.perf_counter() - start,
+                  "machine": machine_info()}
+        atomic_write_json(record, stored)
+        return data, stored
+
+
 def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
-    """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts)."""
-    joint = agent == "sac_her_joint"
+    """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts).
+    A ``sac_her_demo`` cell first clones the expert's skill choices into the actor (and keeps a KL to them)."""
+    joint, demo = agent == "sac_her_joint", agent in DEMO_AGENTS
     model = None if joint else load_cell_model(config, robot, key["skill_model_sha256"])
     env, eval_env = make_env(config, task, robot, agent, model), make_env(config, task, robot, agent, model)
     settings = key["settings"]
     budget_steps = config.episodes * episode_length(task)
     per_episode = episode_length(task) if joint else env.unwrapped.max_skill_steps
-    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
-                                      "goal_selection_strategy": settings["goal_selection_strategy"]},
-                learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
-                seed=seed, device="cpu", verbose=0)
+    model = _sac(env, settings, seed, demo)
     act = lambda obs, episode, step: model.predict(obs, deterministic=True)[0]
+    clone: dict[str, Any] | None = None
+    if demo:
+        t = time.perf_counter()
+        data, stored = clone_data(config, task, robot, settings, env)
+        report = fit_prior(model, data, steps=config.demo_clone_steps, seed=seed)
+        fit_s = time.perf_counter() - t
+        t = time.perf_counter()
+        alone = _evaluation(eval_env, act, config.eval_seeds())
+        clone = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
+                 "expert_episodes": config.demo_expert_episodes,
+                 "dagger_episodes": config.demo_dagger_rounds * config.demo_dagger_episodes,
+                 "fit": dataclasses.asdict(report), "success_rate": alone["success_rate"],
+                 "mean_return": alone["mean_return"], "successes": alone["successes"],
+                 "wall_s": {"data_and_fit": fit_s, "eval": time.perf_counter() - t}}
     curve_seeds = config.eval_seeds()[: config.curve_episodes]
     points = config.curve_points()
     state = {"episodes": 0, "low_level_steps": 0, "returns": [], "successes": [], "curve": [], "eval_s": 0.0}
@@ -222,7 +296,7 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     last = _first(final, config.curve_episodes)
     state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], last))
     env.close(), eval_env.close()
-    return {"final": final, "curve": state["curve"], "train_episodes": state["episodes"],
+    return {"final": final, "curve": state["curve"], "train_episodes": state["episodes"], "clone": clone,
             "low_level_steps": state["low_level_steps"], "agent_steps": int(model.num_timesteps),
             "training_returns": state["returns"], "training_successes": state["successes"],
             "wall_s": {"train_incl_curve": train_s, "curve_eval": state["eval_s"], "final_eval": final_s}}

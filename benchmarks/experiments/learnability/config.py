@@ -5,23 +5,27 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
 from skill_envs.robots import ROBOT_NAMES
-from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
-AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task")
-"""Every agent; ``sac_her_task`` is opt-in (not in :data:`DEFAULT_AGENTS`)."""
+AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo")
+"""Every agent; ``sac_her_task`` and ``sac_her_demo`` are opt-in (not in :data:`DEFAULT_AGENTS`)."""
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
-SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo")
+SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo")
 """Agents that act in skill space (the targets are theirs)."""
-OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full"}
+OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full", "sac_her_demo": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
-               "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space"}
+               "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space",
+               "sac_her_demo": "SAC+HER, skill space, from the expert's skills"}
+DEMO_AGENTS = ("sac_her_demo",)
+"""Agents that start from a clone of the expert's closed-loop skill choices and keep a KL to it
+(:mod:`agents.demo_sac`); their expert and DAgger episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
 AHEAD_TASKS = ("Push", "Slide")
@@ -69,6 +73,17 @@ class LearnabilityConfig:
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
+    demo_expert_episodes: int = 400
+    """``sac_her_demo``: episodes of the expert choosing skills closed loop, cloned before training (offline)."""
+    demo_dagger_rounds: int = 0
+    """``sac_her_demo``: DAgger rounds (the clone acts, the expert labels) before training."""
+    demo_dagger_episodes: int = 200
+    """``sac_her_demo``: episodes per DAgger round."""
+    demo_clone_steps: int = 10000
+    """``sac_her_demo``: gradient steps of behaviour cloning (DAgger refits: half)."""
+    demo_target_kl: float = 1.0
+    """``sac_her_demo``: the KL to the cloned prior that SAC's coefficient tuning holds (SAC's
+    ``target_entropy = -demo_target_kl``)."""
 
     def __post_init__(self) -> None:
         self.envs = tuple(self.envs) or tuple(SKILL_IDS)
@@ -129,6 +144,14 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
         raise ValueError(f"--sac-learning-starts {config.sac_learning_starts}; pass >= 0")
+    if any(a in DEMO_AGENTS for a in config.agents):
+        for name in ("demo_expert_episodes", "demo_dagger_episodes", "demo_clone_steps"):
+            if getattr(config, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} {getattr(config, name)}; pass at least 1")
+        if config.demo_dagger_rounds < 0:
+            raise ValueError(f"--demo-dagger-rounds {config.demo_dagger_rounds}; pass 0 (clone only) or more")
+        if not config.demo_target_kl > 0:
+            raise ValueError(f"--demo-target-kl {config.demo_target_kl}; pass a positive number (e.g. 1.0)")
     if "ppo" in config.agents:
         if config.ppo_episodes_per_update < 1 or config.episodes % config.ppo_episodes_per_update:
             raise ValueError(f"--episodes {config.episodes} is not a multiple of --ppo-episodes-per-update "
@@ -166,6 +189,6 @@ def check_config(config: LearnabilityConfig) -> None:
     _check_skill_models(config)
 
 
-__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "DEFAULT_AGENTS",
+__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS",
            "EVAL_SEED_BASE", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
            "LearnabilityConfig", "check_config", "parse_env"]

@@ -18,6 +18,7 @@ from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
     AHEAD_TASKS,
+    DEMO_AGENTS,
     EVAL_SEED_BASE,
     SECTION,
     SKILL_AGENTS,
@@ -94,6 +95,27 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
+def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
+    """Per demo agent and env: the expert data's rounds, the clone alone and the agent after training."""
+    rows = []
+    for (task, robot, agent), s in stats.items():
+        clones = [c.get("clone") for c in s["cells"]]
+        if agent not in DEMO_AGENTS or not all(clones):
+            continue
+        rounds = clones[0]["data"]["rounds"]
+        acting = " → ".join(f"{_pct(r['success_rate'])}" for r in rounds)
+        alone = [c["success_rate"] for c in clones]
+        rows.append([f"`{task}-{robot}`", f"`{agent}`", acting,
+                     f"{clones[0]['expert_episodes']} + {clones[0]['dagger_episodes']}",
+                     _pct(float(np.mean(alone))), ", ".join(_pct(a) for a in alone), _pct(s["success"]),
+                     ", ".join(_pct(r) for r in s["rates"])])
+    if not rows:
+        return ""
+    return markdown_table(["env", "agent", "expert, then clone per DAgger round (data episodes)",
+                           "expert + DAgger episodes", "clone alone", "per seed", "after training", "per seed"],
+                          rows, "llrrrrrr")
+
+
 def learnability_section(config: LearnabilityConfig, cells: list[dict], command: str,
                          curves_link: str | None = None) -> str:
     """The ``learnability`` section, from the cell files alone."""
@@ -155,6 +177,15 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         "`sac_her` with `sac_her_joint` (same learner and observation, equal low-level steps); — = not measured."
         "\n\n" + table + "\n\n" + targets + "\n"
     )
+    demo = demo_table(stats)
+    if demo:
+        text += ("\n**Agents that start from the expert's skills** (`sac_her_demo`, `agents.demo_sac`): before its "
+                 "training episodes the agent clones the scripted expert's closed-loop skill choices (offline expert "
+                 "episodes, then DAgger rounds in which the clone acts and the expert labels the states it reaches; "
+                 "those episodes are not in the training budget and are listed here), freezes the clone as the "
+                 "prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
+                 f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
+                 "evaluation seeds.\n\n" + demo + "\n")
     if curves_link:
         every = f"every {config.curve_every} episodes" if config.curve_every else "at the end only"
         text += (f"\nLearning curves (success on the first {config.curve_episodes} evaluation seeds {every}, "
@@ -174,7 +205,8 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
     rows = -(-len(envs) // cols)
     fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
     axes = fig.subplots(rows, cols, squeeze=False)
-    colours = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red"}
+    colours = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
+               "sac_her_demo": "tab:purple"}
     for ax, (task, robot) in zip(axes.flat, envs):
         for agent in AGENTS:
             s = stats.get((task, robot, agent))

@@ -243,3 +243,47 @@ def test_prior_actions_key_the_prior_file_and_need_one_that_fits(tmp_path, capsy
     fails(["--skill-action", "prior", "--envs", REACH, "--state-prior", f"Sawyer={copy}", "--out",
            str(tmp_path / "out"), "--no-leaderboard"], capsys, "unreadable", "skill-bench train-prior")
     assert not (tmp_path / "out").exists()
+
+
+def test_demo_agent_clones_the_expert_once_per_env_and_reports_the_clone(tmp_path):
+    """``sac_her_demo``: the expert's episodes are collected once into ``<out>/demos`` (cells of other seeds
+    read them back), the cell records the clone's own success beside the trained agent's, and the section
+    has the clone table."""
+    out, board = tmp_path / "learn", tmp_path / "lb.md"
+    demo = ["--agents", "sac_her_demo", "--demo-expert-episodes", "3", "--demo-clone-steps", "20",
+            "--sac-gradient-steps", "2"]
+    argv = ["learnability", *TINY, *demo, "--out", str(out), "--leaderboard", str(board)]
+    assert cli.main(argv) == 0
+    records = sorted((out / "demos" / "Reach-Sawyer").glob("*.json"))
+    assert len(records) == 1 and records[0].with_suffix(".npz").is_file()
+    record = json.loads(records[0].read_text())
+    assert record["rounds"][0]["episodes"] == 3 and record["pairs"] == 3 * 4  # Reach: 4 skill steps
+    assert record["rounds"][0]["success_rate"] == 1.0  # the expert's closed-loop skills solve Reach
+    (cell_file,) = cell_files(out)
+    cell = json.loads(cell_file.read_text())
+    key = cell["key"]
+    assert key["agent"] == "sac_her_demo" and key["settings"]["target_kl"] == 1.0
+    assert key["settings"]["clone_data"]["expert_episodes"] == 3
+    clone = cell["clone"]
+    assert clone["expert_episodes"] == 3 and clone["dagger_episodes"] == 0 and clone["fit"]["steps"] == 20
+    assert len(clone["successes"]) == 2 and 0 <= clone["success_rate"] <= 1
+    assert cell["train_episodes"] == 6  # the expert's episodes are not training episodes
+    section = read_section(board.read_text(), "learnability")
+    assert "Agents that start from the expert's skills" in section and "| 3 + 0 |" in section
+
+    mtime = records[0].with_suffix(".npz").stat().st_mtime_ns
+    assert cli.main([*argv[:-4], "--seeds", "1", "--out", str(out), "--no-leaderboard"]) == 0
+    assert records[0].with_suffix(".npz").stat().st_mtime_ns == mtime  # read back, not collected again
+    assert len(cell_files(out)) == 2
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--demo-expert-episodes", "0"], ["--demo-expert-episodes 0; pass at least 1"]),
+    (["--demo-clone-steps", "0"], ["--demo-clone-steps 0"]),
+    (["--demo-target-kl", "0"], ["--demo-target-kl 0.0; pass a positive number"]),
+    (["--demo-dagger-rounds", "-1"], ["--demo-dagger-rounds -1; pass 0"]),
+])
+def test_bad_demo_options_are_refused_in_one_line(argv, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    fails(["--out", str(tmp_path / "out"), "--agents", "sac_her_demo", *argv], capsys, *expected)
+    assert not (tmp_path / "out").exists()

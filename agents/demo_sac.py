@@ -1,0 +1,235 @@
+"""SAC in skill space started from, and held near, the expert's skill choices (SPiRL's prior, goal-aware).
+
+SPiRL (Pertsch et al., 2020) replaces SAC's entropy bonus by a KL divergence to a skill prior learned from
+offline data: the agent maximises ``r - alpha * KL(pi(.|s) || p(.|s))``, with ``alpha`` tuned so the KL stays
+near a target. Here the prior ``p`` is a behaviour-cloned copy of the actor itself, fitted to the scripted
+expert's closed-loop skill choices (:mod:`agents.expert_skills`) on the agent's own observation (goal
+included), then frozen. The agent starts at the prior and RL improves on it.
+
+It is a stock SB3 ``SAC``: :class:`PriorKLActor` returns ``log pi(a|s) - log p(a|s)`` (a one-sample estimate
+of the KL, through the reparameterised action) wherever SAC reads ``log pi``, so SAC's critic target, actor
+loss and entropy-coefficient tuning all see the KL; ``target_entropy = -target_kl``. HER relabelling is
+sound: the prior is evaluated on the relabelled observation, never on the stored action.
+
+    model = SAC(PriorKLPolicy, env, replay_buffer_class=HerReplayBuffer, target_entropy=-target_kl, ...)
+    fit_prior(model, expert_skills)      # clone the expert into the actor, freeze a copy as the prior
+    model.learn(...)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.sac.policies import Actor, MultiInputPolicy
+
+from agents.expert_skills import ExpertSkills, collect_expert_skills
+
+ACTION_MARGIN = 1e-3
+"""Cloned actions are kept this far inside the squashed box (``atanh`` of +-1 is infinite)."""
+MIN_SCALE = 1e-2
+"""Observation features that vary less than this in the expert data are scaled by this instead (a block's
+height barely varies while it sits on the table, and a fall must not read as 100 standard deviations)."""
+CLIP = 10.0
+"""Normalised features are clipped to +-this."""
+
+
+class NormalizedDictExtractor(BaseFeaturesExtractor):
+    """SB3's ``CombinedExtractor`` for Box-only Dict observations, with a fixed per-feature affine
+    normalisation (buffers, saved with the policy) set from the expert data by :func:`fit_prior`. Our
+    observations are positions in metres and joint angles whose spread is 0.01-0.2: unscaled, an MLP barely
+    sees a 2 cm error in where the block is."""
+
+    def __init__(self, observation_space: spaces.Dict):
+        keys = list(observation_space.spaces)
+        for key, space in observation_space.spaces.items():
+            if not isinstance(space, spaces.Box):
+                raise TypeError(f"observation key {key!r} is a {type(space).__name__}; NormalizedDictExtractor "
+                                "reads Box entries only")
+        sizes = [int(np.prod(observation_space.spaces[k].shape)) for k in keys]
+        super().__init__(observation_space, features_dim=sum(sizes))
+        self.keys = keys
+        self.register_buffer("mean", torch.zeros(sum(sizes)))
+        self.register_buffer("scale", torch.ones(sum(sizes)))
+
+    def set_statistics(self, observations: dict[str, np.ndarray]) -> None:
+        flat = np.concatenate([np.asarray(observations[k]).reshape(len(observations[k]), -1) for k in self.keys], 1)
+        self.mean.copy_(torch.as_tensor(flat.mean(0)))
+        self.scale.copy_(torch.as_tensor(np.maximum(flat.std(0), MIN_SCALE)))
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        flat = torch.cat([observations[k].flatten(1) for k in self.keys], dim=1)
+        return torch.clamp((flat - self.mean) / self.scale, -CLIP, CLIP)
+
+
+class PriorKLActor(Actor):
+    """SB3's SAC actor with a frozen twin, the prior: ``action_log_prob`` returns ``log pi - log p`` once the
+    prior is set (:meth:`set_prior`), plain ``log pi`` before. The twin and its on/off flag are part of the
+    state dict, so ``SAC.save`` / ``SAC.load`` keep them."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        twin = Actor(*args, **kwargs)
+        for parameter in twin.parameters():
+            parameter.requires_grad_(False)
+        self.prior = twin.eval()
+        self.register_buffer("prior_active", torch.zeros((), dtype=torch.bool))
+
+    def set_prior(self) -> None:
+        """Freezes a copy of the actor's current weights as the prior and switches the KL on."""
+        own = {k: v for k, v in self.state_dict().items() if not k.startswith("prior.") and k != "prior_active"}
+        self.prior.load_state_dict(own)
+        self.prior_active.fill_(True)
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        self.prior.eval()  # the prior never trains
+        return self
+
+    def prior_log_prob(self, obs, actions: torch.Tensor) -> torch.Tensor:
+        """``log p(a | s)`` of squashed actions ``(B, action_dim)`` in ``[-1, 1]``."""
+        mean, log_std, _ = self.prior.get_action_dist_params(obs)
+        return self.prior.action_dist.proba_distribution(mean, log_std).log_prob(actions)
+
+    def action_log_prob(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
+        actions, log_prob = super().action_log_prob(obs)
+        if not bool(self.prior_active):
+            return actions, log_prob
+        return actions, log_prob - self.prior_log_prob(obs, actions)
+
+
+class PriorKLPolicy(MultiInputPolicy):
+    """``MultiInputPolicy`` (Dict observations, as goal-conditioned envs and HER need) with a :class:`PriorKLActor`
+    and, unless told otherwise, :class:`NormalizedDictExtractor` features."""
+
+    def __init__(self, *args, features_extractor_class=NormalizedDictExtractor, **kwargs):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+    def make_actor(self, features_extractor=None) -> PriorKLActor:
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return PriorKLActor(**actor_kwargs).to(self.device)
+
+
+@dataclass
+class CloneReport:
+    """What :func:`fit_prior` did: gradient steps, pairs used, and the mean negative log-likelihood of the
+    expert's (squashed) actions on the training pairs and on the held-out episodes (``nan``: none held out)."""
+
+    steps: int
+    train_pairs: int
+    valid_pairs: int
+    train_nll: float
+    valid_nll: float
+
+
+def _tensors(data: ExpertSkills, index: np.ndarray, device) -> dict[str, torch.Tensor]:
+    return {k: torch.as_tensor(v[index], device=device) for k, v in data.observations.items()}
+
+
+def _nll(actor: Actor, obs: dict, actions: torch.Tensor) -> torch.Tensor:
+    mean, log_std, _ = actor.get_action_dist_params(obs)
+    return -actor.action_dist.proba_distribution(mean, log_std).log_prob(actions).mean()
+
+
+def fit_prior(model, data: ExpertSkills, *, steps: int = 3000, batch_size: int = 256, lr: float = 1e-3,
+              valid_fraction: float = 0.1, seed: int = 0) -> CloneReport:
+    """Sets the observation statistics of every :class:`NormalizedDictExtractor` from ``data``,
+    behaviour-clones ``data`` into ``model``'s actor (maximum likelihood of the expert's actions under the
+    actor's squashed Gaussian, Adam, ``steps`` minibatches drawn by a ``torch.Generator`` seeded with
+    ``seed``), then freezes it as the prior (:meth:`PriorKLActor.set_prior`). The last ``valid_fraction`` of
+    the episodes are held out for the reported validation NLL only."""
+    actor = model.actor
+    if not isinstance(actor, PriorKLActor):
+        raise TypeError(f"model's actor is a {type(actor).__name__}; build the SAC with policy=PriorKLPolicy")
+    space = model.action_space
+    if data.actions.shape[1:] != space.shape:
+        raise ValueError(f"expert skills have actions of shape {data.actions.shape[1:]}; the model acts in "
+                         f"{space}: collect them in the env the model trains on ({data.env_id}, "
+                         f"skill_action={data.skill_action!r})")
+    missing = sorted(set(model.observation_space.spaces) - set(data.observations))
+    if missing:
+        raise ValueError(f"expert skills lack the observation keys {missing} the model reads")
+    if steps < 1 or batch_size < 1:
+        raise ValueError(f"steps={steps}, batch_size={batch_size}; pass at least 1 each")
+    device = model.device
+    for module in model.policy.modules():  # actor, critic and target critic each have one
+        if isinstance(module, NormalizedDictExtractor):
+            module.set_statistics(data.observations)
+    episodes = np.unique(data.episode)
+    held = episodes[len(episodes) - round(valid_fraction * len(episodes)):] if len(episodes) > 1 else episodes[:0]
+    valid_mask = np.isin(data.episode, held)
+    train_index, valid_index = np.flatnonzero(~valid_mask), np.flatnonzero(valid_mask)
+    scaled = np.clip(model.policy.scale_action(data.actions), -1 + ACTION_MARGIN, 1 - ACTION_MARGIN)
+    actions = torch.as_tensor(scaled, dtype=torch.float32, device=device)
+    generator = torch.Generator().manual_seed(seed)
+    optimizer = torch.optim.Adam([p for n, p in actor.named_parameters() if not n.startswith("prior.")], lr=lr)
+    actor.set_training_mode(True)
+    for _ in range(steps):
+        pick = train_index[torch.randint(len(train_index), (min(batch_size, len(train_index)),),
+                                         generator=generator).numpy()]
+        loss = _nll(actor, _tensors(data, pick, device), actions[pick])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    actor.set_training_mode(False)
+    with torch.no_grad():
+        train_nll = float(_nll(actor, _tensors(data, train_index, device), actions[train_index]))
+        valid_nll = (float(_nll(actor, _tensors(data, valid_index, device), actions[valid_index]))
+                     if len(valid_index) else float("nan"))
+    actor.set_prior()
+    return CloneReport(steps, len(train_index), len(valid_index), train_nll, valid_nll)
+
+
+EXPERT_SEED_BASE = 2_000_000
+"""Expert episode ``i`` resets with seed ``EXPERT_SEED_BASE + i``; DAgger round ``r`` uses
+``DAGGER_SEED_BASE + r * episodes + i``. Neither range meets the learnability evaluation seeds (1,000,000+)."""
+DAGGER_SEED_BASE = 3_000_000
+
+
+@dataclass(frozen=True)
+class CloneConfig:
+    """How :func:`expert_clone_data` builds the data the actor clones."""
+
+    expert_episodes: int = 400
+    """Episodes of the expert choosing skills closed loop (offline data; no agent episode)."""
+    dagger_rounds: int = 0
+    """DAgger rounds after the first clone: the clone acts, the expert labels the states it reaches."""
+    dagger_episodes: int = 200
+    """Episodes per DAgger round."""
+    steps: int = 10000
+    """Gradient steps of the first clone (each DAgger round refits for half as many)."""
+
+    def __post_init__(self):
+        if self.expert_episodes < 1 or self.dagger_rounds < 0 or self.dagger_episodes < 1 or self.steps < 1:
+            raise ValueError(f"{self}: expert_episodes, dagger_episodes and steps must be >= 1, dagger_rounds >= 0")
+
+
+def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: CloneConfig, *, skill_action: str = "raw",
+                      workers: int = 0, progress: bool = True, **env_kwargs) -> tuple[ExpertSkills, list[dict]]:
+    """The expert's closed-loop skill choices on ``env_id`` plus ``clone.dagger_rounds`` DAgger rounds.
+
+    ``make_model()`` builds the SAC (``policy=PriorKLPolicy``) whose actor is cloned between rounds (seed 0 of
+    :func:`fit_prior`), so the data depend on the env, the skill model and ``clone`` only. Returns the data and
+    one record per round: the acting policy's success on the round's episodes (the expert's in round 0), the
+    pairs so far and the clone's NLLs.
+    """
+    data = collect_expert_skills(env_id, [EXPERT_SEED_BASE + i for i in range(clone.expert_episodes)],
+                                 skill_action=skill_action, workers=workers, progress=progress, **env_kwargs)
+    rounds = [{"round": 0, "acting": "expert", "episodes": clone.expert_episodes,
+               "success_rate": float(data.successes.mean()), "pairs": len(data)}]
+    model = make_model() if clone.dagger_rounds else None
+    for r in range(clone.dagger_rounds):
+        report = fit_prior(model, data, steps=clone.steps if r == 0 else clone.steps // 2, seed=r)
+        rounds[-1] |= {"clone_train_nll": report.train_nll, "clone_valid_nll": report.valid_nll}
+        first = DAGGER_SEED_BASE + r * clone.dagger_episodes
+        new = collect_expert_skills(env_id, list(range(first, first + clone.dagger_episodes)),
+                                    skill_action=skill_action, policy=model.policy, workers=workers,
+                                    progress=progress, **env_kwargs)
+        data = data.extend(new)
+        rounds.append({"round": r + 1, "acting": "clone", "episodes": clone.dagger_episodes,
+                       "success_rate": float(new.successes.mean()), "pairs": len(data)})
+    return data, rounds

@@ -1,0 +1,80 @@
+"""The expert choosing skills closed loop in a skill env, the pairs it records, DAgger labels and their file."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import skill_envs  # noqa: F401
+from agents.expert_skills import collect_expert_skills, expert_skill_rollout, load_expert_skills
+
+REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
+
+
+@pytest.fixture(scope="module")
+def reach_env():
+    env = gym.make(REACH, skill_action="raw")
+    yield env
+    env.close()
+
+
+def test_rollout_records_one_pair_per_skill_step_and_reaches(reach_env):
+    record: list = []
+    result = expert_skill_rollout(reach_env, seed=7, vary=True, record=record)
+    assert result["skill_steps"] == reach_env.unwrapped.max_skill_steps == len(record)
+    assert result["success"], result  # the expert's closed-loop skills solve Reach (100% on 50 seeds)
+    space = reach_env.action_space
+    for obs, action in record:
+        assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
+        assert space.contains(action.astype(space.dtype))
+    # The same seed gives the same skills (the expert variation and the env both come from the seed).
+    again: list = []
+    expert_skill_rollout(reach_env, seed=7, vary=True, record=again)
+    np.testing.assert_array_equal(np.stack([a for _, a in record]), np.stack([a for _, a in again]))
+
+
+def test_dagger_runs_the_policy_and_labels_with_the_expert(reach_env):
+    """With ``act`` the env runs the policy's action (here: doing nothing useful), the record keeps the
+    expert's labels, and the result is the policy's failure."""
+    zero = np.zeros(reach_env.action_space.shape, dtype=np.float32)
+    record: list = []
+    result = expert_skill_rollout(reach_env, seed=7, vary=True, record=record, act=lambda obs: zero)
+    assert not result["success"]
+    labels = np.stack([a for _, a in record])
+    assert np.abs(labels).max() > 0.1  # the expert's skills, not the policy's zeros
+    # The expert plans from where the policy left the arm: its labels differ from its own episode's.
+    own: list = []
+    expert_skill_rollout(reach_env, seed=7, vary=True, record=own)
+    assert not np.allclose(labels[1:], np.stack([a for _, a in own])[1:])
+
+
+def test_collect_save_load_and_extend(tmp_path):
+    data = collect_expert_skills(REACH, [3, 4], workers=1, progress=False)
+    steps = gym.make(REACH).unwrapped.max_skill_steps
+    assert len(data) == 2 * steps and data.actions.shape == (2 * steps, 16)
+    np.testing.assert_array_equal(data.episode, np.repeat([0, 1], steps))
+    assert data.successes.tolist() == [True, True] and data.model_sha256
+    path = data.save(tmp_path / "reach.npz")
+    back = load_expert_skills(path)
+    np.testing.assert_array_equal(back.actions, data.actions)
+    np.testing.assert_array_equal(back.observations["desired_goal"], data.observations["desired_goal"])
+    assert (back.env_id, back.skill_action, back.model_sha256) == (REACH, "raw", data.model_sha256)
+    both = data.extend(back)
+    assert len(both) == 2 * len(data) and both.episode.max() == 3 and both.seeds.tolist() == [3, 4, 3, 4]
+    other = collect_expert_skills("SkillEnvs/Reach-BaxterLeft-Skill-v0", [3], workers=1, progress=False)
+    with pytest.raises(ValueError, match="cannot join"):
+        data.extend(other)
+
+
+def test_bad_files_fail_with_the_fix(tmp_path):
+    with pytest.raises(FileNotFoundError, match="collect_expert_skills"):
+        load_expert_skills(tmp_path / "none.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip file at all")
+    with pytest.raises(ValueError, match="collect it again"):
+        load_expert_skills(tmp_path / "junk.npz")
+    np.savez(tmp_path / "other.npz", actions=np.zeros((2, 16)))
+    with pytest.raises(ValueError, match="not an expert skill file"):
+        load_expert_skills(tmp_path / "other.npz")
+    with pytest.raises(ValueError, match="seeds is empty"):
+        collect_expert_skills(REACH, [], workers=1, progress=False)
