@@ -29,3 +29,28 @@ def test_sac_her_skill_env_example_trains():
     model = namespace["model"]
     assert model.num_timesteps == 105 and model.replay_buffer.copy_info_dict
     assert model._n_updates > 0  # it trained on HER-relabelled batches (learning_starts is SAC's default 100)
+
+
+DEMO_TITLE = "### Starting from the expert's skills: SAC with a KL to a cloned prior\n"
+
+
+def test_demo_sac_example_clones_and_trains():
+    body = README.read_text(encoding="utf-8").split(DEMO_TITLE, 1)[1].split("\n#", 1)[0]
+    (block,) = re.findall(r"```python\n(.*?)```", body, flags=re.DOTALL)
+    short = (block.replace("range(2_000_000, 2_000_400)", "range(2_000_000, 2_000_003)")
+             .replace("total_timesteps=2_000", "total_timesteps=12")
+             .replace("actor_delay=100 *", "actor_delay=1 *")
+             .replace("fit_prior(model, expert)", "fit_prior(model, expert, steps=50)")
+             .replace("DemoSAC(PriorKLPolicy, env,", "DemoSAC(PriorKLPolicy, env, buffer_size=2_000,"))
+    for part in ("2_000_003", "total_timesteps=12", "actor_delay=1 *", "steps=50", "buffer_size=2_000"):
+        assert short.count(part) == 1, part
+    namespace: dict = {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        exec(compile(short, "README.md#starting-from-the-experts-skills", "exec"), namespace)
+    finally:
+        torch.set_num_threads(threads)
+    model, expert = namespace["model"], namespace["expert"]
+    assert len(expert) == 3 * 4 and expert.successes.all()  # Reach: 4 skill steps an episode
+    assert model.num_timesteps == 12 and bool(model.actor.prior_active) and model.target_entropy == -1.0

@@ -107,3 +107,27 @@ def test_mismatched_data_and_policy_fail_with_the_fix(env):
                 replay_buffer_kwargs={"copy_info_dict": True}, device="cpu")
     with pytest.raises(TypeError, match="policy=PriorKLPolicy"):
         fit_prior(plain, data, steps=1)
+
+
+def test_actor_delay_trains_the_critic_first(env):
+    """During ``actor_delay`` env steps only the critic moves: the cloned actor and the KL coefficient stay."""
+    from agents.demo_sac import DemoSAC
+
+    steps = env.unwrapped.max_skill_steps
+    model = DemoSAC(PriorKLPolicy, env, replay_buffer_class=HerReplayBuffer,
+                    replay_buffer_kwargs={"copy_info_dict": True}, learning_starts=steps, seed=0, device="cpu",
+                    actor_delay=3 * steps, target_entropy=-1.0)
+    fit_prior(model, _synthetic(env, n=80), steps=20, seed=0)
+    actor = {k: v.clone() for k, v in model.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in model.critic.state_dict().items()}
+    log_coef = model.log_ent_coef.detach().clone()
+    model.learn(total_timesteps=3 * steps)
+    for k, v in model.actor.state_dict().items():
+        torch.testing.assert_close(v, actor[k])
+    torch.testing.assert_close(model.log_ent_coef.detach(), log_coef)
+    assert any(not torch.equal(v, critic[k]) for k, v in model.critic.state_dict().items())
+    model.learn(total_timesteps=2 * steps, reset_num_timesteps=False)  # past the delay: the actor learns
+    assert any(not torch.equal(v, actor[k]) for k, v in model.actor.state_dict().items())
+    assert not torch.equal(model.log_ent_coef.detach(), log_coef)
+    with pytest.raises(ValueError, match="actor_delay=-1"):
+        DemoSAC(PriorKLPolicy, env, actor_delay=-1)

@@ -22,7 +22,15 @@ import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.demo_sac import DAGGER_SEED_BASE, EXPERT_SEED_BASE, CloneConfig, PriorKLPolicy, expert_clone_data, fit_prior
+from agents.demo_sac import (
+    DAGGER_SEED_BASE,
+    EXPERT_SEED_BASE,
+    CloneConfig,
+    DemoSAC,
+    PriorKLPolicy,
+    expert_clone_data,
+    fit_prior,
+)
 from agents.expert_skills import load_expert_skills
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from benchmarks.experiments.learnability.config import (
@@ -71,6 +79,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
     if agent in DEMO_AGENTS:
         settings |= {"policy": "agents.demo_sac.PriorKLPolicy (KL to the cloned expert instead of entropy)",
                      "target_kl": config.demo_target_kl, "clone_fit_steps": config.demo_clone_steps,
+                     "kl_coef": config.demo_kl_coef or "auto", "critic_warmup_episodes": config.demo_critic_warmup,
+                     "actor_delay_steps": config.demo_critic_warmup * one_episode,
                      "clone_fit_seed": "the cell's training seed", "clone_data": clone_data_key(config, task, robot)}
     return settings
 
@@ -199,8 +209,11 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
 
 
 def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
-    extra = {"target_entropy": -float(settings["target_kl"])} if demo else {}
-    return SAC(PriorKLPolicy if demo else "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+    extra = {}
+    if demo:
+        extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
+                 "actor_delay": settings.get("actor_delay_steps", 0)}
+    return (DemoSAC if demo else SAC)(PriorKLPolicy if demo else "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
                replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
                                      "goal_selection_strategy": settings["goal_selection_strategy"]},
                learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
@@ -271,6 +284,8 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
             result = _evaluation(eval_env, act, curve_seeds)
             state["eval_s"] += time.perf_counter() - t
             state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], result))
+            _print(f"  {task}-{robot} {agent} seed {seed}: {state['episodes']} episodes, success "
+                   f"{result['success_rate']:.0%} on {len(curve_seeds)} curve seeds")
 
     class Progress(BaseCallback):
         def _on_step(self) -> bool:

@@ -83,7 +83,11 @@ class LearnabilityConfig:
     """``sac_her_demo``: gradient steps of behaviour cloning (DAgger refits: half)."""
     demo_target_kl: float = 1.0
     """``sac_her_demo``: the KL to the cloned prior that SAC's coefficient tuning holds (SAC's
-    ``target_entropy = -demo_target_kl``)."""
+    ``target_entropy = -demo_target_kl``; unused with ``demo_kl_coef``)."""
+    demo_kl_coef: float = 0.0
+    """``sac_her_demo``: a fixed KL coefficient (SAC's ``ent_coef``); 0: tuned toward ``demo_target_kl``."""
+    demo_critic_warmup: int = 0
+    """``sac_her_demo``: training episodes in which only the critic learns (the clone acts; they count)."""
 
     def __post_init__(self) -> None:
         self.envs = tuple(self.envs) or tuple(SKILL_IDS)
@@ -150,6 +154,9 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(config, name)}; pass at least 1")
         if config.demo_dagger_rounds < 0:
             raise ValueError(f"--demo-dagger-rounds {config.demo_dagger_rounds}; pass 0 (clone only) or more")
+        if config.demo_kl_coef < 0 or config.demo_critic_warmup < 0:
+            raise ValueError(f"--demo-kl-coef {config.demo_kl_coef}, --demo-critic-warmup "
+                             f"{config.demo_critic_warmup}; pass >= 0 each")
         if not config.demo_target_kl > 0:
             raise ValueError(f"--demo-target-kl {config.demo_target_kl}; pass a positive number (e.g. 1.0)")
     if "ppo" in config.agents:
