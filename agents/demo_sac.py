@@ -4,14 +4,21 @@ SPiRL (Pertsch et al., 2020) replaces SAC's entropy bonus by a KL divergence to 
 offline data: the agent maximises ``r - alpha * KL(pi(.|s) || p(.|s))``, with ``alpha`` tuned so the KL stays
 near a target. Here the prior ``p`` is a behaviour-cloned copy of the actor itself, fitted to the scripted
 expert's closed-loop skill choices (:mod:`agents.expert_skills`) on the agent's own observation (goal
-included), then frozen. The agent starts at the prior and RL improves on it.
+included), then frozen. The agent starts at the prior, and RL is meant to improve on it.
+
+Measured (Reach-Sawyer, raw skills, 400 expert episodes, seed 0, 20 curve seeds): the clone alone succeeds
+100%; once the actor trains it falls to 35-55% by 200 episodes, with the coefficient tuned to a KL of 1 or
+0.1 nat or fixed at 1 or 10, with or without 100 critic-only episodes first (:class:`DemoSAC`). The skills
+are sensitive to small changes of ``z`` (the expert's own skills with noise of 0.1 half-widths of the box
+succeed 35% on Push instead of 93%), so the actor's small moves under a critic fitted to a few hundred
+episodes already break them.
 
 It is a stock SB3 ``SAC``: :class:`PriorKLActor` returns ``log pi(a|s) - log p(a|s)`` (a one-sample estimate
 of the KL, through the reparameterised action) wherever SAC reads ``log pi``, so SAC's critic target, actor
 loss and entropy-coefficient tuning all see the KL; ``target_entropy = -target_kl``. HER relabelling is
 sound: the prior is evaluated on the relabelled observation, never on the stored action.
 
-    model = SAC(PriorKLPolicy, env, replay_buffer_class=HerReplayBuffer, target_entropy=-target_kl, ...)
+    model = DemoSAC(PriorKLPolicy, env, replay_buffer_class=HerReplayBuffer, target_entropy=-target_kl, ...)
     fit_prior(model, expert_skills)      # clone the expert into the actor, freeze a copy as the prior
     model.learn(...)
 """

@@ -82,6 +82,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                      "kl_coef": config.demo_kl_coef or "auto", "critic_warmup_episodes": config.demo_critic_warmup,
                      "actor_delay_steps": config.demo_critic_warmup * one_episode,
                      "clone_fit_seed": "the cell's training seed", "clone_data": clone_data_key(config, task, robot)}
+        if agent == "bc_demo":
+            settings["training"] = "none: the clone is the policy"
     return settings
 
 
@@ -266,13 +268,15 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
         report = fit_prior(model, data, steps=config.demo_clone_steps, seed=seed)
         fit_s = time.perf_counter() - t
         t = time.perf_counter()
-        alone = _evaluation(eval_env, act, config.eval_seeds())
+        # bc_demo: the clone is the trained policy, its final evaluation below is this one
+        alone = _evaluation(eval_env, act, config.eval_seeds()) if agent != "bc_demo" else None
         clone = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
                  "expert_episodes": config.demo_expert_episodes,
                  "dagger_episodes": config.demo_dagger_rounds * config.demo_dagger_episodes,
-                 "fit": dataclasses.asdict(report), "success_rate": alone["success_rate"],
-                 "mean_return": alone["mean_return"], "successes": alone["successes"],
-                 "wall_s": {"data_and_fit": fit_s, "eval": time.perf_counter() - t}}
+                 "fit": dataclasses.asdict(report), "wall_s": {"data_and_fit": fit_s, "eval": time.perf_counter() - t}}
+        if alone is not None:
+            clone |= {"success_rate": alone["success_rate"], "mean_return": alone["mean_return"],
+                      "successes": alone["successes"]}
     curve_seeds = config.eval_seeds()[: config.curve_episodes]
     points = config.curve_points()
     state = {"episodes": 0, "low_level_steps": 0, "returns": [], "successes": [], "curve": [], "eval_s": 0.0}
@@ -300,13 +304,19 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
                 return state["low_level_steps"] < budget_steps
             return state["episodes"] < config.episodes
 
+    if agent == "bc_demo":  # the clone is the policy: no training episode, the curve is its one point
+        points = []
     evaluate_due()
     start = time.perf_counter()
-    # The callback stops at the budget; the total only bounds a run whose episodes end early (physics blow-ups).
-    model.learn(total_timesteps=2 * config.episodes * per_episode + 1, callback=Progress(), progress_bar=False)
+    if agent != "bc_demo":
+        # The callback stops at the budget; the total only bounds a run whose episodes end early (physics blow-ups).
+        model.learn(total_timesteps=2 * config.episodes * per_episode + 1, callback=Progress(), progress_bar=False)
     train_s = time.perf_counter() - start
     t = time.perf_counter()
     final = _evaluation(eval_env, act, config.eval_seeds())
+    if agent == "bc_demo":
+        clone |= {"success_rate": final["success_rate"], "mean_return": final["mean_return"],
+                  "successes": final["successes"]}
     final_s = time.perf_counter() - t
     last = _first(final, config.curve_episodes)
     state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], last))

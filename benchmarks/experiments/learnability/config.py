@@ -12,20 +12,23 @@ from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
-AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo")
-"""Every agent; ``sac_her_task`` and ``sac_her_demo`` are opt-in (not in :data:`DEFAULT_AGENTS`)."""
+AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo")
+"""Every agent; ``sac_her_task``, ``sac_her_demo`` and ``bc_demo`` are opt-in (not in :data:`DEFAULT_AGENTS`)."""
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
-SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo")
+SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo")
 """Agents that act in skill space (the targets are theirs)."""
-OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full", "sac_her_demo": "full"}
+OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full", "sac_her_demo": "full",
+               "bc_demo": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
                "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space",
-               "sac_her_demo": "SAC+HER, skill space, from the expert's skills"}
-DEMO_AGENTS = ("sac_her_demo",)
-"""Agents that start from a clone of the expert's closed-loop skill choices and keep a KL to it
-(:mod:`agents.demo_sac`); their expert and DAgger episodes are reported beside the training episodes."""
+               "sac_her_demo": "SAC+HER, skill space, from the expert's skills",
+               "bc_demo": "clone of the expert's skills, no RL"}
+DEMO_AGENTS = ("sac_her_demo", "bc_demo")
+"""Agents that start from a clone of the expert's closed-loop skill choices (:mod:`agents.demo_sac`):
+``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode);
+their expert and DAgger episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
 AHEAD_TASKS = ("Push", "Slide")

@@ -95,6 +95,11 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
+AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
+                 "sac_her_demo": "tab:purple", "bc_demo": "tab:gray"}
+"""The curve colour of every agent in :data:`AGENTS`."""
+
+
 def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
     """Per demo agent and env: the expert data's rounds, the clone alone and the agent after training."""
     rows = []
@@ -205,8 +210,7 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
     rows = -(-len(envs) // cols)
     fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
     axes = fig.subplots(rows, cols, squeeze=False)
-    colours = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
-               "sac_her_demo": "tab:purple"}
+    colours = AGENT_COLOURS
     for ax, (task, robot) in zip(axes.flat, envs):
         for agent in AGENTS:
             s = stats.get((task, robot, agent))

@@ -277,6 +277,20 @@ def test_demo_agent_clones_the_expert_once_per_env_and_reports_the_clone(tmp_pat
     assert len(cell_files(out)) == 2
 
 
+def test_bc_demo_is_the_clone_without_training_episodes(tmp_path):
+    out = tmp_path / "learn"
+    argv = ["learnability", *TINY, "--agents", "bc_demo", "--demo-expert-episodes", "2", "--demo-clone-steps", "10",
+            "--out", str(out), "--no-leaderboard"]
+    assert cli.main(argv) == 0
+    (cell_file,) = cell_files(out)
+    cell = json.loads(cell_file.read_text())
+    assert cell["key"]["agent"] == "bc_demo" and cell["key"]["settings"]["training"].startswith("none")
+    assert cell["train_episodes"] == 0 and cell["low_level_steps"] == 0 and cell["agent_steps"] == 0
+    assert [p["episodes"] for p in cell["curve"]] == [0]
+    assert cell["clone"]["success_rate"] == cell["success_rate"]
+    assert cell["clone"]["successes"] == cell["eval"]["successes"]
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["--demo-expert-episodes", "0"], ["--demo-expert-episodes 0; pass at least 1"]),
     (["--demo-clone-steps", "0"], ["--demo-clone-steps 0"]),
@@ -287,3 +301,9 @@ def test_bad_demo_options_are_refused_in_one_line(argv, expected, tmp_path, caps
     monkeypatch.chdir(tmp_path)
     fails(["--out", str(tmp_path / "out"), "--agents", "sac_her_demo", *argv], capsys, *expected)
     assert not (tmp_path / "out").exists()
+
+
+def test_every_agent_has_a_label_an_observation_and_a_curve_colour():
+    from benchmarks.experiments.learnability import report
+
+    assert set(lb.AGENTS) == set(lb.AGENT_LABEL) == set(lb.OBSERVATION) == set(report.AGENT_COLOURS)
