@@ -201,7 +201,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
 
 def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
     """``success vs low-level steps`` per env (one panel each), one line per agent (mean over seeds, min..max
-    band); written atomically. ``None`` when there are no cells."""
+    band); written atomically. ``None`` when no cell has a curve of two points or more (``bc_demo`` cells
+    train no episode: their curve is one point, shown in the tables instead)."""
+    cells = [c for c in cells if len(c["curve"]) > 1]
     if not cells:
         return None
     stats = aggregate(cells)

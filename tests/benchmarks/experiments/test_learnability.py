@@ -307,3 +307,13 @@ def test_every_agent_has_a_label_an_observation_and_a_curve_colour():
     from benchmarks.experiments.learnability import report
 
     assert set(lb.AGENTS) == set(lb.AGENT_LABEL) == set(lb.OBSERVATION) == set(report.AGENT_COLOURS)
+
+
+def test_curves_skip_cells_without_a_curve(tmp_path):
+    from benchmarks.experiments.learnability import report
+
+    one_point = {"key": {"task": "Reach", "robot": "Sawyer", "agent": "bc_demo", "seed": 0}, "success_rate": 1.0,
+                 "mean_return": 1.0, "low_level_steps": 0, "train_episodes": 0, "wall_s_total": 1.0,
+                 "observation": "full", "curve": [{"episodes": 0, "low_level_steps": 0, "success_rate": 1.0}]}
+    assert report.plot_curves([one_point], tmp_path / "curves.png") is None
+    assert not (tmp_path / "curves.png").exists()
