@@ -123,7 +123,8 @@ class ExpertSkills:
 
 
 def load_expert_skills(path: str | os.PathLike) -> ExpertSkills:
-    """Reads a file :meth:`ExpertSkills.save` wrote; a missing or foreign file raises ``ValueError``."""
+    """Reads a file :meth:`ExpertSkills.save` wrote: ``FileNotFoundError`` when it is missing, ``ValueError``
+    naming the fix when it is corrupt, foreign, ragged or holds NaN / inf."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"expert skill file {path} does not exist; write it with collect_expert_skills")
@@ -143,6 +144,9 @@ def load_expert_skills(path: str | os.PathLike) -> ExpertSkills:
     if len(data.actions) == 0 or any(len(v) != len(data.actions) for v in observations.values()):
         raise ValueError(f"{path} has {len(data.actions)} actions and observation arrays of other lengths; "
                          "collect it again")
+    bad = [k for k, v in [("actions", data.actions), *observations.items()] if not np.isfinite(v).all()]
+    if bad:
+        raise ValueError(f"{path} holds NaN or inf in {bad}; collect it again")
     return data
 
 

@@ -76,5 +76,10 @@ def test_bad_files_fail_with_the_fix(tmp_path):
     np.savez(tmp_path / "other.npz", actions=np.zeros((2, 16)))
     with pytest.raises(ValueError, match="not an expert skill file"):
         load_expert_skills(tmp_path / "other.npz")
+    data = collect_expert_skills(REACH, [3], workers=1, progress=False)
+    data.actions[0, 0] = np.nan
+    data.save(tmp_path / "nan.npz")
+    with pytest.raises(ValueError, match=r"NaN or inf in \['actions'\]"):
+        load_expert_skills(tmp_path / "nan.npz")
     with pytest.raises(ValueError, match="seeds is empty"):
         collect_expert_skills(REACH, [], workers=1, progress=False)
