@@ -184,11 +184,12 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
     )
     demo = demo_table(stats)
     if demo:
-        text += ("\n**Agents that start from the expert's skills** (`sac_her_demo`, `agents.demo_sac`): before its "
-                 "training episodes the agent clones the scripted expert's closed-loop skill choices (offline expert "
-                 "episodes, then DAgger rounds in which the clone acts and the expert labels the states it reaches; "
-                 "those episodes are not in the training budget and are listed here), freezes the clone as the "
-                 "prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
+        text += ("\n**Agents that start from the expert's skills** (`agents.demo_sac`): before any training episode "
+                 "the agent clones the scripted expert's closed-loop skill choices (offline expert episodes on seeds "
+                 "2,000,000+, then DAgger rounds in which the clone acts and the expert labels the states it "
+                 "reaches; those episodes are not in the training budget and are listed here). `bc_demo` is that "
+                 "clone, with no training episode (its *after training* is the clone); `sac_her_demo` freezes it as "
+                 "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")
     if curves_link:
