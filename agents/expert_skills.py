@@ -100,7 +100,9 @@ class ExpertSkills:
 
     def extend(self, other: ExpertSkills) -> ExpertSkills:
         """These pairs followed by ``other``'s (same env and action coordinates), episodes renumbered."""
-        if (other.env_id, other.skill_action, other.model_sha256) != (self.env_id, self.skill_action, self.model_sha256):
+        ours, theirs = (self.env_id, self.skill_action, self.model_sha256), (other.env_id, other.skill_action,
+                                                                               other.model_sha256)
+        if ours != theirs:
             raise ValueError(f"cannot join expert skills of {other.env_id} ({other.skill_action}, model "
                              f"{other.model_sha256[:10]}) to {self.env_id} ({self.skill_action}, model "
                              f"{self.model_sha256[:10]})")
@@ -108,7 +110,8 @@ class ExpertSkills:
                             {k: np.concatenate([v, other.observations[k]]) for k, v in self.observations.items()},
                             np.concatenate([self.actions, other.actions]),
                             np.concatenate([self.episode, other.episode + len(self.seeds)]),
-                            np.concatenate([self.seeds, other.seeds]), np.concatenate([self.successes, other.successes]),
+                            np.concatenate([self.seeds, other.seeds]),
+                            np.concatenate([self.successes, other.successes]),
                             self.model_sha256)
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -169,7 +172,8 @@ def _episode(job: tuple) -> tuple[dict, list]:
 
 
 def collect_expert_skills(env_id: str, seeds: list[int], *, skill_action: str = "raw", vary: bool = True,
-                          policy=None, noise: float = 0.0, workers: int = 0, progress: bool = True, **env_kwargs) -> ExpertSkills:
+                          policy=None, noise: float = 0.0, workers: int = 0, progress: bool = True,
+                          **env_kwargs) -> ExpertSkills:
     """Runs :func:`expert_skill_rollout` on ``env_id`` (a ``-Skill-v0`` id, built with ``skill_action`` and
     ``env_kwargs``, e.g. ``skill_model=`` a path) for each seed, in ``workers`` processes (0: one per usable
     core), and returns every skill step's pair. Episodes come back in seed order, whatever the workers.

@@ -215,11 +215,12 @@ def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
     if demo:
         extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
                  "actor_delay": settings.get("actor_delay_steps", 0)}
-    return (DemoSAC if demo else SAC)(PriorKLPolicy if demo else "MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-               replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
-                                     "goal_selection_strategy": settings["goal_selection_strategy"]},
-               learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
-               seed=seed, device="cpu", verbose=0, **extra)
+    algorithm, policy = (DemoSAC, PriorKLPolicy) if demo else (SAC, "MultiInputPolicy")
+    return algorithm(policy, env, replay_buffer_class=HerReplayBuffer,
+                     replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],
+                                           "goal_selection_strategy": settings["goal_selection_strategy"]},
+                     learning_starts=settings["learning_starts"], gradient_steps=settings.get("gradient_steps", 1),
+                     seed=seed, device="cpu", verbose=0, **extra)
 
 
 def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict, env: gym.Env):

@@ -17,8 +17,8 @@ AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
 SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo")
 """Agents that act in skill space (the targets are theirs)."""
-OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full", "sac_her_demo": "full",
-               "bc_demo": "full"}
+OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full",
+               "sac_her_demo": "full", "bc_demo": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
