@@ -63,12 +63,17 @@ def test_the_readme_has_its_examples():
     for wanted in ("Environments", "Skill spaces and skill-latent environments", "Translators"):
         assert wanted in headings, headings
     assert set(NOT_RUN) <= set(headings), "a NOT_RUN entry names no README block: drop it"
+    reduced = (Path(__file__).parent / "test_readme_her_example.py").read_text(encoding="utf-8")
+    for heading in NOT_RUN:  # a block not run as written is run reduced there
+        assert f"### {heading}" in reduced, f"no reduced run of the README block under {heading!r}"
 
 
-@pytest.mark.parametrize("heading, code", BLOCKS, ids=[f"{i}-{h.split(':')[0]}" for i, (h, _) in enumerate(BLOCKS)])
+RUN_BLOCKS = [(heading, code) for heading, code in BLOCKS if heading not in NOT_RUN]
+
+
+@pytest.mark.parametrize("heading, code", RUN_BLOCKS,
+                         ids=[f"{i}-{h.split(':')[0]}" for i, (h, _) in enumerate(RUN_BLOCKS)])
 def test_readme_python_block_runs(heading, code, tmp_path):
-    if heading in NOT_RUN:
-        pytest.skip(NOT_RUN[heading])
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                           timeout=600, stdin=subprocess.DEVNULL, check=False)
     assert proc.returncode == 0, (

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -15,11 +14,10 @@ from agents.expert_skills import ExpertSkills
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
 
 
-@pytest.fixture(scope="module")
-def env():
-    env = gym.make(REACH, skill_action="raw")
-    yield env
-    env.close()
+@pytest.fixture
+def env(reach_skill_env):
+    """The shared Reach skill env (conftest), under the short name these tests use."""
+    return reach_skill_env
 
 
 def _model(env, seed=0, **kwargs) -> SAC:

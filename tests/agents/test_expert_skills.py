@@ -12,40 +12,33 @@ from agents.expert_skills import collect_expert_skills, expert_skill_rollout, lo
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
 
 
-@pytest.fixture(scope="module")
-def reach_env():
-    env = gym.make(REACH, skill_action="raw")
-    yield env
-    env.close()
-
-
-def test_rollout_records_one_pair_per_skill_step_and_reaches(reach_env):
+def test_rollout_records_one_pair_per_skill_step_and_reaches(reach_skill_env):
     record: list = []
-    result = expert_skill_rollout(reach_env, seed=7, vary=True, record=record)
-    assert result["skill_steps"] == reach_env.unwrapped.max_skill_steps == len(record)
+    result = expert_skill_rollout(reach_skill_env, seed=7, vary=True, record=record)
+    assert result["skill_steps"] == reach_skill_env.unwrapped.max_skill_steps == len(record)
     assert result["success"], result  # the expert's closed-loop skills solve Reach (100% on 50 seeds)
-    space = reach_env.action_space
+    space = reach_skill_env.action_space
     for obs, action in record:
         assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
         assert space.contains(action.astype(space.dtype))
     # The same seed gives the same skills (the expert variation and the env both come from the seed).
     again: list = []
-    expert_skill_rollout(reach_env, seed=7, vary=True, record=again)
+    expert_skill_rollout(reach_skill_env, seed=7, vary=True, record=again)
     np.testing.assert_array_equal(np.stack([a for _, a in record]), np.stack([a for _, a in again]))
 
 
-def test_dagger_runs_the_policy_and_labels_with_the_expert(reach_env):
+def test_dagger_runs_the_policy_and_labels_with_the_expert(reach_skill_env):
     """With ``act`` the env runs the policy's action (here: doing nothing useful), the record keeps the
     expert's labels, and the result is the policy's failure."""
-    zero = np.zeros(reach_env.action_space.shape, dtype=np.float32)
+    zero = np.zeros(reach_skill_env.action_space.shape, dtype=np.float32)
     record: list = []
-    result = expert_skill_rollout(reach_env, seed=7, vary=True, record=record, act=lambda obs: zero)
+    result = expert_skill_rollout(reach_skill_env, seed=7, vary=True, record=record, act=lambda obs: zero)
     assert not result["success"]
     labels = np.stack([a for _, a in record])
     assert np.abs(labels).max() > 0.1  # the expert's skills, not the policy's zeros
     # The expert plans from where the policy left the arm: its labels differ from its own episode's.
     own: list = []
-    expert_skill_rollout(reach_env, seed=7, vary=True, record=own)
+    expert_skill_rollout(reach_skill_env, seed=7, vary=True, record=own)
     assert not np.allclose(labels[1:], np.stack([a for _, a in own])[1:])
 
 
