@@ -244,8 +244,8 @@ def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: Clon
                       workers: int = 0, progress: bool = True, **env_kwargs) -> tuple[ExpertSkills, list[dict]]:
     """The expert's closed-loop skill choices on ``env_id`` plus ``clone.dagger_rounds`` DAgger rounds.
 
-    ``make_model()`` builds the SAC (``policy=PriorKLPolicy``) whose actor is cloned between rounds (seed 0 of
-    :func:`fit_prior`), so the data depend on the env, the skill model and ``clone`` only. Returns the data and
+    ``make_model()`` builds the SAC (``policy=PriorKLPolicy``) whose actor is cloned between rounds (:func:`fit_prior`
+    with seed ``r`` in round ``r``), so the data depend on the env, the skill model and ``clone`` only. Returns the data and
     one record per round: the acting policy's success on the round's episodes (the expert's in round 0), the
     pairs so far and the clone's NLLs.
     """

@@ -129,3 +129,16 @@ def test_actor_delay_trains_the_critic_first(env):
     assert not torch.equal(model.log_ent_coef.detach(), log_coef)
     with pytest.raises(ValueError, match="actor_delay=-1"):
         DemoSAC(PriorKLPolicy, env, actor_delay=-1)
+
+
+def test_expert_clone_data_with_a_dagger_round(env):
+    from agents.demo_sac import CloneConfig, expert_clone_data
+
+    clone = CloneConfig(expert_episodes=2, dagger_rounds=1, dagger_episodes=2, steps=10)
+    data, rounds = expert_clone_data(REACH, lambda: _model(env), clone, workers=1, progress=False)
+    steps = env.unwrapped.max_skill_steps
+    assert len(data) == 4 * steps and data.seeds.tolist() == [2_000_000, 2_000_001, 3_000_000, 3_000_001]
+    assert [r["acting"] for r in rounds] == ["expert", "clone"] and rounds[0]["success_rate"] == 1.0
+    assert np.isfinite(rounds[0]["clone_train_nll"]) and rounds[1]["pairs"] == len(data)
+    with pytest.raises(ValueError, match="dagger_rounds >= 0"):
+        CloneConfig(dagger_rounds=-1)
