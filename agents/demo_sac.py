@@ -35,7 +35,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.sac.policies import Actor, MultiInputPolicy
 
-from agents.expert_skills import ExpertSkills, collect_expert_skills
+from agents.expert_skills import ExpertSkills, collect_expert_skills, collect_expert_windows
 
 ACTION_MARGIN = 1e-3
 """Cloned actions are kept this far inside the squashed box (``atanh`` of +-1 is infinite)."""
@@ -220,6 +220,8 @@ EXPERT_SEED_BASE = 2_000_000
 """Expert episode ``i`` resets with seed ``EXPERT_SEED_BASE + i``; DAgger round ``r`` uses
 ``DAGGER_SEED_BASE + r * episodes + i``. Neither range meets the learnability evaluation seeds (1,000,000+)."""
 DAGGER_SEED_BASE = 3_000_000
+WINDOW_SEED_BASE = 4_000_000
+"""Low-level expert episode ``i`` of :attr:`CloneConfig.window_episodes` resets with ``WINDOW_SEED_BASE + i``."""
 
 
 @dataclass(frozen=True)
@@ -228,6 +230,9 @@ class CloneConfig:
 
     expert_episodes: int = 400
     """Episodes of the expert choosing skills closed loop (offline data; no agent episode)."""
+    window_episodes: int = 0
+    """The expert's own low-level episodes whose every step starts a pair (:func:`collect_expert_windows`),
+    added to the closed-loop pairs before any DAgger round; 0: none."""
     dagger_rounds: int = 0
     """DAgger rounds after the first clone: the clone acts, the expert labels the states it reaches."""
     dagger_episodes: int = 200
@@ -236,8 +241,10 @@ class CloneConfig:
     """Gradient steps of the first clone (each DAgger round refits for half as many)."""
 
     def __post_init__(self):
-        if self.expert_episodes < 1 or self.dagger_rounds < 0 or self.dagger_episodes < 1 or self.steps < 1:
-            raise ValueError(f"{self}: expert_episodes, dagger_episodes and steps must be >= 1, dagger_rounds >= 0")
+        if (self.expert_episodes < 1 or self.dagger_rounds < 0 or self.dagger_episodes < 1 or self.steps < 1
+                or self.window_episodes < 0):
+            raise ValueError(f"{self}: expert_episodes, dagger_episodes and steps must be >= 1, dagger_rounds and "
+                             "window_episodes >= 0")
 
 
 def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: CloneConfig, *, skill_action: str = "raw",
@@ -253,6 +260,12 @@ def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: Clon
                                  skill_action=skill_action, workers=workers, progress=progress, **env_kwargs)
     rounds = [{"round": 0, "acting": "expert", "episodes": clone.expert_episodes,
                "success_rate": float(data.successes.mean()), "pairs": len(data)}]
+    if clone.window_episodes:
+        windows = collect_expert_windows(env_id, [WINDOW_SEED_BASE + i for i in range(clone.window_episodes)],
+                                         skill_action=skill_action, workers=workers, progress=progress, **env_kwargs)
+        data = data.extend(windows)
+        rounds[0] |= {"window_episodes": clone.window_episodes,
+                      "window_success_rate": float(windows.successes.mean()), "pairs": len(data)}
     model = make_model() if clone.dagger_rounds else None
     for r in range(clone.dagger_rounds):
         report = fit_prior(model, data, steps=clone.steps if r == 0 else clone.steps // 2, seed=r)

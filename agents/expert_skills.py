@@ -5,6 +5,10 @@ copy of the simulation), the segment it would drive is encoded into one ``z`` by
 the skill env runs that skill. :func:`expert_skill_rollout` is one such episode; :func:`collect_expert_skills`
 records many as ``(observation, action)`` pairs in the env's own action coordinates (raw, whitened or the
 state prior's), the data :mod:`agents.demo_sac` clones and regularises toward.
+
+:func:`collect_expert_windows` is a cheaper, denser source of the same pairs: the expert's own low-level
+episodes (no planning copies), every step of which starts a window of ``H`` steps that the skill model
+encodes.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import torch
 from tqdm import tqdm
 
 from skill_envs.common import atomic_path
+from skill_envs.demos import record_demo
 from skill_envs.expert import ScriptedExpert, varied_config
 
 FORMAT = "skill_envs.expert_skills/1"
@@ -186,17 +191,85 @@ def collect_expert_skills(env_id: str, seeds: list[int], *, skill_action: str = 
     model_sha = probe.unwrapped.skill_model.file_sha256 or ""
     probe.close()
     jobs = [(env_id, kwargs, int(s), vary, policy, float(noise)) for s in seeds]
-    workers = min(workers or len(os.sched_getaffinity(0)), len(jobs))
     desc = f"{'dagger' if policy is not None else 'expert'} {env_id}"
+    return _gather(env_id, skill_action, model_sha, seeds, jobs, _episode, workers, desc, progress)
+
+
+def _gather(env_id: str, skill_action: str, model_sha: str, seeds: list[int], jobs: list, run: Callable,
+            workers: int, desc: str, progress: bool) -> ExpertSkills:
+    """Runs ``run(job)`` for each job (in spawn workers when more than one) and stacks the pairs."""
+    workers = min(workers or len(os.sched_getaffinity(0)), len(jobs))
     if workers > 1:
         with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            results = list(tqdm(pool.imap(_episode, jobs, chunksize=4), total=len(jobs), desc=desc,
+            results = list(tqdm(pool.imap(run, jobs, chunksize=4), total=len(jobs), desc=desc,
                                 disable=not progress))
     else:
-        results = [_episode(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
+        results = [run(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
     obs_keys = list(results[0][1][0][0])
     observations = {k: np.stack([o[k] for _, rec in results for o, _ in rec]).astype(np.float32) for k in obs_keys}
     actions = np.stack([a for _, rec in results for _, a in rec]).astype(np.float32)
     episode = np.concatenate([np.full(len(rec), i) for i, (_, rec) in enumerate(results)]).astype(np.int64)
     return ExpertSkills(env_id, skill_action, observations, actions, episode, np.asarray(seeds, dtype=np.int64),
                         np.array([r["success"] for r, _ in results]), model_sha)
+
+
+class _KeepObservations(gym.Wrapper):
+    """Keeps every Dict observation of the episode (``record_demo`` stores the flat ``observation`` only)."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.kept = [obs]
+        return obs, info
+
+    def step(self, action):
+        out = self.env.step(action)
+        self.kept.append(out[0])
+        return out
+
+
+def _window_episode(job: tuple) -> tuple[dict, list]:
+    env_id, kwargs, seed, vary = job
+    name = repr(("windows", env_id, sorted(kwargs.items())))
+    if name not in _ENV:
+        _ENV.clear()
+        skill_env = gym.make(env_id, **kwargs)
+        low = skill_env.unwrapped.low_level  # the skill env steps it without a time limit: add the episode's
+        limited = gym.wrappers.TimeLimit(low, skill_env.unwrapped.episode_low_level_steps)
+        _ENV[name] = (skill_env, _KeepObservations(limited))
+    skill_env, low = _ENV[name]
+    env = skill_env.unwrapped
+    demo = record_demo(env_id.replace("-Skill-v0", "-v0"), seed, low, vary=vary, full_episode=True)
+    states, horizon = demo.skill_states, env.skill_length
+    steps = len(states) - 1
+    z = env.skill_model.encode_segments([states[t:t + horizon + 1] for t in range(steps)])  # last ones shorter
+    if env.skill_action == "raw":
+        actions = z
+    elif env.skill_action == "prior":
+        actions = env.state_prior.to_action(states[:steps], z)
+    else:
+        actions = env.skill_model.prior.to_whitened(z)
+    actions = np.clip(actions, skill_env.action_space.low, skill_env.action_space.high)
+    record = [({k: np.array(v, copy=True) for k, v in low.kept[t].items()}, actions[t].astype(np.float32))
+              for t in range(steps)]
+    return {"success": bool(demo.success)}, record
+
+
+def collect_expert_windows(env_id: str, seeds: list[int], *, skill_action: str = "raw", vary: bool = True,
+                           workers: int = 0, progress: bool = True, **env_kwargs) -> ExpertSkills:
+    """The expert's own low-level episodes of ``env_id``'s task (``record_demo(..., full_episode=True)`` on
+    the skill env's low-level env, reset with each seed), every step ``t`` of which is a pair: the Dict
+    observation at ``t`` and the skill model's encoding of the expert's next ``H`` steps (shorter at the
+    episode's end), in the env's action coordinates as :func:`collect_expert_skills` records them.
+
+    An episode costs one simulation step per pair instead of the ``2 H`` of a closed-loop skill step, and
+    gives ``H`` times the pairs; its states are the expert's own path rather than the skill env's. Episodes
+    run in ``workers`` spawn processes (0: one per usable core) and come back in seed order."""
+    if not seeds:
+        raise ValueError("seeds is empty; pass the seeds of the expert episodes to record")
+    kwargs = {"skill_action": skill_action, **env_kwargs}
+    probe = gym.make(env_id, **kwargs)
+    model_sha = probe.unwrapped.skill_model.file_sha256 or ""
+    probe.close()
+    jobs = [(env_id, kwargs, int(s), vary) for s in seeds]
+    return _gather(env_id, skill_action, model_sha, seeds, jobs, _window_episode, workers,
+                   f"expert windows {env_id}", progress)

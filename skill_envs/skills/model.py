@@ -367,6 +367,28 @@ class SkillModel:
                 for i, n in enumerate(lengths)]
 
     @torch.no_grad()
+    @torch.no_grad()
+    def encode_segments(self, segments: list[np.ndarray], batch_size: int = 1024) -> np.ndarray:
+        """:meth:`encode_segment` of many segments (each ``(L + 1, state_dim)``, ``L >= 1``; lengths may differ),
+        batched under the encoder's padding mask. Returns ``(len(segments), z_dim)``."""
+        if not len(segments):
+            return np.zeros((0, self.z_dim), dtype=np.float32)
+        prepared = [self._normalised(s) for s in segments]
+        out = []
+        for first in range(0, len(prepared), batch_size):
+            chunk = prepared[first:first + batch_size]
+            width = max(len(a) for _, a in chunk)
+            states = np.zeros((len(chunk), width, self.config.state_dim), dtype=np.float32)
+            actions = np.zeros_like(states)
+            mask = np.zeros((len(chunk), width), dtype=np.float32)
+            for i, (st, act) in enumerate(chunk):
+                states[i, :len(st)], actions[i, :len(act)], mask[i, :len(act)] = st, act, 1.0
+                states[i, len(st):] = st[-1]
+            mean, _ = self.encoder(torch.from_numpy(states), torch.from_numpy(actions), torch.from_numpy(mask))
+            out.append(mean.numpy())
+        return np.concatenate(out)
+
+    @torch.no_grad()
     def encode_segment(self, skill_states: np.ndarray) -> np.ndarray:
         """One skill ``z`` (z_dim,) for a whole segment of raw skill states (segment encoder, mean)."""
         states, actions = (torch.from_numpy(a).unsqueeze(0) for a in self._normalised(skill_states))

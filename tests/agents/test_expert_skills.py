@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import skill_envs  # noqa: F401
-from agents.expert_skills import collect_expert_skills, expert_skill_rollout, load_expert_skills
+from agents.expert_skills import collect_expert_skills, collect_expert_windows, expert_skill_rollout, load_expert_skills
+from skill_envs.demos import record_demo
 
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
 
@@ -76,3 +77,22 @@ def test_bad_files_fail_with_the_fix(tmp_path):
         load_expert_skills(tmp_path / "nan.npz")
     with pytest.raises(ValueError, match="seeds is empty"):
         collect_expert_skills(REACH, [], workers=1, progress=False)
+
+
+def test_windows_pair_every_expert_step_with_the_encoding_of_its_next_h_steps():
+    """``collect_expert_windows``: one pair per step of the expert's own episode (to the time limit), the
+    observation of that step and the skill model's ``z`` of the next ``H`` steps (shorter at the end)."""
+    data = collect_expert_windows(REACH, [5], workers=1, progress=False)
+    env = gym.make(REACH).unwrapped
+    demo = record_demo("SkillEnvs/Reach-Sawyer-v0", 5, vary=True, full_episode=True)
+    steps = len(demo.skill_states) - 1
+    assert steps == env.episode_low_level_steps == len(data) and data.successes.tolist() == [demo.success]
+    np.testing.assert_allclose(data.observations["observation"], demo.observations[:steps], atol=1e-5)
+    model, horizon = env.skill_model, env.skill_length
+    for t in (0, 3, steps - 2):  # a full window, another, and one cut by the episode's end
+        z = model.encode_segment(demo.skill_states[t:t + horizon + 1])
+        np.testing.assert_allclose(data.actions[t], np.clip(z, env.action_space.low, env.action_space.high),
+                                   atol=1e-5)
+    assert not np.allclose(data.actions[0], data.actions[3])
+    with pytest.raises(ValueError, match="seeds is empty"):
+        collect_expert_windows(REACH, [], workers=1, progress=False)

@@ -25,6 +25,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.demo_sac import (
     DAGGER_SEED_BASE,
     EXPERT_SEED_BASE,
+    WINDOW_SEED_BASE,
     CloneConfig,
     DemoSAC,
     PriorKLPolicy,
@@ -89,7 +90,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
 
 def clone_config(config: LearnabilityConfig) -> CloneConfig:
     return CloneConfig(expert_episodes=config.demo_expert_episodes, dagger_rounds=config.demo_dagger_rounds,
-                       dagger_episodes=config.demo_dagger_episodes, steps=config.demo_clone_steps)
+                       dagger_episodes=config.demo_dagger_episodes, steps=config.demo_clone_steps,
+                       window_episodes=config.demo_window_episodes)
 
 
 def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[str, Any]:
@@ -99,6 +101,8 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
            "expert_episodes": config.demo_expert_episodes, "expert_seed_base": EXPERT_SEED_BASE,
            "dagger_rounds": config.demo_dagger_rounds, "dagger_episodes": config.demo_dagger_episodes,
            "dagger_seed_base": DAGGER_SEED_BASE, "dagger_fit_steps": config.demo_clone_steps, "expert_variation": True}
+    if config.demo_window_episodes:  # added later: the keys of data without windows stay as they were
+        key |= {"window_episodes": config.demo_window_episodes, "window_seed_base": WINDOW_SEED_BASE}
     if config.skill_action == "prior":
         key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
     return key
@@ -274,6 +278,7 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
         clone = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
                  "expert_episodes": config.demo_expert_episodes,
                  "dagger_episodes": config.demo_dagger_rounds * config.demo_dagger_episodes,
+                 "window_episodes": config.demo_window_episodes,
                  "fit": dataclasses.asdict(report), "wall_s": {"data_and_fit": fit_s, "eval": time.perf_counter() - t}}
         if alone is not None:
             clone |= {"success_rate": alone["success_rate"], "mean_return": alone["mean_return"],

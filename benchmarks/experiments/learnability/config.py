@@ -78,6 +78,9 @@ class LearnabilityConfig:
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
     demo_expert_episodes: int = 400
     """``sac_her_demo``: episodes of the expert choosing skills closed loop, cloned before training (offline)."""
+    demo_window_episodes: int = 0
+    """``sac_her_demo`` / ``bc_demo``: the expert's own low-level episodes (seeds 4,000,000+) every step of which
+    adds a pair (the observation, the encoding of the expert's next ``H`` steps) to the cloned data; 0: none."""
     demo_dagger_rounds: int = 0
     """``sac_her_demo``: DAgger rounds (the clone acts, the expert labels) before training."""
     demo_dagger_episodes: int = 200
@@ -157,6 +160,8 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(config, name)}; pass at least 1")
         if config.demo_dagger_rounds < 0:
             raise ValueError(f"--demo-dagger-rounds {config.demo_dagger_rounds}; pass 0 (clone only) or more")
+        if config.demo_window_episodes < 0:
+            raise ValueError(f"--demo-window-episodes {config.demo_window_episodes}; pass 0 (none) or more")
         if config.demo_kl_coef < 0 or config.demo_critic_warmup < 0:
             raise ValueError(f"--demo-kl-coef {config.demo_kl_coef}, --demo-critic-warmup "
                              f"{config.demo_critic_warmup}; pass >= 0 each")

@@ -110,14 +110,15 @@ def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
         rounds = clones[0]["data"]["rounds"]
         acting = " → ".join(f"{_pct(r['success_rate'])}" for r in rounds)
         alone = [c["success_rate"] for c in clones]
+        windows = clones[0].get("window_episodes", 0)
         rows.append([f"`{task}-{robot}`", f"`{agent}`", acting,
-                     f"{clones[0]['expert_episodes']} + {clones[0]['dagger_episodes']}",
+                     f"{clones[0]['expert_episodes']} + {windows} + {clones[0]['dagger_episodes']}",
                      _pct(float(np.mean(alone))), ", ".join(_pct(a) for a in alone), _pct(s["success"]),
                      ", ".join(_pct(r) for r in s["rates"])])
     if not rows:
         return ""
     return markdown_table(["env", "agent", "expert, then clone per DAgger round (data episodes)",
-                           "expert + DAgger episodes", "clone alone", "per seed", "after training", "per seed"],
+                           "expert + window + DAgger episodes", "clone alone", "per seed", "after training", "per seed"],
                           rows, "llrrrrrr")
 
 
@@ -186,7 +187,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
     if demo:
         text += ("\n**Agents that start from the expert's skills** (`agents.demo_sac`): before any training episode "
                  "the agent clones the scripted expert's closed-loop skill choices (offline expert episodes on seeds "
-                 "2,000,000+, then DAgger rounds in which the clone acts and the expert labels the states it "
+                 "2,000,000+; with *window* episodes, also the expert's own low-level episodes on seeds 4,000,000+, "
+                 "every step of which is a pair: the observation and the encoding of the expert's next H steps; "
+                 "then DAgger rounds in which the clone acts and the expert labels the states it "
                  "reaches; those episodes are not in the training budget and are listed here). `bc_demo` is that "
                  "clone, with no training episode (its *after training* is the clone); `sac_her_demo` freezes it as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
