@@ -148,35 +148,66 @@ class DemoSAC(SAC):
 
 @dataclass
 class CloneReport:
-    """What :func:`fit_prior` did: gradient steps, pairs used, and the mean negative log-likelihood of the
-    expert's (squashed) actions on the training pairs and on the held-out episodes (``nan``: none held out)."""
+    """What :func:`fit_prior` did: gradient steps, pairs used, the mean negative log-likelihood of the
+    expert's (squashed) actions and the mean squared error of the deterministic action (in the actor's
+    ``[-1, 1]`` units) on the training pairs and on the held-out episodes (``nan``: none held out), and the
+    step whose weights were kept (``steps`` unless the held-out error chose an earlier one)."""
 
     steps: int
     train_pairs: int
     valid_pairs: int
     train_nll: float
     valid_nll: float
+    train_mse: float = float("nan")
+    valid_mse: float = float("nan")
+    kept_step: int = 0
+
+
+CLONE_LOSSES = ("nll", "mse")
+"""``nll``: maximum likelihood of the expert's actions under the squashed Gaussian (mean and std together).
+``mse``: the deterministic action's squared error fits the mean, the likelihood with the mean held fixed fits
+the std, and the weights of the check (every ``check_every`` steps) with the lowest held-out squared error are
+kept: with few, hard-to-predict labels the likelihood shrinks the std on the training pairs and fits the mean
+to them alone (Push-Sawyer, 400 expert episodes: train NLL -35, held-out +265)."""
 
 
 def _tensors(data: ExpertSkills, index: np.ndarray, device) -> dict[str, torch.Tensor]:
     return {k: torch.as_tensor(v[index], device=device) for k, v in data.observations.items()}
 
 
-def _nll(actor: Actor, obs: dict, actions: torch.Tensor) -> torch.Tensor:
+def _nll_mse(actor: Actor, obs: dict, actions: torch.Tensor, detach_mean: bool = False):
     mean, log_std, _ = actor.get_action_dist_params(obs)
-    return -actor.action_dist.proba_distribution(mean, log_std).log_prob(actions).mean()
+    mse = ((torch.tanh(mean) - actions) ** 2).mean()
+    nll = -actor.action_dist.proba_distribution(mean.detach() if detach_mean else mean, log_std).log_prob(actions).mean()
+    return nll, mse
+
+
+def _scores(actor: Actor, data: ExpertSkills, index: np.ndarray, actions: torch.Tensor, device,
+            chunk: int = 8192) -> tuple[float, float]:
+    """Mean NLL and squared error over ``index`` (in chunks: the windows' data can be large)."""
+    if not len(index):
+        return float("nan"), float("nan")
+    nll = mse = 0.0
+    with torch.no_grad():
+        for first in range(0, len(index), chunk):
+            part = index[first:first + chunk]
+            a, b = _nll_mse(actor, _tensors(data, part, device), actions[part])
+            nll, mse = nll + float(a) * len(part), mse + float(b) * len(part)
+    return nll / len(index), mse / len(index)
 
 
 def fit_prior(model, data: ExpertSkills, *, steps: int = 3000, batch_size: int = 256, lr: float = 1e-3,
-              valid_fraction: float = 0.1, seed: int = 0) -> CloneReport:
+              valid_fraction: float = 0.1, seed: int = 0, loss: str = "nll", check_every: int = 500) -> CloneReport:
     """Sets the observation statistics of every :class:`NormalizedDictExtractor` from ``data``,
-    behaviour-clones ``data`` into ``model``'s actor (maximum likelihood of the expert's actions under the
-    actor's squashed Gaussian, Adam, ``steps`` minibatches drawn by a ``torch.Generator`` seeded with
-    ``seed``), then freezes it as the prior (:meth:`PriorKLActor.set_prior`). The last ``valid_fraction`` of
-    the episodes are held out for the reported validation NLL only."""
+    behaviour-clones ``data`` into ``model``'s actor (``loss``, one of :data:`CLONE_LOSSES`; Adam, ``steps``
+    minibatches drawn by a ``torch.Generator`` seeded with ``seed``), then freezes it as the prior
+    (:meth:`PriorKLActor.set_prior`). The last ``valid_fraction`` of the episodes are held out: for the
+    reported scores, and with ``loss="mse"`` to choose the weights kept."""
     actor = model.actor
     if not isinstance(actor, PriorKLActor):
         raise TypeError(f"model's actor is a {type(actor).__name__}; build the SAC with policy=PriorKLPolicy")
+    if loss not in CLONE_LOSSES:
+        raise ValueError(f"loss={loss!r}; expected one of {CLONE_LOSSES}")
     space = model.action_space
     if data.actions.shape[1:] != space.shape:
         raise ValueError(f"expert skills have actions of shape {data.actions.shape[1:]}; the model acts in "
@@ -185,8 +216,8 @@ def fit_prior(model, data: ExpertSkills, *, steps: int = 3000, batch_size: int =
     missing = sorted(set(model.observation_space.spaces) - set(data.observations))
     if missing:
         raise ValueError(f"expert skills lack the observation keys {missing} the model reads")
-    if steps < 1 or batch_size < 1:
-        raise ValueError(f"steps={steps}, batch_size={batch_size}; pass at least 1 each")
+    if steps < 1 or batch_size < 1 or check_every < 1:
+        raise ValueError(f"steps={steps}, batch_size={batch_size}, check_every={check_every}; pass at least 1 each")
     device = model.device
     for module in model.policy.modules():  # actor, critic and target critic each have one
         if isinstance(module, NormalizedDictExtractor):
@@ -198,22 +229,35 @@ def fit_prior(model, data: ExpertSkills, *, steps: int = 3000, batch_size: int =
     scaled = np.clip(model.policy.scale_action(data.actions), -1 + ACTION_MARGIN, 1 - ACTION_MARGIN)
     actions = torch.as_tensor(scaled, dtype=torch.float32, device=device)
     generator = torch.Generator().manual_seed(seed)
-    optimizer = torch.optim.Adam([p for n, p in actor.named_parameters() if not n.startswith("prior.")], lr=lr)
-    actor.set_training_mode(True)
-    for _ in range(steps):
+    weights = [p for n, p in actor.named_parameters() if not n.startswith("prior.")]
+    optimizer = torch.optim.Adam(weights, lr=lr)
+    choose = loss == "mse" and len(valid_index) > 0
+    best, kept, kept_step = float("inf"), None, steps
+    for step in range(1, steps + 1):
+        actor.set_training_mode(True)
         pick = train_index[torch.randint(len(train_index), (min(batch_size, len(train_index)),),
                                          generator=generator).numpy()]
-        loss = _nll(actor, _tensors(data, pick, device), actions[pick])
+        nll, mse = _nll_mse(actor, _tensors(data, pick, device), actions[pick], detach_mean=loss == "mse")
         optimizer.zero_grad()
-        loss.backward()
+        (nll if loss == "nll" else mse + nll).backward()
         optimizer.step()
+        if choose and (step % check_every == 0 or step == steps):
+            actor.set_training_mode(False)
+            _, valid_mse = _scores(actor, data, valid_index, actions, device)
+            if valid_mse < best:
+                best, kept_step = valid_mse, step
+                kept = {n: p.detach().clone() for n, p in actor.named_parameters() if not n.startswith("prior.")}
     actor.set_training_mode(False)
-    with torch.no_grad():
-        train_nll = float(_nll(actor, _tensors(data, train_index, device), actions[train_index]))
-        valid_nll = (float(_nll(actor, _tensors(data, valid_index, device), actions[valid_index]))
-                     if len(valid_index) else float("nan"))
+    if kept is not None:
+        with torch.no_grad():
+            for n, p in actor.named_parameters():
+                if n in kept:
+                    p.copy_(kept[n])
+    train_nll, train_mse = _scores(actor, data, train_index, actions, device)
+    valid_nll, valid_mse = _scores(actor, data, valid_index, actions, device)
     actor.set_prior()
-    return CloneReport(steps, len(train_index), len(valid_index), train_nll, valid_nll)
+    return CloneReport(steps, len(train_index), len(valid_index), train_nll, valid_nll, train_mse, valid_mse,
+                       kept_step)
 
 
 EXPERT_SEED_BASE = 2_000_000
@@ -239,12 +283,16 @@ class CloneConfig:
     """Episodes per DAgger round."""
     steps: int = 10000
     """Gradient steps of the first clone (each DAgger round refits for half as many)."""
+    loss: str = "nll"
+    """The DAgger refits' :func:`fit_prior` loss (:data:`CLONE_LOSSES`)."""
 
     def __post_init__(self):
         if (self.expert_episodes < 1 or self.dagger_rounds < 0 or self.dagger_episodes < 1 or self.steps < 1
                 or self.window_episodes < 0):
             raise ValueError(f"{self}: expert_episodes, dagger_episodes and steps must be >= 1, dagger_rounds and "
                              "window_episodes >= 0")
+        if self.loss not in CLONE_LOSSES:
+            raise ValueError(f"loss={self.loss!r}; expected one of {CLONE_LOSSES}")
 
 
 def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: CloneConfig, *, skill_action: str = "raw",
@@ -268,7 +316,7 @@ def expert_clone_data(env_id: str, make_model: Callable[[], object], clone: Clon
                       "window_success_rate": float(windows.successes.mean()), "pairs": len(data)}
     model = make_model() if clone.dagger_rounds else None
     for r in range(clone.dagger_rounds):
-        report = fit_prior(model, data, steps=clone.steps if r == 0 else clone.steps // 2, seed=r)
+        report = fit_prior(model, data, steps=clone.steps if r == 0 else clone.steps // 2, seed=r, loss=clone.loss)
         rounds[-1] |= {"clone_train_nll": report.train_nll, "clone_valid_nll": report.valid_nll}
         first = DAGGER_SEED_BASE + r * clone.dagger_episodes
         new = collect_expert_skills(env_id, list(range(first, first + clone.dagger_episodes)),

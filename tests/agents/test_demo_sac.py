@@ -8,7 +8,7 @@ import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 
 import skill_envs  # noqa: F401
-from agents.demo_sac import PriorKLActor, PriorKLPolicy, fit_prior
+from agents.demo_sac import ACTION_MARGIN, PriorKLActor, PriorKLPolicy, fit_prior
 from agents.expert_skills import ExpertSkills
 
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
@@ -77,6 +77,25 @@ def test_clone_fits_and_the_kl_starts_near_zero(env):
     assert float(kl.mean()) > 1.0
 
 
+def test_mse_clone_keeps_the_weights_of_lowest_held_out_error(env):
+    data = _synthetic(env, n=1000)
+    model = _model(env)
+    report = fit_prior(model, data, steps=600, batch_size=128, seed=0, loss="mse", check_every=100)
+    assert report.kept_step in range(100, 601, 100)
+    held_out = slice(900, 1000)
+    obs = {k: torch.as_tensor(v[held_out]) for k, v in data.observations.items()}
+    with torch.no_grad():
+        predicted = model.actor(obs, deterministic=True).numpy()
+        before = _model(env, seed=1).actor(obs, deterministic=True).numpy()
+    target = np.clip(model.policy.scale_action(data.actions[held_out]), -1 + ACTION_MARGIN, 1 - ACTION_MARGIN)
+    # The reported held-out error is that of the weights kept, and they predict the expert.
+    assert float(((predicted - target) ** 2).mean()) == pytest.approx(report.valid_mse, rel=1e-4)
+    assert report.valid_mse < 0.25 * float(((before - target) ** 2).mean())
+    assert np.isfinite(report.valid_nll) and bool(model.actor.prior_active)
+    with pytest.raises(ValueError, match="loss='huber'"):
+        fit_prior(_model(env), data, steps=1, loss="huber")
+
+
 def test_learns_saves_and_loads_with_its_prior(env, tmp_path):
     model = _model(env, target_entropy=-1.0, gradient_steps=2)
     fit_prior(model, _synthetic(env, n=80), steps=50, seed=0)
@@ -140,5 +159,5 @@ def test_expert_clone_data_with_a_dagger_round(env):
     assert len(data) == 4 * steps and data.seeds.tolist() == [2_000_000, 2_000_001, 3_000_000, 3_000_001]
     assert [r["acting"] for r in rounds] == ["expert", "clone"] and rounds[0]["success_rate"] == 1.0
     assert np.isfinite(rounds[0]["clone_train_nll"]) and rounds[1]["pairs"] == len(data)
-    with pytest.raises(ValueError, match="dagger_rounds >= 0"):
+    with pytest.raises(ValueError, match="dagger_rounds and window_episodes >= 0"):
         CloneConfig(dagger_rounds=-1)

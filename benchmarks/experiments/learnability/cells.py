@@ -33,6 +33,7 @@ from agents.demo_sac import (
     fit_prior,
 )
 from agents.expert_skills import load_expert_skills
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
@@ -67,6 +68,11 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         data = hrl.learning_key()
         data.pop("seed")
         return {"algorithm": "PPO (agents.hrl)", **data}
+    if agent == "bc_mixture":
+        return {"algorithm": "mixture-density behaviour cloning (agents.skill_clone)",
+                "components": config.demo_mixture_components, "hidden": list(MixtureCloneConfig().hidden),
+                "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
+                "clone_data": clone_data_key(config, task, robot), "training": "none: the clone is the policy"}
     one_episode = episode_length(task)
     if agent != "sac_her_joint":  # an episode in skill steps
         one_episode = -(-one_episode // _skill_length(config.model_path(robot)))
@@ -83,6 +89,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                      "kl_coef": config.demo_kl_coef or "auto", "critic_warmup_episodes": config.demo_critic_warmup,
                      "actor_delay_steps": config.demo_critic_warmup * one_episode,
                      "clone_fit_seed": "the cell's training seed", "clone_data": clone_data_key(config, task, robot)}
+        if config.demo_clone_loss != "nll":  # added later: the keys of likelihood clones stay as they were
+            settings["clone_loss"] = config.demo_clone_loss
         if agent == "bc_demo":
             settings["training"] = "none: the clone is the policy"
     return settings
@@ -91,7 +99,7 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
 def clone_config(config: LearnabilityConfig) -> CloneConfig:
     return CloneConfig(expert_episodes=config.demo_expert_episodes, dagger_rounds=config.demo_dagger_rounds,
                        dagger_episodes=config.demo_dagger_episodes, steps=config.demo_clone_steps,
-                       window_episodes=config.demo_window_episodes)
+                       window_episodes=config.demo_window_episodes, loss=config.demo_clone_loss)
 
 
 def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[str, Any]:
@@ -103,6 +111,8 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
            "dagger_seed_base": DAGGER_SEED_BASE, "dagger_fit_steps": config.demo_clone_steps, "expert_variation": True}
     if config.demo_window_episodes:  # added later: the keys of data without windows stay as they were
         key |= {"window_episodes": config.demo_window_episodes, "window_seed_base": WINDOW_SEED_BASE}
+    if config.demo_clone_loss != "nll" and config.demo_dagger_rounds:  # the DAgger refits' loss shapes the data
+        key["dagger_fit_loss"] = config.demo_clone_loss
     if config.skill_action == "prior":
         key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
     return key
@@ -270,7 +280,7 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     if demo:
         t = time.perf_counter()
         data, stored = clone_data(config, task, robot, settings, env)
-        report = fit_prior(model, data, steps=config.demo_clone_steps, seed=seed)
+        report = fit_prior(model, data, steps=config.demo_clone_steps, seed=seed, loss=config.demo_clone_loss)
         fit_s = time.perf_counter() - t
         t = time.perf_counter()
         # bc_demo: the clone is the trained policy, its final evaluation below is this one
@@ -359,6 +369,33 @@ def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key:
                        "final_eval": final_s}}
 
 
+def train_mixture(config: LearnabilityConfig, task: str, robot: str, seed: int, key: dict) -> dict[str, Any]:
+    """A ``bc_mixture`` cell: the expert data (shared with the other demo agents of the same data key), the
+    mixture clone fitted with the cell's seed, and its evaluation; no training episode."""
+    model = load_cell_model(config, robot, key["skill_model_sha256"])
+    env = make_env(config, task, robot, "bc_mixture", model)
+    settings = key["settings"]
+    t = time.perf_counter()
+    data, stored = clone_data(config, task, robot, settings, env)
+    clone = MixtureClone(env.observation_space, env.action_space,
+                         MixtureCloneConfig(settings["components"], tuple(settings["hidden"])))
+    report = fit_mixture_clone(clone, data, steps=config.demo_clone_steps, seed=seed)
+    fit_s = time.perf_counter() - t
+    t = time.perf_counter()
+    final = _evaluation(env, lambda obs, episode, step: clone.predict(obs, deterministic=True)[0], config.eval_seeds())
+    final_s = time.perf_counter() - t
+    env.close()
+    clone_record = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
+                    "expert_episodes": config.demo_expert_episodes, "dagger_episodes": 0,
+                    "window_episodes": config.demo_window_episodes, "fit": dataclasses.asdict(report),
+                    "wall_s": {"data_and_fit": fit_s, "eval": 0.0}, "success_rate": final["success_rate"],
+                    "mean_return": final["mean_return"], "successes": final["successes"]}
+    return {"final": final, "curve": [_curve_point(0, 0, _first(final, config.curve_episodes))],
+            "train_episodes": 0, "clone": clone_record, "low_level_steps": 0, "agent_steps": 0,
+            "training_returns": [], "training_successes": [],
+            "wall_s": {"train_incl_curve": 0.0, "curve_eval": 0.0, "final_eval": final_s}}
+
+
 def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, *, command: str = "",
              machine: dict | None = None) -> tuple[dict, bool]:
     """Runs (or finds) one cell; returns ``(cell, ran)``, ``ran`` False when a finished file was reused."""
@@ -370,6 +407,8 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
     start = time.perf_counter()
     if agent == "ppo":
         result = train_ppo(config, task, robot, seed, key)
+    elif agent == "bc_mixture":
+        result = train_mixture(config, task, robot, seed, key)
     else:
         result = train_sac(config, task, robot, agent, seed, key)
     final = result.pop("final")
@@ -438,4 +477,5 @@ def matching_cells(config: LearnabilityConfig) -> list[dict]:
 
 
 __all__ = ["TaskDictObservation", "agent_settings", "cell_key", "cell_path", "episode_length", "key_hash",
-           "load_cell", "load_cell_model", "make_env", "matching_cells", "run", "run_cell", "train_ppo", "train_sac"]
+           "load_cell", "load_cell_model", "make_env", "matching_cells", "run", "run_cell", "train_mixture", "train_ppo",
+           "train_sac"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from agents.demo_sac import CLONE_LOSSES
 from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
 from skill_envs.robots import ROBOT_NAMES
@@ -12,22 +13,24 @@ from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
-AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo")
-"""Every agent; ``sac_her_task``, ``sac_her_demo`` and ``bc_demo`` are opt-in (not in :data:`DEFAULT_AGENTS`)."""
+AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo", "bc_mixture")
+"""Every agent; ``sac_her_task`` and the demo agents are opt-in (not in :data:`DEFAULT_AGENTS`)."""
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
-SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo")
+SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo", "bc_mixture")
 """Agents that act in skill space (the targets are theirs)."""
 OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full",
-               "sac_her_demo": "full", "bc_demo": "full"}
+               "sac_her_demo": "full", "bc_demo": "full", "bc_mixture": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
                "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space",
                "sac_her_demo": "SAC+HER, skill space, from the expert's skills",
-               "bc_demo": "clone of the expert's skills, no RL"}
-DEMO_AGENTS = ("sac_her_demo", "bc_demo")
+               "bc_demo": "clone of the expert's skills, no RL",
+               "bc_mixture": "mixture-density clone of the expert's skills, no RL"}
+DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture")
 """Agents that start from a clone of the expert's closed-loop skill choices (:mod:`agents.demo_sac`):
-``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode);
+``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode),
+``bc_mixture`` a Gaussian-mixture clone alone (:mod:`agents.skill_clone`);
 their expert and DAgger episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
@@ -87,6 +90,12 @@ class LearnabilityConfig:
     """``sac_her_demo``: episodes per DAgger round."""
     demo_clone_steps: int = 10000
     """``sac_her_demo``: gradient steps of behaviour cloning (DAgger refits: half)."""
+    demo_clone_loss: str = "nll"
+    """``sac_her_demo`` / ``bc_demo``: how the clone is fitted (``agents.demo_sac.CLONE_LOSSES``): ``nll`` the
+    squashed Gaussian's likelihood, ``mse`` the deterministic action's squared error (the std by likelihood)
+    with the weights of lowest held-out error kept."""
+    demo_mixture_components: int = 5
+    """``bc_mixture``: Gaussian components of the mixture clone."""
     demo_target_kl: float = 1.0
     """``sac_her_demo``: the KL to the cloned prior that SAC's coefficient tuning holds (SAC's
     ``target_entropy = -demo_target_kl``; unused with ``demo_kl_coef``)."""
@@ -160,6 +169,12 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(config, name)}; pass at least 1")
         if config.demo_dagger_rounds < 0:
             raise ValueError(f"--demo-dagger-rounds {config.demo_dagger_rounds}; pass 0 (clone only) or more")
+        if config.demo_clone_loss not in CLONE_LOSSES:
+            raise ValueError(f"--demo-clone-loss {config.demo_clone_loss!r}; expected one of {', '.join(CLONE_LOSSES)}")
+        if "bc_mixture" in config.agents and (config.demo_mixture_components < 1 or config.demo_dagger_rounds):
+            raise ValueError(f"bc_mixture with --demo-mixture-components {config.demo_mixture_components} and "
+                             f"--demo-dagger-rounds {config.demo_dagger_rounds}: pass >= 1 components and no DAgger "
+                             "round (the DAgger refits clone into SAC's actor)")
         if config.demo_window_episodes < 0:
             raise ValueError(f"--demo-window-episodes {config.demo_window_episodes}; pass 0 (none) or more")
         if config.demo_kl_coef < 0 or config.demo_critic_warmup < 0:

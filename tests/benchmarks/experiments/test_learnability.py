@@ -291,6 +291,26 @@ def test_bc_demo_is_the_clone_without_training_episodes(tmp_path):
     assert cell["clone"]["successes"] == cell["eval"]["successes"]
 
 
+def test_bc_mixture_shares_the_demo_data_and_reports_its_clone(tmp_path):
+    out = tmp_path / "learn"
+    common = [*TINY, "--demo-expert-episodes", "2", "--demo-window-episodes", "1", "--demo-clone-steps", "10",
+              "--out", str(out), "--no-leaderboard"]
+    assert cli.main(["learnability", *common, "--agents", "bc_mixture"]) == 0
+    (record,) = (out / "demos").glob("*/*.json")
+    stored = json.loads(record.read_text())
+    assert stored["key"]["window_episodes"] == 1 and stored["rounds"][0]["window_episodes"] == 1
+    # 2 closed-loop episodes (one pair per skill step) + 1 window episode (one pair per low-level step)
+    assert stored["pairs"] == 2 * 4 + 50
+    mtime = record.with_suffix(".npz").stat().st_mtime_ns
+    assert cli.main(["learnability", *common, "--agents", "bc_demo"]) == 0  # the same data, read back
+    assert record.with_suffix(".npz").stat().st_mtime_ns == mtime
+    cells = {json.loads(f.read_text())["key"]["agent"]: json.loads(f.read_text()) for f in cell_files(out)}
+    mixture = cells["bc_mixture"]
+    assert mixture["key"]["settings"]["components"] == 5 and mixture["train_episodes"] == 0
+    assert mixture["clone"]["successes"] == mixture["eval"]["successes"] and mixture["clone"]["window_episodes"] == 1
+    assert mixture["clone"]["fit"]["steps"] == 10 and len(mixture["eval"]["seeds"]) == 2
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["--demo-expert-episodes", "0"], ["--demo-expert-episodes 0; pass at least 1"]),
     (["--demo-clone-steps", "0"], ["--demo-clone-steps 0"]),

@@ -1,0 +1,92 @@
+"""The mixture-density clone: it keeps the modes a regression averages, is seeded, saves and refuses bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from agents.expert_skills import ExpertSkills
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
+
+OBS = spaces.Dict({"observation": spaces.Box(-np.inf, np.inf, (4,)), "desired_goal": spaces.Box(-np.inf, np.inf, (3,))})
+ACT = spaces.Box(-3.0, 3.0, (2,), dtype=np.float32)
+
+
+def _bimodal(n_episodes=200, steps=5, seed=0) -> ExpertSkills:
+    """An expert whose action is +g or -g (g from the goal) by a hidden per-episode bit: the observation
+    leaves the choice open, the mean of the two (0) is neither."""
+    rng = np.random.default_rng(seed)
+    n = n_episodes * steps
+    goal = rng.uniform(0.5, 1.0, (n, 3)).astype(np.float32)
+    sign = np.repeat(rng.choice([-1.0, 1.0], n_episodes), steps)[:, None]
+    actions = (sign * 2.0 * goal[:, :2]).astype(np.float32)
+    obs = {"observation": rng.normal(0, 0.01, (n, 4)).astype(np.float32), "desired_goal": goal}
+    return ExpertSkills("synthetic", "raw", obs, actions, np.repeat(np.arange(n_episodes), steps),
+                        np.arange(n_episodes), np.ones(n_episodes, dtype=bool), "synthetic")
+
+
+def _small() -> MixtureCloneConfig:
+    return MixtureCloneConfig(components=3, hidden=(64, 64))
+
+
+def test_the_deterministic_action_is_a_mode_not_the_mean():
+    data = _bimodal()
+    clone = MixtureClone(OBS, ACT, _small())
+    report = fit_mixture_clone(clone, data, steps=1500, seed=0, check_every=250)
+    assert report.valid_pairs == 100 and report.train_pairs == 900 and 250 <= report.kept_step <= 1500
+    assert np.isfinite(report.valid_nll) and report.valid_nll < report_nll_of_one_gaussian(data)
+    obs = {k: v[:50] for k, v in data.observations.items()}
+    action, _ = clone.predict(obs, deterministic=True)
+    target = 2.0 * data.observations["desired_goal"][:50, :2]
+    # Each prediction is near +target or -target, not near their mean 0.
+    error = np.minimum(np.abs(action - target).max(1), np.abs(action + target).max(1))
+    assert np.median(error) < 0.3 and np.median(np.abs(action).min(1)) > 0.7
+    one, _ = clone.predict({k: v[0] for k, v in obs.items()})
+    assert one.shape == (2,) and one.dtype == np.float32
+    drawn = clone.act(clone.flatten(obs), deterministic=False, generator=torch.Generator().manual_seed(0))
+    assert drawn.shape == (50, 2) and bool((drawn.abs() <= 3.0).all())
+
+
+def report_nll_of_one_gaussian(data: ExpertSkills) -> float:
+    """The NLL per pair of the best single Gaussian that ignores the hidden bit (a broad one around 0)."""
+    a = data.actions.astype(np.float64)
+    std = a.std(0)
+    return float(np.mean(np.sum(0.5 * ((a - a.mean(0)) / std) ** 2 + np.log(std * np.sqrt(2 * np.pi)), axis=1)))
+
+
+def test_same_seed_same_clone_and_save_load(tmp_path):
+    data = _bimodal(n_episodes=40)
+    first, second = MixtureClone(OBS, ACT, _small()), MixtureClone(OBS, ACT, _small())
+    fit_mixture_clone(first, data, steps=60, seed=3, check_every=20)
+    fit_mixture_clone(second, data, steps=60, seed=3, check_every=20)
+    obs = {k: v[:10] for k, v in data.observations.items()}
+    np.testing.assert_array_equal(first.predict(obs)[0], second.predict(obs)[0])
+    path = first.save(tmp_path / "clone.pt")
+    back = load_mixture_clone(path, OBS, ACT)
+    np.testing.assert_array_equal(back.predict(obs)[0], first.predict(obs)[0])
+    other = spaces.Dict({"observation": spaces.Box(-np.inf, np.inf, (5,)), "desired_goal": OBS["desired_goal"]})
+    with pytest.raises(ValueError, match="fitted on observations"):
+        load_mixture_clone(path, other, ACT)
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable mixture clone"):
+        load_mixture_clone(tmp_path / "junk.pt", OBS, ACT)
+    with pytest.raises(FileNotFoundError, match="fit_mixture_clone"):
+        load_mixture_clone(tmp_path / "none.pt", OBS, ACT)
+
+
+def test_mismatched_data_fails_with_the_fix():
+    data = _bimodal(n_episodes=10)
+    wide = MixtureClone(OBS, spaces.Box(-1.0, 1.0, (3,), dtype=np.float32), _small())
+    with pytest.raises(ValueError, match=r"actions of shape \(2,\); the clone acts in \(3,\)"):
+        fit_mixture_clone(wide, data, steps=1)
+    reads_more = MixtureClone(spaces.Dict({**OBS.spaces, "achieved_goal": spaces.Box(-1, 1, (3,))}), ACT, _small())
+    with pytest.raises(ValueError, match=r"lack the observation keys \['achieved_goal'\]"):
+        fit_mixture_clone(reads_more, data, steps=1)
+    with pytest.raises(ValueError, match="steps=0"):
+        fit_mixture_clone(MixtureClone(OBS, ACT, _small()), data, steps=0)
+    with pytest.raises(ValueError, match="components >= 1"):
+        MixtureCloneConfig(components=0)
+    with pytest.raises(KeyError, match="desired_goal"):
+        MixtureClone(OBS, ACT, _small()).predict({"observation": np.zeros(4)})
