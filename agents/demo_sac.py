@@ -168,7 +168,9 @@ CLONE_LOSSES = ("nll", "mse")
 ``mse``: the deterministic action's squared error fits the mean, the likelihood with the mean held fixed fits
 the std, and the weights of the check (every ``check_every`` steps) with the lowest held-out squared error are
 kept: with few, hard-to-predict labels the likelihood shrinks the std on the training pairs and fits the mean
-to them alone (Push-Sawyer, 400 expert episodes: train NLL -35, held-out +265)."""
+to them alone (Push-Sawyer, 400 expert episodes: train NLL -35, held-out +265). Measured on Push-Sawyer (400
+expert + 1000 window episodes, fit seeds 0-2, 100 evaluation seeds) ``mse`` is the worse: 27/21/21% success
+against ``nll``'s 38/31/48%; the labels are multimodal (see :mod:`agents.skill_clone`), and a mean fits none."""
 
 
 def _tensors(data: ExpertSkills, index: np.ndarray, device) -> dict[str, torch.Tensor]:

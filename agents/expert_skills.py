@@ -187,12 +187,17 @@ def collect_expert_skills(env_id: str, seeds: list[int], *, skill_action: str = 
     if not seeds:
         raise ValueError("seeds is empty; pass the seeds of the expert episodes to record")
     kwargs = {"skill_action": skill_action, **env_kwargs}
-    probe = gym.make(env_id, **kwargs)
-    model_sha = probe.unwrapped.skill_model.file_sha256 or ""
-    probe.close()
+    model_sha = _model_sha(env_id, kwargs)
     jobs = [(env_id, kwargs, int(s), vary, policy, float(noise)) for s in seeds]
     desc = f"{'dagger' if policy is not None else 'expert'} {env_id}"
     return _gather(env_id, skill_action, model_sha, seeds, jobs, _episode, workers, desc, progress)
+
+
+def _model_sha(env_id: str, kwargs: dict) -> str:
+    probe = gym.make(env_id, **kwargs)
+    sha = probe.unwrapped.skill_model.file_sha256 or ""
+    probe.close()
+    return sha
 
 
 def _gather(env_id: str, skill_action: str, model_sha: str, seeds: list[int], jobs: list, run: Callable,
@@ -267,9 +272,7 @@ def collect_expert_windows(env_id: str, seeds: list[int], *, skill_action: str =
     if not seeds:
         raise ValueError("seeds is empty; pass the seeds of the expert episodes to record")
     kwargs = {"skill_action": skill_action, **env_kwargs}
-    probe = gym.make(env_id, **kwargs)
-    model_sha = probe.unwrapped.skill_model.file_sha256 or ""
-    probe.close()
+    model_sha = _model_sha(env_id, kwargs)
     jobs = [(env_id, kwargs, int(s), vary) for s in seeds]
     return _gather(env_id, skill_action, model_sha, seeds, jobs, _window_episode, workers,
                    f"expert windows {env_id}", progress)

@@ -96,7 +96,7 @@ def _pct(x: float) -> str:
 
 
 AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
-                 "sac_her_demo": "tab:purple", "bc_demo": "tab:gray"}
+                 "sac_her_demo": "tab:purple", "bc_demo": "tab:gray", "bc_mixture": "tab:brown"}
 """The curve colour of every agent in :data:`AGENTS`."""
 
 
@@ -191,7 +191,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "every step of which is a pair: the observation and the encoding of the expert's next H steps; "
                  "then DAgger rounds in which the clone acts and the expert labels the states it "
                  "reaches; those episodes are not in the training budget and are listed here). `bc_demo` is that "
-                 "clone, with no training episode (its *after training* is the clone); `sac_her_demo` freezes it as "
+                 "clone, with no training episode (its *after training* is the clone); `bc_mixture` is a "
+                 "Gaussian-mixture clone (`agents.skill_clone`: the most probable component's mean acts), for "
+                 "labels the observation leaves multimodal; `sac_her_demo` freezes the `bc_demo` clone as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")
