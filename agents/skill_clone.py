@@ -7,9 +7,11 @@ observation leaves the phase open, the data hold two or more kinds of skill, and
 Gaussian, as :func:`agents.demo_sac.fit_prior` fits) predicts their mean, a skill that does neither. The
 mixture keeps them apart, and the deterministic action is the mean of the most probable component.
 
-Measured (Push-Sawyer, raw skills, 400 closed-loop expert episodes + 1000 expert window episodes, 100
-evaluation seeds): the single-Gaussian clone 31-48% (three fit seeds), this mixture (5 components) 69%; on the
-400 closed-loop episodes alone the mixture gives 31%: it needs the windows' data to fit its modes.
+Measured (raw skills, 400 closed-loop expert episodes + 1000 expert window episodes per env, 10,000 fit steps,
+100 evaluation seeds, fit seeds 0-1): Push 65% / 59% / 70%, Slide 47% / 44% / 36% on Sawyer / BaxterLeft /
+BaxterRight; the single-Gaussian clone on the same Push-Sawyer data 31-48% (fit seeds 0-2). On the 400
+closed-loop episodes alone a mixture of the same size gave 31% on Push-Sawyer (one fit seed): it needs the
+windows' data to fit its modes.
 
 Usage::
 
