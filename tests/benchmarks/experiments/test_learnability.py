@@ -269,7 +269,7 @@ def test_demo_agent_clones_the_expert_once_per_env_and_reports_the_clone(tmp_pat
     assert len(clone["successes"]) == 2 and 0 <= clone["success_rate"] <= 1
     assert cell["train_episodes"] == 6  # the expert's episodes are not training episodes
     section = read_section(board.read_text(), "learnability")
-    assert "Agents that start from the expert's skills" in section and "| 3 + 0 |" in section
+    assert "Agents that start from the expert's skills" in section and "| 3 + 0 + 0 |" in section
 
     mtime = records[0].with_suffix(".npz").stat().st_mtime_ns
     assert cli.main([*argv[:-4], "--seeds", "1", "--out", str(out), "--no-leaderboard"]) == 0
