@@ -33,8 +33,8 @@ from agents.demo_sac import (
     fit_prior,
 )
 from agents.expert_skills import load_expert_skills
-from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
@@ -388,7 +388,7 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, seed: int, 
     clone_record = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
                     "expert_episodes": config.demo_expert_episodes, "dagger_episodes": 0,
                     "window_episodes": config.demo_window_episodes, "fit": dataclasses.asdict(report),
-                    "wall_s": {"data_and_fit": fit_s, "eval": 0.0}, "success_rate": final["success_rate"],
+                    "wall_s": {"data_and_fit": fit_s, "eval": final_s}, "success_rate": final["success_rate"],
                     "mean_return": final["mean_return"], "successes": final["successes"]}
     return {"final": final, "curve": [_curve_point(0, 0, _first(final, config.curve_episodes))],
             "train_episodes": 0, "clone": clone_record, "low_level_steps": 0, "agent_steps": 0,
