@@ -107,12 +107,10 @@ class MixtureClone(nn.Module):
             pick = dist.mixture_distribution.logits.argmax(-1)
             action = dist.component_distribution.base_dist.loc[torch.arange(len(x)), pick]
         else:
-            probs = dist.mixture_distribution.probs
-            pick = torch.multinomial(probs, 1, generator=generator)[:, 0]
-            base = dist.component_distribution.base_dist
-            rows = torch.arange(len(x))
-            noise = torch.randn(base.loc[rows, pick].shape, generator=generator)
-            action = base.loc[rows, pick] + base.scale[rows, pick] * noise
+            pick = torch.multinomial(dist.mixture_distribution.probs, 1, generator=generator)[:, 0]
+            base, rows = dist.component_distribution.base_dist, torch.arange(len(x))
+            loc = base.loc[rows, pick]
+            action = loc + base.scale[rows, pick] * torch.randn(loc.shape, generator=generator)
         return torch.maximum(torch.minimum(action, self.high), self.low)
 
     def predict(self, observation: dict, state=None, episode_start=None, deterministic: bool = True):

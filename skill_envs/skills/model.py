@@ -367,7 +367,6 @@ class SkillModel:
                 for i, n in enumerate(lengths)]
 
     @torch.no_grad()
-    @torch.no_grad()
     def encode_segments(self, segments: list[np.ndarray], batch_size: int = 1024) -> np.ndarray:
         """:meth:`encode_segment` of many segments (each ``(L + 1, state_dim)``, ``L >= 1``; lengths may differ),
         batched under the encoder's padding mask. Returns ``(len(segments), z_dim)``."""
@@ -382,18 +381,14 @@ class SkillModel:
             actions = np.zeros_like(states)
             mask = np.zeros((len(chunk), width), dtype=np.float32)
             for i, (st, act) in enumerate(chunk):
-                states[i, :len(st)], actions[i, :len(act)], mask[i, :len(act)] = st, act, 1.0
-                states[i, len(st):] = st[-1]
+                states[i, :len(st)], actions[i, :len(act)], mask[i, :len(act)] = st, act, 1.0  # encoder pads
             mean, _ = self.encoder(torch.from_numpy(states), torch.from_numpy(actions), torch.from_numpy(mask))
             out.append(mean.numpy())
         return np.concatenate(out)
 
-    @torch.no_grad()
     def encode_segment(self, skill_states: np.ndarray) -> np.ndarray:
         """One skill ``z`` (z_dim,) for a whole segment of raw skill states (segment encoder, mean)."""
-        states, actions = (torch.from_numpy(a).unsqueeze(0) for a in self._normalised(skill_states))
-        mean, _ = self.encoder(states, actions, torch.ones(1, actions.shape[1]))
-        return mean[0].numpy()
+        return self.encode_segments([skill_states])[0]
 
     # -------------------------------------------------------------------------------- acting
     def act(self, state: np.ndarray, prev_action: np.ndarray, z: np.ndarray, hidden=None):

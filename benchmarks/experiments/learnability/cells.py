@@ -265,6 +265,15 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
         return data, stored
 
 
+def _clone_record(config: LearnabilityConfig, stored: dict, report, fit_s: float, eval_s: float) -> dict[str, Any]:
+    """What a demo cell stores of its clone: the data's record, the episode counts, the fit and its times."""
+    return {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
+            "expert_episodes": config.demo_expert_episodes,
+            "dagger_episodes": config.demo_dagger_rounds * config.demo_dagger_episodes,
+            "window_episodes": config.demo_window_episodes, "fit": dataclasses.asdict(report),
+            "wall_s": {"data_and_fit": fit_s, "eval": eval_s}}
+
+
 def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
     """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts).
     A ``sac_her_demo`` cell first clones the expert's skill choices into the actor (and keeps a KL to them)."""
@@ -285,11 +294,7 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
         t = time.perf_counter()
         # bc_demo: the clone is the trained policy, its final evaluation below is this one
         alone = _evaluation(eval_env, act, config.eval_seeds()) if agent != "bc_demo" else None
-        clone = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
-                 "expert_episodes": config.demo_expert_episodes,
-                 "dagger_episodes": config.demo_dagger_rounds * config.demo_dagger_episodes,
-                 "window_episodes": config.demo_window_episodes,
-                 "fit": dataclasses.asdict(report), "wall_s": {"data_and_fit": fit_s, "eval": time.perf_counter() - t}}
+        clone = _clone_record(config, stored, report, fit_s, time.perf_counter() - t)
         if alone is not None:
             clone |= {"success_rate": alone["success_rate"], "mean_return": alone["mean_return"],
                       "successes": alone["successes"]}
@@ -385,11 +390,8 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, seed: int, 
     final = _evaluation(env, lambda obs, episode, step: clone.predict(obs, deterministic=True)[0], config.eval_seeds())
     final_s = time.perf_counter() - t
     env.close()
-    clone_record = {"data": {"rounds": stored["rounds"], "pairs": stored["pairs"], "collect_wall_s": stored["wall_s"]},
-                    "expert_episodes": config.demo_expert_episodes, "dagger_episodes": 0,
-                    "window_episodes": config.demo_window_episodes, "fit": dataclasses.asdict(report),
-                    "wall_s": {"data_and_fit": fit_s, "eval": final_s}, "success_rate": final["success_rate"],
-                    "mean_return": final["mean_return"], "successes": final["successes"]}
+    clone_record = _clone_record(config, stored, report, fit_s, final_s) | {
+        "success_rate": final["success_rate"], "mean_return": final["mean_return"], "successes": final["successes"]}
     return {"final": final, "curve": [_curve_point(0, 0, _first(final, config.curve_episodes))],
             "train_episodes": 0, "clone": clone_record, "low_level_steps": 0, "agent_steps": 0,
             "training_returns": [], "training_successes": [],
