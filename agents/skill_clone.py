@@ -39,10 +39,37 @@ FORMAT = "skill_envs.mixture_clone/1"
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
+EEF_XY = slice(0, 2)
+"""Where the end effector's table-plane position lies in every env's flat ``observation`` (its layout's
+``eef_pos`` comes first)."""
+GOAL_FRAME_DIM = 8
+GOAL_FRAME_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+
+def goal_frame_features(observation: torch.Tensor, achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
+    """``(N, 8)`` features of the task in the frame of the goal: ``desired - achieved`` (3), its norm in the
+    table plane, the unit direction from achieved to desired in the plane (2; the push line of Push / Slide),
+    and the end effector's offset from the achieved goal along and across that direction.
+
+    These are the quantities the scripted expert decides by (distance left, lined up behind the block or
+    not); an MLP on raw table coordinates has to learn them as products of its inputs."""
+    gap = desired - achieved
+    norm = gap[:, :2].norm(dim=1, keepdim=True)
+    u = gap[:, :2] / norm.clamp_min(1e-6)
+    rel = observation[:, EEF_XY] - achieved[:, :2]
+    along = (rel * u).sum(1, keepdim=True)
+    across = rel[:, :1] * u[:, 1:] - rel[:, 1:] * u[:, :1]
+    return torch.cat([gap, norm, u, along, across], dim=1)
+
+
 @dataclass(frozen=True)
 class MixtureCloneConfig:
     components: int = 5
     hidden: tuple[int, ...] = (512, 512)
+    goal_frame: bool = True
+    """Append :func:`goal_frame_features` to the observation (the env's Dict needs ``observation``,
+    ``achieved_goal`` and ``desired_goal``, 3-D goals). Push-Sawyer, 400 closed-loop + 1000 window episodes,
+    fit seeds 0-1, 100 evaluation seeds: 85% / 87% with them, 65% without (fit seed 0)."""
 
     def __post_init__(self):
         if self.components < 1 or not self.hidden or min(self.hidden) < 1:
@@ -62,7 +89,14 @@ class MixtureClone(nn.Module):
         self.config = config or MixtureCloneConfig()
         self.keys = sorted(observation_space.spaces)
         self.shapes = {k: tuple(observation_space[k].shape) for k in self.keys}
-        in_dim = sum(int(np.prod(s)) for s in self.shapes.values())
+        if self.config.goal_frame:
+            goal_shapes = {k: self.shapes.get(k) for k in GOAL_FRAME_KEYS}
+            if (None in goal_shapes.values() or goal_shapes["achieved_goal"] != (3,)
+                    or goal_shapes["desired_goal"] != (3,) or len(goal_shapes["observation"]) != 1):
+                raise ValueError(f"goal-frame features need a flat 'observation' and 3-D 'achieved_goal' and "
+                                 f"'desired_goal'; this space has {self.shapes}: pass "
+                                 "MixtureCloneConfig(goal_frame=False)")
+        in_dim = sum(int(np.prod(s)) for s in self.shapes.values()) + GOAL_FRAME_DIM * self.config.goal_frame
         self.action_dim = int(np.prod(action_space.shape))
         self.register_buffer("low", torch.as_tensor(action_space.low, dtype=torch.float32))
         self.register_buffer("high", torch.as_tensor(action_space.high, dtype=torch.float32))
@@ -76,14 +110,16 @@ class MixtureClone(nn.Module):
         self.head = nn.Linear(self.config.hidden[-1], k * (1 + 2 * z))
 
     def flatten(self, observations: dict) -> torch.Tensor:
-        """``(N, in_dim)`` float32 from a Dict of arrays or tensors (batched, or one observation)."""
-        parts = []
+        """``(N, in_dim)`` float32 from a Dict of arrays or tensors (batched, or one observation): the keys in
+        sorted order, then the goal-frame features where the config asks for them."""
+        parts = {}
         for key in self.keys:
             if key not in observations:
                 raise KeyError(f"observation lacks the key {key!r} the clone reads (it reads {self.keys})")
             value = torch.as_tensor(np.asarray(observations[key]), dtype=torch.float32)
-            parts.append(value.reshape(-1, int(np.prod(self.shapes[key]))))
-        return torch.cat(parts, dim=1)
+            parts[key] = value.reshape(-1, int(np.prod(self.shapes[key])))
+        extra = [goal_frame_features(*(parts[k] for k in GOAL_FRAME_KEYS))] if self.config.goal_frame else []
+        return torch.cat([*parts.values(), *extra], dim=1)
 
     def set_statistics(self, observations: dict) -> None:
         x = self.flatten(observations)
@@ -143,8 +179,9 @@ def load_mixture_clone(path: str | os.PathLike, observation_space: spaces.Dict,
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{path} is not a mixture clone file (format {FORMAT!r}); fit and save it again")
     config = payload["config"]
-    clone = MixtureClone(observation_space, action_space,
-                         MixtureCloneConfig(int(config["components"]), tuple(config["hidden"])))
+    clone = MixtureClone(observation_space, action_space,  # files from before goal_frame existed had none
+                         MixtureCloneConfig(int(config["components"]), tuple(config["hidden"]),
+                                            bool(config.get("goal_frame", False))))
     if clone.keys != list(payload["keys"]) or clone.shapes != {k: tuple(v) for k, v in payload["shapes"].items()}:
         raise ValueError(f"{path} was fitted on observations {payload['shapes']}; this env's are {clone.shapes}")
     try:

@@ -8,7 +8,14 @@ import torch
 from gymnasium import spaces
 
 from agents.expert_skills import ExpertSkills
-from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
+from agents.skill_clone import (
+    EEF_XY,
+    MixtureClone,
+    MixtureCloneConfig,
+    fit_mixture_clone,
+    goal_frame_features,
+    load_mixture_clone,
+)
 
 OBS = spaces.Dict({"observation": spaces.Box(-np.inf, np.inf, (4,)), "desired_goal": spaces.Box(-np.inf, np.inf, (3,))})
 ACT = spaces.Box(-3.0, 3.0, (2,), dtype=np.float32)
@@ -27,8 +34,8 @@ def _bimodal(n_episodes=200, steps=5, seed=0) -> ExpertSkills:
                         np.arange(n_episodes), np.ones(n_episodes, dtype=bool), "synthetic")
 
 
-def _small() -> MixtureCloneConfig:
-    return MixtureCloneConfig(components=3, hidden=(64, 64))
+def _small(goal_frame: bool = False) -> MixtureCloneConfig:
+    return MixtureCloneConfig(components=3, hidden=(64, 64), goal_frame=goal_frame)
 
 
 def test_the_deterministic_action_is_a_mode_not_the_mean():
@@ -90,3 +97,52 @@ def test_mismatched_data_fails_with_the_fix():
         MixtureCloneConfig(components=0)
     with pytest.raises(KeyError, match="desired_goal"):
         MixtureClone(OBS, ACT, _small()).predict({"observation": np.zeros(4)})
+
+
+GOAL_OBS = spaces.Dict({"observation": spaces.Box(-np.inf, np.inf, (6,)),
+                        "achieved_goal": spaces.Box(-np.inf, np.inf, (3,)),
+                        "desired_goal": spaces.Box(-np.inf, np.inf, (3,))})
+
+
+def test_goal_frame_features_by_hand():
+    # block at (1, 1), goal 0.3 further along +y; the end effector 0.05 behind the block and 0.02 to its +x side
+    observation = torch.tensor([[1.02, 0.95, 0.4, 0.0, 0.0, 0.0]])
+    achieved, desired = torch.tensor([[1.0, 1.0, 0.02]]), torch.tensor([[1.0, 1.3, 0.02]])
+    features = goal_frame_features(observation, achieved, desired)[0]
+    np.testing.assert_allclose(features.numpy(), [0.0, 0.3, 0.0, 0.3, 0.0, 1.0, -0.05, 0.02], atol=1e-6)
+    # the same scene turned by 90 degrees gives the same frame coordinates
+    turn = torch.tensor([[0.0, -1.0], [1.0, 0.0]])
+    t_obs = observation.clone()
+    t_obs[:, :2] = observation[:, :2] @ turn.T
+    t_ach, t_des = achieved.clone(), desired.clone()
+    t_ach[:, :2], t_des[:, :2] = achieved[:, :2] @ turn.T, desired[:, :2] @ turn.T
+    turned = goal_frame_features(t_obs, t_ach, t_des)[0]
+    np.testing.assert_allclose(turned[[3, 6, 7]].numpy(), features[[3, 6, 7]].numpy(), atol=1e-6)
+
+
+def test_every_env_has_the_end_effector_where_the_goal_frame_reads_it():
+    import gymnasium as gym
+
+    import skill_envs  # noqa: F401
+
+    for env_id in ("SkillEnvs/Reach-Sawyer-v0", "SkillEnvs/Push-BaxterLeft-v0", "SkillEnvs/Slide-BaxterRight-v0"):
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=0)
+        layout = env.unwrapped.observation_layout["eef_pos"]
+        assert (layout.start, layout.start + 2) == (EEF_XY.start, EEF_XY.stop)
+        np.testing.assert_allclose(obs["observation"][EEF_XY], env.unwrapped.eef_pos()[:2])
+        env.close()
+
+
+def test_the_goal_frame_clone_reads_the_features_and_saves_its_choice(tmp_path):
+    clone = MixtureClone(GOAL_OBS, ACT, _small(goal_frame=True))
+    rng = np.random.default_rng(0)
+    obs = {k: rng.normal(size=(7, *GOAL_OBS[k].shape)).astype(np.float32) for k in GOAL_OBS.spaces}
+    x = clone.flatten(obs)
+    assert x.shape == (7, 3 + 3 + 6 + 8)
+    np.testing.assert_allclose(x[:, -8:].numpy(), goal_frame_features(
+        *(torch.as_tensor(obs[k]) for k in ("observation", "achieved_goal", "desired_goal"))).numpy(), atol=1e-6)
+    back = load_mixture_clone(clone.save(tmp_path / "clone.pt"), GOAL_OBS, ACT)
+    assert back.config.goal_frame and np.array_equal(back.predict(obs)[0], clone.predict(obs)[0])
+    with pytest.raises(ValueError, match="goal_frame=False"):
+        MixtureClone(OBS, ACT, _small(goal_frame=True))  # no achieved_goal

@@ -71,6 +71,7 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
     if agent == "bc_mixture":
         return {"algorithm": "mixture-density behaviour cloning (agents.skill_clone)",
                 "components": config.demo_mixture_components, "hidden": list(MixtureCloneConfig().hidden),
+                "goal_frame_features": config.demo_goal_frame,
                 "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
                 "clone_data": clone_data_key(config, task, robot), "training": "none: the clone is the policy"}
     one_episode = episode_length(task)
@@ -383,7 +384,8 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, seed: int, 
     t = time.perf_counter()
     data, stored = clone_data(config, task, robot, settings, env)
     clone = MixtureClone(env.observation_space, env.action_space,
-                         MixtureCloneConfig(settings["components"], tuple(settings["hidden"])))
+                         MixtureCloneConfig(settings["components"], tuple(settings["hidden"]),
+                                            settings["goal_frame_features"]))
     report = fit_mixture_clone(clone, data, steps=config.demo_clone_steps, seed=seed)
     fit_s = time.perf_counter() - t
     t = time.perf_counter()

@@ -96,6 +96,9 @@ class LearnabilityConfig:
     with the weights of lowest held-out error kept."""
     demo_mixture_components: int = 5
     """``bc_mixture``: Gaussian components of the mixture clone."""
+    demo_goal_frame: bool = True
+    """``bc_mixture``: the clone also reads the goal-frame features (``agents.skill_clone.goal_frame_features``:
+    the gap to the goal, the push direction, the end effector along and across it)."""
     demo_target_kl: float = 1.0
     """``sac_her_demo``: the KL to the cloned prior that SAC's coefficient tuning holds (SAC's
     ``target_entropy = -demo_target_kl``; unused with ``demo_kl_coef``)."""

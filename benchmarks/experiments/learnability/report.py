@@ -92,7 +92,9 @@ def _duration(seconds: float) -> str:
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.0f}%"
+    """A percentage, with one decimal where a whole number would hide it (69.5% is not the 70% a target asks)."""
+    value = 100 * x
+    return f"{value:.0f}%" if abs(value - round(value)) < 0.05 else f"{value:.1f}%"
 
 
 AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",

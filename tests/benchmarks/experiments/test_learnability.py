@@ -337,3 +337,9 @@ def test_curves_skip_cells_without_a_curve(tmp_path):
                  "observation": "full", "curve": [{"episodes": 0, "low_level_steps": 0, "success_rate": 1.0}]}
     assert report.plot_curves([one_point], tmp_path / "curves.png") is None
     assert not (tmp_path / "curves.png").exists()
+
+
+def test_a_rate_just_under_a_target_does_not_print_as_the_target():
+    from benchmarks.experiments.learnability.report import _pct
+
+    assert (_pct(0.695), _pct(0.7), _pct(2 / 3), _pct(1.0)) == ("69.5%", "70%", "66.7%", "100%")
