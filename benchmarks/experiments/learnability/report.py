@@ -195,7 +195,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "reaches; those episodes are not in the training budget and are listed here). `bc_demo` is that "
                  "clone, with no training episode (its *after training* is the clone); `bc_mixture` is a "
                  "Gaussian-mixture clone (`agents.skill_clone`: the most probable component's mean acts), for "
-                 "labels the observation leaves multimodal; `sac_her_demo` freezes the `bc_demo` clone as "
+                 "labels the observation leaves multimodal, reading the goal-frame features too unless "
+                 "`--no-demo-goal-frame` (the gap to the goal, the push direction, the end effector along and "
+                 "across it); `sac_her_demo` freezes the `bc_demo` clone as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")
