@@ -7,11 +7,16 @@ observation leaves the phase open, the data hold two or more kinds of skill, and
 Gaussian, as :func:`agents.demo_sac.fit_prior` fits) predicts their mean, a skill that does neither. The
 mixture keeps them apart, and the deterministic action is the mean of the most probable component.
 
-Measured (raw skills, 400 closed-loop expert episodes + 1000 expert window episodes per env, 10,000 fit steps,
-100 evaluation seeds, fit seeds 0-1): Push 65% / 59% / 70%, Slide 47% / 44% / 36% on Sawyer / BaxterLeft /
-BaxterRight; the single-Gaussian clone on the same Push-Sawyer data 31-48% (fit seeds 0-2). On the 400
-closed-loop episodes alone a mixture of the same size gave 31% on Push-Sawyer (one fit seed): it needs the
-windows' data to fit its modes.
+The clone also reads :func:`goal_frame_features` (the gap to the goal, the push direction, the end effector
+along and across it): the quantities the expert decides by, which an MLP on table coordinates would have to
+form as products of its inputs.
+
+Measured (``skill-bench learnability --agents bc_mixture --demo-window-episodes 1000``: raw skills, 400
+closed-loop expert episodes + 1000 expert window episodes per env, 10,000 fit steps, 100 evaluation seeds, fit
+seeds 0-2, 2-core AMD EPYC): Push 83% / 82% / 81%, Slide 64% / 66% / 62% on Sawyer / BaxterLeft / BaxterRight.
+Without the goal-frame features (fit seed 0, same data): Push 65% / 64% (Sawyer / BaxterLeft), Slide 52% / 40%
+(Sawyer / BaxterRight); the single-Gaussian clone on the same Push-Sawyer data 31-48%. On the 400 closed-loop
+episodes alone a mixture of the same size gave 31% on Push-Sawyer (one fit seed): it needs the windows' data.
 
 Usage::
 
@@ -68,8 +73,7 @@ class MixtureCloneConfig:
     hidden: tuple[int, ...] = (512, 512)
     goal_frame: bool = True
     """Append :func:`goal_frame_features` to the observation (the env's Dict needs ``observation``,
-    ``achieved_goal`` and ``desired_goal``, 3-D goals). Push-Sawyer, 400 closed-loop + 1000 window episodes,
-    fit seeds 0-1, 100 evaluation seeds: 85% / 87% with them, 65% without (fit seed 0)."""
+    ``achieved_goal`` and ``desired_goal``, 3-D goals). Measured: see the module's docstring."""
 
     def __post_init__(self):
         if self.components < 1 or not self.hidden or min(self.hidden) < 1:
