@@ -93,13 +93,11 @@ class MixtureClone(nn.Module):
         self.config = config or MixtureCloneConfig()
         self.keys = sorted(observation_space.spaces)
         self.shapes = {k: tuple(observation_space[k].shape) for k in self.keys}
-        if self.config.goal_frame:
-            goal_shapes = {k: self.shapes.get(k) for k in GOAL_FRAME_KEYS}
-            if (None in goal_shapes.values() or goal_shapes["achieved_goal"] != (3,)
-                    or goal_shapes["desired_goal"] != (3,) or len(goal_shapes["observation"]) != 1):
-                raise ValueError(f"goal-frame features need a flat 'observation' and 3-D 'achieved_goal' and "
-                                 f"'desired_goal'; this space has {self.shapes}: pass "
-                                 "MixtureCloneConfig(goal_frame=False)")
+        shapes = self.shapes
+        if self.config.goal_frame and not (len(shapes.get("observation", ())) == 1
+                                           and shapes.get("achieved_goal") == shapes.get("desired_goal") == (3,)):
+            raise ValueError(f"goal-frame features need a flat 'observation' and 3-D 'achieved_goal' and "
+                             f"'desired_goal'; this space has {shapes}: pass MixtureCloneConfig(goal_frame=False)")
         in_dim = sum(int(np.prod(s)) for s in self.shapes.values()) + GOAL_FRAME_DIM * self.config.goal_frame
         self.action_dim = int(np.prod(action_space.shape))
         self.register_buffer("low", torch.as_tensor(action_space.low, dtype=torch.float32))
