@@ -9,6 +9,9 @@ state prior's), the data :mod:`agents.demo_sac` clones and regularises toward.
 :func:`collect_expert_windows` is a cheaper, denser source of the same pairs: the expert's own low-level
 episodes (no planning copies), every step of which starts a window of ``H`` steps that the skill model
 encodes.
+
+:func:`collect_expert_actions` records the same expert episodes in joint space: every low-level step is a pair
+of the observation and the expert's own joint action, for clones that act without a skill model.
 """
 
 from __future__ import annotations
@@ -88,8 +91,9 @@ def expert_skill_rollout(skill_env: gym.Env, seed: int, vary: bool,
 
 @dataclass
 class ExpertSkills:
-    """Skill-step pairs of expert episodes: ``observations[key] (N, ...)``, ``actions (N, z_dim)``,
-    ``episode (N,)`` (the index into ``seeds``/``successes`` of each pair's episode)."""
+    """Skill-step pairs of expert episodes: ``observations[key] (N, ...)``, ``actions (N, action_dim)`` (skills
+    in the env's action coordinates, or joint actions where ``skill_action`` is ``"joint"``), ``episode (N,)``
+    (the index into ``seeds``/``successes`` of each pair's episode)."""
 
     env_id: str
     skill_action: str
@@ -276,3 +280,38 @@ def collect_expert_windows(env_id: str, seeds: list[int], *, skill_action: str =
     jobs = [(env_id, kwargs, int(s), vary) for s in seeds]
     return _gather(env_id, skill_action, model_sha, seeds, jobs, _window_episode, workers,
                    f"expert windows {env_id}", progress)
+
+
+JOINT_ACTIONS = "joint"
+"""The ``skill_action`` of :func:`collect_expert_actions`'s data: the expert's low-level joint actions."""
+
+
+def _action_episode(job: tuple) -> tuple[dict, list]:
+    env_id, seed, vary = job
+    name = repr(("actions", env_id))
+    if name not in _ENV:
+        _ENV.clear()
+        _ENV[name] = _KeepObservations(gym.make(env_id))
+    env = _ENV[name]
+    demo = record_demo(env_id, seed, env, vary=vary, full_episode=True)
+    actions = np.clip(demo.actions, env.action_space.low, env.action_space.high).astype(np.float32)
+    record = [({k: np.array(v, copy=True) for k, v in env.kept[t].items()}, actions[t]) for t in range(len(actions))]
+    return {"success": bool(demo.success)}, record
+
+
+def collect_expert_actions(env_id: str, seeds: list[int], *, vary: bool = True, workers: int = 0,
+                           progress: bool = True) -> ExpertSkills:
+    """The expert's own episodes of the low-level env ``env_id`` (a ``-v0`` id; ``record_demo(...,
+    full_episode=True)`` reset with each seed, under the id's time limit) as joint-space pairs: every step's Dict
+    observation and the joint action the expert took there (clipped to the action box). The data of a clone
+    that acts in joint space, on the same episodes :func:`collect_expert_windows` encodes into skills.
+    ``skill_action`` is :data:`JOINT_ACTIONS` and ``model_sha256`` empty (no skill model). Episodes run in
+    ``workers`` spawn processes (0: one per usable core) and come back in seed order."""
+    if not seeds:
+        raise ValueError("seeds is empty; pass the seeds of the expert episodes to record")
+    if env_id.endswith("-Skill-v0") or not env_id.startswith("SkillEnvs/"):
+        raise ValueError(f"collect_expert_actions records joint actions of a low-level env; {env_id!r} is not "
+                         "one: pass its SkillEnvs/<Task>-<Robot>-v0 id")
+    jobs = [(env_id, int(s), vary) for s in seeds]
+    return _gather(env_id, JOINT_ACTIONS, "", seeds, jobs, _action_episode, workers,
+                   f"expert actions {env_id}", progress)

@@ -32,7 +32,7 @@ from agents.demo_sac import (
     expert_clone_data,
     fit_prior,
 )
-from agents.expert_skills import load_expert_skills
+from agents.expert_skills import collect_expert_actions, load_expert_skills
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from benchmarks.experiments.learnability.config import (
@@ -40,7 +40,9 @@ from benchmarks.experiments.learnability.config import (
     AGENTS,
     DEMO_AGENTS,
     EVAL_SEED_BASE,
+    JOINT_AGENTS,
     KEY_VERSION,
+    MIXTURE_AGENTS,
     OBSERVATION,
     LearnabilityConfig,
     check_config,
@@ -68,14 +70,15 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         data = hrl.learning_key()
         data.pop("seed")
         return {"algorithm": "PPO (agents.hrl)", **data}
-    if agent == "bc_mixture":
+    if agent in MIXTURE_AGENTS:
+        data = clone_data_key(config, task, robot) if agent == "bc_mixture" else joint_data_key(config, task, robot)
         return {"algorithm": "mixture-density behaviour cloning (agents.skill_clone)",
                 "components": config.demo_mixture_components, "hidden": list(MixtureCloneConfig().hidden),
                 "goal_frame_features": config.demo_goal_frame,
                 "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
-                "clone_data": clone_data_key(config, task, robot), "training": "none: the clone is the policy"}
+                "clone_data": data, "training": "none: the clone is the policy"}
     one_episode = episode_length(task)
-    if agent != "sac_her_joint":  # an episode in skill steps
+    if agent not in JOINT_AGENTS:  # an episode in skill steps
         one_episode = -(-one_episode // _skill_length(config.model_path(robot)))
     starts = 100 if config.sac_learning_starts is None else config.sac_learning_starts
     starts = max(starts, one_episode)  # HER samples whole episodes: it cannot learn before the first one ends
@@ -119,6 +122,24 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
     return key
 
 
+def joint_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[str, Any]:
+    """What the expert data of a ``bc_mixture_joint`` cell depend on: the expert's own low-level episodes on the
+    seeds of ``bc_mixture``'s data (its closed-loop episodes' seeds, then its window episodes' seeds), as
+    (observation, joint action) pairs; no skill model."""
+    key = {"env": low_level_id(task, robot), "actions": "the expert's joint actions (agents.expert_skills."
+           "collect_expert_actions)", "expert_episodes": config.demo_expert_episodes,
+           "expert_seed_base": EXPERT_SEED_BASE, "expert_variation": True}
+    if config.demo_window_episodes:
+        key |= {"window_episodes": config.demo_window_episodes, "window_seed_base": WINDOW_SEED_BASE}
+    return key
+
+
+def joint_seeds(key: dict[str, Any]) -> list[int]:
+    """The episode seeds of a :func:`joint_data_key`: the expert seeds, then the window seeds."""
+    return ([key["expert_seed_base"] + i for i in range(key["expert_episodes"])]
+            + [key["window_seed_base"] + i for i in range(key.get("window_episodes", 0))])
+
+
 _SKILL_LENGTH: dict[str, int] = {}
 
 
@@ -132,7 +153,7 @@ def _skill_length(path: Path) -> int:
 
 def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int) -> dict[str, Any]:
     """What must match for a stored cell to count as this cell (see the module docstring)."""
-    joint = agent == "sac_her_joint"
+    joint = agent in JOINT_AGENTS
     key: dict[str, Any] = {
         "version": KEY_VERSION, "task": task, "robot": robot, "agent": agent, "seed": int(seed),
         "env": low_level_id(task, robot) if joint else skill_id(task, robot),
@@ -197,7 +218,7 @@ def load_cell_model(config: LearnabilityConfig, robot: str, sha256: str | None =
 
 def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, model=None) -> gym.Env:
     """The env ``agent`` trains (and is evaluated) on; ``model``: the skill model (default: loaded from the file)."""
-    if agent == "sac_her_joint":
+    if agent in JOINT_AGENTS:
         return gym.make(low_level_id(task, robot))
     model = load_cell_model(config, robot) if model is None else model
     extra = {"state_prior": config.prior_path(robot)} if config.skill_action == "prior" else {}
@@ -242,6 +263,18 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
     """The expert data of a ``sac_her_demo`` cell: read from ``<out>/demos`` when a file of the same key is
     there, else collected (the expert, then the DAgger rounds) and written there with its record."""
     data_key = settings["clone_data"]
+
+    def collect():
+        if data_key["env"] == low_level_id(task, robot):  # bc_mixture_joint: the expert's joint actions
+            data = collect_expert_actions(data_key["env"], joint_seeds(data_key), progress=False)
+            return data, [{"round": 0, "acting": "expert, joint actions", "episodes": len(data.seeds),
+                           "success_rate": float(np.mean(data.successes)), "pairs": len(data)}]
+        env_kwargs = {"skill_model": str(config.model_path(robot))}
+        if config.skill_action == "prior":
+            env_kwargs["state_prior"] = str(config.prior_path(robot))
+        return expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),
+                                 skill_action=config.skill_action, progress=False, **env_kwargs)
+
     folder = Path(config.out) / "demos" / f"{task}-{robot}"
     path = folder / f"{key_hash(data_key)}.npz"
     record = path.with_suffix(".json")
@@ -253,12 +286,8 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
                 return load_expert_skills(path), stored
             except ValueError:
                 pass  # unreadable: collect again
-        env_kwargs = {"skill_model": str(config.model_path(robot))}
-        if config.skill_action == "prior":
-            env_kwargs["state_prior"] = str(config.prior_path(robot))
         start = time.perf_counter()
-        data, rounds = expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),
-                                         skill_action=config.skill_action, progress=False, **env_kwargs)
+        data, rounds = collect()
         data.save(path)
         stored = {"key": data_key, "rounds": rounds, "pairs": len(data), "wall_s": time.perf_counter() - start,
                   "machine": machine_info()}
@@ -278,7 +307,7 @@ def _clone_record(config: LearnabilityConfig, stored: dict, report, fit_s: float
 def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
     """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts).
     A ``sac_her_demo`` cell first clones the expert's skill choices into the actor (and keeps a KL to them)."""
-    joint, demo = agent == "sac_her_joint", agent in DEMO_AGENTS
+    joint, demo = agent in JOINT_AGENTS, agent in DEMO_AGENTS
     model = None if joint else load_cell_model(config, robot, key["skill_model_sha256"])
     env, eval_env = make_env(config, task, robot, agent, model), make_env(config, task, robot, agent, model)
     settings = key["settings"]
@@ -375,11 +404,12 @@ def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key:
                        "final_eval": final_s}}
 
 
-def train_mixture(config: LearnabilityConfig, task: str, robot: str, seed: int, key: dict) -> dict[str, Any]:
-    """A ``bc_mixture`` cell: the expert data (shared with the other demo agents of the same data key), the
-    mixture clone fitted with the cell's seed, and its evaluation; no training episode."""
-    model = load_cell_model(config, robot, key["skill_model_sha256"])
-    env = make_env(config, task, robot, "bc_mixture", model)
+def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int,
+                  key: dict) -> dict[str, Any]:
+    """A ``bc_mixture`` (``bc_mixture_joint``) cell: the expert data (shared with the other demo agents of the
+    same data key), the mixture clone fitted with the cell's seed, and its evaluation; no training episode."""
+    model = None if agent in JOINT_AGENTS else load_cell_model(config, robot, key["skill_model_sha256"])
+    env = make_env(config, task, robot, agent, model)
     settings = key["settings"]
     t = time.perf_counter()
     data, stored = clone_data(config, task, robot, settings, env)
@@ -411,8 +441,8 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
     start = time.perf_counter()
     if agent == "ppo":
         result = train_ppo(config, task, robot, seed, key)
-    elif agent == "bc_mixture":
-        result = train_mixture(config, task, robot, seed, key)
+    elif agent in MIXTURE_AGENTS:
+        result = train_mixture(config, task, robot, agent, seed, key)
     else:
         result = train_sac(config, task, robot, agent, seed, key)
     final = result.pop("final")
@@ -420,7 +450,7 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         machine = machine_info()
     cell = {
         "key": key, "agent_label": AGENT_LABEL[agent], "observation": OBSERVATION[agent],
-        "skill_model": None if agent == "sac_her_joint" else {"path": str(config.model_path(robot)),
+        "skill_model": None if agent in JOINT_AGENTS else {"path": str(config.model_path(robot)),
                                                               "sha256": key["skill_model_sha256"]},
         "success_rate": final["success_rate"], "mean_return": final["mean_return"], "std_return": final["std_return"],
         "eval": {"seeds": final["seeds"], "successes": final["successes"], "returns": final["returns"],
@@ -469,7 +499,7 @@ def matching_cells(config: LearnabilityConfig) -> list[dict]:
         if not isinstance(key, dict) or key.get("task") not in TASKS or key.get("robot") not in ROBOT_NAMES \
                 or key.get("agent") not in AGENTS:
             continue
-        if key.get("agent") != "sac_her_joint" and not config.model_path(key["robot"]).is_file():
+        if key.get("agent") not in JOINT_AGENTS and not config.model_path(key["robot"]).is_file():
             continue
         if key == cell_key(config, key["task"], key["robot"], key["agent"], key["seed"]):
             found.append(cell)
@@ -480,6 +510,6 @@ def matching_cells(config: LearnabilityConfig) -> list[dict]:
 
 
 
-__all__ = ["TaskDictObservation", "agent_settings", "cell_key", "cell_path", "episode_length", "key_hash",
+__all__ = ["TaskDictObservation", "agent_settings", "cell_key", "cell_path", "episode_length", "joint_data_key", "key_hash",
            "load_cell", "load_cell_model", "make_env", "matching_cells", "run", "run_cell", "train_mixture", "train_ppo",
            "train_sac"]

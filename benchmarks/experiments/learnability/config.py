@@ -13,24 +13,34 @@ from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
-AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo", "bc_mixture")
+AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo", "bc_mixture",
+          "bc_mixture_joint")
 """Every agent; ``sac_her_task`` and the demo agents are opt-in (not in :data:`DEFAULT_AGENTS`)."""
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
 SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo", "bc_mixture")
 """Agents that act in skill space (the targets are theirs)."""
+JOINT_AGENTS = ("sac_her_joint", "bc_mixture_joint")
+"""Agents that act in joint space, on the low-level twin ``SkillEnvs/<Task>-<Robot>-v0`` (no skill model)."""
+MIXTURE_AGENTS = ("bc_mixture", "bc_mixture_joint")
+"""The mixture clone (:mod:`agents.skill_clone`) alone, in skill space and in joint space."""
+AHEAD_PAIRS = (("sac_her", "sac_her_joint"), ("bc_mixture", "bc_mixture_joint"))
+"""(skill-space agent, its joint-space twin): the same learner and observation, equal low-level steps (SAC + HER)
+or equal expert episodes (the clones, which train no episode)."""
 OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full",
-               "sac_her_demo": "full", "bc_demo": "full", "bc_mixture": "full"}
+               "sac_her_demo": "full", "bc_demo": "full", "bc_mixture": "full", "bc_mixture_joint": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
                "ppo": "PPO HRL, skill space", "sac_her_joint": "SAC+HER, joint space",
                "sac_her_demo": "SAC+HER, skill space, from the expert's skills",
                "bc_demo": "clone of the expert's skills, no RL",
-               "bc_mixture": "mixture-density clone of the expert's skills, no RL"}
-DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture")
+               "bc_mixture": "mixture-density clone of the expert's skills, no RL",
+               "bc_mixture_joint": "mixture-density clone of the expert's joint actions, no RL"}
+DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_joint")
 """Agents that start from a clone of the expert's closed-loop skill choices (:mod:`agents.demo_sac`):
 ``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode),
-``bc_mixture`` a Gaussian-mixture clone alone (:mod:`agents.skill_clone`);
+``bc_mixture`` a Gaussian-mixture clone alone (:mod:`agents.skill_clone`), ``bc_mixture_joint`` the same clone
+of the expert's joint actions on the same expert episodes (seeds) in the low-level env;
 their expert and DAgger episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
@@ -46,10 +56,10 @@ class LearnabilityConfig:
     """Which cells to run, their budgets and where the files go."""
 
     envs: tuple[str, ...] = ()
-    """Skill env ids, e.g. SkillEnvs/Reach-Sawyer-Skill-v0 (none: all 9); ``sac_her_joint`` runs on each one's
-    low-level twin."""
+    """Skill env ids, e.g. SkillEnvs/Reach-Sawyer-Skill-v0 (none: all 9); the joint-space agents run on each
+    one's low-level twin."""
     agents: tuple[str, ...] = DEFAULT_AGENTS
-    """Agents, comma-separated, of sac_her, ppo, sac_her_joint, sac_her_task."""
+    """Agents, comma-separated, of :data:`AGENTS`."""
     episodes: int = 500
     """Training episodes per cell (the joint-space agent: this many episodes' low-level steps)."""
     seeds: tuple[int, ...] = (0, 1, 2)
@@ -174,8 +184,9 @@ def _check_budgets(config: LearnabilityConfig) -> None:
             raise ValueError(f"--demo-dagger-rounds {config.demo_dagger_rounds}; pass 0 (clone only) or more")
         if config.demo_clone_loss not in CLONE_LOSSES:
             raise ValueError(f"--demo-clone-loss {config.demo_clone_loss!r}; expected one of {', '.join(CLONE_LOSSES)}")
-        if "bc_mixture" in config.agents and (config.demo_mixture_components < 1 or config.demo_dagger_rounds):
-            raise ValueError(f"bc_mixture with --demo-mixture-components {config.demo_mixture_components} and "
+        mixture = [a for a in config.agents if a in MIXTURE_AGENTS]
+        if mixture and (config.demo_mixture_components < 1 or config.demo_dagger_rounds):
+            raise ValueError(f"{','.join(mixture)} with --demo-mixture-components {config.demo_mixture_components} and "
                              f"--demo-dagger-rounds {config.demo_dagger_rounds}: pass >= 1 components and no DAgger "
                              "round (the DAgger refits clone into SAC's actor)")
         if config.demo_window_episodes < 0:
@@ -222,6 +233,6 @@ def check_config(config: LearnabilityConfig) -> None:
     _check_skill_models(config)
 
 
-__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS",
-           "EVAL_SEED_BASE", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
+__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_PAIRS", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS",
+           "EVAL_SEED_BASE", "JOINT_AGENTS", "MIXTURE_AGENTS", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
            "LearnabilityConfig", "check_config", "parse_env"]

@@ -17,6 +17,7 @@ from benchmarks.experiments.learnability.cells import matching_cells
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
+    AHEAD_PAIRS,
     AHEAD_TASKS,
     DEMO_AGENTS,
     EVAL_SEED_BASE,
@@ -55,31 +56,37 @@ def target_checks(stats: dict[tuple[str, str, str], dict]) -> dict[str, Any]:
 
     * per (task, robot): ``target`` -- the best skill-space agent's mean success >= ``TARGETS[task]``
       (``None`` when no skill-space agent has results), with that agent's name;
-    * per (task, robot) of Push / Slide: ``ahead`` -- ``sac_her`` in skill space has a higher mean success than
-      ``sac_her_joint`` (same learner, observation and low-level steps; ``None`` unless both have results);
-    * per task: ``every_robot`` -- True when all three robots meet the target, False when one measured robot
-      misses it, ``None`` while robots are unmeasured and none missed.
+    * per (task, robot) of Push / Slide: ``ahead`` -- per pair of :data:`AHEAD_PAIRS` (keyed by the skill-space
+      agent), the skill-space agent has a higher mean success than its joint-space twin (``sac_her`` vs
+      ``sac_her_joint``: same learner, observation and low-level steps; ``bc_mixture`` vs ``bc_mixture_joint``:
+      same clone, observation and expert episodes); a pair is absent unless both have results;
+    * per task: True when all three robots meet the target, False when one measured robot misses it, ``None``
+      while robots are unmeasured and none missed; ``ahead`` (and ``ahead_<agent>`` per pair): True when every
+      Push / Slide env has a measured pair and each is ahead, False when one measured pair is not.
     """
     tasks, robots = list(TARGETS), list(ROBOT_NAMES)
     envs = sorted({(t, r) for t, r, _ in stats}, key=lambda e: (tasks.index(e[0]), robots.index(e[1])))
     per_env: dict[tuple[str, str], dict[str, Any]] = {}
     for task, robot in envs:
         skill = [(stats[(task, robot, a)]["success"], a) for a in SKILL_AGENTS if (task, robot, a) in stats]
-        entry: dict[str, Any] = {"target": None, "best": None, "best_success": None, "ahead": None}
+        entry: dict[str, Any] = {"target": None, "best": None, "best_success": None, "ahead": {}}
         if skill:
             best, agent = max(skill, key=lambda s: (s[0], -SKILL_AGENTS.index(s[1])))
             entry |= {"target": best >= TARGETS[task], "best": agent, "best_success": best}
-        if task in AHEAD_TASKS and (task, robot, "sac_her") in stats and (task, robot, "sac_her_joint") in stats:
-            skill, joint = stats[(task, robot, "sac_her")], stats[(task, robot, "sac_her_joint")]
-            entry["ahead"] = skill["success"] > joint["success"]
+        for skill, joint in AHEAD_PAIRS:
+            if task in AHEAD_TASKS and (task, robot, skill) in stats and (task, robot, joint) in stats:
+                entry["ahead"][skill] = stats[(task, robot, skill)]["success"] > stats[(task, robot, joint)]["success"]
         per_env[(task, robot)] = entry
     per_task: dict[str, Any] = {}
     for task in TARGETS:
         marks = [per_env.get((task, r), {}).get("target") for r in ROBOT_NAMES]
         per_task[task] = False if False in marks else (True if all(m is True for m in marks) else None)
-    ahead_marks = [e["ahead"] for (t, _), e in per_env.items() if t in AHEAD_TASKS]
-    per_task["ahead"] = False if False in ahead_marks else (
-        True if len(ahead_marks) == len(AHEAD_TASKS) * len(ROBOT_NAMES) and all(ahead_marks) else None)
+    every_env = len(AHEAD_TASKS) * len(ROBOT_NAMES)
+    for skill, _ in AHEAD_PAIRS:
+        marks = [e["ahead"][skill] for (t, _), e in per_env.items() if t in AHEAD_TASKS and skill in e["ahead"]]
+        per_task[f"ahead_{skill}"] = False if False in marks else (True if len(marks) == every_env else None)
+    pair_marks = [per_task[f"ahead_{skill}"] for skill, _ in AHEAD_PAIRS]
+    per_task["ahead"] = False if False in pair_marks else (True if True in pair_marks else None)
     return {"per_env": per_env, "per_task": per_task}
 
 
@@ -98,7 +105,8 @@ def _pct(x: float) -> str:
 
 
 AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
-                 "sac_her_demo": "tab:purple", "bc_demo": "tab:gray", "bc_mixture": "tab:brown"}
+                 "sac_her_demo": "tab:purple", "bc_demo": "tab:gray", "bc_mixture": "tab:brown",
+                 "bc_mixture_joint": "tab:pink"}
 """The curve colour of every agent in :data:`AGENTS`."""
 
 
@@ -147,16 +155,24 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
     target_rows = []
     for (task, robot), e in checks["per_env"].items():
         best = (f"{_pct(e['best_success'])} (`{e['best']}`) {_mark(e['target'])}" if e["best"] else "—")
-        ahead = "n/a (Reach)" if task not in AHEAD_TASKS else _mark(e["ahead"])
-        if task in AHEAD_TASKS and e["ahead"] is not None:
-            skill, joint = stats[(task, robot, "sac_her")]["success"], stats[(task, robot, "sac_her_joint")]["success"]
-            ahead = f"{_pct(skill)} vs {_pct(joint)} {ahead}"
-        target_rows.append([f"`{task}-{robot}`", f"≥{_pct(TARGETS[task])}", best, ahead])
-    targets = markdown_table(["env", "target (skill space)", "best skill-space agent", "SAC+HER skill vs joint"],
-                             target_rows, "lrrr")
+        ahead = []
+        for skill, joint in AHEAD_PAIRS:
+            if task not in AHEAD_TASKS:
+                ahead.append("n/a (Reach)")
+            elif skill in e["ahead"]:
+                ahead.append(f"{_pct(stats[(task, robot, skill)]['success'])} vs "
+                             f"{_pct(stats[(task, robot, joint)]['success'])} {_mark(e['ahead'][skill])}")
+            else:
+                ahead.append("—")
+        target_rows.append([f"`{task}-{robot}`", f"≥{_pct(TARGETS[task])}", best, *ahead])
+    targets = markdown_table(["env", "target (skill space)", "best skill-space agent",
+                              *(f"skill vs joint: `{skill}` vs `{joint}`" for skill, joint in AHEAD_PAIRS)],
+                             target_rows, "lrr" + "r" * len(AHEAD_PAIRS))
     summary = "; ".join(f"{task} ≥ {_pct(TARGETS[task])} on every robot {_mark(checks['per_task'][task], 'pending')}"
                         for task in TARGETS)
-    summary += f"; skill ahead of joint on Push and Slide {_mark(checks['per_task']['ahead'], 'pending')}"
+    summary += "; skill ahead of joint on Push and Slide: " + ", ".join(
+        f"`{skill}` vs `{joint}` {_mark(checks['per_task'][f'ahead_{skill}'], 'pending')}"
+        for skill, joint in AHEAD_PAIRS)
     machine = cells[0]["machine"]
     commit = commit_label(machine)
     models = sorted({f"`{c['skill_model']['path']}` ({c['skill_model']['sha256'][:10]})"
@@ -182,7 +198,10 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         "**return**: mean evaluation return over seeds ± its std over seeds. Skill models: "
         f"{', '.join(models) or '—'}.\n\n"
         f"**Targets (issue 16): {summary}.** A target counts the best skill-space agent; skill vs joint compares "
-        "`sac_her` with `sac_her_joint` (same learner and observation, equal low-level steps); — = not measured."
+        "`sac_her` with `sac_her_joint` (same learner and observation, equal low-level steps) and `bc_mixture` with "
+        "`bc_mixture_joint` (the same mixture clone and observation fitted on the same expert episodes: their "
+        "skills, encoded by the skill model, or their joint actions; no training step for either); "
+        "— = not measured."
         "\n\n" + table + "\n\n" + targets + "\n"
     )
     demo = demo_table(stats)
@@ -197,7 +216,10 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "Gaussian-mixture clone (`agents.skill_clone`: the most probable component's mean acts), for "
                  "labels the observation leaves multimodal, reading the goal-frame features too unless "
                  "`--no-demo-goal-frame` (the gap to the goal, the push direction, the end effector along and "
-                 "across it); `sac_her_demo` freezes the `bc_demo` clone as "
+                 "across it); `bc_mixture_joint` is the same clone in joint space: fitted on the expert's own "
+                 "low-level episodes on the same seeds (closed-loop seeds, then window seeds), every step a pair of "
+                 "the observation and the expert's joint action, and acting in the `-v0` env (its expert row is "
+                 "the expert's success in joint space); `sac_her_demo` freezes the `bc_demo` clone as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")

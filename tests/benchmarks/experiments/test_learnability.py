@@ -131,6 +131,9 @@ def test_section_marks_targets_met_and_missed(tmp_path):
         rates[("Slide", robot, "ppo")] = [0.6, 0.6, 0.6]
         rates[("Slide", robot, "sac_her")] = [0.3, 0.3, 0.3]
         rates[("Slide", robot, "sac_her_joint")] = [0.2, 0.2, 0.2]
+        for task in ("Push", "Slide"):  # the clones: skill space ahead on every Push / Slide env
+            rates[(task, robot, "bc_mixture")] = [0.4, 0.5, 0.6]
+            rates[(task, robot, "bc_mixture_joint")] = [0.3, 0.4, 0.5]
     rates[("Push", "BaxterLeft", "sac_her")] = [0.6, 0.7, 0.65]  # 0.65 < 0.7: misses, still ahead of joint
     rates[("Slide", "BaxterRight", "sac_her_joint")] = [0.5, 0.4, 0.45]  # joint ahead of sac_her's 0.3
     fill(config, rates)
@@ -141,17 +144,21 @@ def test_section_marks_targets_met_and_missed(tmp_path):
     checks = lb.target_checks(lb.aggregate(cells))
     env = checks["per_env"]
     assert env[("Reach", "Sawyer")]["target"] is True
-    assert env[("Push", "BaxterLeft")]["target"] is False and env[("Push", "BaxterLeft")]["ahead"] is True
+    assert env[("Push", "BaxterLeft")]["target"] is False
+    assert env[("Push", "BaxterLeft")]["ahead"] == {"sac_her": True, "bc_mixture": True}
     assert env[("Slide", "Sawyer")]["best"] == "ppo" and env[("Slide", "Sawyer")]["target"] is True
-    assert env[("Slide", "BaxterRight")]["ahead"] is False and env[("Slide", "Sawyer")]["ahead"] is True
-    assert checks["per_task"] == {"Reach": True, "Push": False, "Slide": True, "ahead": False}
+    assert env[("Slide", "BaxterRight")]["ahead"] == {"sac_her": False, "bc_mixture": True}
+    assert env[("Reach", "Sawyer")]["ahead"] == {}
+    assert checks["per_task"] == {"Reach": True, "Push": False, "Slide": True, "ahead_sac_her": False,
+                                  "ahead_bc_mixture": True, "ahead": False}  # one pair behind: not ahead
 
     section = lb.learnability_section(config, cells, "skill-bench learnability")
     assert "Reach ≥ 90% on every robot ✓; Push ≥ 70% on every robot ✗; Slide ≥ 50% on every robot ✓; " \
-           "skill ahead of joint on Push and Slide ✗" in section
-    assert "| `Push-BaxterLeft` | ≥70% | 65% (`sac_her`) ✗ | 65% vs 10% ✓ |" in section
-    assert "| `Slide-BaxterRight` | ≥50% | 60% (`ppo`) ✓ | 30% vs 45% ✗ |" in section
-    assert "| `Reach-Sawyer` | ≥90% | 95% (`sac_her`) ✓ | n/a (Reach) |" in section
+           "skill ahead of joint on Push and Slide: `sac_her` vs `sac_her_joint` ✗, `bc_mixture` vs " \
+           "`bc_mixture_joint` ✓" in section
+    assert "| `Push-BaxterLeft` | ≥70% | 65% (`sac_her`) ✗ | 65% vs 10% ✓ | 50% vs 40% ✓ |" in section
+    assert "| `Slide-BaxterRight` | ≥50% | 60% (`ppo`) ✓ | 30% vs 45% ✗ | 50% vs 40% ✓ |" in section
+    assert "| `Reach-Sawyer` | ≥90% | 95% (`sac_her`) ✓ | n/a (Reach) | n/a (Reach) |" in section
 
 
 def test_unmeasured_robots_leave_a_target_pending_not_met(tmp_path):
@@ -159,7 +166,8 @@ def test_unmeasured_robots_leave_a_target_pending_not_met(tmp_path):
     fill(config, {("Reach", "Sawyer", "sac_her"): [1.0], ("Push", "Sawyer", "sac_her"): [0.9],
                   ("Push", "Sawyer", "sac_her_joint"): [0.9]})  # equal is not ahead
     checks = lb.target_checks(lb.aggregate(lb.matching_cells(config)))
-    assert checks["per_task"] == {"Reach": None, "Push": None, "Slide": None, "ahead": False}
+    assert checks["per_task"] == {"Reach": None, "Push": None, "Slide": None, "ahead_sac_her": False,
+                                  "ahead_bc_mixture": None, "ahead": False}
     section = lb.learnability_section(config, lb.matching_cells(config), "cmd")
     assert "Reach ≥ 90% on every robot pending" in section and "| n=1 |" in section
 
@@ -309,6 +317,28 @@ def test_bc_mixture_shares_the_demo_data_and_reports_its_clone(tmp_path):
     assert mixture["key"]["settings"]["components"] == 5 and mixture["train_episodes"] == 0
     assert mixture["clone"]["successes"] == mixture["eval"]["successes"] and mixture["clone"]["window_episodes"] == 1
     assert mixture["clone"]["fit"]["steps"] == 10 and len(mixture["eval"]["seeds"]) == 2
+
+
+def test_bc_mixture_joint_clones_the_expert_joint_actions_on_the_same_seeds(tmp_path):
+    out, board = tmp_path / "learn", tmp_path / "lb.md"
+    argv = ["learnability", *TINY, "--demo-expert-episodes", "2", "--demo-window-episodes", "1",
+            "--demo-clone-steps", "10", "--agents", "bc_mixture,bc_mixture_joint", "--out", str(out),
+            "--leaderboard", str(board)]
+    assert cli.main(argv) == 0
+    records = {json.loads(r.read_text())["key"]["env"]: json.loads(r.read_text()) for r in (out / "demos").glob("*/*.json")}
+    joint = records["SkillEnvs/Reach-Sawyer-v0"]
+    assert joint["key"]["expert_seed_base"] == records[REACH]["key"]["expert_seed_base"]
+    assert joint["key"]["window_seed_base"] == records[REACH]["key"]["window_seed_base"]
+    assert "skill_model_sha256" not in joint["key"]
+    assert joint["pairs"] == 3 * 50 and joint["rounds"][0]["episodes"] == 3  # every low-level step of 3 episodes
+    cells = {json.loads(f.read_text())["key"]["agent"]: json.loads(f.read_text()) for f in cell_files(out)}
+    cell = cells["bc_mixture_joint"]
+    assert cell["key"]["env"] == "SkillEnvs/Reach-Sawyer-v0" and cell["skill_model"] is None
+    assert cell["train_episodes"] == 0 and cell["clone"]["fit"]["steps"] == 10
+    assert cell["clone"]["fit"]["train_pairs"] + cell["clone"]["fit"]["valid_pairs"] == 150
+    assert cell["eval"]["seeds"] == cells["bc_mixture"]["eval"]["seeds"]
+    section = read_section(board.read_text(), "learnability")
+    assert "| `Reach-Sawyer` | `bc_mixture_joint` | 100% | 2 + 1 + 0 |" in section  # the expert's 3 joint episodes
 
 
 @pytest.mark.parametrize("argv, expected", [
