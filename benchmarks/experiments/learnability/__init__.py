@@ -13,7 +13,12 @@ One **cell** is (env, agent, training seed). Agents:
   flat), as the transfer harness trains it;
 * ``sac_her_joint`` -- SAC + HER as ``sac_her`` on the low-level env ``SkillEnvs/<Task>-<Robot>-v0`` (8-D joint
   actions, **full** observation), for as many **low-level steps** as the skill-space runs use: ``episodes`` x
-  the task's episode length (Reach 50, Push 120, Slide 200), i.e. the same number of episodes.
+  the task's episode length (Reach 50, Push 120, Slide 200), i.e. the same number of episodes;
+* the demo agents (opt-in; :data:`.config.DEMO_AGENTS`) start from the scripted expert's episodes, which are listed apart
+  from the training budget: ``sac_her_demo`` (SAC + HER with a KL to a clone of the expert's skills), ``bc_demo``
+  (that clone alone), ``bc_mixture`` (a Gaussian-mixture clone of the expert's skills, :mod:`agents.skill_clone`)
+  and ``bc_mixture_joint`` (the same mixture clone of the expert's *joint* actions on the same expert episodes,
+  acting on the low-level env: the joint-space twin of ``bc_mixture``, as ``sac_her_joint`` is of ``sac_her``).
 
 Every agent trains ``episodes`` episodes (default 500, the HRL budget) per training seed, and is scored by
 :func:`agents.hrl.evaluate` (the harness's one evaluation) with deterministic actions on ``eval_episodes``
@@ -29,7 +34,7 @@ Files (``--out``, default ``runs/learnability``)::
     curves.png                                             success vs low-level steps, one panel per env
 
 A cell's key holds the env, agent, seed, budgets, evaluation seeds, agent settings, ``skill_action`` and the
-skill model file's sha256 (none for ``sac_her_joint``, which uses no skill model; the path is recorded beside
+skill model file's sha256 (none for the joint-space agents, which use no skill model; the path is recorded beside
 the key); a rerun skips every cell whose file holds the same key. A cell loads its skill model once and refuses
 to run when the file's content is no longer the one its key names. The leaderboard's ``learnability`` section
 (and ``curves.png``) is built only from the cell files under ``--out`` whose key matches the current settings, of
@@ -62,9 +67,11 @@ from benchmarks.experiments.learnability.command import add_arguments, config_fr
 from benchmarks.experiments.learnability.config import (
                                                        AGENT_LABEL,
                                                        AGENTS,
+                                                       AHEAD_PAIRS,
                                                        AHEAD_TASKS,
                                                        DEFAULT_AGENTS,
                                                        EVAL_SEED_BASE,
+                                                       JOINT_AGENTS,
                                                        KEY_VERSION,
                                                        OBSERVATION,
                                                        SECTION,
@@ -87,11 +94,13 @@ from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootst
 __all__ = [
     "AGENTS",
     "AGENT_LABEL",
+    "AHEAD_PAIRS",
     "AHEAD_TASKS",
     "BOOTSTRAP_RESAMPLES",
     "BOOTSTRAP_SEED",
     "DEFAULT_AGENTS",
     "EVAL_SEED_BASE",
+    "JOINT_AGENTS",
     "KEY_VERSION",
     "OBSERVATION",
     "SECTION",
