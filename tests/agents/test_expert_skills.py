@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 import skill_envs  # noqa: F401
-from agents.expert_skills import collect_expert_skills, collect_expert_windows, expert_skill_rollout, load_expert_skills
+from agents.expert_skills import (
+    collect_expert_actions,
+    collect_expert_skills,
+    collect_expert_windows,
+    expert_skill_rollout,
+    load_expert_skills,
+)
 from skill_envs.demos import record_demo
 
 REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
@@ -96,3 +102,17 @@ def test_windows_pair_every_expert_step_with_the_encoding_of_its_next_h_steps():
     assert not np.allclose(data.actions[0], data.actions[3])
     with pytest.raises(ValueError, match="seeds is empty"):
         collect_expert_windows(REACH, [], workers=1, progress=False)
+
+
+def test_expert_actions_pair_every_step_with_the_joint_action_the_expert_took(tmp_path):
+    """``collect_expert_actions``: the same expert episode as the windows, in joint space (no skill model)."""
+    low = "SkillEnvs/Reach-Sawyer-v0"
+    data = collect_expert_actions(low, [5, 6], workers=1, progress=False)
+    demos = [record_demo(low, seed, vary=True, full_episode=True) for seed in (5, 6)]
+    assert len(data) == sum(len(d.actions) for d in demos) and data.episode.tolist() == [0] * 50 + [1] * 50
+    assert data.skill_action == "joint" and data.model_sha256 == "" and data.successes.tolist() == [True, True]
+    np.testing.assert_allclose(data.actions, np.concatenate([d.actions for d in demos]), atol=1e-6)
+    np.testing.assert_allclose(data.observations["observation"][:50], demos[0].observations[:50], atol=1e-5)
+    assert load_expert_skills(data.save(tmp_path / "joint.npz")).actions.shape == (100, 8)
+    with pytest.raises(ValueError, match="pass its SkillEnvs/<Task>-<Robot>-v0 id"):
+        collect_expert_actions(REACH, [5], workers=1, progress=False)
