@@ -61,6 +61,8 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
                "the expert's", "benchmarks.experiments.skill_replay"),
     Subcommand("learnability", "SAC+HER and PPO HRL learning the skill envs vs SAC+HER in joint space at equal "
                "low-level steps; resumable", "benchmarks.experiments.learnability"),
+    Subcommand("effect-transfer", "zero-shot transfer of a source strategy that solves the task: the effect-matching "
+               "translator against the shipped density translator; resumable", "benchmarks.experiments.effect_transfer"),
     Subcommand("evaluate", "Table 1: every translator on the paper's three robot pairs, all metrics, ablations; raw "
                "JSON + leaderboard", "benchmarks.experiments.table1"),
     Subcommand("transfer", "task-strategy transfer (Table 2): one (pair, task, seed) cell, every method through one "

@@ -1,0 +1,303 @@
+"""Zero-shot transfer of a source strategy that solves the task: the effect translator against the shipped one.
+
+``skill-bench effect-transfer`` runs, per (task, robot pair, fit seed), one **cell**:
+
+1. the expert data of both robots' skill envs (400 closed-loop + 1000 window episodes by default: the data of
+   ``skill-bench learnability --agents bc_mixture``, read from ``<out>/demos`` when a file of the same key is
+   there, so a copy of that run's ``demos`` folder is reused);
+2. the **source strategy**: a :class:`~agents.skill_clone.MixtureClone` of the source expert's skills on the
+   task observation only (the ``observation`` cut to its robot-agnostic part, and the goals: what a strategy
+   run on another robot can read), scored on its own robot;
+3. zero-shot on the target robot, closed loop, one source skill per skill step, through
+   * ``effect``: :class:`~agents.effect_translator.EffectTranslatedSkillWrapper` (observations in the source's
+     frame, the effect-matching translator fitted with the cell's seed on the two robots' data),
+   * ``density (frame)`` / ``identity (frame)``: the shipped density translator / no translation, with the same
+     source-frame observations (:class:`~skill_envs.frames.SourceFrameObservation`),
+   * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today).
+
+Success is the final step's ``info["is_success"]`` on ``--eval-episodes`` fixed seeds (1,000,000+); the
+**retention** is zero-shot success / the source's own success. Targets (issue 17): retention >= 80% on
+BaxterRight -> BaxterLeft and >= 60% on the Sawyer pairs, and at least twice the best baseline's.
+
+Files: ``<out>/cells/<Task>/<Source>-to-<Target>/seed<k>-<key hash>.json`` (a rerun skips cells whose key
+matches), ``<out>/demos/`` (the expert data); the leaderboard's ``effect_transfer`` section.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shlex
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.effect_translator import (
+    EffectTranslatedSkillWrapper,
+    EffectTranslatorConfig,
+    fit_effect_translator,
+)
+from agents.expert_skills import ExpertSkills
+from agents.hrl import evaluate
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
+from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key
+from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
+from benchmarks.harness.locks import exclusive_lock
+from benchmarks.harness.paths import check_output_path
+from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
+from benchmarks.harness.stats import success_summary
+from skill_envs.common import file_sha256, machine_info
+from skill_envs.frames import SourceFrameObservation
+from skill_envs.registration import skill_id
+from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.model import shipped_model_path
+from skill_envs.tasks import TASKS
+from skill_envs.translators import IdentityTranslator, load_shipped_translator, shipped_translator_path
+from skill_envs.wrappers import TranslatedSkillWrapper
+
+SECTION = "effect_transfer"
+PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
+"""The paper's three robot pairs (source -> target)."""
+METHODS = ("effect", "density_frame", "identity_frame", "density_raw")
+LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identity_frame": "identity (frame)",
+         "density_raw": "density (raw)"}
+RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
+KEY_VERSION = 1
+
+
+def _split(values) -> list[str]:
+    return [part for value in values for part in str(value).split(",") if part]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tasks", nargs="+", default=["Push"], help="tasks, of Reach, Push, Slide (default Push)")
+    parser.add_argument("--pairs", nargs="+", default=list(PAIRS), help="SOURCE->TARGET pairs (default: the "
+                                                                       "paper's three)")
+    parser.add_argument("--seeds", default="0", help="fit seeds of the source strategy and the translator, e.g. 0,1,2")
+    parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation seeds 1000000.. (default 100)")
+    parser.add_argument("--fit-steps", type=int, default=10_000, help="gradient steps of every fit (default 10000)")
+    parser.add_argument("--expert-episodes", type=int, default=400, help="closed-loop expert episodes per robot")
+    parser.add_argument("--window-episodes", type=int, default=1000, help="expert window episodes per robot")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--out", default="runs/effect_transfer", help="folder of the cells and the expert data")
+    parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
+                                                            "(default leaderboard.md)")
+    parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
+
+
+def _pair(text: str) -> tuple[str, str]:
+    parts = text.split("->")
+    if len(parts) != 2 or parts[0] == parts[1] or not set(parts) <= set(ROBOT_NAMES):
+        raise ValueError(f"--pairs {text!r}: pass SOURCE->TARGET of two robots of {', '.join(ROBOT_NAMES)}, e.g. "
+                         f"{PAIRS[0]}")
+    return parts[0], parts[1]
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    tasks = _split(args.tasks)
+    bad = [t for t in tasks if t not in TASKS]
+    if bad or not tasks:
+        raise ValueError(f"--tasks {tasks}: expected tasks of {', '.join(TASKS)}")
+    try:
+        seeds = [int(s) for s in _split([args.seeds])]
+    except ValueError:
+        raise ValueError(f"--seeds {args.seeds!r}: pass integers, e.g. --seeds 0,1,2") from None
+    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}; pass at least 1")
+    if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
+                         "distinct non-negative seeds")
+    return {"tasks": tasks, "pairs": [_pair(p) for p in _split(args.pairs)], "seeds": seeds,
+            "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
+            "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes}
+
+
+def _data_config(options: dict, out: str) -> LearnabilityConfig:
+    """The learnability settings whose demo data key this cell's expert data share."""
+    return LearnabilityConfig(out=out, skill_action="raw", demo_expert_episodes=options["expert_episodes"],
+                              demo_window_episodes=options["window_episodes"], demo_clone_steps=10_000)
+
+
+def cell_key(options: dict, out: str, task: str, source: str, target: str, seed: int) -> dict[str, Any]:
+    data = _data_config(options, out)
+    return {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
+            "eval_seeds": [EVAL_SEED_BASE, options["eval_episodes"]], "fit_steps": options["fit_steps"],
+            "source_strategy": {"clone": "MixtureClone, task observation, goal-frame features",
+                                "components": MixtureCloneConfig().components},
+            "translator": {"effect": "agents.effect_translator", "frame": "skill_envs.frames default kind",
+                           "density_sha256": file_sha256(shipped_translator_path(source, target))},
+            "data": {robot: clone_data_key(data, task, robot) for robot in (source, target)},
+            "skill_models": {robot: file_sha256(shipped_model_path(robot)) for robot in (source, target)}}
+
+
+def _hash(key: dict) -> str:
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
+
+
+def cell_path(out: str, key: dict) -> Path:
+    return (Path(out) / "cells" / key["task"] / f"{key['source']}-to-{key['target']}"
+            / f"seed{key['seed']}-{_hash(key)}.json")
+
+
+def _data(config: LearnabilityConfig, task: str, robot: str, env: gym.Env) -> ExpertSkills:
+    data, _ = clone_data(config, task, robot, {"clone_data": clone_data_key(config, task, robot)}, env)
+    return data
+
+
+def _task_data(data: ExpertSkills, task_dim: int) -> ExpertSkills:
+    observations = dict(data.observations)
+    observations["observation"] = observations["observation"][:, :task_dim]
+    return ExpertSkills(data.env_id, data.skill_action, observations, data.actions, data.episode, data.seeds,
+                        data.successes, data.model_sha256)
+
+
+def _score(env: gym.Env, act: Callable, seeds: list[int]) -> dict[str, Any]:
+    result = evaluate(env, act, seeds)
+    return {"success_rate": result["success_rate"], "mean_return": result["mean_return"],
+            "successes": result["successes"], "returns": result["returns"]}
+
+
+def run_cell(options: dict, out: str, task: str, source: str, target: str, seed: int, command: str) -> tuple[dict, bool]:
+    key = cell_key(options, out, task, source, target, seed)
+    path = cell_path(out, key)
+    if path.is_file():
+        try:
+            stored = json.loads(path.read_text())
+            if stored.get("key") == key:
+                return stored, False
+        except ValueError:
+            pass  # unreadable: run it again
+    start = time.perf_counter()
+    data_config = _data_config(options, out)
+    source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
+    source_data, target_data = (_data(data_config, task, source, source_env),
+                                _data(data_config, task, target, target_env))
+    own = TaskDictObservation(gym.make(skill_id(task, source)))
+    strategy = MixtureClone(own.observation_space, own.action_space)
+    strategy_fit = fit_mixture_clone(strategy, _task_data(source_data, own.task_obs_dim), steps=options["fit_steps"],
+                                     seed=seed)
+    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
+    seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
+    results = {"source": _score(own, act, seeds)}
+    translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
+                                                       EffectTranslatorConfig(steps=options["fit_steps"]), seed=seed)
+    density = load_shipped_translator(source, target)
+    envs = {"effect": EffectTranslatedSkillWrapper(gym.make(skill_id(task, target)), translator),
+            "density_frame": SourceFrameObservation(TranslatedSkillWrapper(gym.make(skill_id(task, target)), density),
+                                                    source),
+            "identity_frame": SourceFrameObservation(TranslatedSkillWrapper(
+                gym.make(skill_id(task, target)), IdentityTranslator(source, target, density.z_dim)),
+                source),
+            "density_raw": TaskDictObservation(TranslatedSkillWrapper(gym.make(skill_id(task, target)), density))}
+    for method, env in envs.items():
+        results[method] = _score(env, act, seeds)
+        env.close()
+    for env in (source_env, target_env, own):
+        env.close()
+    cell = {"key": key, "results": results,
+            "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__},
+            "frame": translator.mapping.kind, "wall_s": time.perf_counter() - start, "machine": machine_info(),
+            "command": command}
+    atomic_write_json(path, cell)
+    return cell, True
+
+
+def section(cells: list[dict], command: str, out: str) -> str:
+    head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
+    if not cells:
+        return head + f"No finished cells under `{out}` yet (`{command}`).\n"
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for cell in cells:
+        k = cell["key"]
+        groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
+    rows, met, doubled = [], 0, 0
+    for (task, source, target), group in groups.items():
+        pair = f"{source}->{target}"
+        stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
+        retention = {m: stats[m]["mean"] / stats["source"]["mean"] if stats["source"]["mean"] else 0.0
+                     for m in METHODS}
+        best_baseline = max(retention[m] for m in METHODS if m != "effect")
+        target_ok = retention["effect"] >= RETENTION_TARGET[pair]
+        twice = retention["effect"] >= 2 * best_baseline
+        met, doubled = met + target_ok, doubled + twice
+        cells_of = lambda m: f"{stats[m]['mean']:.0%} [{stats[m]['low']:.0%}, {stats[m]['high']:.0%}]"  # noqa: E731
+        rows.append([task, pair, group[0]["frame"], str(len(group)), cells_of("source"),
+                     *(cells_of(m) for m in METHODS),
+                     f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
+                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)"])
+    table = markdown_table(["task", "pair", "frame", "seeds", "source (own robot)", *(LABEL[m] for m in METHODS),
+                            "effect retention", "best baseline retention"], rows, "llllrrrrrrr")
+    machine = cells[0]["machine"]
+    first = cells[0]["key"]
+    return (head + f"Generated by `{command}` from the cell files under `{out}`; commit {commit_label(machine)}; "
+            f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. "
+            "The source strategy is a mixture clone (`agents.skill_clone`) of the source robot's scripted expert "
+            "choosing skills, on the **task observation only** (task part + goals), fitted on "
+            f"{first['data'][first['source']]['expert_episodes']} closed-loop + "
+            f"{first['data'][first['source']].get('window_episodes', 0)} window expert episodes "
+            f"({first['fit_steps']:,} steps, the cell's seed); it never trains on the target robot. Zero-shot: closed "
+            "loop on the target robot, one source skill per skill step. **effect**: "
+            "`agents.effect_translator` (the source skill's end-effector / gripper effect by a forward model of the "
+            "source, the target skill of that effect by an inverse model of the target, both fitted on each robot's "
+            "own expert data) with observations in the source's frame (`skill_envs.frames`: shift, or mirror between "
+            "the arms of one robot); **density**: the shipped translator; **identity**: none; *(frame)*: the same "
+            "source-frame observations, *(raw)*: the target's own coordinates. Success: final-step `is_success` on "
+            f"{first['eval_seeds'][1]} fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile "
+            "bootstrap; over episodes with one seed]. **retention** = zero-shot / source success; targets "
+            "(issue 17): ≥ 80% on BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's.\n\n"
+            f"**Retention target met in {met} of {len(rows)} rows; ≥ 2× the best baseline in {doubled} of "
+            f"{len(rows)}.**\n\n" + table + "\n")
+
+
+def matching_cells(options: dict, out: str) -> list[dict]:
+    found = []
+    for task in options["tasks"]:
+        for source, target in options["pairs"]:
+            for seed in options["seeds"]:
+                path = cell_path(out, cell_key(options, out, task, source, target, seed))
+                if path.is_file():
+                    found.append(json.loads(path.read_text()))
+    return found
+
+
+def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
+    if args.no_leaderboard and args.leaderboard is not None:
+        raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
+    options = _options(args)
+    leaderboard = None if args.no_leaderboard else (args.leaderboard or "leaderboard.md")
+    check_output_path(args.out, "--out", folder=True)
+    if leaderboard:
+        check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
+    command = shlex.join(["skill-bench", *argv])
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(args.threads)
+
+    def busy(holder: str, path: str) -> Exception:
+        return ValueError(f"another skill-bench effect-transfer run holds {path} ({holder}); wait or pass another --out")
+
+    with exclusive_lock(Path(args.out) / ".effect_transfer.lock", busy):
+        start = time.perf_counter()
+        for task in options["tasks"]:
+            for source, target in options["pairs"]:
+                for seed in options["seeds"]:
+                    cell, ran = run_cell(options, args.out, task, source, target, seed, command)
+                    r = cell["results"]
+                    how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
+                    print(f"{task} {source}->{target} seed {seed}: source {r['source']['success_rate']:.0%}, "
+                          + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})",
+                          flush=True)
+        text = section(matching_cells(options, args.out), command, args.out)
+        if leaderboard:
+            write_section(leaderboard, SECTION, text)
+    print(f"effect-transfer: {time.perf_counter() - start:.0f} s; cells under {args.out}/cells"
+          + (f", section '{SECTION}' of {leaderboard}" if leaderboard else ""))
+    return 0
+
+
+__all__ = ["METHODS", "PAIRS", "SECTION", "add_arguments", "cell_key", "run_cell", "run_from_args", "section"]

@@ -1,0 +1,45 @@
+"""skill-bench effect-transfer: a tiny real cell, its file and section, the rerun that skips it, bad options."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import cli
+from benchmarks.harness.sections import read_section
+
+TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
+        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1"]
+
+
+def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path, capsys):
+    out, board = tmp_path / "out", tmp_path / "lb.md"
+    assert cli.main([*TINY, "--out", str(out), "--leaderboard", str(board)]) == 0
+    (path,) = (out / "cells").rglob("*.json")
+    cell = json.loads(path.read_text())
+    assert cell["key"]["source"] == "BaxterRight" and cell["key"]["target"] == "BaxterLeft"
+    assert cell["frame"] == "mirror"
+    assert set(cell["results"]) == {"source", "effect", "density_frame", "identity_frame", "density_raw"}
+    for result in cell["results"].values():
+        assert len(result["successes"]) == 2 and 0 <= result["success_rate"] <= 1
+    assert cell["fits"]["source_strategy"]["steps"] == 10 and cell["fits"]["effect_translator"]["inverse"]["steps"] == 10
+    section = read_section(board.read_text(), "effect_transfer")
+    assert "| Reach | BaxterRight->BaxterLeft | mirror | 1 |" in section and "Retention target met in" in section
+    capsys.readouterr()
+    before = path.read_bytes()
+    assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
+    assert "done before, skipped" in capsys.readouterr().out and path.read_bytes() == before
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--pairs", "Sawyer->Sawyer"], "--pairs 'Sawyer->Sawyer'"),
+    (["--tasks", "Stack"], "--tasks ['Stack']"),
+    (["--seeds", "a"], "--seeds 'a'"),
+    (["--fit-steps", "0"], "--fit-steps 0"),
+])
+def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main([*TINY, *argv, "--out", str(tmp_path / "out"), "--no-leaderboard"])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
