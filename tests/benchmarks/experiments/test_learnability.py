@@ -373,3 +373,12 @@ def test_a_rate_just_under_a_target_does_not_print_as_the_target():
     from benchmarks.experiments.learnability.report import _pct
 
     assert (_pct(0.695), _pct(0.7), _pct(2 / 3), _pct(1.0)) == ("69.5%", "70%", "66.7%", "100%")
+
+
+def test_section_names_every_commit_its_cells_ran_at(tmp_path):
+    config = tiny_config(tmp_path / "out", episodes=500, curve_every=100, ppo_episodes_per_update=10)
+    skill = synthetic_cell(config, "Push", "Sawyer", "sac_her", 0, 0.5)
+    joint = synthetic_cell(config, "Push", "Sawyer", "sac_her_joint", 0, 0.4) | {"machine": {"git_commit": "def"}}
+    section = lb.learnability_section(config, [skill, joint], "cmd")
+    assert "commits abc (`sac_her`), def (`sac_her_joint`);" in section
+    assert "; commit abc;" in lb.learnability_section(config, [skill], "cmd")
