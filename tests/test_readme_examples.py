@@ -21,7 +21,7 @@ def python_blocks(section: str) -> list[str]:
 
 
 def test_translator_plugin_example_runs():
-    (block,) = python_blocks("Translators")
+    block = python_blocks("Translators")[0]  # the plug-in example; the effect translator's runs below
     namespace: dict = {}
     try:
         exec(compile(block, "README.md#translators", "exec"), namespace)
