@@ -44,7 +44,7 @@ from torch import nn
 
 from agents.demo_sac import WINDOW_SEED_BASE
 from agents.expert_skills import ExpertSkills
-from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, read_payload
 from skill_envs.common import atomic_path
 from skill_envs.frames import GOAL_KEYS, WorkspaceMap, map_task_observation, task_layout, workspace_map
 
@@ -165,14 +165,7 @@ def load_effect_translator(path: str | os.PathLike, target_env: gym.Env) -> Effe
     """A translator :meth:`EffectTranslator.save` wrote, for ``target_env`` (``ValueError`` naming the fix when
     the file is not one, or was fitted for another robot or other spaces)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"effect translator {path} does not exist; fit one with fit_effect_translator")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several kinds for a corrupt file
-        raise ValueError(f"{path} is not a readable effect translator ({exc}); fit and save it again") from exc
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise ValueError(f"{path} is not an effect translator file (format {FORMAT!r}); fit and save it again")
+    payload = read_payload(path, FORMAT, "effect translator", "fit one with fit_effect_translator and save it")
     target = _robot_of(target_env)
     if payload["target_robot"] != target:
         raise ValueError(f"{path} translates {payload['source_robot']} -> {payload['target_robot']}; this env's "

@@ -167,19 +167,26 @@ class MixtureClone(nn.Module):
         return path
 
 
+def read_payload(path: Path, fmt: str, kind: str, fix: str) -> dict:
+    """The dict a ``torch.save`` of format ``fmt`` wrote to ``path``: ``FileNotFoundError`` when it is missing,
+    ``ValueError`` when unreadable or of another format, each naming ``kind`` and the ``fix``."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{kind} {path} does not exist; {fix}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several kinds for a corrupt file
+        raise ValueError(f"{path} is not a readable {kind} ({exc}); {fix}") from exc
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        raise ValueError(f"{path} is not a file of the {kind} format {fmt!r}; {fix}")
+    return payload
+
+
 def load_mixture_clone(path: str | os.PathLike, observation_space: spaces.Dict,
                        action_space: spaces.Box) -> MixtureClone:
     """A clone :meth:`MixtureClone.save` wrote, for an env of these spaces (``ValueError`` naming the fix when
     the file is not one, or was fitted on other spaces)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"mixture clone {path} does not exist; fit one with fit_mixture_clone and save it")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several kinds for a corrupt file
-        raise ValueError(f"{path} is not a readable mixture clone ({exc}); fit and save it again") from exc
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise ValueError(f"{path} is not a mixture clone file (format {FORMAT!r}); fit and save it again")
+    payload = read_payload(path, FORMAT, "mixture clone", "fit one with fit_mixture_clone and save it")
     config = payload["config"]
     clone = MixtureClone(observation_space, action_space,  # files from before goal_frame existed had none
                          MixtureCloneConfig(int(config["components"]), tuple(config["hidden"]),

@@ -48,7 +48,7 @@ from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clo
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.harness.locks import exclusive_lock
-from benchmarks.harness.paths import check_output_path
+from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
 from benchmarks.harness.stats import success_summary
 from skill_envs.common import file_sha256, machine_info
@@ -267,15 +267,9 @@ def matching_cells(options: dict, out: str) -> list[dict]:
 
 
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
-    if args.no_leaderboard and args.leaderboard is not None:
-        raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
-    options = _options(args)
-    leaderboard = None if args.no_leaderboard else (args.leaderboard or "leaderboard.md")
-    check_output_path(args.out, "--out", folder=True)
-    if leaderboard:
-        check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
+    options = _options(args)  # every option checked before a folder is made
+    leaderboard = leaderboard_and_out(args)
     command = shlex.join(["skill-bench", *argv])
-    Path(args.out).mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(args.threads)
 
     def busy(holder: str, path: str) -> Exception:

@@ -33,4 +33,17 @@ def check_output_path(path: str | os.PathLike, option: str, *, folder: bool = Fa
     return path
 
 
-__all__ = ["check_output_path"]
+def leaderboard_and_out(args) -> str | None:
+    """The leaderboard file a command writes (``None`` with ``--no-leaderboard``; default ``leaderboard.md``),
+    after checking it and ``args.out`` (a folder) with :func:`check_output_path`; creates ``args.out``."""
+    if args.no_leaderboard and args.leaderboard is not None:
+        raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
+    leaderboard = None if args.no_leaderboard else (args.leaderboard or "leaderboard.md")
+    check_output_path(args.out, "--out", folder=True)
+    if leaderboard:
+        check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    return leaderboard
+
+
+__all__ = ["check_output_path", "leaderboard_and_out"]

@@ -90,7 +90,7 @@ def test_fit_translate_save_load_and_the_wrapper(data, envs, tmp_path):
     with pytest.raises(ValueError, match="not a readable effect translator"):
         load_effect_translator(tmp_path / "bad.pt", target_env)
     torch.save({"format": "other"}, tmp_path / "other.pt")
-    with pytest.raises(ValueError, match="not an effect translator file"):
+    with pytest.raises(ValueError, match="not a file of the effect translator format"):
         load_effect_translator(tmp_path / "other.pt", target_env)
 
 

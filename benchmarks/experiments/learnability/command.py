@@ -19,7 +19,7 @@ from benchmarks.experiments.learnability.report import write_report
 from benchmarks.harness import options
 from benchmarks.harness.locks import exclusive_lock
 from benchmarks.harness.options import robot_items
-from benchmarks.harness.paths import check_output_path
+from benchmarks.harness.paths import leaderboard_and_out
 from skill_envs.registration import skill_id
 
 _BY_HAND = ("skill_models", "state_priors")
@@ -74,13 +74,9 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Run every missing cell under one lock on ``--out``, then draw the curves and write the section."""
     if args.no_leaderboard and args.leaderboard is not None:
         raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
-    config = config_from_args(args)
-    leaderboard = None if args.no_leaderboard else (args.leaderboard or "leaderboard.md")
-    check_output_path(config.out, "--out", folder=True)
-    if leaderboard:
-        check_output_path(leaderboard, "--leaderboard", name="leaderboard.md")
+    config = config_from_args(args)  # every option checked before a folder is made
+    leaderboard = leaderboard_and_out(args)
     command = shlex.join(["skill-bench", *argv])
-    Path(config.out).mkdir(parents=True, exist_ok=True)
 
     def busy(holder: str, path: str) -> Exception:
         return ValueError(f"another skill-bench learnability run holds {path} ({holder}); wait for it or pass "
