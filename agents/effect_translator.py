@@ -21,13 +21,13 @@ steps that the skill encodes); no paired data across robots.
 :class:`EffectTranslatedSkillWrapper` makes the target env look like the source's: observations in the source
 frame (task part and goals), actions in the source's skill space.
 
-Measured (issue 17; Push; the source strategy a mixture clone of the source expert on task observations,
-fitted on 400 closed-loop + 1000 window episodes, 10,000 steps, fit seed 0; 100 evaluation seeds; 2-core AMD
-EPYC; a diagnostic script of the same design as this module, whose forward model was initialised from another
-stream): BaxterLeft -> Sawyer 55% zero-shot (the
-source on its own robot 76%; the shipped density translator on the same shifted observations 11%, on raw ones
-2%); BaxterRight -> BaxterLeft 83% (source 79%; density on mirrored observations 45%, raw 0%). Through the
-effect on the same robot (Sawyer -> Sawyer) 74% against the clone's own 72%: the effect loses nothing there.
+Measured (issue 17; ``skill-bench effect-transfer --tasks Push --seeds 0,1``, the leaderboard's
+``effect_transfer`` section; the source strategy a mixture clone of the source expert on task observations, 400
+closed-loop + 1000 window episodes, 10,000 steps; 100 evaluation seeds; 2-core AMD EPYC): zero-shot BaxterLeft ->
+Sawyer 57% (the source on its own robot 73%: 78% retained), BaxterRight -> BaxterLeft 84% (of 74%), BaxterRight ->
+Sawyer 58% (of 74%); the shipped density translator on the same source-frame observations 8% / 45% / 1%, on the
+target's own coordinates 0-2%. Through the effect on the same robot (Sawyer -> Sawyer, a diagnostic script of this
+design) 74% against the clone's own 72%: the effect loses nothing there.
 """
 
 from __future__ import annotations
