@@ -31,10 +31,10 @@ import json
 import shlex
 import time
 from pathlib import Path
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch
 
 from agents.effect_translator import (
