@@ -46,7 +46,15 @@ from agents.demo_sac import WINDOW_SEED_BASE
 from agents.expert_skills import ExpertSkills
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, read_payload
 from skill_envs.common import atomic_path
-from skill_envs.frames import GOAL_KEYS, WorkspaceMap, map_task_observation, task_layout, workspace_map
+from skill_envs.frames import (
+    WorkspaceMap,
+    map_task_observation,
+    robot_of,
+    task_layout,
+    task_observations,
+    task_space,
+    workspace_map,
+)
 
 FORMAT = "skill_envs.effect_translator/1"
 EFFECT_DIM = 4
@@ -66,11 +74,6 @@ def skill_effects(data: ExpertSkills, skill_length: int, window_seed_base: int =
         now, later = rows[:-lag], rows[lag:]
         effects[now] = obs[later, :EFFECT_DIM] - obs[now, :EFFECT_DIM]  # eef_pos (3), gripper_opening (1)
     return effects
-
-
-def _task_part(observations: dict, task_dim: int) -> dict:
-    return {"observation": np.asarray(observations["observation"])[..., :task_dim],
-            **{k: np.asarray(observations[k]) for k in GOAL_KEYS}}
 
 
 class ForwardModel(nn.Module):
@@ -166,7 +169,7 @@ def load_effect_translator(path: str | os.PathLike, target_env: gym.Env) -> Effe
     the file is not one, or was fitted for another robot or other spaces)."""
     path = Path(path)
     payload = read_payload(path, FORMAT, "effect translator", "fit one with fit_effect_translator and save it")
-    target = _robot_of(target_env)
+    target = robot_of(target_env)
     if payload["target_robot"] != target:
         raise ValueError(f"{path} translates {payload['source_robot']} -> {payload['target_robot']}; this env's "
                          f"robot is {target}: fit a {payload['source_robot']} -> {target} translator")
@@ -181,14 +184,6 @@ def load_effect_translator(path: str | os.PathLike, target_env: gym.Env) -> Effe
         raise ValueError(f"{path} holds weights of other shapes than this env's translator ({exc}); it was "
                          f"fitted on observations {payload['inverse_shapes']}") from exc
     return translator
-
-
-def _robot_of(env: gym.Env) -> str:
-    low = getattr(env.unwrapped, "low_level", env.unwrapped)
-    spec = getattr(low, "robot_spec", None)
-    if spec is None:
-        raise ValueError(f"{env!r} is not a SkillEnvs env (no robot_spec)")
-    return spec.name
 
 
 @dataclass
@@ -209,11 +204,11 @@ def fit_effect_translator(source_data: ExpertSkills, target_data: ExpertSkills, 
     seeded initialisation and minibatches. ``source_env`` / ``target_env``: the two robots' skill envs of one
     task (their spaces, skill lengths and observation layouts)."""
     config = config or EffectTranslatorConfig()
-    source, target = _robot_of(source_env), _robot_of(target_env)
-    task_dim, _ = task_layout(source_env)
-    if task_layout(target_env)[0] != task_dim:
-        raise ValueError(f"{source} and {target} envs have task parts of {task_dim} and "
-                         f"{task_layout(target_env)[0]} values: pass the two robots' envs of one task")
+    source, target = robot_of(source_env), robot_of(target_env)
+    task_dim, target_dim = task_layout(source_env)[0], task_layout(target_env)[0]
+    if target_dim != task_dim:
+        raise ValueError(f"{source} and {target} envs have task parts of {task_dim} and {target_dim} values: pass "
+                         "the two robots' envs of one task")
     if source_data.actions.shape[1:] != source_env.action_space.shape:
         raise ValueError(f"source data's actions {source_data.actions.shape[1:]} are not {source}'s skills "
                          f"{source_env.action_space.shape}; collect them in {source}'s skill env")
@@ -225,7 +220,7 @@ def fit_effect_translator(source_data: ExpertSkills, target_data: ExpertSkills, 
             module.reset_parameters()
     effects = skill_effects(source_data, source_env.unwrapped.skill_length)
     keep = np.isfinite(effects).all(1)
-    task = {k: v[keep] for k, v in _task_part(source_data.observations, task_dim).items()}
+    task = {k: v[keep] for k, v in task_observations(source_data.observations, task_dim).items()}
     x = ForwardModel.inputs(task, source_data.actions[keep])
     y = torch.as_tensor(effects[keep])
     translator.forward_model.shift.copy_(x.mean(0))
@@ -259,9 +254,10 @@ class EffectTranslatedSkillWrapper(gym.Wrapper):
 
     def __init__(self, env: gym.Env, translator: EffectTranslator):
         super().__init__(env)
-        if _robot_of(env) != translator.target_robot:
-            raise ValueError(f"translator targets {translator.target_robot}; this env's robot is {_robot_of(env)}: "
-                             f"use a {translator.source_robot} -> {_robot_of(env)} translator")
+        robot = robot_of(env)
+        if robot != translator.target_robot:
+            raise ValueError(f"translator targets {translator.target_robot}; this env's robot is {robot}: "
+                             f"use a {translator.source_robot} -> {robot} translator")
         if env.action_space.shape != translator.target_action.shape:
             raise ValueError(f"the env's action space {env.action_space} is not the translator's target skill "
                              f"space {translator.target_action}")
@@ -271,11 +267,7 @@ class EffectTranslatedSkillWrapper(gym.Wrapper):
             raise ValueError(f"the env's task part has {self.task_dim} values, the translator's {translator.task_dim}:"
                              " fit it on this task")
         self.action_space = translator.source_action
-        spaces_ = dict(env.observation_space.spaces)
-        spaces_["observation"] = spaces.Box(-np.inf, np.inf, (self.task_dim,), np.float32)
-        for key in GOAL_KEYS:
-            spaces_[key] = spaces.Box(-np.inf, np.inf, spaces_[key].shape, np.float32)
-        self.observation_space = spaces.Dict(spaces_)
+        self.observation_space = task_space(env.observation_space, self.task_dim)
         self._raw: dict | None = None
         self._mapped: dict | None = None
 

@@ -83,12 +83,39 @@ def task_layout(env: gym.Env) -> tuple[int, dict[str, slice]]:
     return int(low.task_obs_dim), dict(layout)
 
 
+def robot_of(env: gym.Env) -> str:
+    """The robot name of a SkillEnvs env (low-level or skill-latent, possibly wrapped)."""
+    low = env.unwrapped
+    spec = getattr(getattr(low, "low_level", low), "robot_spec", None)
+    if spec is None:
+        raise ValueError(f"{env!r} is not a SkillEnvs env (no robot_spec): wrap a SkillEnvs env")
+    return spec.name
+
+
+def task_observations(observations: dict, task_dim: int) -> dict[str, np.ndarray]:
+    """The task Dict of observations (one or a batch): ``observation`` cut to ``task_dim``, and the goals."""
+    return {"observation": np.asarray(observations["observation"])[..., :task_dim],
+            **{k: np.asarray(observations[k]) for k in GOAL_KEYS}}
+
+
+def task_space(space: gym.spaces.Dict, task_dim: int) -> gym.spaces.Dict:
+    """The space of :func:`map_task_observation`'s Dicts for an env of goal Dict ``space``."""
+    missing = {"observation", *GOAL_KEYS} - set(space.spaces)
+    if missing:
+        raise ValueError(f"a source-frame observation needs a goal Dict with {sorted(missing)}; got {sorted(space.spaces)}")
+    spaces = dict(space.spaces)
+    spaces["observation"] = gym.spaces.Box(-np.inf, np.inf, (task_dim,), dtype=np.float32)
+    for key in GOAL_KEYS:
+        spaces[key] = gym.spaces.Box(-np.inf, np.inf, spaces[key].shape, dtype=np.float32)
+    return gym.spaces.Dict(spaces)
+
+
 def map_task_observation(mapping: WorkspaceMap, observation: dict, task_dim: int,
                          layout: dict[str, slice]) -> dict[str, np.ndarray]:
     """The task Dict (``observation`` cut to ``task_dim``, the goals) of one target observation, or a batch, in
     the source frame: ``*_rel_pos`` and ``*_vel`` entries as vectors, other ``*_pos`` entries and the goals as
     positions, the rest (gripper opening) unchanged."""
-    flat = np.array(np.asarray(observation["observation"])[..., :task_dim], dtype=np.float64, copy=True)
+    flat = np.array(task_observations(observation, task_dim)["observation"], dtype=np.float64)
     for name, part in layout.items():
         if part.stop > task_dim or not name.endswith(("_pos", "_vel")):
             continue
@@ -110,25 +137,13 @@ class SourceFrameObservation(gym.ObservationWrapper):
 
     def __init__(self, env: gym.Env, source_robot: str, kind: str | None = None):
         super().__init__(env)
-        spec = getattr(getattr(env.unwrapped, "low_level", env.unwrapped), "robot_spec", None)
-        target = getattr(spec, "name", None)
-        if target is None:
-            raise ValueError(f"{env!r} names no robot: wrap a SkillEnvs env")
-        self.mapping = workspace_map(source_robot, target, kind)
+        self.mapping = workspace_map(source_robot, robot_of(env), kind)
         self.task_dim, self.layout = task_layout(env)
-        spaces = dict(env.observation_space.spaces)
-        missing = {"observation", *GOAL_KEYS} - set(spaces)
-        if missing:
-            raise ValueError(f"SourceFrameObservation needs a goal Dict with {sorted(missing)}; got {sorted(spaces)}")
-        old = spaces["observation"]
-        spaces["observation"] = gym.spaces.Box(-np.inf, np.inf, (self.task_dim,), dtype=old.dtype)
-        for key in GOAL_KEYS:
-            spaces[key] = gym.spaces.Box(-np.inf, np.inf, spaces[key].shape, dtype=spaces[key].dtype)
-        self.observation_space = gym.spaces.Dict(spaces)
+        self.observation_space = task_space(env.observation_space, self.task_dim)
 
     def observation(self, observation: dict) -> dict:
         return map_task_observation(self.mapping, observation, self.task_dim, self.layout)
 
 
 __all__ = ["FRAME_KINDS", "SourceFrameObservation", "WorkspaceMap", "default_kind", "map_task_observation",
-           "task_layout", "workspace_map"]
+           "robot_of", "task_layout", "task_observations", "task_space", "workspace_map"]

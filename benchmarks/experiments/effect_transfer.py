@@ -26,12 +26,11 @@ matches), ``<out>/demos/`` (the expert data); the leaderboard's ``effect_transfe
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import shlex
 import time
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -45,14 +44,15 @@ from agents.effect_translator import (
 from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
-from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key
+from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.harness.locks import exclusive_lock
+from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
 from benchmarks.harness.stats import success_summary
 from skill_envs.common import file_sha256, machine_info
-from skill_envs.frames import SourceFrameObservation
+from skill_envs.frames import SourceFrameObservation, task_observations
 from skill_envs.registration import skill_id
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import shipped_model_path
@@ -68,10 +68,6 @@ LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identi
          "density_raw": "density (raw)"}
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 1
-
-
-def _split(values) -> list[str]:
-    return [part for value in values for part in str(value).split(",") if part]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -99,12 +95,12 @@ def _pair(text: str) -> tuple[str, str]:
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
-    tasks = _split(args.tasks)
+    tasks = split_list(args.tasks)
     bad = [t for t in tasks if t not in TASKS]
     if bad or not tasks:
         raise ValueError(f"--tasks {tasks}: expected tasks of {', '.join(TASKS)}")
     try:
-        seeds = [int(s) for s in _split([args.seeds])]
+        seeds = [int(s) for s in split_list([args.seeds])]
     except ValueError:
         raise ValueError(f"--seeds {args.seeds!r}: pass integers, e.g. --seeds 0,1,2") from None
     for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads"):
@@ -113,7 +109,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
-    return {"tasks": tasks, "pairs": [_pair(p) for p in _split(args.pairs)], "seeds": seeds,
+    return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes}
 
@@ -136,13 +132,9 @@ def cell_key(options: dict, out: str, task: str, source: str, target: str, seed:
             "skill_models": {robot: file_sha256(shipped_model_path(robot)) for robot in (source, target)}}
 
 
-def _hash(key: dict) -> str:
-    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
-
-
 def cell_path(out: str, key: dict) -> Path:
     return (Path(out) / "cells" / key["task"] / f"{key['source']}-to-{key['target']}"
-            / f"seed{key['seed']}-{_hash(key)}.json")
+            / f"seed{key['seed']}-{key_hash(key)}.json")
 
 
 def _data(config: LearnabilityConfig, task: str, robot: str, env: gym.Env) -> ExpertSkills:
@@ -151,8 +143,7 @@ def _data(config: LearnabilityConfig, task: str, robot: str, env: gym.Env) -> Ex
 
 
 def _task_data(data: ExpertSkills, task_dim: int) -> ExpertSkills:
-    observations = dict(data.observations)
-    observations["observation"] = observations["observation"][:, :task_dim]
+    observations = task_observations(data.observations, task_dim)
     return ExpertSkills(data.env_id, data.skill_action, observations, data.actions, data.episode, data.seeds,
                         data.successes, data.model_sha256)
 

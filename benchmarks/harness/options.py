@@ -101,6 +101,11 @@ def robot_items(items: Iterable[str] | None, option: str, default: str | None = 
     return values
 
 
+def split_list(values) -> list[str]:
+    """``["a,b", "c"]`` -> ``["a", "b", "c"]``: list options take commas and spaces alike."""
+    return [part for value in values for part in str(value).split(",") if part]
+
+
 def flag(name: str) -> str:
     """The option string of field ``name`` (``max_steps`` -> ``--max-steps``)."""
     return "--" + name.replace("_", "-")
@@ -141,4 +146,4 @@ def config_from_args(config_cls: type, args: argparse.Namespace, *, exclude: Ite
     return config_cls(**values)
 
 
-__all__ = ["add_config_arguments", "config_from_args", "field_docs", "flag", "robot_items"]
+__all__ = ["add_config_arguments", "config_from_args", "field_docs", "flag", "robot_items", "split_list"]

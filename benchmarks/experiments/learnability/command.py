@@ -18,17 +18,12 @@ from benchmarks.experiments.learnability.config import (
 from benchmarks.experiments.learnability.report import write_report
 from benchmarks.harness import options
 from benchmarks.harness.locks import exclusive_lock
-from benchmarks.harness.options import robot_items
+from benchmarks.harness.options import robot_items, split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from skill_envs.registration import skill_id
 
 _BY_HAND = ("skill_models", "state_priors")
 """Fields whose option is declared by hand (``dict`` fields: ``--skill-model ROBOT=PATH``, repeatable)."""
-
-
-def _split(values) -> list[str]:
-    """``["a,b", "c"]`` -> ``["a", "b", "c"]`` (the list options take commas and spaces alike)."""
-    return [part for value in values for part in str(value).split(",") if part]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _seeds(values) -> tuple[int, ...]:
     seeds = []
-    for text in _split(values):
+    for text in split_list(values):
         try:
             seeds.append(int(text))
         except ValueError:
@@ -64,7 +59,7 @@ def config_from_args(args: argparse.Namespace) -> LearnabilityConfig:
     if len(set(envs)) != len(envs):
         raise ValueError(f"--envs names an env twice: {args.envs}")
     config = options.config_from_args(LearnabilityConfig, args, exclude=_BY_HAND, envs=tuple(envs),
-                                      agents=tuple(_split(args.agents)), seeds=seeds, skill_models=models,
+                                      agents=tuple(split_list(args.agents)), seeds=seeds, skill_models=models,
                                       state_priors=priors)
     check_config(config)
     return config
