@@ -68,6 +68,8 @@ LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identi
          "density_raw": "density (raw)"}
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 1
+OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
+"""``--inverse-task other``: the task of the same observation layout whose target data fit ``g_T`` instead."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,6 +81,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fit-steps", type=int, default=10_000, help="gradient steps of every fit (default 10000)")
     parser.add_argument("--expert-episodes", type=int, default=400, help="closed-loop expert episodes per robot")
     parser.add_argument("--window-episodes", type=int, default=1000, help="expert window episodes per robot")
+    parser.add_argument("--inverse-task", choices=("same", "other"), default="same",
+                        help="the target robot's expert data that fit the effect translator's inverse model: of the "
+                             "evaluated task (same, default), or of the other object task (other: Push <-> Slide), so "
+                             "that the target robot never saw a demonstration of the task it is scored on")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="runs/effect_transfer", help="folder of the cells and the expert data")
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
@@ -109,9 +115,13 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
+    if args.inverse_task == "other" and set(tasks) - set(OTHER_TASK):
+        raise ValueError(f"--inverse-task other with --tasks {tasks}: only {' and '.join(OTHER_TASK)} have another "
+                         "task of their observation layout; drop Reach or pass --inverse-task same")
     return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
-            "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes}
+            "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
+            "inverse_task": args.inverse_task}
 
 
 def _data_config(options: dict, out: str) -> LearnabilityConfig:
@@ -120,9 +130,14 @@ def _data_config(options: dict, out: str) -> LearnabilityConfig:
                               demo_window_episodes=options["window_episodes"], demo_clone_steps=10_000)
 
 
+def inverse_task(options: dict, task: str) -> str:
+    """The task whose target-robot data fit the effect translator's inverse model."""
+    return OTHER_TASK[task] if options.get("inverse_task", "same") == "other" else task
+
+
 def cell_key(options: dict, out: str, task: str, source: str, target: str, seed: int) -> dict[str, Any]:
     data = _data_config(options, out)
-    return {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
+    key = {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
             "eval_seeds": [EVAL_SEED_BASE, options["eval_episodes"]], "fit_steps": options["fit_steps"],
             "source_strategy": {"clone": "MixtureClone, task observation, goal-frame features",
                                 "components": MixtureCloneConfig().components},
@@ -130,11 +145,20 @@ def cell_key(options: dict, out: str, task: str, source: str, target: str, seed:
                            "density_sha256": file_sha256(shipped_translator_path(source, target))},
             "data": {robot: clone_data_key(data, task, robot) for robot in (source, target)},
             "skill_models": {robot: file_sha256(shipped_model_path(robot)) for robot in (source, target)}}
+    held_out = inverse_task(options, task)
+    if held_out != task:  # added later: the keys of same-task cells stay as they were
+        key["inverse_data"] = {"task": held_out, "data": clone_data_key(data, held_out, target)}
+    return key
 
 
 def cell_path(out: str, key: dict) -> Path:
     return (Path(out) / "cells" / key["task"] / f"{key['source']}-to-{key['target']}"
             / f"seed{key['seed']}-{key_hash(key)}.json")
+
+
+def model_paths(cell_file: Path) -> dict[str, Path]:
+    """The fitted models a cell saves beside its file: the source strategy and the effect translator."""
+    return {"strategy": cell_file.with_suffix(".strategy.pt"), "effect_translator": cell_file.with_suffix(".effect.pt")}
 
 
 def _data(config: LearnabilityConfig, task: str, robot: str, env: gym.Env) -> ExpertSkills:
@@ -167,8 +191,14 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     start = time.perf_counter()
     data_config = _data_config(options, out)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
-    source_data, target_data = (_data(data_config, task, source, source_env),
-                                _data(data_config, task, target, target_env))
+    source_data = _data(data_config, task, source, source_env)
+    held_out = inverse_task(options, task)
+    if held_out == task:
+        target_data = _data(data_config, task, target, target_env)
+    else:
+        other_env = gym.make(skill_id(held_out, target))
+        target_data = _data(data_config, held_out, target, other_env)
+        other_env.close()
     own = TaskDictObservation(gym.make(skill_id(task, source)))
     strategy = MixtureClone(own.observation_space, own.action_space)
     strategy_fit = fit_mixture_clone(strategy, _task_data(source_data, own.task_obs_dim), steps=options["fit_steps"],
@@ -178,6 +208,9 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     results = {"source": _score(own, act, seeds)}
     translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
                                                        EffectTranslatorConfig(steps=options["fit_steps"]), seed=seed)
+    files = model_paths(path)
+    strategy.save(files["strategy"])
+    translator.save(files["effect_translator"])
     density = load_shipped_translator(source, target)
     envs = {"effect": EffectTranslatedSkillWrapper(gym.make(skill_id(task, target)), translator),
             "density_frame": SourceFrameObservation(TranslatedSkillWrapper(gym.make(skill_id(task, target)), density),
@@ -193,7 +226,8 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
         env.close()
     cell = {"key": key, "results": results,
             "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__},
-            "frame": translator.mapping.kind, "wall_s": time.perf_counter() - start, "machine": machine_info(),
+            "frame": translator.mapping.kind, "inverse_task": held_out,
+            "models": {name: file.name for name, file in files.items()}, "wall_s": time.perf_counter() - start, "machine": machine_info(),
             "command": command}
     atomic_write_json(path, cell)
     return cell, True
@@ -203,12 +237,13 @@ def section(cells: list[dict], command: str, out: str) -> str:
     head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
-        groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
+        held_out = k.get("inverse_data", {}).get("task", k["task"])
+        groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
     rows, met, doubled = [], 0, 0
-    for (task, source, target), group in groups.items():
+    for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
         retention = {m: stats[m]["mean"] / stats["source"]["mean"] if stats["source"]["mean"] else 0.0
@@ -218,12 +253,13 @@ def section(cells: list[dict], command: str, out: str) -> str:
         twice = retention["effect"] >= 2 * best_baseline
         met, doubled = met + target_ok, doubled + twice
         cells_of = lambda m: f"{stats[m]['mean']:.0%} [{stats[m]['low']:.0%}, {stats[m]['high']:.0%}]"  # noqa: E731
-        rows.append([task, pair, group[0]["frame"], str(len(group)), cells_of("source"),
+        rows.append([task, pair, group[0]["frame"], "same task" if held_out == task else f"{held_out} (held out)",
+                     str(len(group)), cells_of("source"),
                      *(cells_of(m) for m in METHODS),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)"])
-    table = markdown_table(["task", "pair", "frame", "seeds", "source (own robot)", *(LABEL[m] for m in METHODS),
-                            "effect retention", "best baseline retention"], rows, "llllrrrrrrr")
+    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)", *(LABEL[m] for m in METHODS),
+                            "effect retention", "best baseline retention"], rows, "lllllrrrrrrr")
     machine = cells[0]["machine"]
     first = cells[0]["key"]
     return (head + f"Generated by `{command}` from the cell files under `{out}`; commit {commit_label(machine)}; "
@@ -236,7 +272,8 @@ def section(cells: list[dict], command: str, out: str) -> str:
             "loop on the target robot, one source skill per skill step. **effect**: "
             "`agents.effect_translator` (the source skill's end-effector / gripper effect by a forward model of the "
             "source, the target skill of that effect by an inverse model of the target, both fitted on each robot's "
-            "own expert data) with observations in the source's frame (`skill_envs.frames`: shift, or mirror between "
+            "own expert data; *g_T data*: the target's data of the scored task, or of the other object task, so that the "
+            "target robot never saw a demonstration of the task it is scored on) with observations in the source's frame (`skill_envs.frames`: shift, or mirror between "
             "the arms of one robot); **density**: the shipped translator; **identity**: none; *(frame)*: the same "
             "source-frame observations, *(raw)*: the target's own coordinates. Success: final-step `is_success` on "
             f"{first['eval_seeds'][1]} fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile "

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import json
 
+import gymnasium as gym
 import pytest
 
+from agents.effect_translator import load_effect_translator
+from agents.skill_clone import load_mixture_clone
 from benchmarks import cli
+from benchmarks.experiments.effect_transfer import model_paths
+from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
@@ -25,11 +30,34 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
         assert len(result["successes"]) == 2 and 0 <= result["success_rate"] <= 1
     assert cell["fits"]["source_strategy"]["steps"] == 10 and cell["fits"]["effect_translator"]["inverse"]["steps"] == 10
     section = read_section(board.read_text(), "effect_transfer")
-    assert "| Reach | BaxterRight->BaxterLeft | mirror | 1 |" in section and "Retention target met in" in section
+    assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
     capsys.readouterr()
     before = path.read_bytes()
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
     assert "done before, skipped" in capsys.readouterr().out and path.read_bytes() == before
+
+
+def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(tmp_path):
+    out = tmp_path / "out"
+    argv = [*TINY, "--tasks", "Push", "--inverse-task", "other", "--out", str(out), "--no-leaderboard"]
+    assert cli.main(argv) == 0
+    (path,) = (out / "cells").rglob("*.json")
+    cell = json.loads(path.read_text())
+    assert cell["inverse_task"] == "Slide" and cell["key"]["inverse_data"]["task"] == "Slide"
+    assert cell["key"]["inverse_data"]["data"]["env"] == "SkillEnvs/Slide-BaxterLeft-Skill-v0"
+    assert (out / "demos" / "Slide-BaxterLeft").is_dir() and not (out / "demos" / "Push-BaxterLeft").exists()
+    files = model_paths(path)
+    target = gym.make("SkillEnvs/Push-BaxterLeft-Skill-v0")
+    translator = load_effect_translator(files["effect_translator"], target)
+    assert (translator.source_robot, translator.target_robot) == ("BaxterRight", "BaxterLeft")
+    own = TaskDictObservation(gym.make("SkillEnvs/Push-BaxterRight-Skill-v0"))
+    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
+    obs, _ = own.reset(seed=1_000_000)
+    assert strategy.predict(obs)[0].shape == own.action_space.shape
+    # the same-task cell of the same seed is another cell, beside it
+    same = [*TINY, "--tasks", "Push", "--out", str(out), "--no-leaderboard"]
+    assert cli.main(same) == 0
+    assert len(list((out / "cells").rglob("*.json"))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -37,6 +65,7 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     (["--tasks", "Stack"], "--tasks ['Stack']"),
     (["--seeds", "a"], "--seeds 'a'"),
     (["--fit-steps", "0"], "--fit-steps 0"),
+    (["--inverse-task", "other"], "--inverse-task other with --tasks ['Reach']"),
 ])
 def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
