@@ -40,10 +40,11 @@ from agents.effect_translator import (
     EffectTranslatedSkillWrapper,
     EffectTranslatorConfig,
     fit_effect_translator,
+    load_effect_translator,
 )
 from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
-from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.harness.locks import exclusive_lock
@@ -51,6 +52,7 @@ from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
 from benchmarks.harness.stats import success_summary
+from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
 from skill_envs.common import file_sha256, machine_info
 from skill_envs.frames import SourceFrameObservation, task_observations
 from skill_envs.registration import skill_id
@@ -85,6 +87,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the target robot's expert data that fit the effect translator's inverse model: of the "
                              "evaluated task (same, default), or of the other object task (other: Push <-> Slide), so "
                              "that the target robot never saw a demonstration of the task it is scored on")
+    parser.add_argument("--gif", default=None, help="write a GIF (640 px wide) of the source strategy on its robot "
+                                                    "beside its zero-shot effect translation, from the cell of the "
+                                                    "run with the best effect success, on its first evaluation seed "
+                                                    "that both solve")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="runs/effect_transfer", help="folder of the cells and the expert data")
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
@@ -283,6 +289,59 @@ def section(cells: list[dict], command: str, out: str) -> str:
             f"{len(rows)}.**\n\n" + table + "\n")
 
 
+def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 2, width: int = 320,
+                     height: int = 240) -> tuple[Path, int]:
+    """The GIF of one cell: its saved source strategy on the source robot (left) and, through its saved effect
+    translator, on the target robot (right), on the cell's first evaluation seed that both solved. Each episode
+    is replayed and must end as the cell recorded it (``RuntimeError`` otherwise: the models or the simulation
+    changed since). Returns the GIF's path and the seed."""
+    cell_file = Path(cell_file)
+    cell = json.loads(cell_file.read_text())
+    key, results = cell["key"], cell["results"]
+    files = model_paths(cell_file)
+    missing = [str(f) for f in files.values() if not f.is_file()]
+    if missing:
+        raise ValueError(f"{cell_file} has no saved models ({', '.join(missing)} missing): it ran before cells saved "
+                         "them; delete the cell file and run it again")
+    both = [i for i, (a, b) in enumerate(zip(results["source"]["successes"], results["effect"]["successes"]))
+            if a and b]
+    if not both:
+        raise ValueError(f"{cell_file}: no evaluation seed is solved by both the source strategy and its translation")
+    seed = key["eval_seeds"][0] + both[0]
+    render = {"render_mode": "rgb_array", "width": width, "height": height}
+    task, source, target = key["task"], key["source"], key["target"]
+    own = TaskDictObservation(gym.make(skill_id(task, source), **render))
+    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
+    translated = gym.make(skill_id(task, target), **render)
+    translated = EffectTranslatedSkillWrapper(translated, load_effect_translator(files["effect_translator"], translated))
+    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
+    runs = []
+    try:
+        for env in (own, translated):
+            infos: list[dict] = []
+            frames, total = record_frames(env, act, seed, every, infos)
+            runs.append((frames, total, bool(infos[-1].get("is_success", False))))
+    finally:
+        own.close()
+        translated.close()
+    if not (runs[0][2] and runs[1][2]):
+        raise RuntimeError(f"{cell_file}, seed {seed}: the cell recorded a success on both robots, the replay gives "
+                           f"source {runs[0][2]}, zero-shot {runs[1][2]}; rerun the cell")
+    frames = side_by_side(runs[0][0], runs[1][0], (f"{source} (source) {task}, seed {seed}: success",
+                                                   f"{target} zero-shot, effect translator: success"))
+    return save_gif(frames, path), seed
+
+
+def best_cell_file(cells: list[dict], out: str) -> Path | None:
+    """The file of the cell with the best effect success that saved its models (None if none did)."""
+    ranked = sorted(cells, key=lambda c: -c["results"]["effect"]["success_rate"])
+    for cell in ranked:
+        file = cell_path(out, cell["key"])
+        if all(f.is_file() for f in model_paths(file).values()):
+            return file
+    return None
+
+
 def matching_cells(options: dict, out: str) -> list[dict]:
     found = []
     for task in options["tasks"]:
@@ -314,12 +373,21 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                     print(f"{task} {source}->{target} seed {seed}: source {r['source']['success_rate']:.0%}, "
                           + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})",
                           flush=True)
-        text = section(matching_cells(options, args.out), command, args.out)
+        cells = matching_cells(options, args.out)
+        text = section(cells, command, args.out)
         if leaderboard:
             write_section(leaderboard, SECTION, text)
+        if args.gif:
+            file = best_cell_file(cells, args.out)
+            if file is None:
+                raise ValueError(f"--gif {args.gif}: no cell of this run under {args.out} saved its models; rerun "
+                                 "one (delete its file) with this version")
+            gif, seed = write_effect_gif(file, args.gif)
+            print(f"effect-transfer: {gif} from {file} (evaluation seed {seed})")
     print(f"effect-transfer: {time.perf_counter() - start:.0f} s; cells under {args.out}/cells"
           + (f", section '{SECTION}' of {leaderboard}" if leaderboard else ""))
     return 0
 
 
-__all__ = ["METHODS", "PAIRS", "SECTION", "add_arguments", "cell_key", "run_cell", "run_from_args", "section"]
+__all__ = ["METHODS", "PAIRS", "SECTION", "add_arguments", "best_cell_file", "cell_key", "model_paths", "run_cell",
+           "run_from_args", "section", "write_effect_gif"]

@@ -26,12 +26,12 @@ from skill_envs.common import atomic_path
 
 
 def record_frames(
-    env, act: Callable[[Any, int, int], np.ndarray], seed: int, every: int = 2
+    env, act: Callable[[Any, int, int], np.ndarray], seed: int, every: int = 2, infos: list | None = None
 ) -> tuple[list[np.ndarray], float]:
     """Runs one episode of a skill env (any wrappers) with ``act``; returns its frames and return.
 
     A frame after the reset, then one every ``every`` low-level steps (the skill env's low-level env is
-    rendered from inside its skill steps).
+    rendered from inside its skill steps). ``infos``, when given, receives the last step's info.
     """
     low = env.unwrapped.low_level
     frames: list[np.ndarray] = []
@@ -52,10 +52,12 @@ def record_frames(
     total, step = 0.0, 0
     try:
         while True:
-            obs, reward, terminated, truncated, _ = env.step(act(obs, 0, step))
+            obs, reward, terminated, truncated, info = env.step(act(obs, 0, step))
             total += float(reward)
             step += 1
             if terminated or truncated:
+                if infos is not None:
+                    infos.append(info)
                 break
     finally:
         del low.step
@@ -111,6 +113,11 @@ def write_transfer_gif(
         target_env.close()
     frames = side_by_side(left, right, (f"{source} (source) R={source_return:.1f}",
                                         f"{target} zero-shot R={target_return:.1f}"))
+    return save_gif(frames, path, fps)
+
+
+def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 10) -> Path:
+    """Writes frames as a looping GIF, atomically; returns its path."""
     path = Path(path)
     images = [Image.fromarray(f) for f in frames]
     with atomic_path(path, suffix=".tmp.gif") as tmp:  # a temp name the leftover cleaner (harness.locks) knows
@@ -118,4 +125,4 @@ def write_transfer_gif(
     return path
 
 
-__all__ = ["record_frames", "side_by_side", "write_transfer_gif"]
+__all__ = ["record_frames", "save_gif", "side_by_side", "write_transfer_gif"]

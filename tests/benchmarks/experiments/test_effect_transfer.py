@@ -10,7 +10,8 @@ import pytest
 from agents.effect_translator import load_effect_translator
 from agents.skill_clone import load_mixture_clone
 from benchmarks import cli
-from benchmarks.experiments.effect_transfer import model_paths
+from benchmarks.experiments import effect_transfer
+from benchmarks.experiments.effect_transfer import model_paths, write_effect_gif
 from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
@@ -54,6 +55,20 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
     obs, _ = own.reset(seed=1_000_000)
     assert strategy.predict(obs)[0].shape == own.action_space.shape
+    # the GIF replays the cell's first seed solved on both robots and refuses one that does not replay as recorded
+    pairs = zip(cell["results"]["source"]["successes"], cell["results"]["effect"]["successes"])
+    assert not any(a and b for a, b in pairs), "a 10-step fit solved Push on both robots: pick a weaker cell"
+    with pytest.raises(ValueError, match="no evaluation seed is solved by both"):
+        write_effect_gif(path, tmp_path / "none.gif")
+    forged = tmp_path / "forged" / path.name
+    forged.parent.mkdir()
+    for name, file in model_paths(path).items():
+        model_paths(forged)[name].write_bytes(file.read_bytes())
+    cell["results"]["source"]["successes"][1] = cell["results"]["effect"]["successes"][1] = 1.0
+    forged.write_text(json.dumps(cell))
+    with pytest.raises(RuntimeError, match="seed 1000001: the cell recorded a success on both robots"):
+        write_effect_gif(forged, tmp_path / "forged.gif")
+    assert not (tmp_path / "forged.gif").exists()
     # the same-task cell of the same seed is another cell, beside it
     same = [*TINY, "--tasks", "Push", "--out", str(out), "--no-leaderboard"]
     assert cli.main(same) == 0
@@ -72,3 +87,32 @@ def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, c
         cli.main([*TINY, *argv, "--out", str(tmp_path / "out"), "--no-leaderboard"])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
+    (path,) = (out / "cells").rglob("*.json")
+    cell = json.loads(path.read_text())
+    cell["results"]["source"]["successes"][0] = cell["results"]["effect"]["successes"][0] = 1.0
+    path.write_text(json.dumps(cell))
+    replayed = []
+
+    def succeeding(env, act, seed, every, infos):  # the real episode, its end reported as a success
+        frames, total = record_frames(env, act, seed, every, infos)
+        replayed.append((seed, type(env).__name__))
+        infos[-1] = {**infos[-1], "is_success": 1.0}
+        return frames, total
+
+    record_frames = effect_transfer.record_frames
+    monkeypatch.setattr(effect_transfer, "record_frames", succeeding)
+    gif, seed = write_effect_gif(path, tmp_path / "cell.gif")
+    assert seed == 1_000_000 and [name for _, name in replayed] == ["TaskDictObservation",
+                                                                    "EffectTranslatedSkillWrapper"]
+    from PIL import Image
+    with Image.open(gif) as image:
+        assert image.size == (640, 254) and image.n_frames > 10
+    monkeypatch.undo()
+    (model_paths(path)["strategy"]).unlink()
+    with pytest.raises(ValueError, match="has no saved models"):
+        write_effect_gif(path, tmp_path / "again.gif")
