@@ -83,10 +83,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fit-steps", type=int, default=10_000, help="gradient steps of every fit (default 10000)")
     parser.add_argument("--expert-episodes", type=int, default=400, help="closed-loop expert episodes per robot")
     parser.add_argument("--window-episodes", type=int, default=1000, help="expert window episodes per robot")
-    parser.add_argument("--inverse-task", choices=("same", "other"), default="same",
+    parser.add_argument("--inverse-task", nargs="+", choices=("same", "other"), default=["same"],
                         help="the target robot's expert data that fit the effect translator's inverse model: of the "
                              "evaluated task (same, default), or of the other object task (other: Push <-> Slide), so "
-                             "that the target robot never saw a demonstration of the task it is scored on")
+                             "that the target robot never saw a demonstration of the task it is scored on; both: "
+                             "one cell of each")
     parser.add_argument("--gif", default=None, help="write a GIF (640 px wide) of the source strategy on its robot "
                                                     "beside its zero-shot effect translation, from the cell of the "
                                                     "run with the best effect success, on its first evaluation seed "
@@ -121,13 +122,13 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
-    if args.inverse_task == "other" and set(tasks) - set(OTHER_TASK):
+    if "other" in args.inverse_task and set(tasks) - set(OTHER_TASK):
         raise ValueError(f"--inverse-task other with --tasks {tasks}: only {' and '.join(OTHER_TASK)} have another "
                          "task of their observation layout; drop Reach or pass --inverse-task same")
     return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
-            "inverse_task": args.inverse_task}
+            "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
 
 
 def _data_config(options: dict, out: str) -> LearnabilityConfig:
@@ -137,8 +138,18 @@ def _data_config(options: dict, out: str) -> LearnabilityConfig:
 
 
 def inverse_task(options: dict, task: str) -> str:
-    """The task whose target-robot data fit the effect translator's inverse model."""
+    """The task whose target-robot data fit the effect translator's inverse model (``options["inverse_task"]``:
+    one choice of ``--inverse-task``, ``same`` when absent)."""
     return OTHER_TASK[task] if options.get("inverse_task", "same") == "other" else task
+
+
+def each_cell(options: dict):
+    """``(cell options, task, source, target, seed)`` of every cell the options ask for, in run order."""
+    for task in options["tasks"]:
+        for choice in options["inverse_tasks"]:
+            for source, target in options["pairs"]:
+                for seed in options["seeds"]:
+                    yield {**options, "inverse_task": choice}, task, source, target, seed
 
 
 def cell_key(options: dict, out: str, task: str, source: str, target: str, seed: int) -> dict[str, Any]:
@@ -233,7 +244,8 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     cell = {"key": key, "results": results,
             "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__},
             "frame": translator.mapping.kind, "inverse_task": held_out,
-            "models": {name: file.name for name, file in files.items()}, "wall_s": time.perf_counter() - start, "machine": machine_info(),
+            "models": {name: file.name for name, file in files.items()},
+            "wall_s": time.perf_counter() - start, "machine": machine_info(),
             "command": command}
     atomic_write_json(path, cell)
     return cell, True
@@ -264,11 +276,13 @@ def section(cells: list[dict], command: str, out: str) -> str:
                      *(cells_of(m) for m in METHODS),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)"])
-    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)", *(LABEL[m] for m in METHODS),
+    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
+                            *(LABEL[m] for m in METHODS),
                             "effect retention", "best baseline retention"], rows, "lllllrrrrrrr")
     machine = cells[0]["machine"]
     first = cells[0]["key"]
-    return (head + f"Generated by `{command}` from the cell files under `{out}`; commit {commit_label(machine)}; "
+    commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
+    return (head + f"Generated by `{command}` from the cell files under `{out}`; commits of the cells: {commits}; "
             f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. "
             "The source strategy is a mixture clone (`agents.skill_clone`) of the source robot's scripted expert "
             "choosing skills, on the **task observation only** (task part + goals), fitted on "
@@ -313,7 +327,8 @@ def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 2,
     own = TaskDictObservation(gym.make(skill_id(task, source), **render))
     strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
     translated = gym.make(skill_id(task, target), **render)
-    translated = EffectTranslatedSkillWrapper(translated, load_effect_translator(files["effect_translator"], translated))
+    translator = load_effect_translator(files["effect_translator"], translated)
+    translated = EffectTranslatedSkillWrapper(translated, translator)
     act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
     runs = []
     try:
@@ -344,12 +359,10 @@ def best_cell_file(cells: list[dict], out: str) -> Path | None:
 
 def matching_cells(options: dict, out: str) -> list[dict]:
     found = []
-    for task in options["tasks"]:
-        for source, target in options["pairs"]:
-            for seed in options["seeds"]:
-                path = cell_path(out, cell_key(options, out, task, source, target, seed))
-                if path.is_file():
-                    found.append(json.loads(path.read_text()))
+    for cell_options, task, source, target, seed in each_cell(options):
+        path = cell_path(out, cell_key(cell_options, out, task, source, target, seed))
+        if path.is_file():
+            found.append(json.loads(path.read_text()))
     return found
 
 
@@ -364,15 +377,13 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
     with exclusive_lock(Path(args.out) / ".effect_transfer.lock", busy):
         start = time.perf_counter()
-        for task in options["tasks"]:
-            for source, target in options["pairs"]:
-                for seed in options["seeds"]:
-                    cell, ran = run_cell(options, args.out, task, source, target, seed, command)
-                    r = cell["results"]
-                    how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
-                    print(f"{task} {source}->{target} seed {seed}: source {r['source']['success_rate']:.0%}, "
-                          + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})",
-                          flush=True)
+        for cell_options, task, source, target, seed in each_cell(options):
+            cell, ran = run_cell(cell_options, args.out, task, source, target, seed, command)
+            r = cell["results"]
+            how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
+            print(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(cell_options, task)}): source "
+                  f"{r['source']['success_rate']:.0%}, "
+                  + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})", flush=True)
         cells = matching_cells(options, args.out)
         text = section(cells, command, args.out)
         if leaderboard:

@@ -70,9 +70,13 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
         write_effect_gif(forged, tmp_path / "forged.gif")
     assert not (tmp_path / "forged.gif").exists()
     # the same-task cell of the same seed is another cell, beside it
-    same = [*TINY, "--tasks", "Push", "--out", str(out), "--no-leaderboard"]
-    assert cli.main(same) == 0
+    board = tmp_path / "lb.md"
+    both = [*TINY, "--tasks", "Push", "--inverse-task", "same", "other", "--out", str(out), "--leaderboard", str(board)]
+    assert cli.main(both) == 0
     assert len(list((out / "cells").rglob("*.json"))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
+    section = read_section(board.read_text(), "effect_transfer")
+    assert "| Push | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section
+    assert "| Push | BaxterRight->BaxterLeft | mirror | Slide (held out) | 1 |" in section
 
 
 @pytest.mark.parametrize("argv, message", [
