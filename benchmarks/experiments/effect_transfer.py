@@ -70,6 +70,9 @@ LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identi
          "density_raw": "density (raw)"}
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 1
+HRL_EPISODES = 500
+"""The paper's HRL baseline budget (target-robot episodes)."""
+HRL_AGENT = "ppo"
 OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
 """``--inverse-task other``: the task of the same observation layout whose target data fit ``g_T`` instead."""
 
@@ -92,6 +95,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                     "beside its zero-shot effect translation, from the cell of the "
                                                     "run with the best effect success, on its first evaluation seed "
                                                     "that both solve")
+    parser.add_argument("--baselines", default=None,
+                        help="a `skill-bench learnability --agents ppo` output folder: its cells of the target robots "
+                             f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
+                             "skills) "
+                             "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="runs/effect_transfer", help="folder of the cells and the expert data")
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
@@ -251,7 +259,25 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     return cell, True
 
 
-def section(cells: list[dict], command: str, out: str) -> str:
+def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int]) -> list[dict]:
+    """The learnability ``ppo`` cells of ``robot``'s ``task`` skill env under ``folder`` that are the paper's HRL
+    baseline of an effect-transfer row: :data:`HRL_EPISODES` training episodes, raw skills, the shipped skill
+    model, the same evaluation seeds; one per training seed."""
+    found = {}
+    for file in sorted((Path(folder) / "cells" / f"{task}-{robot}" / HRL_AGENT).glob("seed*.json")):
+        try:
+            cell = json.loads(file.read_text())
+            key = cell["key"]
+        except (OSError, ValueError, KeyError):
+            continue  # unreadable or foreign: not a baseline
+        if (key.get("episodes") == HRL_EPISODES and key.get("eval_seeds") == list(eval_seeds)
+                and key.get("skill_action") == "raw"
+                and key.get("skill_model_sha256") == file_sha256(shipped_model_path(robot))):
+            found.setdefault(key["seed"], cell)
+    return [found[seed] for seed in sorted(found)]
+
+
+def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
     head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
@@ -260,7 +286,7 @@ def section(cells: list[dict], command: str, out: str) -> str:
         k = cell["key"]
         held_out = k.get("inverse_data", {}).get("task", k["task"])
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
-    rows, met, doubled = [], 0, 0
+    rows, met, doubled, ahead, compared = [], 0, 0, 0, 0
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
@@ -270,37 +296,51 @@ def section(cells: list[dict], command: str, out: str) -> str:
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * best_baseline
         met, doubled = met + target_ok, doubled + twice
-        cells_of = lambda m: f"{stats[m]['mean']:.0%} [{stats[m]['low']:.0%}, {stats[m]['high']:.0%}]"  # noqa: E731
+        interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
+        hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"]) if baselines else []
+        if hrl:
+            hrl_stats = success_summary([c["eval"]["successes"] for c in hrl])
+            zs_ahead = stats["effect"]["mean"] >= hrl_stats["mean"]
+            ahead, compared = ahead + zs_ahead, compared + 1
+            hrl_cells = [f"{interval(hrl_stats)} ({len(hrl)} seeds)", "✓" if zs_ahead else "✗"]
+        else:
+            hrl_cells = ["—", "—"]
         rows.append([task, pair, group[0]["frame"], "same task" if held_out == task else f"{held_out} (held out)",
-                     str(len(group)), cells_of("source"),
-                     *(cells_of(m) for m in METHODS),
+                     str(len(group)), interval(stats["source"]), *(interval(stats[m]) for m in METHODS),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
-                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)"])
+                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)", *hrl_cells])
     table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
-                            *(LABEL[m] for m in METHODS),
-                            "effect retention", "best baseline retention"], rows, "lllllrrrrrrr")
+                            *(LABEL[m] for m in METHODS), "effect retention", "best baseline retention",
+                            f"HRL on the target (PPO, {HRL_EPISODES} ep.)", "effect ≥ HRL"],
+                           rows, "lllllrrrrrrrrl")
     machine = cells[0]["machine"]
     first = cells[0]["key"]
+    data = first["data"][first["source"]]
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
+    hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {HRL_EPISODES} "
+                f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
+                "training seeds, the same evaluation seeds)." if baselines else
+                " **HRL**: not given (pass `--baselines` a `skill-bench learnability --agents ppo` folder).")
+    summary = (f"**Retention target met in {met} of {len(rows)} rows; ≥ 2× the best baseline in {doubled} of "
+               f"{len(rows)}; effect zero-shot ≥ HRL in {ahead} of {compared} rows with an HRL baseline.**")
     return (head + f"Generated by `{command}` from the cell files under `{out}`; commits of the cells: {commits}; "
-            f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. "
-            "The source strategy is a mixture clone (`agents.skill_clone`) of the source robot's scripted expert "
-            "choosing skills, on the **task observation only** (task part + goals), fitted on "
-            f"{first['data'][first['source']]['expert_episodes']} closed-loop + "
-            f"{first['data'][first['source']].get('window_episodes', 0)} window expert episodes "
+            f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, "
+            f"{machine.get('date', '?')}. The source strategy is a mixture clone (`agents.skill_clone`) of the source "
+            "robot's scripted expert choosing skills, on the **task observation only** (task part + goals), fitted "
+            f"on {data['expert_episodes']} closed-loop + {data.get('window_episodes', 0)} window expert episodes "
             f"({first['fit_steps']:,} steps, the cell's seed); it never trains on the target robot. Zero-shot: closed "
-            "loop on the target robot, one source skill per skill step. **effect**: "
-            "`agents.effect_translator` (the source skill's end-effector / gripper effect by a forward model of the "
-            "source, the target skill of that effect by an inverse model of the target, both fitted on each robot's "
-            "own expert data; *g_T data*: the target's data of the scored task, or of the other object task, so that the "
-            "target robot never saw a demonstration of the task it is scored on) with observations in the source's frame (`skill_envs.frames`: shift, or mirror between "
-            "the arms of one robot); **density**: the shipped translator; **identity**: none; *(frame)*: the same "
-            "source-frame observations, *(raw)*: the target's own coordinates. Success: final-step `is_success` on "
-            f"{first['eval_seeds'][1]} fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile "
-            "bootstrap; over episodes with one seed]. **retention** = zero-shot / source success; targets "
-            "(issue 17): ≥ 80% on BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's.\n\n"
-            f"**Retention target met in {met} of {len(rows)} rows; ≥ 2× the best baseline in {doubled} of "
-            f"{len(rows)}.**\n\n" + table + "\n")
+            "loop on the target robot, one source skill per skill step. **effect**: `agents.effect_translator` (the "
+            "source skill's end-effector / gripper effect by a forward model of the source, the target skill of "
+            "that effect by an inverse model of the target, both fitted on each robot's own expert data; *g_T "
+            "data*: the target's data of the scored task, or of the other object task, so that the target robot "
+            "never saw a demonstration of the task it is scored on) with observations in the source's frame "
+            "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
+            "translator; **identity**: none; *(frame)*: the same source-frame observations, *(raw)*: the target's "
+            f"own coordinates.{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} fixed seeds "
+            f"({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
+            "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
+            "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
+            f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n")
 
 
 def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 2, width: int = 320,
@@ -385,7 +425,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
                   f"{r['source']['success_rate']:.0%}, "
                   + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})", flush=True)
         cells = matching_cells(options, args.out)
-        text = section(cells, command, args.out)
+        text = section(cells, command, args.out, args.baselines)
         if leaderboard:
             write_section(leaderboard, SECTION, text)
         if args.gif:
@@ -401,4 +441,4 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 __all__ = ["METHODS", "PAIRS", "SECTION", "add_arguments", "best_cell_file", "cell_key", "model_paths", "run_cell",
-           "run_from_args", "section", "write_effect_gif"]
+           "hrl_baseline", "run_from_args", "section", "write_effect_gif"]

@@ -32,6 +32,7 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     assert cell["fits"]["source_strategy"]["steps"] == 10 and cell["fits"]["effect_translator"]["inverse"]["steps"] == 10
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
+    assert "effect zero-shot ≥ HRL in 0 of 0 rows" in section and "**HRL**: not given" in section
     capsys.readouterr()
     before = path.read_bytes()
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
@@ -120,3 +121,38 @@ def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
     (model_paths(path)["strategy"]).unlink()
     with pytest.raises(ValueError, match="has no saved models"):
         write_effect_gif(path, tmp_path / "again.gif")
+
+
+def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
+    from benchmarks.experiments.effect_transfer import hrl_baseline, section
+    from skill_envs.common import file_sha256
+    from skill_envs.skills.model import shipped_model_path
+
+    folder = tmp_path / "learn" / "cells" / "Push-Sawyer" / "ppo"
+    folder.mkdir(parents=True)
+    sha = file_sha256(shipped_model_path("Sawyer"))
+
+    def write(name, seed, successes, **changes):
+        key = {"seed": seed, "episodes": 500, "eval_seeds": [1_000_000, 4], "skill_action": "raw",
+               "skill_model_sha256": sha, **changes}
+        (folder / name).write_text(json.dumps({"key": key, "eval": {"successes": successes}}))
+
+    write("seed0-a.json", 0, [1, 0, 0, 0])
+    write("seed1-b.json", 1, [1, 1, 0, 0])
+    write("seed2-c.json", 2, [1, 1, 1, 1], episodes=100)  # another budget
+    write("seed3-d.json", 3, [1, 1, 1, 1], skill_action="whitened")
+    write("seed4-e.json", 4, [1, 1, 1, 1], skill_model_sha256="0" * 64)
+    (folder / "seed5-f.json").write_text("{not json")
+    found = hrl_baseline(tmp_path / "learn", "Push", "Sawyer", [1_000_000, 4])
+    assert [c["key"]["seed"] for c in found] == [0, 1]
+    assert hrl_baseline(tmp_path / "learn", "Push", "Sawyer", [1_000_000, 100]) == []
+
+    results = {m: {"successes": s} for m, s in [("source", [1, 1, 1, 0]), ("effect", [1, 1, 0, 0]),
+                                                 ("density_frame", [0, 0, 0, 0]), ("identity_frame", [0, 0, 0, 0]),
+                                                 ("density_raw", [0, 0, 0, 0])]}
+    key = {"task": "Push", "source": "BaxterLeft", "target": "Sawyer", "eval_seeds": [1_000_000, 4],
+           "fit_steps": 10, "data": {"BaxterLeft": {"expert_episodes": 2, "window_episodes": 1}}}
+    cell = {"key": key, "results": results, "frame": "shift", "machine": {}}
+    text = section([cell], "skill-bench effect-transfer", "out", str(tmp_path / "learn"))
+    # effect 50% against HRL's mean of 25% and 50%: 37.5%, so effect is ahead
+    assert "| 38% [25%, 50%] (2 seeds) | ✓ |" in text and "effect zero-shot ≥ HRL in 1 of 1 rows" in text
