@@ -30,6 +30,7 @@ import json
 import shlex
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,7 @@ from agents.effect_translator import (
 from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
+from agents.success_finetune import SuccessFinetuneConfig, success_finetune
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.harness.locks import exclusive_lock
@@ -93,6 +95,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "evaluated task (same, default), or of the other object task (other: Push <-> Slide), so "
                              "that the target robot never saw a demonstration of the task it is scored on; both: "
                              "one cell of each")
+    parser.add_argument("--finetune-episodes", type=int, default=50,
+                        help="fine-tune each cell's translated strategy for this many target-robot episodes "
+                             "(agents.success_finetune: its successful episodes imitated; 0: no fine-tuning). "
+                             "Written beside the cell, so zero-shot cells are not rerun")
     parser.add_argument("--gif", default=None, help="write a GIF (640 px wide) of the source strategy on its robot "
                                                     "beside its zero-shot effect translation, from the cell of the "
                                                     "run with the best effect success, on its first evaluation seed "
@@ -126,6 +132,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         seeds = [int(s) for s in split_list([args.seeds])]
     except ValueError:
         raise ValueError(f"--seeds {args.seeds!r}: pass integers, e.g. --seeds 0,1,2") from None
+    if args.finetune_episodes < 0:
+        raise ValueError(f"--finetune-episodes {args.finetune_episodes}; pass 0 (none) or more")
     for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}; pass at least 1")
@@ -138,6 +146,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
+            "finetune_episodes": args.finetune_episodes,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
 
 
@@ -281,6 +290,51 @@ def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int
     return [found[seed] for seed in sorted(found)]
 
 
+def finetune_config(options: dict) -> SuccessFinetuneConfig:
+    return SuccessFinetuneConfig(episodes=options["finetune_episodes"])
+
+
+def finetune_path(cell_file: Path, config: SuccessFinetuneConfig) -> Path:
+    """Where a cell's fine-tuning result lies: beside the cell, keyed by the cell and the fine-tuning config."""
+    key = {"cell": cell_file.name, "finetune": asdict(config), "version": 1}
+    return cell_file.with_name(f"{cell_file.stem}.finetune-{key_hash(key)}.json")
+
+
+def run_finetune(options: dict, out: str, cell: dict, command: str) -> tuple[dict, bool]:
+    """The cell's translated strategy fine-tuned on the target robot (``--finetune-episodes`` episodes through
+    the cell's effect translator), scored on the cell's evaluation seeds; read back when done before."""
+    cell_file = cell_path(out, cell["key"])
+    config = finetune_config(options)
+    path = finetune_path(cell_file, config)
+    if path.is_file():
+        try:
+            return json.loads(path.read_text()), False
+        except ValueError:
+            pass  # unreadable: run it again
+    files = model_paths(cell_file)
+    if not all(f.is_file() for f in files.values()):
+        raise ValueError(f"{cell_file} has no saved models to fine-tune: delete the cell file and run it again")
+    start = time.perf_counter()
+    key = cell["key"]
+    task, source, target = key["task"], key["source"], key["target"]
+    own = TaskDictObservation(gym.make(skill_id(task, source)))
+    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
+    source_env = gym.make(skill_id(task, source))
+    data = _task_data(_data(_data_config(options, out), task, source, source_env), own.task_obs_dim)
+    env = gym.make(skill_id(task, target))
+    env = EffectTranslatedSkillWrapper(env, load_effect_translator(files["effect_translator"], env))
+    report = success_finetune(strategy, data, env, config, seed=key["seed"])
+    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
+    seeds = list(range(key["eval_seeds"][0], key["eval_seeds"][0] + key["eval_seeds"][1]))
+    result = {"cell": cell_file.name, "config": asdict(config), "finetune": _score(env, act, seeds),
+              "report": asdict(report), "wall_s": time.perf_counter() - start, "machine": machine_info(),
+              "command": command}
+    for e in (own, source_env, env):
+        e.close()
+    atomic_write_json(path, result)
+    return result, True
+
+
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
     head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
     if not cells:
@@ -291,6 +345,8 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         held_out = k.get("inverse_data", {}).get("task", k["task"])
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
     rows, met, doubled, ahead, compared = [], 0, 0, 0, 0
+    tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
+    budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
@@ -302,21 +358,28 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         met, doubled = met + target_ok, doubled + twice
         interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
         hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"]) if baselines else []
+        tuned = [c["finetune"]["finetune"]["successes"] for c in group if "finetune" in c]
+        tuned_stats = success_summary(tuned) if len(tuned) == len(group) else None
+        if tuned_stats:
+            tuned_ahead, tuned_rows = tuned_ahead + (tuned_stats["mean"] >= stats["effect"]["mean"]), tuned_rows + 1
         if hrl:
             hrl_stats = success_summary([c["eval"]["successes"] for c in hrl])
             zs_ahead = stats["effect"]["mean"] >= hrl_stats["mean"]
             ahead, compared = ahead + zs_ahead, compared + 1
             hrl_cells = [f"{interval(hrl_stats)} ({len(hrl)} seeds)", "✓" if zs_ahead else "✗"]
+            if tuned_stats:
+                ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
         else:
             hrl_cells = ["—", "—"]
         rows.append([task, pair, group[0]["frame"], "same task" if held_out == task else f"{held_out} (held out)",
                      str(len(group)), interval(stats["source"]), *(interval(stats[m]) for m in METHODS),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
-                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)", *hrl_cells])
+                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
+                     interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
     table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
                             *(LABEL[m] for m in METHODS), "effect retention", "best baseline retention",
-                            f"HRL on the target (PPO, {HRL_EPISODES} ep.)", "effect ≥ HRL"],
-                           rows, "lllllrrrrrrrrl")
+                            f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {HRL_EPISODES} ep.)",
+                            "effect ≥ HRL"], rows, "lllllrrrrrrrrrl")
     machine = cells[0]["machine"]
     first = cells[0]["key"]
     data = first["data"][first["source"]]
@@ -326,7 +389,12 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                 "training seeds, the same evaluation seeds)." if baselines else
                 " **HRL**: not given (pass `--baselines` a `skill-bench learnability --agents ppo` folder).")
     summary = (f"**Retention target met in {met} of {len(rows)} rows; ≥ 2× the best baseline in {doubled} of "
-               f"{len(rows)}; effect zero-shot ≥ HRL in {ahead} of {compared} rows with an HRL baseline.**")
+               f"{len(rows)}; effect zero-shot ≥ HRL in {ahead} of {compared} rows with an HRL baseline; fine-tune ≥ "
+               f"zero-shot in {tuned_ahead} of {tuned_rows} fine-tuned rows, ≥ HRL in {ft_hrl} of {ft_compared}.**")
+    tuned_text = (f" **fine-tune**: the translated strategy after {budget} target-robot episodes "
+                  "(`agents.success_finetune`: it samples its skills, the pairs of the episodes that succeed are "
+                  "imitated beside its original data, 2,000 Adam steps from its own weights; the translator "
+                  "unchanged), scored like zero-shot." if budget else "")
     return (head + f"Generated by `{command}` from the cell files under `{out}`; commits of the cells: {commits}; "
             f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, "
             f"{machine.get('date', '?')}. The source strategy is a mixture clone (`agents.skill_clone`) of the source "
@@ -340,7 +408,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
             "translator; **identity**: none; *(frame)*: the same source-frame observations, *(raw)*: the target's "
-            f"own coordinates.{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} fixed seeds "
+            f"own coordinates.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} fixed seeds "
             f"({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
             "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
@@ -406,7 +474,11 @@ def matching_cells(options: dict, out: str) -> list[dict]:
     for cell_options, task, source, target, seed in each_cell(options):
         path = cell_path(out, cell_key(cell_options, out, task, source, target, seed))
         if path.is_file():
-            found.append(json.loads(path.read_text()))
+            cell = json.loads(path.read_text())
+            tuned = finetune_path(path, finetune_config(options)) if options.get("finetune_episodes") else None
+            if tuned is not None and tuned.is_file():
+                cell["finetune"] = json.loads(tuned.read_text())
+            found.append(cell)
     return found
 
 
@@ -428,6 +500,12 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             print(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(cell_options, task)}): source "
                   f"{r['source']['success_rate']:.0%}, "
                   + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})", flush=True)
+            if options["finetune_episodes"]:
+                tuned, ran = run_finetune(cell_options, args.out, cell, command)
+                report = tuned["report"]
+                how = f"{tuned['wall_s']:.0f} s" if ran else "done before, skipped"
+                print(f"  fine-tune, {len(report['seeds'])} target episodes ({int(sum(report['successes']))} "
+                      f"successful): {tuned['finetune']['success_rate']:.0%} ({how})", flush=True)
         cells = matching_cells(options, args.out)
         text = section(cells, command, args.out, args.baselines)
         if leaderboard:

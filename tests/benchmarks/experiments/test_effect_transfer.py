@@ -16,13 +16,17 @@ from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
-        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1"]
+        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2"]
+
+
+def _cells(out):
+    return [p for p in (out / "cells").rglob("*.json") if ".finetune-" not in p.name]
 
 
 def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path, capsys):
     out, board = tmp_path / "out", tmp_path / "lb.md"
     assert cli.main([*TINY, "--out", str(out), "--leaderboard", str(board)]) == 0
-    (path,) = (out / "cells").rglob("*.json")
+    (path,) = _cells(out)
     cell = json.loads(path.read_text())
     assert cell["key"]["source"] == "BaxterRight" and cell["key"]["target"] == "BaxterLeft"
     assert cell["frame"] == "mirror"
@@ -33,6 +37,11 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
     assert "effect zero-shot ≥ HRL in 0 of 0 rows" in section and "**HRL**: not given" in section
+    (tuned,) = path.parent.glob(f"{path.stem}.finetune-*.json")
+    tuned = json.loads(tuned.read_text())
+    assert tuned["cell"] == path.name and len(tuned["report"]["seeds"]) == 2
+    assert len(tuned["finetune"]["successes"]) == 2 and "fine-tune (2 ep.)" in section
+    assert "of 1 fine-tuned rows" in section
     capsys.readouterr()
     before = path.read_bytes()
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
@@ -43,7 +52,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     out = tmp_path / "out"
     argv = [*TINY, "--tasks", "Push", "--inverse-task", "other", "--out", str(out), "--no-leaderboard"]
     assert cli.main(argv) == 0
-    (path,) = (out / "cells").rglob("*.json")
+    (path,) = _cells(out)
     cell = json.loads(path.read_text())
     assert cell["inverse_task"] == "Slide" and cell["key"]["inverse_data"]["task"] == "Slide"
     assert cell["key"]["inverse_data"]["data"]["env"] == "SkillEnvs/Slide-BaxterLeft-Skill-v0"
@@ -74,7 +83,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     board = tmp_path / "lb.md"
     both = [*TINY, "--tasks", "Push", "--inverse-task", "same", "other", "--out", str(out), "--leaderboard", str(board)]
     assert cli.main(both) == 0
-    assert len(list((out / "cells").rglob("*.json"))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
+    assert len(list(_cells(out))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Push | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section
     assert "| Push | BaxterRight->BaxterLeft | mirror | Slide (held out) | 1 |" in section
@@ -97,7 +106,7 @@ def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, c
 def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
-    (path,) = (out / "cells").rglob("*.json")
+    (path,) = _cells(out)
     cell = json.loads(path.read_text())
     cell["results"]["source"]["successes"][0] = cell["results"]["effect"]["successes"][0] = 1.0
     path.write_text(json.dumps(cell))

@@ -1,0 +1,126 @@
+"""Fine-tuning a mixture clone in a new env on its own successful episodes (success-filtered self-imitation).
+
+A strategy that transfers zero-shot (a :class:`~agents.skill_clone.MixtureClone` of the source robot's expert,
+run on the target robot through a translator) acts for ``episodes`` episodes in the target env, sampling its
+skills from its own mixture (exploration); the pairs of the episodes that end in success (final-step
+``info["is_success"]``) are then imitated, each minibatch half from them and half from the strategy's
+original data so that it keeps what it knew (``share``), by Adam from the strategy's own weights and input
+statistics. The only signal from the target robot is its success; no expert acts there. This is filtered
+behaviour cloning (RL by supervised learning on the returns that succeed), the fine-tuning of a clone that
+needs no critic within a budget of 50 episodes.
+
+Episodes are seeded (``seed_base + i``), sampling and minibatches come from ``torch.Generator``s seeded with
+``seed``: same seed, same fine-tuned strategy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.expert_skills import ExpertSkills
+from agents.skill_clone import MixtureClone
+
+FINETUNE_SEED_BASE = 5_000_000
+"""Seeds of the fine-tuning episodes: disjoint from the expert data (2M, 3M, 4M) and evaluation (1M) seeds."""
+
+
+@dataclass(frozen=True)
+class SuccessFinetuneConfig:
+    episodes: int = 50
+    """Episodes in the new env (the fine-tuning budget)."""
+    steps: int = 2_000
+    batch_size: int = 256
+    lr: float = 3e-4
+    share: float = 0.5
+    """Share of each minibatch drawn from the successful episodes' pairs (the rest from the original data)."""
+    stochastic: bool = True
+    """Sample skills from the mixture while collecting (False: its deterministic action)."""
+    seed_base: int = FINETUNE_SEED_BASE
+
+    def __post_init__(self):
+        if self.episodes < 1 or self.steps < 0 or self.batch_size < 1 or not self.lr > 0 or not 0 < self.share <= 1:
+            raise ValueError(f"{self}: pass episodes >= 1, steps >= 0, batch_size >= 1, lr > 0 and 0 < share <= 1")
+
+
+@dataclass
+class SuccessFinetuneReport:
+    """The fine-tuning episodes (their seeds and final-step successes), the pairs imitated and the steps taken
+    (0 when no episode succeeded: the strategy is left as it was)."""
+
+    seeds: list[int]
+    successes: list[float]
+    success_pairs: int
+    steps: int
+    final_nll: float
+
+
+def collect_episodes(env: gym.Env, clone: MixtureClone, seeds: list[int], generator: torch.Generator,
+                     stochastic: bool = True) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], list[float]]:
+    """One episode per seed with the clone acting: per episode the stacked observations it acted on, its
+    actions, and the final step's ``is_success``."""
+    observations, actions, successes = [], [], []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        seen, taken = [], []
+        while True:
+            with torch.no_grad():
+                action = clone.act(clone.flatten(obs), deterministic=not stochastic, generator=generator)[0].numpy()
+            seen.append(obs)
+            taken.append(action.astype(np.float32))
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        observations.append({k: np.stack([np.asarray(o[k]) for o in seen]) for k in seen[0]})
+        actions.append(np.stack(taken))
+        successes.append(float(info.get("is_success", 0.0)))
+    return observations, actions, successes
+
+
+def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
+                     config: SuccessFinetuneConfig | None = None, seed: int = 0) -> SuccessFinetuneReport:
+    """Fine-tunes ``clone`` in place: ``config.episodes`` episodes in ``env`` (whose observations and actions
+    are the clone's: for another robot, a translating wrapper), then ``config.steps`` Adam steps on the
+    successful episodes' pairs mixed with ``data`` (the clone's original data)."""
+    config = config or SuccessFinetuneConfig()
+    missing = sorted(set(clone.keys) - set(data.observations))
+    if missing or data.actions.shape[1:] != (clone.action_dim,):
+        raise ValueError(f"the original data (keys {sorted(data.observations)}, actions {data.actions.shape[1:]}) are "
+                         f"not the clone's (keys {clone.keys}, actions ({clone.action_dim},)): pass the data it was "
+                         "fitted on")
+    if env.action_space.shape != (clone.action_dim,):
+        raise ValueError(f"env actions {env.action_space.shape}; the clone acts in ({clone.action_dim},): wrap the env "
+                         "so that it takes the clone's skills")
+    seeds = [config.seed_base + i for i in range(config.episodes)]
+    sampler = torch.Generator().manual_seed(seed)
+    observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic)
+    won = [i for i, s in enumerate(successes) if s]
+    if not won or config.steps == 0:
+        return SuccessFinetuneReport(seeds, successes, int(sum(len(actions[i]) for i in won)), 0, float("nan"))
+    new_x = torch.cat([clone.flatten(observations[i]) for i in won])
+    new_y = torch.as_tensor(np.clip(np.concatenate([actions[i] for i in won]), clone.low.numpy(), clone.high.numpy()))
+    old_x = clone.flatten(data.observations)
+    old_y = torch.as_tensor(np.clip(data.actions, clone.low.numpy(), clone.high.numpy()), dtype=torch.float32)
+    n_new = max(1, round(config.share * config.batch_size))
+    n_old = config.batch_size - n_new
+    generator = torch.Generator().manual_seed(seed + 1)
+    optimizer = torch.optim.Adam(clone.parameters(), lr=config.lr)
+    for _ in range(config.steps):
+        pick_new = torch.randint(len(new_x), (n_new,), generator=generator)
+        pick_old = torch.randint(len(old_x), (n_old,), generator=generator)
+        x = torch.cat([new_x[pick_new], old_x[pick_old]])
+        y = torch.cat([new_y[pick_new], old_y[pick_old]])
+        loss = -clone.distribution(x).log_prob(y).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        nll = float(-clone.distribution(new_x).log_prob(new_y).mean())
+    return SuccessFinetuneReport(seeds, successes, len(new_x), config.steps, nll)
+
+
+__all__ = ["FINETUNE_SEED_BASE", "SuccessFinetuneConfig", "SuccessFinetuneReport", "collect_episodes",
+           "success_finetune"]
