@@ -13,14 +13,24 @@
      frame, the effect-matching translator fitted with the cell's seed on the two robots' data),
    * ``density (frame)`` / ``identity (frame)``: the shipped density translator / no translation, with the same
      source-frame observations (:class:`~skill_envs.frames.SourceFrameObservation`),
-   * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today).
+   * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today);
+4. ``--finetune-episodes`` (50): the effect-translated strategy fine-tuned on the target robot
+   (:mod:`agents.success_finetune`), written beside the cell (``<cell>.finetune-<hash>.json``), so that a run
+   with another budget does not rerun the zero-shot cell.
+
+``--inverse-task other`` fits the effect translator's inverse model on the target's data of the *other*
+object task (Push <-> Slide), so that the target robot never saw a demonstration of the scored task;
+``--baselines`` reads the paper's HRL baseline (PPO on the target's raw skills, 500 episodes) from a
+``skill-bench learnability --agents ppo`` folder; ``--gif`` writes the best cell's source strategy beside its
+zero-shot translation. Each cell saves its fitted strategy and translator beside its file.
 
 Success is the final step's ``info["is_success"]`` on ``--eval-episodes`` fixed seeds (1,000,000+); the
 **retention** is zero-shot success / the source's own success. Targets (issue 17): retention >= 80% on
 BaxterRight -> BaxterLeft and >= 60% on the Sawyer pairs, and at least twice the best baseline's.
 
 Files: ``<out>/cells/<Task>/<Source>-to-<Target>/seed<k>-<key hash>.json`` (a rerun skips cells whose key
-matches), ``<out>/demos/`` (the expert data); the leaderboard's ``effect_transfer`` section.
+matches; beside it ``.strategy.pt``, ``.effect.pt`` and the fine-tuning results), ``<out>/demos/`` (the expert
+data); the leaderboard's ``effect_transfer`` section.
 """
 
 from __future__ import annotations
