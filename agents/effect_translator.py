@@ -107,16 +107,18 @@ class EffectTranslatorConfig:
     lr: float = 1e-3
     kind: str | None = None
     """The workspace map (:func:`skill_envs.frames.workspace_map`; None: mirror between one robot's arms)."""
-    std_eps: float = 1e-2
-    """Both models scale their inputs by ``1 / (std + std_eps)`` of their data. They act on another robot's
-    states (mapped) and on the other model's outputs, so a feature constant in the data (Reach's gripper
-    opening and gripper effect) must not turn a change of 1e-4 into hundreds of standard units: a 1e-6 here
-    gave forward-model effects of 190 m and 0% zero-shot on Reach (BaxterLeft -> Sawyer, fit seed 0)."""
+    std_floor: float = 1e-2
+    """Both models scale their inputs by ``1 / (max(std, std_floor) + 1e-6)`` of their data. They act on another
+    robot's states (mapped) and on the other model's outputs, so a feature constant in the data (Reach's
+    gripper opening and gripper effect) must not turn a change of 1e-4 into hundreds of standard units: with
+    no floor the forward model predicted effects of 190 m and zero-shot Reach (BaxterLeft -> Sawyer, fit seed
+    0) was 0%; 100% with a floor."""
 
     def __post_init__(self):
         if (self.steps < 1 or self.batch_size < 1 or not self.hidden or min(self.hidden) < 1 or self.components < 1
-                or not self.std_eps > 0):
-            raise ValueError(f"{self}: pass steps, batch_size, components >= 1, hidden widths >= 1 and std_eps > 0")
+                or not self.std_floor >= 0):
+            raise ValueError(f"{self}: pass steps, batch_size, components >= 1, hidden widths >= 1 and "
+                             "std_floor >= 0")
 
 
 class EffectTranslator(nn.Module):
@@ -137,7 +139,7 @@ class EffectTranslator(nn.Module):
                                      EFFECT_KEY: spaces.Box(-np.inf, np.inf, (EFFECT_DIM,), np.float32)})
         self.inverse = MixtureClone(inverse_space, target_action,
                                     MixtureCloneConfig(self.config.components, tuple(self.config.hidden),
-                                                       std_eps=self.config.std_eps))
+                                                       std_floor=self.config.std_floor))
 
     def effect(self, source_obs: dict, z_source) -> np.ndarray:
         """``f_S``: the effects ``(B, 4)`` (source frame) of source skills at source-frame task observations."""
@@ -181,7 +183,7 @@ def load_effect_translator(path: str | os.PathLike, target_env: gym.Env) -> Effe
         raise ValueError(f"{path} translates {payload['source_robot']} -> {payload['target_robot']}; this env's "
                          f"robot is {target}: fit a {payload['source_robot']} -> {target} translator")
     config = payload["config"]
-    config = EffectTranslatorConfig(**{"std_eps": 1e-6, **config,  # files from before std_eps were fitted with 1e-6
+    config = EffectTranslatorConfig(**{"std_floor": 0.0, **config,  # files from before it had no floor
                                        "hidden": tuple(config["hidden"])})
     low, high = (np.asarray(v, dtype=np.float32) for v in payload["source_action"])
     translator = EffectTranslator(payload["source_robot"], target, payload["task_dim"], spaces.Box(low, high),
@@ -232,7 +234,7 @@ def fit_effect_translator(source_data: ExpertSkills, target_data: ExpertSkills, 
     x = ForwardModel.inputs(task, source_data.actions[keep])
     y = torch.as_tensor(effects[keep])
     translator.forward_model.shift.copy_(x.mean(0))
-    translator.forward_model.scale.copy_(1.0 / (x.std(0) + config.std_eps))
+    translator.forward_model.scale.copy_(1.0 / (x.std(0).clamp_min(config.std_floor) + 1e-6))
     generator = torch.Generator().manual_seed(seed)
     optimizer = torch.optim.Adam(translator.forward_model.parameters(), lr=config.lr)
     for _ in range(config.steps):

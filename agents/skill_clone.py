@@ -74,16 +74,17 @@ class MixtureCloneConfig:
     goal_frame: bool = True
     """Append :func:`goal_frame_features` to the observation (the env's Dict needs ``observation``,
     ``achieved_goal`` and ``desired_goal``, 3-D goals). Measured: see the module's docstring."""
-    std_eps: float = 1e-6
-    """Inputs are scaled by ``1 / (std + std_eps)`` of the training data. A feature constant in the data (the
-    gripper opening in Reach) is then scaled by ``1 / std_eps``: with the default, a change of 1e-4 where the
-    clone acts becomes 100 standard units. A clone that acts on observations other than its data's (another
-    robot's, mapped) needs a larger one (``agents.effect_translator`` uses 1e-2, a centimetre)."""
+    std_floor: float = 0.0
+    """Inputs are scaled by ``1 / (max(std, std_floor) + 1e-6)`` of the training data. A feature constant in the
+    data (the gripper opening in Reach) is scaled by 1e6 with no floor: a change of 1e-4 where the clone acts
+    becomes 100 standard units. A clone that acts on observations other than its data's (another robot's,
+    mapped) needs a floor (``skill-bench effect-transfer``'s source strategy: 1e-3, under the velocities' spread,
+    which a floor of 1e-2 flattened: Slide BaxterRight 40% -> 25% on its own robot, fit seed 0)."""
 
     def __post_init__(self):
-        if self.components < 1 or not self.hidden or min(self.hidden) < 1 or not self.std_eps > 0:
+        if self.components < 1 or not self.hidden or min(self.hidden) < 1 or not self.std_floor >= 0:
             raise ValueError(f"{self}: pass components >= 1, at least one hidden layer of width >= 1 and "
-                             "std_eps > 0")
+                             "std_floor >= 0")
 
 
 class MixtureClone(nn.Module):
@@ -132,7 +133,7 @@ class MixtureClone(nn.Module):
     def set_statistics(self, observations: dict) -> None:
         x = self.flatten(observations)
         self.shift.copy_(x.mean(0))
-        self.scale.copy_(1.0 / (x.std(0) + self.config.std_eps))
+        self.scale.copy_(1.0 / (x.std(0).clamp_min(self.config.std_floor) + 1e-6))
 
     def distribution(self, x: torch.Tensor) -> D.MixtureSameFamily:
         """The mixture at flattened observations ``x`` (``(N, in_dim)``)."""
@@ -197,7 +198,7 @@ def load_mixture_clone(path: str | os.PathLike, observation_space: spaces.Dict,
     clone = MixtureClone(observation_space, action_space,  # files from before goal_frame existed had none
                          MixtureCloneConfig(int(config["components"]), tuple(config["hidden"]),
                                             bool(config.get("goal_frame", False)),
-                                            float(config.get("std_eps", 1e-6))))
+                                            float(config.get("std_floor", 0.0))))
     if clone.keys != list(payload["keys"]) or clone.shapes != {k: tuple(v) for k, v in payload["shapes"].items()}:
         raise ValueError(f"{path} was fitted on observations {payload['shapes']}; this env's are {clone.shapes}")
     try:

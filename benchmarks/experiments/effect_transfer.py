@@ -81,9 +81,9 @@ METHODS = ("effect", "density_frame", "identity_frame", "density_raw")
 LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identity_frame": "identity (frame)",
          "density_raw": "density (raw)"}
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
-KEY_VERSION = 2
-"""2: both fits scale inputs by 1 / (std + 1e-2) (:data:`STD_EPS`), was 1e-6."""
-STD_EPS = 1e-2
+KEY_VERSION = 3
+"""3: the fits floor the standard deviations that scale their inputs (:data:`STD_FLOOR`); 1: none."""
+STD_FLOOR = {"source_strategy": 1e-3, "translator": 1e-2}
 HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
@@ -186,9 +186,10 @@ def cell_key(options: dict, out: str, task: str, source: str, target: str, seed:
     key = {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
             "eval_seeds": [EVAL_SEED_BASE, options["eval_episodes"]], "fit_steps": options["fit_steps"],
             "source_strategy": {"clone": "MixtureClone, task observation, goal-frame features",
-                                "components": MixtureCloneConfig().components, "std_eps": STD_EPS},
+                                "components": MixtureCloneConfig().components,
+                                "std_floor": STD_FLOOR["source_strategy"]},
             "translator": {"effect": "agents.effect_translator", "frame": "skill_envs.frames default kind",
-                           "std_eps": STD_EPS,
+                           "std_floor": STD_FLOOR["translator"],
                            "density_sha256": file_sha256(shipped_translator_path(source, target))},
             "data": {robot: clone_data_key(data, task, robot) for robot in (source, target)},
             "skill_models": {robot: file_sha256(shipped_model_path(robot)) for robot in (source, target)}}
@@ -247,7 +248,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
         target_data = _data(data_config, held_out, target, other_env)
         other_env.close()
     own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy = MixtureClone(own.observation_space, own.action_space, MixtureCloneConfig(std_eps=STD_EPS))
+    strategy = MixtureClone(own.observation_space, own.action_space, MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
     strategy_fit = fit_mixture_clone(strategy, _task_data(source_data, own.task_obs_dim), steps=options["fit_steps"],
                                      seed=seed)
     act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
@@ -255,7 +256,8 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     results = {"source": _score(own, act, seeds)}
     translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
                                                        EffectTranslatorConfig(steps=options["fit_steps"],
-                                                                              std_eps=STD_EPS), seed=seed)
+                                                                              std_floor=STD_FLOOR["translator"]),
+                                                       seed=seed)
     files = model_paths(path)
     strategy.save(files["strategy"])
     translator.save(files["effect_translator"])
