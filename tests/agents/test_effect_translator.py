@@ -102,11 +102,11 @@ def test_fit_refuses_envs_of_two_tasks(data, envs):
 
 def test_a_constant_effect_does_not_blow_up_where_the_data_had_none(data, envs):
     """Reach has no gripper change: with the 1e-6 scaling the inverse model read a predicted gripper effect of
-    1e-5 as 10 standard units; the default floor keeps it a small input."""
+    1e-5 as 10 standard units; the default floor of 1e-2 keeps it a small input."""
     translator, _ = fit_effect_translator(*data, *envs, TINY, seed=0)
     gripper = translator.inverse.shift.numel() - 1  # the effect's last value, the gripper change, comes last
-    assert translator.config.std_eps == 1e-2
-    assert float(translator.inverse.scale[gripper]) == pytest.approx(1e2)
-    assert float(translator.forward_model.scale.max()) <= 1e2 + 1e-3
-    with pytest.raises(ValueError, match="std_eps > 0"):
-        EffectTranslatorConfig(std_eps=-1.0)
+    assert translator.config.std_floor == 1e-2
+    assert float(translator.inverse.scale[gripper]) == pytest.approx(1e2, rel=1e-3)
+    assert float(translator.forward_model.scale.max()) <= 1e2
+    with pytest.raises(ValueError, match="std_floor >= 0"):
+        EffectTranslatorConfig(std_floor=-1.0)

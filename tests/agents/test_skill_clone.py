@@ -148,19 +148,23 @@ def test_the_goal_frame_clone_reads_the_features_and_saves_its_choice(tmp_path):
         MixtureClone(OBS, ACT, _small(goal_frame=True))  # no achieved_goal
 
 
-def test_std_eps_bounds_the_scale_of_a_feature_constant_in_the_data(tmp_path):
+def test_std_floor_bounds_the_scale_of_a_feature_constant_in_the_data(tmp_path):
     data = _bimodal(n_episodes=20)
     data.observations["observation"][:, 0] = 1.0  # constant in the data (Reach's gripper opening)
-    floor = MixtureCloneConfig(3, (64, 64), False, std_eps=1e-2)
+    data.observations["observation"][:, 2] *= 0.01  # a spread of 1e-4, under the floor
+    floor = MixtureCloneConfig(3, (64, 64), False, std_floor=1e-3)
     default, floored = MixtureClone(OBS, ACT, _small()), MixtureClone(OBS, ACT, floor)
     default.set_statistics(data.observations)
     floored.set_statistics(data.observations)
-    constant = default.keys.index("observation") * 3  # after the 3 desired_goal values (keys in sorted order)
-    assert default.scale[constant] == pytest.approx(1e6) and floored.scale[constant] == pytest.approx(1e2)
-    std = data.observations["observation"][:, 1].std(ddof=1)  # torch.std is the unbiased one
-    assert floored.scale[constant + 1] == pytest.approx(1 / (std + 1e-2), rel=1e-3)
+    first = default.keys.index("observation") * 3  # after the 3 desired_goal values (keys in sorted order)
+    std = torch.as_tensor(data.observations["observation"]).std(0)  # torch.std: the unbiased one
+    unfloored = 1 / (default.flatten(data.observations).std(0) + 1e-6)  # the scaling before floors existed
+    np.testing.assert_allclose(default.scale.numpy(), unfloored.numpy(), rtol=1e-6)
+    assert default.scale[first] == pytest.approx(1e6) and floored.scale[first] == pytest.approx(1e3, rel=1e-3)
+    assert floored.scale[first + 1] == pytest.approx(float(1 / (std[1] + 1e-6)), rel=1e-5)  # above the floor: kept
+    assert floored.scale[first + 2] == pytest.approx(1e3, rel=1e-3)
     fit_mixture_clone(floored, data, steps=20, seed=0, check_every=10)
     back = load_mixture_clone(floored.save(tmp_path / "c.pt"), OBS, ACT)
-    assert back.config.std_eps == 1e-2 and torch.equal(back.scale, floored.scale)
-    with pytest.raises(ValueError, match="std_eps > 0"):
-        MixtureCloneConfig(std_eps=0.0)
+    assert back.config.std_floor == 1e-3 and torch.equal(back.scale, floored.scale)
+    with pytest.raises(ValueError, match="std_floor >= 0"):
+        MixtureCloneConfig(std_floor=-1.0)
