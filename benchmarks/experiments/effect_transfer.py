@@ -118,6 +118,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
                              "skills) "
                              "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
+    parser.add_argument("--report-only", action="store_true",
+                        help="run nothing: write the section (and --gif) from the cells already under --out")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="runs/effect_transfer", help="folder of the cells and the expert data")
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
@@ -505,7 +507,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
     with exclusive_lock(Path(args.out) / ".effect_transfer.lock", busy):
         start = time.perf_counter()
-        for cell_options, task, source, target, seed in each_cell(options):
+        for cell_options, task, source, target, seed in ([] if args.report_only else each_cell(options)):
             cell, ran = run_cell(cell_options, args.out, task, source, target, seed, command)
             r = cell["results"]
             how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"

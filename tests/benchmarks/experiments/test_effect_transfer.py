@@ -43,6 +43,11 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     assert len(tuned["finetune"]["successes"]) == 2 and "fine-tune (2 ep.)" in section
     assert "of 1 fine-tuned rows" in section
     capsys.readouterr()
+    other_board = tmp_path / "lb2.md"  # the section from the cells there, seed 1 not run
+    assert cli.main([*TINY, "--seeds", "0,1", "--report-only", "--out", str(out), "--leaderboard", str(other_board)]) == 0
+    report = read_section(other_board.read_text(), "effect_transfer")
+    assert len(_cells(out)) == 1 and "--report-only" in report
+    assert report.split("; commits of the cells")[1] == section.split("; commits of the cells")[1]  # the same cells
     before = path.read_bytes()
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
     assert "done before, skipped" in capsys.readouterr().out and path.read_bytes() == before
