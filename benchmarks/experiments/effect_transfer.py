@@ -104,7 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the target robot's expert data that fit the effect translator's inverse model: of the "
                              "evaluated task (same, default), or of the other object task (other: Push <-> Slide), so "
                              "that the target robot never saw a demonstration of the task it is scored on; both: "
-                             "one cell of each")
+                             "one cell of each (Reach: same only)")
     parser.add_argument("--finetune-episodes", type=int, default=50,
                         help="fine-tune each cell's translated strategy for this many target-robot episodes "
                              "(agents.success_finetune: its successful episodes imitated; 0: no fine-tuning). "
@@ -152,9 +152,10 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
-    if "other" in args.inverse_task and set(tasks) - set(OTHER_TASK):
+    if "other" in args.inverse_task and not set(tasks) & set(OTHER_TASK):
         raise ValueError(f"--inverse-task other with --tasks {tasks}: only {' and '.join(OTHER_TASK)} have another "
-                         "task of their observation layout; drop Reach or pass --inverse-task same")
+                         "task of their observation layout (Reach is run with `same` only); add one or pass "
+                         "--inverse-task same")
     return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
@@ -175,9 +176,10 @@ def inverse_task(options: dict, task: str) -> str:
 
 
 def each_cell(options: dict):
-    """``(cell options, task, source, target, seed)`` of every cell the options ask for, in run order."""
+    """``(cell options, task, source, target, seed)`` of every cell the options ask for, in run order (``other``
+    inverse data only for the tasks that have another task of their layout)."""
     for task in options["tasks"]:
-        for choice in options["inverse_tasks"]:
+        for choice in [c for c in options["inverse_tasks"] if c == "same" or task in OTHER_TASK]:
             for source, target in options["pairs"]:
                 for seed in options["seeds"]:
                     yield {**options, "inverse_task": choice}, task, source, target, seed

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import gymnasium as gym
@@ -11,7 +12,7 @@ from agents.effect_translator import load_effect_translator
 from agents.skill_clone import load_mixture_clone
 from benchmarks import cli
 from benchmarks.experiments import effect_transfer
-from benchmarks.experiments.effect_transfer import model_paths, write_effect_gif
+from benchmarks.experiments.effect_transfer import _options, add_arguments, each_cell, model_paths, write_effect_gif
 from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
@@ -88,6 +89,11 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     board = tmp_path / "lb.md"
     both = [*TINY, "--tasks", "Push", "--inverse-task", "same", "other", "--out", str(out), "--leaderboard", str(board)]
     assert cli.main(both) == 0
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with_reach = parser.parse_args([*TINY[1:], "--tasks", "Reach", "Push", "--inverse-task", "same", "other"])
+    planned = [(o["inverse_task"], task) for o, task, *_ in each_cell(_options(with_reach))]
+    assert planned == [("same", "Reach"), ("same", "Push"), ("other", "Push")]  # Reach has no other task
     assert len(list(_cells(out))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Push | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section
