@@ -431,7 +431,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n")
 
 
-def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 2, width: int = 320,
+def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 4, width: int = 320,
                      height: int = 240) -> tuple[Path, int]:
     """The GIF of one cell: its saved source strategy on the source robot (left) and, through its saved effect
     translator, on the target robot (right), on the cell's first evaluation seed that both solved. Each episode
