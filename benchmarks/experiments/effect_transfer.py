@@ -213,6 +213,31 @@ def model_paths(cell_file: Path) -> dict[str, Path]:
     return {"strategy": cell_file.with_suffix(".strategy.pt"), "effect_translator": cell_file.with_suffix(".effect.pt")}
 
 
+def has_models(cell_file: Path) -> bool:
+    return all(f.is_file() for f in model_paths(cell_file).values())
+
+
+def cell_models(cell_file: Path, key: dict, **env_kwargs) -> tuple[gym.Env, MixtureClone, gym.Env]:
+    """A cell's saved models in fresh envs: the source robot's task-observation env, the source strategy, and
+    the target robot's env through the saved effect translator (``ValueError`` naming the fix when the cell
+    saved none)."""
+    files = model_paths(cell_file)
+    missing = [str(f) for f in files.values() if not f.is_file()]
+    if missing:
+        raise ValueError(f"{cell_file} has no saved models ({', '.join(missing)} missing): it ran before cells saved "
+                         "them; delete the cell file and run it again")
+    own = TaskDictObservation(gym.make(skill_id(key["task"], key["source"]), **env_kwargs))
+    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
+    target = gym.make(skill_id(key["task"], key["target"]), **env_kwargs)
+    translated = EffectTranslatedSkillWrapper(target, load_effect_translator(files["effect_translator"], target))
+    return own, strategy, translated
+
+
+def _actor(strategy: MixtureClone) -> Callable:
+    """The strategy's deterministic action, in :func:`agents.hrl.evaluate`'s ``act(obs, episode, step)`` form."""
+    return lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]
+
+
 def _data(config: LearnabilityConfig, task: str, robot: str, env: gym.Env) -> ExpertSkills:
     data, _ = clone_data(config, task, robot, {"clone_data": clone_data_key(config, task, robot)}, env)
     return data
@@ -252,10 +277,11 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
         target_data = _data(data_config, held_out, target, other_env)
         other_env.close()
     own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy = MixtureClone(own.observation_space, own.action_space, MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
+    strategy = MixtureClone(own.observation_space, own.action_space,
+                            MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
     strategy_fit = fit_mixture_clone(strategy, _task_data(source_data, own.task_obs_dim), steps=options["fit_steps"],
                                      seed=seed)
-    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
+    act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
     results = {"source": _score(own, act, seeds)}
     translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
@@ -292,7 +318,7 @@ def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int
     """The learnability ``ppo`` cells of ``robot``'s ``task`` skill env under ``folder`` that are the paper's HRL
     baseline of an effect-transfer row: :data:`HRL_EPISODES` training episodes, raw skills, the shipped skill
     model, the same evaluation seeds; one per training seed."""
-    found = {}
+    found, model = {}, file_sha256(shipped_model_path(robot))
     for file in sorted((Path(folder) / "cells" / f"{task}-{robot}" / HRL_AGENT).glob("seed*.json")):
         try:
             cell = json.loads(file.read_text())
@@ -301,7 +327,7 @@ def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int
             continue  # unreadable or foreign: not a baseline
         if (key.get("episodes") == HRL_EPISODES and key.get("eval_seeds") == list(eval_seeds)
                 and key.get("skill_action") == "raw"
-                and key.get("skill_model_sha256") == file_sha256(shipped_model_path(robot))):
+                and key.get("skill_model_sha256") == model):
             found.setdefault(key["seed"], cell)
     return [found[seed] for seed in sorted(found)]
 
@@ -327,22 +353,14 @@ def run_finetune(options: dict, out: str, cell: dict, command: str) -> tuple[dic
             return json.loads(path.read_text()), False
         except ValueError:
             pass  # unreadable: run it again
-    files = model_paths(cell_file)
-    if not all(f.is_file() for f in files.values()):
-        raise ValueError(f"{cell_file} has no saved models to fine-tune: delete the cell file and run it again")
     start = time.perf_counter()
     key = cell["key"]
-    task, source, target = key["task"], key["source"], key["target"]
-    own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
-    source_env = gym.make(skill_id(task, source))
-    data = _task_data(_data(_data_config(options, out), task, source, source_env), own.task_obs_dim)
-    env = gym.make(skill_id(task, target))
-    env = EffectTranslatedSkillWrapper(env, load_effect_translator(files["effect_translator"], env))
+    own, strategy, env = cell_models(cell_file, key)
+    source_env = gym.make(skill_id(key["task"], key["source"]))
+    data = _task_data(_data(_data_config(options, out), key["task"], key["source"], source_env), own.task_obs_dim)
     report = success_finetune(strategy, data, env, config, seed=key["seed"])
-    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
     seeds = list(range(key["eval_seeds"][0], key["eval_seeds"][0] + key["eval_seeds"][1]))
-    result = {"cell": cell_file.name, "config": asdict(config), "finetune": _score(env, act, seeds),
+    result = {"cell": cell_file.name, "config": asdict(config), "finetune": _score(env, _actor(strategy), seeds),
               "report": asdict(report), "wall_s": time.perf_counter() - start, "machine": machine_info(),
               "command": command}
     for e in (own, source_env, env):
@@ -363,6 +381,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
     rows, met, doubled, ahead, compared = [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
+    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
@@ -372,7 +391,6 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * best_baseline
         met, doubled = met + target_ok, doubled + twice
-        interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
         hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"]) if baselines else []
         tuned = [c["finetune"]["finetune"]["successes"] for c in group if "finetune" in c]
         tuned_stats = success_summary(tuned) if len(tuned) == len(group) else None
@@ -424,8 +442,8 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
             "translator; **identity**: none; *(frame)*: the same source-frame observations, *(raw)*: the target's "
-            f"own coordinates.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} fixed seeds "
-            f"({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
+            f"own coordinates.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} "
+            f"fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
             "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
             f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n")
@@ -440,24 +458,14 @@ def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 4,
     cell_file = Path(cell_file)
     cell = json.loads(cell_file.read_text())
     key, results = cell["key"], cell["results"]
-    files = model_paths(cell_file)
-    missing = [str(f) for f in files.values() if not f.is_file()]
-    if missing:
-        raise ValueError(f"{cell_file} has no saved models ({', '.join(missing)} missing): it ran before cells saved "
-                         "them; delete the cell file and run it again")
     both = [i for i, (a, b) in enumerate(zip(results["source"]["successes"], results["effect"]["successes"]))
             if a and b]
     if not both:
         raise ValueError(f"{cell_file}: no evaluation seed is solved by both the source strategy and its translation")
     seed = key["eval_seeds"][0] + both[0]
-    render = {"render_mode": "rgb_array", "width": width, "height": height}
     task, source, target = key["task"], key["source"], key["target"]
-    own = TaskDictObservation(gym.make(skill_id(task, source), **render))
-    strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
-    translated = gym.make(skill_id(task, target), **render)
-    translator = load_effect_translator(files["effect_translator"], translated)
-    translated = EffectTranslatedSkillWrapper(translated, translator)
-    act = lambda obs, episode, step: strategy.predict(obs, deterministic=True)[0]  # noqa: E731
+    own, strategy, translated = cell_models(cell_file, key, render_mode="rgb_array", width=width, height=height)
+    act = _actor(strategy)
     runs = []
     try:
         for env in (own, translated):
@@ -480,7 +488,7 @@ def best_cell_file(cells: list[dict], out: str) -> Path | None:
     ranked = sorted(cells, key=lambda c: -c["results"]["effect"]["success_rate"])
     for cell in ranked:
         file = cell_path(out, cell["key"])
-        if all(f.is_file() for f in model_paths(file).values()):
+        if has_models(file):
             return file
     return None
 
