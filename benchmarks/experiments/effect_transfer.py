@@ -45,10 +45,13 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 
+from agents.demo_sac import WINDOW_SEED_BASE
 from agents.effect_translator import (
     EffectTranslatedSkillWrapper,
+    EffectTranslator,
     EffectTranslatorConfig,
     fit_effect_translator,
     load_effect_translator,
@@ -57,8 +60,12 @@ from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
 from agents.success_finetune import SuccessFinetuneConfig, success_finetune
+from agents.transfer import open_loop_actor
+from agents.translators import AdversarialConfig, train_translator
+from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
+from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import exclusive_lock
 from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
@@ -71,15 +78,27 @@ from skill_envs.registration import skill_id
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import shipped_model_path
 from skill_envs.tasks import TASKS
-from skill_envs.translators import IdentityTranslator, load_shipped_translator, shipped_translator_path
+from skill_envs.translators import (
+    IdentityTranslator,
+    RandomTranslator,
+    load_shipped_translator,
+    shipped_translator_path,
+)
 from skill_envs.wrappers import TranslatedSkillWrapper
 
 SECTION = "effect_transfer"
 PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
 """The paper's three robot pairs (source -> target)."""
-METHODS = ("effect", "density_frame", "identity_frame", "density_raw")
+METHODS = ("effect", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
+           "domain_adversarial_frame", "cyclegan_frame")
+"""Zero-shot methods of a cell (each a baseline of ``effect`` but ``effect``). A cell that lacks some (it ran
+before they were added) gets them from its saved strategy, its key unchanged."""
 LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identity_frame": "identity (frame)",
-         "density_raw": "density (raw)"}
+         "density_raw": "density (raw)", "density_open": "density (open loop)", "random_frame": "random (frame)",
+         "domain_adversarial_frame": "domain-adv. (frame)", "cyclegan_frame": "CycleGAN (frame)"}
+ADVERSARIAL = {"domain_adversarial_frame": "domain-adversarial", "cyclegan_frame": "cyclegan"}
+"""The Table 1 baselines trained in each cell on the two robots' closed-loop expert skill sequences (no
+pairing, no labels; the shipped density translator was trained on the corpora)."""
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 3
 """3: the fits floor the standard deviations that scale their inputs (:data:`STD_FLOOR`); 1: none."""
@@ -87,6 +106,8 @@ STD_FLOOR = {"source_strategy": 1e-3, "translator": 1e-2}
 HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
+BASELINE_ITERATIONS = 8_000
+"""Training iterations of the adversarial baselines (Table 1's budget)."""
 OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
 """``--inverse-task other``: the task of the same observation layout whose target data fit ``g_T`` instead."""
 
@@ -118,6 +139,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
                              "skills) "
                              "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
+    parser.add_argument("--baseline-iterations", type=int, default=BASELINE_ITERATIONS,
+                        help="training iterations of the domain-adversarial and CycleGAN baselines of each cell "
+                             f"(default {BASELINE_ITERATIONS:,}, Table 1's)")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write the section (and --gif) from the cells already under --out")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -146,7 +170,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--seeds {args.seeds!r}: pass integers, e.g. --seeds 0,1,2") from None
     if args.finetune_episodes < 0:
         raise ValueError(f"--finetune-episodes {args.finetune_episodes}; pass 0 (none) or more")
-    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads"):
+    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads", "baseline_iterations"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}; pass at least 1")
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
@@ -159,7 +183,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     return {"tasks": tasks, "pairs": [_pair(p) for p in split_list(args.pairs)], "seeds": seeds,
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
-            "finetune_episodes": args.finetune_episodes,
+            "finetune_episodes": args.finetune_episodes, "baseline_iterations": args.baseline_iterations,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
 
 
@@ -200,6 +224,9 @@ def cell_key(options: dict, out: str, task: str, source: str, target: str, seed:
     held_out = inverse_task(options, task)
     if held_out != task:  # added later: the keys of same-task cells stay as they were
         key["inverse_data"] = {"task": held_out, "data": clone_data_key(data, held_out, target)}
+    iterations = options.get("baseline_iterations", BASELINE_ITERATIONS)
+    if iterations != BASELINE_ITERATIONS:  # likewise
+        key["baseline_iterations"] = iterations
     return key
 
 
@@ -249,10 +276,106 @@ def _task_data(data: ExpertSkills, task_dim: int) -> ExpertSkills:
                         data.successes, data.model_sha256)
 
 
-def _score(env: gym.Env, act: Callable, seeds: list[int]) -> dict[str, Any]:
-    result = evaluate(env, act, seeds)
+def _summary(result: dict) -> dict[str, Any]:
+    """What a cell keeps of an :func:`agents.hrl.evaluate` result."""
     return {"success_rate": result["success_rate"], "mean_return": result["mean_return"],
             "successes": result["successes"], "returns": result["returns"]}
+
+
+def _score(env: gym.Env, act: Callable, seeds: list[int]) -> dict[str, Any]:
+    return _summary(evaluate(env, act, seeds))
+
+
+def skill_sequences(data: ExpertSkills, robot: str) -> SkillCorpus:
+    """The skill sequences of ``data``'s closed-loop expert episodes, unlabelled: what the Table 1 baselines
+    are trained on in a cell (window pairs are one per low-level step, not a sequence of skills)."""
+    rows = [np.flatnonzero(data.episode == e) for e in range(len(data.seeds)) if data.seeds[e] < WINDOW_SEED_BASE]
+    sequences = tuple(data.actions[r] for r in rows if len(r) > 1)
+    if not sequences:
+        raise ValueError(f"{data.env_id}: no closed-loop expert episode of two skills or more to train a translator "
+                         "on; collect expert episodes (--expert-episodes)")
+    return SkillCorpus(robot, sequences)
+
+
+def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int, act: Callable, seeds: list[int],
+              source_skills: list, effect: EffectTranslator | None = None,
+              data: tuple[ExpertSkills, ExpertSkills] | None = None,
+              iterations: int = BASELINE_ITERATIONS) -> tuple[dict, dict]:
+    """``(results, fits)`` of the zero-shot ``methods`` (of :data:`METHODS`) on the target robot: ``act`` the
+    source strategy, ``source_skills`` its skill sequences on its own robot on ``seeds`` (replayed by
+    ``density_open``), ``effect`` the cell's effect translator, ``data`` the (source, target) expert data
+    the adversarial baselines train on (``iterations``, seeded by ``seed``; their training summaries are
+    ``fits``)."""
+    density = load_shipped_translator(source, target)
+
+    def target_env() -> gym.Env:
+        return gym.make(skill_id(task, target))
+
+    def framed(translator) -> gym.Env:
+        return SourceFrameObservation(TranslatedSkillWrapper(target_env(), translator), source)
+
+    results, fits = {}, {}
+    for method in methods:
+        actor = act
+        if method == "effect":
+            env = EffectTranslatedSkillWrapper(target_env(), effect)
+        elif method == "density_frame":
+            env = framed(density)
+        elif method == "identity_frame":
+            env = framed(IdentityTranslator(source, target, density.z_dim))
+        elif method == "random_frame":
+            env = framed(RandomTranslator(source, target, density.z_dim, seed=seed))
+        elif method in ("density_raw", "density_open"):
+            env = TaskDictObservation(TranslatedSkillWrapper(target_env(), density))
+            actor = open_loop_actor(source_skills) if method == "density_open" else act
+        elif method in ADVERSARIAL:
+            trained = train_translator(ADVERSARIAL[method], skill_sequences(data[0], source),
+                                       skill_sequences(data[1], target),
+                                       AdversarialConfig(iterations=iterations, seed=seed))
+            fits[method] = jsonable(trained.summary())
+            env = framed(trained.translator)
+        else:
+            raise ValueError(f"unknown zero-shot method {method!r}; known: {', '.join(METHODS)}")
+        results[method] = _score(env, actor, seeds)
+        env.close()
+    return results, fits
+
+
+def _cell_data(options: dict, out: str, task: str, source: str, target: str) -> tuple[ExpertSkills, ExpertSkills]:
+    """The expert data of a cell: the source's of the task, the target's of the task ``g_T`` is fitted on."""
+    data_config = _data_config(options, out)
+    held_out = inverse_task(options, task)
+    found = []
+    for robot, robot_task in ((source, task), (target, held_out)):
+        env = gym.make(skill_id(robot_task, robot))
+        found.append(_data(data_config, robot_task, robot, env))
+        env.close()
+    return found[0], found[1]
+
+
+def _complete(stored: dict, missing: list[str], options: dict, out: str, path: Path) -> dict:
+    """A finished cell given the ``missing`` methods (added to :data:`METHODS` after it ran) from its saved
+    strategy; written back, its key unchanged."""
+    key = stored["key"]
+    start = time.perf_counter()
+    own, strategy, translated = cell_models(path, key)
+    translated.close()
+    seeds = list(range(key["eval_seeds"][0], key["eval_seeds"][0] + key["eval_seeds"][1]))
+    act = _actor(strategy)
+    source_run = evaluate(own, act, seeds)
+    own.close()
+    if source_run["successes"] != stored["results"]["source"]["successes"]:
+        raise ValueError(f"{path}: its saved strategy no longer gives the source successes the cell recorded (the "
+                           "simulation or the models changed); delete the cell file and run it again")
+    data = _cell_data(options, out, key["task"], key["source"], key["target"]) if set(missing) & set(ADVERSARIAL) \
+        else None
+    results, fits = zero_shot(missing, key["task"], key["source"], key["target"], key["seed"], act, seeds,
+                              source_run["skills"], data=data,
+                              iterations=key.get("baseline_iterations", BASELINE_ITERATIONS))
+    cell = {**stored, "results": {**stored["results"], **results}, "fits": {**stored["fits"], **fits},
+            "added_methods": {"methods": missing, "wall_s": time.perf_counter() - start, "machine": machine_info()}}
+    atomic_write_json(path, cell)
+    return cell
 
 
 def run_cell(options: dict, out: str, task: str, source: str, target: str, seed: int, command: str) -> tuple[dict, bool]:
@@ -261,21 +384,16 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     if path.is_file():
         try:
             stored = json.loads(path.read_text())
-            if stored.get("key") == key:
-                return stored, False
         except ValueError:
-            pass  # unreadable: run it again
+            stored = None  # unreadable: run it again
+        if stored is not None and stored.get("key") == key:
+            missing = [m for m in METHODS if m not in stored["results"]]
+            if not missing:
+                return stored, False
+            return _complete(stored, missing, options, out, path), True
     start = time.perf_counter()
-    data_config = _data_config(options, out)
+    source_data, target_data = _cell_data(options, out, task, source, target)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
-    source_data = _data(data_config, task, source, source_env)
-    held_out = inverse_task(options, task)
-    if held_out == task:
-        target_data = _data(data_config, task, target, target_env)
-    else:
-        other_env = gym.make(skill_id(held_out, target))
-        target_data = _data(data_config, held_out, target, other_env)
-        other_env.close()
     own = TaskDictObservation(gym.make(skill_id(task, source)))
     strategy = MixtureClone(own.observation_space, own.action_space,
                             MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
@@ -283,7 +401,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
                                      seed=seed)
     act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
-    results = {"source": _score(own, act, seeds)}
+    source_run = evaluate(own, act, seeds)
     translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
                                                        EffectTranslatorConfig(steps=options["fit_steps"],
                                                                               std_floor=STD_FLOOR["translator"]),
@@ -291,22 +409,14 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     files = model_paths(path)
     strategy.save(files["strategy"])
     translator.save(files["effect_translator"])
-    density = load_shipped_translator(source, target)
-    envs = {"effect": EffectTranslatedSkillWrapper(gym.make(skill_id(task, target)), translator),
-            "density_frame": SourceFrameObservation(TranslatedSkillWrapper(gym.make(skill_id(task, target)), density),
-                                                    source),
-            "identity_frame": SourceFrameObservation(TranslatedSkillWrapper(
-                gym.make(skill_id(task, target)), IdentityTranslator(source, target, density.z_dim)),
-                source),
-            "density_raw": TaskDictObservation(TranslatedSkillWrapper(gym.make(skill_id(task, target)), density))}
-    for method, env in envs.items():
-        results[method] = _score(env, act, seeds)
-        env.close()
+    results, fits = zero_shot(list(METHODS), task, source, target, seed, act, seeds, source_run["skills"],
+                              translator, (source_data, target_data),
+                              key.get("baseline_iterations", BASELINE_ITERATIONS))
     for env in (source_env, target_env, own):
         env.close()
-    cell = {"key": key, "results": results,
-            "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__},
-            "frame": translator.mapping.kind, "inverse_task": held_out,
+    cell = {"key": key, "results": {"source": _summary(source_run), **results},
+            "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__, **fits},
+            "frame": translator.mapping.kind, "inverse_task": inverse_task(options, task),
             "models": {name: file.name for name, file in files.items()},
             "wall_s": time.perf_counter() - start, "machine": machine_info(),
             "command": command}
@@ -378,18 +488,19 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         k = cell["key"]
         held_out = k.get("inverse_data", {}).get("task", k["task"])
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
-    rows, met, doubled, ahead, compared = [], 0, 0, 0, 0
+    rows, baseline_rows, met, doubled, ahead, compared = [], [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
     interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
-        stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *METHODS)}
+        present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
+        stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *present)}
         retention = {m: stats[m]["mean"] / stats["source"]["mean"] if stats["source"]["mean"] else 0.0
-                     for m in METHODS}
-        best_baseline = max(retention[m] for m in METHODS if m != "effect")
+                     for m in present}
+        best = max((m for m in present if m != "effect"), key=lambda m: (retention[m], -METHODS.index(m)))
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
-        twice = retention["effect"] >= 2 * best_baseline
+        twice = retention["effect"] >= 2 * retention[best]
         met, doubled = met + target_ok, doubled + twice
         hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"]) if baselines else []
         tuned = [c["finetune"]["finetune"]["successes"] for c in group if "finetune" in c]
@@ -405,15 +516,18 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
         else:
             hrl_cells = ["—", "—"]
-        rows.append([task, pair, group[0]["frame"], "same task" if held_out == task else f"{held_out} (held out)",
-                     str(len(group)), interval(stats["source"]), *(interval(stats[m]) for m in METHODS),
+        data_label = "same task" if held_out == task else f"{held_out} (held out)"
+        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), interval(stats["source"]),
+                     interval(stats["effect"]),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
-                     f"{best_baseline:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
+                     f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
                      interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
-    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
-                            *(LABEL[m] for m in METHODS), "effect retention", "best baseline retention",
-                            f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {HRL_EPISODES} ep.)",
-                            "effect ≥ HRL"], rows, "lllllrrrrrrrrrl")
+        baseline_rows.append([task, pair, data_label, *(interval(stats[m]) if m in stats else "—" for m in METHODS)])
+    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)", LABEL["effect"],
+                            "effect retention", "best baseline: retention", f"fine-tune ({budget or '—'} ep.)",
+                            f"HRL on the target (PPO, {HRL_EPISODES} ep.)", "effect ≥ HRL"], rows, "lllllrrrlrrl")
+    baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
+                                    "lll" + "r" * len(METHODS))
     machine = cells[0]["machine"]
     first = cells[0]["key"]
     data = first["data"][first["source"]]
@@ -441,12 +555,18 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "data*: the target's data of the scored task, or of the other object task, so that the target robot "
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
-            "translator; **identity**: none; *(frame)*: the same source-frame observations, *(raw)*: the target's "
-            f"own coordinates.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} "
+            "translator; **identity**: none; **random**: a fixed random rotation of the skill (`RandomTranslator`, "
+            "the cell's seed); **domain-adv.** / **CycleGAN**: the Table 1 baselines (`agents.translators`, 8,000 "
+            "iterations, the cell's seed) trained on the two robots' closed-loop expert skill sequences of the cell "
+            "(unpaired, unlabelled); *(frame)*: the same source-frame observations, *(raw)*: the target's own "
+            "coordinates, *(open loop)*: the source strategy's skill sequence on its own robot (same evaluation "
+            f"seed) translated and replayed blind, as the paper's zero-shot.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} "
             f"fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
             "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
-            f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n")
+            f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n\nZero-shot success through every translator "
+            "(the baselines of the retention column; the same strategy, cells and evaluation seeds):\n\n"
+            + baseline_table + "\n")
 
 
 def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 4, width: int = 320,

@@ -17,7 +17,8 @@ from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
-        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2"]
+        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2",
+        "--baseline-iterations", "20"]
 
 
 def _cells(out):
@@ -31,12 +32,16 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     cell = json.loads(path.read_text())
     assert cell["key"]["source"] == "BaxterRight" and cell["key"]["target"] == "BaxterLeft"
     assert cell["frame"] == "mirror"
-    assert set(cell["results"]) == {"source", "effect", "density_frame", "identity_frame", "density_raw"}
+    assert set(cell["results"]) == {"source", *effect_transfer.METHODS}
     for result in cell["results"].values():
         assert len(result["successes"]) == 2 and 0 <= result["success_rate"] <= 1
     assert cell["fits"]["source_strategy"]["steps"] == 10 and cell["fits"]["effect_translator"]["inverse"]["steps"] == 10
+    for method in ("domain_adversarial_frame", "cyclegan_frame"):  # trained in the cell, seeded by it
+        assert cell["fits"][method]["config"]["iterations"] == 20 and cell["fits"][method]["config"]["seed"] == 0
+    assert cell["key"]["baseline_iterations"] == 20
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
+    assert "| Reach | BaxterRight->BaxterLeft | same task |" in section and "CycleGAN (frame)" in section
     assert "effect zero-shot ≥ HRL in 0 of 0 rows" in section and "**HRL**: not given" in section
     (tuned,) = path.parent.glob(f"{path.stem}.finetune-*.json")
     tuned = json.loads(tuned.read_text())
@@ -52,6 +57,21 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     before = path.read_bytes()
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
     assert "done before, skipped" in capsys.readouterr().out and path.read_bytes() == before
+    # a cell of an older version (fewer methods) gets the missing ones from its saved strategy: the same numbers
+    older = json.loads(before)
+    dropped = {m: older["results"].pop(m) for m in ("random_frame", "density_open", "cyclegan_frame")}
+    del older["fits"]["cyclegan_frame"]
+    path.write_text(json.dumps(older))
+    assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
+    completed = json.loads(path.read_text())
+    assert completed["added_methods"]["methods"] == ["density_open", "random_frame", "cyclegan_frame"]
+    assert {m: completed["results"][m] for m in dropped} == dropped and completed["key"] == older["key"]
+    older["results"]["source"]["successes"] = [1 - s for s in older["results"]["source"]["successes"]]
+    path.write_text(json.dumps(older))
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        cli.main([*TINY, "--out", str(out), "--no-leaderboard"])
+    assert "no longer gives the source successes the cell recorded" in capsys.readouterr().err
 
 
 def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(tmp_path):
@@ -105,6 +125,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     (["--tasks", "Stack"], "--tasks ['Stack']"),
     (["--seeds", "a"], "--seeds 'a'"),
     (["--fit-steps", "0"], "--fit-steps 0"),
+    (["--baseline-iterations", "0"], "--baseline-iterations 0"),
     (["--inverse-task", "other"], "--inverse-task other with --tasks ['Reach']"),
 ])
 def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):
