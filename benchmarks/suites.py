@@ -11,6 +11,8 @@ train-skills   a TVI skill model per robot (:mod:`benchmarks.commands.train_skil
 skill-quality  reconstruction / segmentation / purity per robot (:mod:`benchmarks.experiments.skill_quality`)
 table1         distribution matching per (pair, method, seed) (:mod:`benchmarks.experiments.table1`)
 transfer       Table 2 per (pair, task, seed) (:mod:`benchmarks.experiments.transfer`), with table1's translators
+effect-        Table 2 by success: source strategies that solve the task, zero-shot through the effect translator
+ transfer      and every baseline translator, fine-tuning (:mod:`benchmarks.experiments.effect_transfer_stage`)
 speed          env step rates, skill-env overhead, translator speed (:mod:`benchmarks.speed.stage`)
 =============  ==================================================================================
 
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 from benchmarks.commands.collect import SHIPPED_CORPUS, CollectStage
 from benchmarks.commands.train_skills import TrainSkillsStage
+from benchmarks.experiments.effect_transfer_stage import EffectTransferStage
 from benchmarks.experiments.skill_quality import SkillQualityStage
 from benchmarks.experiments.table1 import SHIPPED_TRANSLATOR_METHOD, Table1Settings, Table1Stage
 from benchmarks.experiments.transfer import TransferStage
@@ -32,7 +35,8 @@ from benchmarks.speed.stage import SpeedStage
 from benchmarks.speed.translator_speed import TranslatorSpeedConfig
 
 STAGES: dict[str, type[Stage]] = {cls.name: cls for cls in (CollectStage, TrainSkillsStage, SkillQualityStage,
-                                                            Table1Stage, TransferStage, SpeedStage)}
+                                                            Table1Stage, TransferStage, EffectTransferStage,
+                                                            SpeedStage)}
 """Stage name -> class, in suite order (the leaderboard asks each finished stage's class for its sections)."""
 
 
@@ -57,6 +61,9 @@ def smoke_suite() -> Suite:
         TransferStage(pairs=(robots,), tasks=("Reach",), seeds=(0,), source_episodes=2, hrl_episodes=4,
                       finetune_episodes=2, eval_episodes=2, episodes_per_update=2, hrl_curve_every=2,
                       finetune_curve_every=2, translators=(f"table1:{SHIPPED_TRANSLATOR_METHOD}", "identity")),
+        EffectTransferStage(tasks=("Reach",), pairs=(("BaxterRight", "Sawyer"),), seeds=(0,), inverse_tasks=("same",),
+                            eval_episodes=2, fit_steps=10, expert_episodes=2, window_episodes=1, finetune_episodes=2,
+                            baseline_iterations=20),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -75,6 +82,8 @@ def quick_suite() -> Suite:
                     ablations=False, settings=Table1Settings(iterations=2000, restarts=2, max_trajectories=600)),
         TransferStage(seeds=(0,), source_episodes=50, hrl_episodes=50, finetune_episodes=20,
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),
+        EffectTransferStage(tasks=("Reach",), seeds=(0,), inverse_tasks=("same",), eval_episodes=20, fit_steps=2000,
+                            expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=1000),
         SpeedStage(env=SpeedConfig.quick(), skill=SkillSpeedConfig(rounds=3, skills=20)),
     ))
 
@@ -87,6 +96,7 @@ def paper_suite() -> Suite:
         SkillQualityStage(demos=30),
         Table1Stage(),
         TransferStage(translators=PAPER_TABLE2_TRANSLATORS),
+        EffectTransferStage(),
         SpeedStage(skill=SkillSpeedConfig(), translator=TranslatorSpeedConfig(iterations=8000)),
     ))
 

@@ -479,10 +479,9 @@ def run_finetune(options: dict, out: str, cell: dict, command: str) -> tuple[dic
     return result, True
 
 
-def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
-    head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
-    if not cells:
-        return head + f"No finished cells under `{out}` yet (`{command}`).\n"
+def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], list[list[str]], dict[str, int]]:
+    """The section's rows (one per task, pair and ``g_T`` data, over the fit seeds), the baseline table's rows,
+    and the counts against the targets."""
     groups: dict[tuple[str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
@@ -490,8 +489,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
     rows, baseline_rows, met, doubled, ahead, compared = [], [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
-    budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
-    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"  # noqa: E731
+    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
@@ -523,6 +521,23 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
                      interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
         baseline_rows.append([task, pair, data_label, *(interval(stats[m]) if m in stats else "—" for m in METHODS)])
+    counts = {"rows": len(rows), "met": met, "doubled": doubled, "ahead": ahead, "compared": compared,
+              "tuned_ahead": tuned_ahead, "tuned_rows": tuned_rows, "ft_hrl": ft_hrl, "ft_compared": ft_compared}
+    return rows, baseline_rows, counts
+
+
+def summary_counts(cells: list[dict], baselines: str | None = None) -> dict[str, int]:
+    """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
+    the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
+    return _rows(cells, baselines)[2] if cells else {"rows": 0, "met": 0, "doubled": 0}
+
+
+def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
+    head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
+    if not cells:
+        return head + f"No finished cells under `{out}` yet (`{command}`).\n"
+    rows, baseline_rows, counts = _rows(cells, baselines)
+    budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
     table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)", LABEL["effect"],
                             "effect retention", "best baseline: retention", f"fine-tune ({budget or '—'} ep.)",
                             f"HRL on the target (PPO, {HRL_EPISODES} ep.)", "effect ≥ HRL"], rows, "lllllrrrlrrl")
@@ -536,9 +551,11 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
                 "training seeds, the same evaluation seeds)." if baselines else
                 " **HRL**: not given (pass `--baselines` a `skill-bench learnability --agents ppo` folder).")
-    summary = (f"**Retention target met in {met} of {len(rows)} rows; ≥ 2× the best baseline in {doubled} of "
-               f"{len(rows)}; effect zero-shot ≥ HRL in {ahead} of {compared} rows with an HRL baseline; fine-tune ≥ "
-               f"zero-shot in {tuned_ahead} of {tuned_rows} fine-tuned rows, ≥ HRL in {ft_hrl} of {ft_compared}.**")
+    c = counts
+    summary = (f"**Retention target met in {c['met']} of {c['rows']} rows; ≥ 2× the best baseline in {c['doubled']} "
+               f"of {c['rows']}; effect zero-shot ≥ HRL in {c['ahead']} of {c['compared']} rows with an HRL baseline; "
+               f"fine-tune ≥ zero-shot in {c['tuned_ahead']} of {c['tuned_rows']} fine-tuned rows, ≥ HRL in "
+               f"{c['ft_hrl']} of {c['ft_compared']}.**")
     tuned_text = (f" **fine-tune**: the translated strategy after {budget} target-robot episodes "
                   "(`agents.success_finetune`: it samples its skills, the pairs of the episodes that succeed are "
                   "imitated beside its original data, 2,000 Adam steps from its own weights; the translator "
@@ -626,6 +643,25 @@ def matching_cells(options: dict, out: str) -> list[dict]:
     return found
 
 
+def run_one(options: dict, out: str, task: str, source: str, target: str, seed: int, command: str,
+            log: Callable[[str], None] = lambda line: print(line, flush=True)) -> Path:
+    """One cell and its fine-tuning (each read back when done before), a line of results each; the cell's
+    file."""
+    cell, ran = run_cell(options, out, task, source, target, seed, command)
+    r = cell["results"]
+    how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
+    log(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(options, task)}): source "
+        f"{r['source']['success_rate']:.0%}, " + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS)
+        + f" ({how})")
+    if options["finetune_episodes"]:
+        tuned, ran = run_finetune(options, out, cell, command)
+        report = tuned["report"]
+        how = f"{tuned['wall_s']:.0f} s" if ran else "done before, skipped"
+        log(f"  fine-tune, {len(report['seeds'])} target episodes ({int(sum(report['successes']))} successful): "
+            f"{tuned['finetune']['success_rate']:.0%} ({how})")
+    return cell_path(out, cell["key"])
+
+
 def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     options = _options(args)  # every option checked before a folder is made
     leaderboard = leaderboard_and_out(args)
@@ -637,19 +673,9 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
     with exclusive_lock(Path(args.out) / ".effect_transfer.lock", busy):
         start = time.perf_counter()
-        for cell_options, task, source, target, seed in ([] if args.report_only else each_cell(options)):
-            cell, ran = run_cell(cell_options, args.out, task, source, target, seed, command)
-            r = cell["results"]
-            how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
-            print(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(cell_options, task)}): source "
-                  f"{r['source']['success_rate']:.0%}, "
-                  + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})", flush=True)
-            if options["finetune_episodes"]:
-                tuned, ran = run_finetune(cell_options, args.out, cell, command)
-                report = tuned["report"]
-                how = f"{tuned['wall_s']:.0f} s" if ran else "done before, skipped"
-                print(f"  fine-tune, {len(report['seeds'])} target episodes ({int(sum(report['successes']))} "
-                      f"successful): {tuned['finetune']['success_rate']:.0%} ({how})", flush=True)
+        if not args.report_only:
+            for cell_options, task, source, target, seed in each_cell(options):
+                run_one(cell_options, args.out, task, source, target, seed, command)
         cells = matching_cells(options, args.out)
         text = section(cells, command, args.out, args.baselines)
         if leaderboard:
@@ -666,5 +692,20 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
-__all__ = ["METHODS", "PAIRS", "SECTION", "add_arguments", "best_cell_file", "cell_key", "model_paths", "run_cell",
-           "hrl_baseline", "run_from_args", "section", "write_effect_gif"]
+__all__ = [
+    "METHODS",
+    "PAIRS",
+    "SECTION",
+    "add_arguments",
+    "best_cell_file",
+    "cell_key",
+    "hrl_baseline",
+    "model_paths",
+    "run_cell",
+    "run_from_args",
+    "run_one",
+    "section",
+    "summary_counts",
+    "write_effect_gif",
+    "zero_shot",
+]

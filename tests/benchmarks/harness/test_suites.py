@@ -20,7 +20,7 @@ import torch
 from agents.tvi.train import RECIPES as TVI_RECIPES
 from benchmarks import suites
 from benchmarks.commands import run as run_command
-from benchmarks.experiments import table1
+from benchmarks.experiments import effect_transfer, table1
 from benchmarks.harness import leaderboard, runner
 from benchmarks.harness.executors import ExecutorError, LocalExecutor, make_executor
 from benchmarks.harness.runner import FAIL_AFTER_ENV, InjectedFailure, Stage, Suite, cache_key, load_stage_outputs, run_suite
@@ -160,7 +160,7 @@ def test_every_suite_is_consistent():
             assert set(stage.needs) <= seen, (name, stage.name)
             seen.add(stage.name)
         assert [s.name for s in suite.stages] == ["collect", "train-skills", "skill-quality", "table1", "transfer",
-                                                  "speed"]
+                                                  "effect-transfer", "speed"]
     with pytest.raises(ValueError, match="unknown suite 'huge'.*smoke"):
         suites.get_suite("huge")
 
@@ -209,6 +209,9 @@ def digest(run_dir: Path) -> dict[str, Any]:
     for ref in stages["transfer"]["outputs"]["cells"]:
         methods = json.loads(runner.from_ref(run_dir, ref).read_text())["methods"]
         out[f"transfer/{ref.split('/', 2)[2]}"] = {m: (v["returns"], v["successes"]) for m, v in methods.items()}
+    for ref in stages["effect-transfer"]["outputs"]["cells"] + stages["effect-transfer"]["outputs"]["finetune"]:
+        cell = json.loads(runner.from_ref(run_dir, ref).read_text())
+        out[f"effect-transfer/{ref.split('/', 2)[2]}"] = cell.get("results") or cell["finetune"]
     return out
 
 
@@ -225,9 +228,9 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     out, status, seconds = smoke_run
     assert status == 0, (out / "run.log").read_text()[-3000:]
     suite = json.loads((out / "suite.json").read_text())
-    assert [suite["stages"][s]["status"] for s in suite["order"]] == ["ran"] * 6
+    assert [suite["stages"][s]["status"] for s in suite["order"]] == ["ran"] * 7
     stages = load_stage_outputs(out)
-    assert set(stages) == {"collect", "train-skills", "skill-quality", "table1", "transfer", "speed"}
+    assert set(stages) == {"collect", "train-skills", "skill-quality", "table1", "transfer", "effect-transfer", "speed"}
     assert all(c["demos"] == 6 for c in stages["collect"]["outputs"]["corpora"].values())
     models = stages["train-skills"]["outputs"]["models"]
     assert all(not m["shipped"] for m in models.values())
@@ -246,6 +249,14 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     assert cells[0]["methods"]["hrl"]["returns"] == cells[1]["methods"]["hrl"]["returns"]
     table2 = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]  # a line per translator
     assert "- `density-backward`: retention" in table2 and "- `identity`: retention" in table2
+    # Table 2 by success: one effect-transfer cell (every translator) with its fine-tuning, and its section
+    (ref,) = stages["effect-transfer"]["outputs"]["cells"]
+    cell = json.loads(runner.from_ref(out, ref).read_text())
+    assert (cell["key"]["task"], cell["key"]["source"], cell["key"]["target"]) == ("Reach", "BaxterRight", "Sawyer")
+    assert set(cell["results"]) == {"source", *effect_transfer.METHODS}
+    assert len(stages["effect-transfer"]["outputs"]["finetune"]) == 1
+    section = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["effect_transfer"]
+    assert "| Reach | BaxterRight->Sawyer | shift | same task | 1 |" in section and "fine-tune (2 ep.)" in section
     # re-running skips every stage and prints the summary table
     assert run_command.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out

@@ -1,0 +1,129 @@
+"""The suites' ``effect-transfer`` stage: Table 2 by success, the cells of ``skill-bench effect-transfer``.
+
+Each (task, pair, fit seed, ``g_T`` data) is one cell of :mod:`benchmarks.experiments.effect_transfer`: the
+source strategy that solves the task on its own robot, its zero-shot success on the target robot through the
+effect translator and every baseline translator, and its fine-tuning. The stage first collects the expert data
+of every (task, robot) its cells read, one after the other in this process (each collection runs its own
+workers), then runs the cells on the suite's executor (each cell resumes from its own file, so a killed run
+loses at most the cells in flight). Its section is ``effect_transfer`` (``quick.effect_transfer`` in a quick
+run). It uses the shipped skill models and translators (their hashes are in every cell's key and in the
+stage's), as ``skill-bench effect-transfer`` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+
+from benchmarks.experiments import effect_transfer as et
+from benchmarks.harness.runner import FinishedStage, Stage, StageContext
+from benchmarks.paper import PAPER_PAIRS
+from skill_envs.registration import skill_id
+from skill_envs.skills.model import shipped_model_path
+from skill_envs.translators import shipped_translator_path
+
+
+@dataclass(frozen=True)
+class EffectTransferStage(Stage):
+    """The cells of ``skill-bench effect-transfer`` with these options (its defaults: the full Table 2)."""
+
+    name: ClassVar[str] = "effect-transfer"
+    tasks: tuple[str, ...] = ("Reach", "Push", "Slide")
+    pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    inverse_tasks: tuple[str, ...] = ("same", "other")
+    """``g_T`` on the target's data of the scored task, and of the other object task (Push <-> Slide)."""
+    eval_episodes: int = 100
+    fit_steps: int = 10_000
+    expert_episodes: int = 400
+    window_episodes: int = 1000
+    finetune_episodes: int = 50
+    baseline_iterations: int = et.BASELINE_ITERATIONS
+
+    def options(self) -> dict[str, Any]:
+        """The options dict of :mod:`~benchmarks.experiments.effect_transfer` (as its command builds it)."""
+        return {"tasks": list(self.tasks), "pairs": [tuple(p) for p in self.pairs], "seeds": list(self.seeds),
+                "eval_episodes": self.eval_episodes, "fit_steps": self.fit_steps,
+                "expert_episodes": self.expert_episodes, "window_episodes": self.window_episodes,
+                "finetune_episodes": self.finetune_episodes, "baseline_iterations": self.baseline_iterations,
+                "inverse_tasks": list(self.inverse_tasks)}
+
+    def external_inputs(self) -> list[Path]:
+        robots = sorted({r for pair in self.pairs for r in pair})
+        return ([shipped_model_path(r) for r in robots]
+                + [shipped_translator_path(source, target) for source, target in self.pairs])
+
+    def datasets(self) -> list[tuple[str, str]]:
+        """The (task, robot) expert data the cells read, in first-use order."""
+        found: dict[tuple[str, str], None] = {}
+        for options, task, source, target, _ in et.each_cell(self.options()):
+            found[(task, source)] = found[(et.inverse_task(options, task), target)] = None
+        return list(found)
+
+    def run(self, ctx: StageContext) -> dict[str, Any]:
+        options, out = self.options(), str(ctx.dir)
+        config = et._data_config(options, out)
+        for task, robot in self.datasets():
+            env = gym.make(skill_id(task, robot))
+            et._data(config, task, robot, env)
+            env.close()
+        cells = list(et.each_cell(options))
+        jobs = [{"options": o, "out": out, "cell": [task, source, target, seed], "command": ctx.command}
+                for o, task, source, target, seed in cells]
+        paths = ctx.executor.map(_stage_cell, jobs, desc="effect-transfer cells",
+                                 labels=[f"{task} {source}->{target} seed {seed} (g_T {et.inverse_task(o, task)})"
+                                         for o, task, source, target, seed in cells])
+        refs = [ctx.ref(p) for p in paths]
+        tuned = [ctx.ref(f) for f in (et.finetune_path(Path(p), et.finetune_config(options)) for p in paths)
+                 if f.is_file()]
+        return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "files": refs + tuned}
+
+    def headline(self, outputs: dict[str, Any]) -> str:
+        return f"{len(outputs['cells'])} cells; see the effect_transfer section"
+
+    section_names: ClassVar[tuple[str, ...]] = (et.SECTION,)
+
+    @classmethod
+    def sections(cls, done: FinishedStage) -> dict[str, str]:
+        cells = _cells(done)
+        command = cells[0].get("command", "skill-bench run") if cells else "skill-bench run"
+        return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])))}
+
+    @classmethod
+    def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
+        summary = et.summary_counts(_cells(done))
+        if not summary["rows"]:
+            return []
+        return [["effect-transfer rows meeting the retention target", f"{summary['met']} of {summary['rows']}",
+                 "all (>= 80% BaxterRight->BaxterLeft, >= 60% Sawyer pairs)"],
+                ["effect-transfer rows with >= 2x the best baseline's retention",
+                 f"{summary['doubled']} of {summary['rows']}", "all"]]
+
+
+def _cells(done: FinishedStage) -> list[dict]:
+    """The stage's cells, each with its fine-tuning result when it has one."""
+    tuned = {}
+    for ref in done.outputs.get("finetune", []):
+        result = done.load(ref)
+        tuned[result["cell"]] = result
+    cells = []
+    for ref in done.outputs["cells"]:
+        cell = done.load(ref)
+        name = Path(ref).name
+        if name in tuned:
+            cell["finetune"] = tuned[name]
+        cells.append(cell)
+    return cells
+
+
+def _stage_cell(job: dict[str, Any]) -> str:
+    """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`);
+    the cell file's path."""
+    return str(et.run_one(job["options"], job["out"], *job["cell"], job["command"], log=lambda line: None))
+
+
+__all__ = ["EffectTransferStage"]
+
