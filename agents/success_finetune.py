@@ -9,6 +9,11 @@ statistics. The only signal from the target robot is its success; no expert acts
 behaviour cloning (RL by supervised learning on the returns that succeed), the fine-tuning of a clone that
 needs no critic within a budget of 50 episodes.
 
+:func:`self_improve` runs rounds of the same on the strategy's *own* robot (its source robot, before any
+transfer): a strategy cloned from the expert on the task observation alone solves less than the expert, and its
+own successes are data the expert's demonstrations do not hold (the states it reaches). The best round by
+deterministic success on validation seeds is kept.
+
 Episodes are seeded (``seed_base + i``), sampling and minibatches come from ``torch.Generator``s seeded with
 ``seed``: same seed, same fine-tuned strategy.
 """
@@ -122,5 +127,73 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
     return SuccessFinetuneReport(seeds, successes, len(new_x), config.steps, nll)
 
 
-__all__ = ["FINETUNE_SEED_BASE", "SuccessFinetuneConfig", "SuccessFinetuneReport", "collect_episodes",
+SELF_IMPROVE_SEED_BASE = 6_000_000
+"""Seeds of :func:`self_improve`'s episodes (round ``k``: ``+ k * episodes``)."""
+VALIDATION_SEED_BASE = 7_000_000
+"""Seeds of :func:`self_improve`'s validation episodes: the choice of the best round never sees the evaluation
+seeds (1M)."""
+
+
+@dataclass(frozen=True)
+class SelfImproveConfig:
+    """Rounds of :func:`success_finetune` in the clone's own env, each of ``episodes`` episodes, until the
+    deterministic success on ``validation_episodes`` validation seeds reaches ``target`` or ``rounds`` are
+    spent; the weights of the best validated round are kept."""
+
+    rounds: int = 3
+    episodes: int = 100
+    steps: int = 2_000
+    validation_episodes: int = 50
+    target: float = 0.8
+
+    def __post_init__(self):
+        if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 1 \
+                or not 0 < self.target <= 1:
+            raise ValueError(f"{self}: pass rounds >= 0, episodes >= 1, steps >= 0, validation_episodes >= 1 and "
+                             "0 < target <= 1")
+
+
+@dataclass
+class SelfImproveReport:
+    """Validation success before the first round and after each (``validation[0]``: the clone as given), the
+    successes of each round's episodes, the round whose weights were kept (0: none improved on the clone), and
+    every episode the rounds and validations took (the strategy's training budget on its own robot)."""
+
+    validation: list[float]
+    round_successes: list[list[float]]
+    kept_round: int
+    episodes: int
+
+
+def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: SelfImproveConfig | None = None,
+                 seed: int = 0) -> SelfImproveReport:
+    """Improves ``clone`` in place on its own robot by rounds of success-filtered imitation of its own episodes
+    (:func:`success_finetune`, round ``k`` seeded ``seed * 1000 + k``); stops at ``config.target`` validation
+    success. The clone ends with the weights of its best validated round (ties: the earlier)."""
+    config = config or SelfImproveConfig()
+    seeds = [VALIDATION_SEED_BASE + i for i in range(config.validation_episodes)]
+    generator = torch.Generator().manual_seed(seed)
+
+    def validate() -> float:
+        return float(np.mean(collect_episodes(env, clone, seeds, generator, stochastic=False)[2]))
+
+    validation, rounds = [validate()], []
+    best = ({k: v.clone() for k, v in clone.state_dict().items()}, 0)
+    for k in range(config.rounds):
+        if max(validation) >= config.target:
+            break
+        report = success_finetune(clone, data, env, SuccessFinetuneConfig(
+            episodes=config.episodes, steps=config.steps, seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes),
+            seed=seed * 1000 + k)
+        rounds.append(report.successes)
+        validation.append(validate())
+        if validation[-1] > validation[best[1]]:
+            best = ({name: v.clone() for name, v in clone.state_dict().items()}, k + 1)
+    clone.load_state_dict(best[0])
+    episodes = len(validation) * config.validation_episodes + len(rounds) * config.episodes
+    return SelfImproveReport(validation, rounds, best[1], episodes)
+
+
+__all__ = ["FINETUNE_SEED_BASE", "SELF_IMPROVE_SEED_BASE", "VALIDATION_SEED_BASE", "SelfImproveConfig",
+           "SelfImproveReport", "SuccessFinetuneConfig", "SuccessFinetuneReport", "collect_episodes", "self_improve",
            "success_finetune"]

@@ -63,7 +63,8 @@ def smoke_suite() -> Suite:
                       finetune_curve_every=2, translators=(f"table1:{SHIPPED_TRANSLATOR_METHOD}", "identity")),
         EffectTransferStage(tasks=("Reach",), pairs=(("BaxterRight", "Sawyer"),), seeds=(0,), inverse_tasks=("same",),
                             eval_episodes=2, fit_steps=10, expert_episodes=2, window_episodes=1, finetune_episodes=2,
-                            baseline_iterations=20),
+                            baseline_iterations=20, source_rounds=1, source_round_episodes=2,
+                            source_validation_episodes=2),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -83,7 +84,8 @@ def quick_suite() -> Suite:
         TransferStage(seeds=(0,), source_episodes=50, hrl_episodes=50, finetune_episodes=20,
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),
         EffectTransferStage(tasks=("Reach",), seeds=(0,), inverse_tasks=("same",), eval_episodes=20, fit_steps=2000,
-                            expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=1000),
+                            expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=1000,
+                            source_rounds=1, source_round_episodes=20, source_validation_episodes=10),
         SpeedStage(env=SpeedConfig.quick(), skill=SkillSpeedConfig(rounds=3, skills=20)),
     ))
 

@@ -59,7 +59,14 @@ from agents.effect_translator import (
 from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, load_mixture_clone
-from agents.success_finetune import SuccessFinetuneConfig, success_finetune
+from agents.success_finetune import (
+    SELF_IMPROVE_SEED_BASE,
+    VALIDATION_SEED_BASE,
+    SelfImproveConfig,
+    SuccessFinetuneConfig,
+    self_improve,
+    success_finetune,
+)
 from agents.transfer import open_loop_actor
 from agents.translators import AdversarialConfig, train_translator
 from agents.translators.tuples import SkillCorpus
@@ -106,6 +113,9 @@ STD_FLOOR = {"source_strategy": 1e-3, "translator": 1e-2}
 HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
+SOURCE_ROUNDS = 3
+"""Default ``--source-rounds``. Measured (Slide, fit seed 0, 100 evaluation seeds): BaxterLeft 25% as fitted,
+33 / 37 / 48% after rounds 1-3; BaxterRight 31%, then 34 / 32 / 40%."""
 BASELINE_ITERATIONS = 8_000
 """Training iterations of the adversarial baselines (Table 1's budget)."""
 OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
@@ -139,6 +149,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
                              "skills) "
                              "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
+    parser.add_argument("--source-rounds", type=int, default=SOURCE_ROUNDS,
+                        help="rounds of success-filtered self-imitation of the source strategy on its own robot "
+                             f"(agents.success_finetune.self_improve: {SelfImproveConfig().episodes} episodes each, "
+                             f"until {SelfImproveConfig().target:.0%} success on validation seeds; default "
+                             f"{SOURCE_ROUNDS}; 0: the clone as fitted). Source-robot episodes, never the target's")
+    parser.add_argument("--source-round-episodes", type=int, default=SelfImproveConfig().episodes,
+                        help="source-robot episodes per --source-rounds round (default %(default)s)")
+    parser.add_argument("--source-validation-episodes", type=int, default=SelfImproveConfig().validation_episodes,
+                        help="validation episodes (seeds 7000000..) that pick the best round (default %(default)s)")
     parser.add_argument("--baseline-iterations", type=int, default=BASELINE_ITERATIONS,
                         help="training iterations of the domain-adversarial and CycleGAN baselines of each cell "
                              f"(default {BASELINE_ITERATIONS:,}, Table 1's)")
@@ -168,9 +187,11 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         seeds = [int(s) for s in split_list([args.seeds])]
     except ValueError:
         raise ValueError(f"--seeds {args.seeds!r}: pass integers, e.g. --seeds 0,1,2") from None
-    if args.finetune_episodes < 0:
-        raise ValueError(f"--finetune-episodes {args.finetune_episodes}; pass 0 (none) or more")
-    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads", "baseline_iterations"):
+    if args.finetune_episodes < 0 or args.source_rounds < 0:
+        raise ValueError(f"--finetune-episodes {args.finetune_episodes} / --source-rounds {args.source_rounds}; pass "
+                         "0 (none) or more")
+    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads", "baseline_iterations",
+                 "source_round_episodes", "source_validation_episodes"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}; pass at least 1")
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
@@ -184,6 +205,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
             "finetune_episodes": args.finetune_episodes, "baseline_iterations": args.baseline_iterations,
+            "source_rounds": args.source_rounds, "source_round_episodes": args.source_round_episodes,
+            "source_validation_episodes": args.source_validation_episodes,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
 
 
@@ -209,13 +232,31 @@ def each_cell(options: dict):
                     yield {**options, "inverse_task": choice}, task, source, target, seed
 
 
+def source_config(options: dict) -> SelfImproveConfig | None:
+    rounds, default = options.get("source_rounds", 0), SelfImproveConfig()
+    if not rounds:
+        return None
+    return SelfImproveConfig(rounds=rounds, episodes=options.get("source_round_episodes", default.episodes),
+                             validation_episodes=options.get("source_validation_episodes",
+                                                             default.validation_episodes))
+
+
+def strategy_key(options: dict, out: str, task: str, source: str, seed: int) -> dict[str, Any]:
+    """What a source strategy depends on (the cells of its task, robot and seed share it, whatever the target)."""
+    key = {"clone": "MixtureClone, task observation, goal-frame features", "components": MixtureCloneConfig().components,
+           "std_floor": STD_FLOOR["source_strategy"]}
+    improve = source_config(options)
+    if improve is not None:  # added later: the keys of cells with the clone as fitted stay as they were
+        key["self_improve"] = {**asdict(improve), "seed_base": SELF_IMPROVE_SEED_BASE,
+                               "validation_seed_base": VALIDATION_SEED_BASE}
+    return key
+
+
 def cell_key(options: dict, out: str, task: str, source: str, target: str, seed: int) -> dict[str, Any]:
     data = _data_config(options, out)
     key = {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
             "eval_seeds": [EVAL_SEED_BASE, options["eval_episodes"]], "fit_steps": options["fit_steps"],
-            "source_strategy": {"clone": "MixtureClone, task observation, goal-frame features",
-                                "components": MixtureCloneConfig().components,
-                                "std_floor": STD_FLOOR["source_strategy"]},
+            "source_strategy": strategy_key(options, out, task, source, seed),
             "translator": {"effect": "agents.effect_translator", "frame": "skill_envs.frames default kind",
                            "std_floor": STD_FLOOR["translator"],
                            "density_sha256": file_sha256(shipped_translator_path(source, target))},
@@ -378,6 +419,34 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
     return cell
 
 
+def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: ExpertSkills) -> tuple[MixtureClone, dict]:
+    """The cell's source strategy and its fit record: fitted on the source expert's task observations with the
+    cell's seed, then (``--source-rounds``) improved on its own robot; kept under ``<out>/strategies`` and read
+    back by the other cells of its task, robot and seed."""
+    shared = {k: key[k] for k in ("version", "task", "source", "seed", "fit_steps", "source_strategy")}
+    shared["data"] = key["data"][key["source"]]
+    shared["skill_model"] = key["skill_models"][key["source"]]
+    path = Path(out) / "strategies" / f"{key['task']}-{key['source']}" / f"seed{key['seed']}-{key_hash(shared)}.pt"
+    record_path = path.with_suffix(".json")
+    if path.is_file() and record_path.is_file():
+        try:
+            record = json.loads(record_path.read_text())
+            if record.get("key") == shared:
+                return load_mixture_clone(path, own.observation_space, own.action_space), record["fit"]
+        except (ValueError, OSError):
+            pass  # unreadable: fit it again
+    task_data = _task_data(data, own.task_obs_dim)
+    strategy = MixtureClone(own.observation_space, own.action_space,
+                            MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
+    fit = {**fit_mixture_clone(strategy, task_data, steps=options["fit_steps"], seed=key["seed"]).__dict__}
+    improve = source_config(options)
+    if improve is not None:
+        fit["self_improve"] = asdict(self_improve(strategy, task_data, own, improve, seed=key["seed"]))
+    strategy.save(path)
+    atomic_write_json(record_path, {"key": shared, "fit": fit})
+    return strategy, fit
+
+
 def run_cell(options: dict, out: str, task: str, source: str, target: str, seed: int, command: str) -> tuple[dict, bool]:
     key = cell_key(options, out, task, source, target, seed)
     path = cell_path(out, key)
@@ -395,10 +464,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     source_data, target_data = _cell_data(options, out, task, source, target)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
     own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy = MixtureClone(own.observation_space, own.action_space,
-                            MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
-    strategy_fit = fit_mixture_clone(strategy, _task_data(source_data, own.task_obs_dim), steps=options["fit_steps"],
-                                     seed=seed)
+    strategy, strategy_fit = source_strategy(options, out, key, own, source_data)
     act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
     source_run = evaluate(own, act, seeds)
@@ -415,7 +481,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     for env in (source_env, target_env, own):
         env.close()
     cell = {"key": key, "results": {"source": _summary(source_run), **results},
-            "fits": {"source_strategy": strategy_fit.__dict__, "effect_translator": translator_fit.__dict__, **fits},
+            "fits": {"source_strategy": strategy_fit, "effect_translator": translator_fit.__dict__, **fits},
             "frame": translator.mapping.kind, "inverse_task": inverse_task(options, task),
             "models": {name: file.name for name, file in files.items()},
             "wall_s": time.perf_counter() - start, "machine": machine_info(),

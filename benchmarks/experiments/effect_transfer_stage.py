@@ -42,6 +42,10 @@ class EffectTransferStage(Stage):
     window_episodes: int = 1000
     finetune_episodes: int = 50
     baseline_iterations: int = et.BASELINE_ITERATIONS
+    source_rounds: int = et.SOURCE_ROUNDS
+    """Rounds of the source strategy's self-improvement on its own robot (``--source-rounds``)."""
+    source_round_episodes: int = 100
+    source_validation_episodes: int = 50
 
     def options(self) -> dict[str, Any]:
         """The options dict of :mod:`~benchmarks.experiments.effect_transfer` (as its command builds it)."""
@@ -49,7 +53,9 @@ class EffectTransferStage(Stage):
                 "eval_episodes": self.eval_episodes, "fit_steps": self.fit_steps,
                 "expert_episodes": self.expert_episodes, "window_episodes": self.window_episodes,
                 "finetune_episodes": self.finetune_episodes, "baseline_iterations": self.baseline_iterations,
-                "inverse_tasks": list(self.inverse_tasks)}
+                "inverse_tasks": list(self.inverse_tasks), "source_rounds": self.source_rounds,
+                "source_round_episodes": self.source_round_episodes,
+                "source_validation_episodes": self.source_validation_episodes}
 
     def external_inputs(self) -> list[Path]:
         robots = sorted({r for pair in self.pairs for r in pair})

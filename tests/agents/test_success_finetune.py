@@ -9,7 +9,14 @@ import torch
 
 from agents.expert_skills import collect_expert_skills
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
-from agents.success_finetune import FINETUNE_SEED_BASE, SuccessFinetuneConfig, success_finetune
+from agents.success_finetune import (
+    FINETUNE_SEED_BASE,
+    VALIDATION_SEED_BASE,
+    SelfImproveConfig,
+    SuccessFinetuneConfig,
+    self_improve,
+    success_finetune,
+)
 
 ENV = "SkillEnvs/Reach-BaxterLeft-Skill-v0"
 
@@ -66,3 +73,43 @@ def test_bad_input_is_refused(fitted):
         SuccessFinetuneConfig(share=0.0)
     with pytest.raises(ValueError, match="wrap the env"):
         success_finetune(_clone(state), data, gym.make("SkillEnvs/Reach-BaxterLeft-v0"), SuccessFinetuneConfig(1))
+
+
+class SuccessFromSeed(gym.Wrapper):
+    """Episodes on validation seeds succeed once the clone's ``head`` has changed (a stand-in for a strategy
+    that improved); the rounds' own episodes always succeed, so each round has pairs to imitate."""
+
+    def __init__(self, env, state):
+        super().__init__(env)
+        self.state, self.clone, self.seed = state, None, None
+
+    def reset(self, *, seed=None, options=None):
+        self.seed = seed
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated or truncated:
+            changed = not torch.equal(self.clone.state_dict()["head.weight"], self.state["head.weight"])
+            won = self.seed < VALIDATION_SEED_BASE or changed
+            info = {**info, "is_success": float(won)}
+        return obs, reward, terminated, truncated, info
+
+
+def test_self_improve_keeps_the_best_validated_round_and_stops_at_the_target(fitted):
+    data, state = fitted
+    clone = _clone(state)
+    env = SuccessFromSeed(gym.make(ENV), state)
+    env.clone = clone
+    config = SelfImproveConfig(rounds=3, episodes=2, steps=3, validation_episodes=2, target=1.0)
+    report = self_improve(clone, data, env, config, seed=1)
+    # validation 0% as fitted, 100% after round 1: the target is met, no second round
+    assert report.validation == [0.0, 1.0] and report.kept_round == 1 and len(report.round_successes) == 1
+    assert report.episodes == 2 * 2 + 2 and not torch.equal(clone.state_dict()["head.weight"], state["head.weight"])
+    # no round helps (nothing succeeds anywhere): the clone as fitted is kept, every round spent
+    clone = _clone(state)
+    report = self_improve(clone, data, gym.make(ENV), config, seed=1)
+    assert report.validation == [0.0] * 4 and report.kept_round == 0 and len(report.round_successes) == 3
+    assert all(torch.equal(v, state[k]) for k, v in clone.state_dict().items())
+    with pytest.raises(ValueError, match="rounds >= 0"):
+        SelfImproveConfig(rounds=-1)

@@ -18,7 +18,8 @@ from benchmarks.harness.sections import read_section
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
         "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2",
-        "--baseline-iterations", "20"]
+        "--baseline-iterations", "20", "--source-rounds", "2", "--source-round-episodes", "2",
+        "--source-validation-episodes", "2"]
 
 
 def _cells(out):
