@@ -114,8 +114,10 @@ HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
 SOURCE_ROUNDS = 3
-"""Default ``--source-rounds``. Measured (Slide, fit seed 0, 100 evaluation seeds): BaxterLeft 25% as fitted,
-33 / 37 / 48% after rounds 1-3; BaxterRight 31%, then 34 / 32 / 40%."""
+"""Default ``--source-rounds``. Measured (fit seed 0, 2-core AMD EPYC): on the 50 validation seeds Slide-BaxterLeft
+28% as fitted, then 38 / 18 / 42% after rounds 1-3 (round 3 kept; 43% on the 100 evaluation seeds against 25% as
+fitted), Slide-BaxterRight 34, then 36 / 42 / 58% (46% against 31%), Push-BaxterRight 60, then 82% (stopped at the
+80% target); Push-BaxterLeft and Reach met it as fitted (no round)."""
 BASELINE_ITERATIONS = 8_000
 """Training iterations of the adversarial baselines (Table 1's budget)."""
 OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
@@ -575,13 +577,16 @@ def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], li
             hrl_stats = success_summary([c["eval"]["successes"] for c in hrl])
             zs_ahead = stats["effect"]["mean"] >= hrl_stats["mean"]
             ahead, compared = ahead + zs_ahead, compared + 1
-            hrl_cells = [f"{interval(hrl_stats)} ({len(hrl)} seeds)", "✓" if zs_ahead else "✗"]
+            hrl_cells = [f"{interval(hrl_stats)} ({len(hrl)} seed{'s' if len(hrl) != 1 else ''})",
+                         "✓" if zs_ahead else "✗"]
             if tuned_stats:
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
         else:
             hrl_cells = ["—", "—"]
         data_label = "same task" if held_out == task else f"{held_out} (held out)"
-        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), interval(stats["source"]),
+        improved = [c.get("fits", {}).get("source_strategy", {}).get("self_improve") for c in group]
+        own_episodes = (" / ".join(f"{r['episodes']}" for r in improved) if all(improved) else "0")
+        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), interval(stats["source"]), own_episodes,
                      interval(stats["effect"]),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
@@ -604,13 +609,20 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
     rows, baseline_rows, counts = _rows(cells, baselines)
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
-    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)", LABEL["effect"],
-                            "effect retention", "best baseline: retention", f"fine-tune ({budget or '—'} ep.)",
-                            f"HRL on the target (PPO, {HRL_EPISODES} ep.)", "effect ≥ HRL"], rows, "lllllrrrlrrl")
+    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
+                            "source's own episodes", LABEL["effect"], "effect retention", "best baseline: retention",
+                            f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {HRL_EPISODES} ep.)",
+                            "effect ≥ HRL"], rows, "lllllrrrrlrrl")
     baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
                                     "lll" + "r" * len(METHODS))
     machine = cells[0]["machine"]
     first = cells[0]["key"]
+    improve = first.get("source_strategy", {}).get("self_improve")
+    improve_text = (f", then up to {improve['rounds']} rounds of self-imitation on its own robot "
+                    f"(`agents.success_finetune.self_improve`: {improve['episodes']} episodes a round, the successful "
+                    f"ones imitated, the best round by {improve['validation_episodes']} validation seeds (7000000+), "
+                    f"stopping at {improve['target']:.0%}; *source's own episodes*: those rounds' and validations' "
+                    "episodes per fit seed, never counted against the target robot)" if improve else "")
     data = first["data"][first["source"]]
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {HRL_EPISODES} "
@@ -631,7 +643,8 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"{machine.get('date', '?')}. The source strategy is a mixture clone (`agents.skill_clone`) of the source "
             "robot's scripted expert choosing skills, on the **task observation only** (task part + goals), fitted "
             f"on {data['expert_episodes']} closed-loop + {data.get('window_episodes', 0)} window expert episodes "
-            f"({first['fit_steps']:,} steps, the cell's seed); it never trains on the target robot. Zero-shot: closed "
+            f"({first['fit_steps']:,} steps, the cell's seed){improve_text}; it never trains on the target robot. "
+            "Zero-shot: closed "
             "loop on the target robot, one source skill per skill step. **effect**: `agents.effect_translator` (the "
             "source skill's end-effector / gripper effect by a forward model of the source, the target skill of "
             "that effect by an inverse model of the target, both fitted on each robot's own expert data; *g_T "

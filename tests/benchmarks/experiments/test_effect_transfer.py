@@ -7,6 +7,7 @@ import json
 
 import gymnasium as gym
 import pytest
+import torch
 
 from agents.effect_translator import load_effect_translator
 from agents.skill_clone import load_mixture_clone
@@ -43,6 +44,12 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     section = read_section(board.read_text(), "effect_transfer")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
     assert "| Reach | BaxterRight->BaxterLeft | same task |" in section and "CycleGAN (frame)" in section
+    rounds = cell["fits"]["source_strategy"]["self_improve"]
+    assert len(rounds["validation"]) == 1 + len(rounds["round_successes"]) and "up to 2 rounds of self-imitation" in section
+    assert f"| {rounds['episodes']} |" in section  # the source's own episodes, reported
+    (strategy,) = (out / "strategies" / "Reach-BaxterRight").glob("seed0-*.pt")  # shared by the cells of its seed
+    shared, saved = (torch.load(f, weights_only=False)["state"] for f in (strategy, model_paths(path)["strategy"]))
+    assert shared.keys() == saved.keys() and all(torch.equal(shared[k], saved[k]) for k in shared)
     assert "effect zero-shot ≥ HRL in 0 of 0 rows" in section and "**HRL**: not given" in section
     (tuned,) = path.parent.glob(f"{path.stem}.finetune-*.json")
     tuned = json.loads(tuned.read_text())
