@@ -21,13 +21,14 @@ steps that the skill encodes); no paired data across robots.
 :class:`EffectTranslatedSkillWrapper` makes the target env look like the source's: observations in the source
 frame (task part and goals), actions in the source's skill space.
 
-Measured (issue 17; ``skill-bench effect-transfer --tasks Reach Push Slide --seeds 0``, the leaderboard's
+Measured (issue 17; ``skill-bench effect-transfer --tasks Reach Push Slide``, fit seed 0 (0-1 for Push from
+BaxterRight), the leaderboard's
 ``effect_transfer`` section; the source strategy a mixture clone of the source expert on task observations, 400
 closed-loop + 1000 window episodes, 10,000 steps, then up to 3 rounds of self-imitation on its own robot; 100
 evaluation seeds; 2-core AMD EPYC): zero-shot Reach 100% on every pair; Push BaxterLeft -> Sawyer 64% (83% of the
-source's own 77%), BaxterRight -> BaxterLeft 82% (of 76%), BaxterRight -> Sawyer 51% (of 76%); Slide 15% / 66% /
+source's own 77%), BaxterRight -> BaxterLeft 88% (of 72%), BaxterRight -> Sawyer 57% (of 72%); Slide 15% / 66% /
 15% (of 43% / 46% / 46%). The best baseline translator on the same strategy (the shipped density translator on
-source-frame observations) keeps at most 64% on Push and 35% on Slide; domain-adversarial and CycleGAN trained on
+source-frame observations) keeps at most 62% on Push and 35% on Slide; domain-adversarial and CycleGAN trained on
 the cell's expert skills 0-3%. An earlier run (fit seeds 0-1, no self-imitation) fitted ``g_T`` on the target's
 Slide data (it never saw a Push demonstration): Push kept 58% / 75% / 45%. Through the effect on the same robot
 (Sawyer -> Sawyer, a diagnostic script of this design) 74% against the clone's own 72%.

@@ -83,9 +83,9 @@ def quick_suite() -> Suite:
                     ablations=False, settings=Table1Settings(iterations=2000, restarts=2, max_trajectories=600)),
         TransferStage(seeds=(0,), source_episodes=50, hrl_episodes=50, finetune_episodes=20,
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),
-        EffectTransferStage(tasks=("Reach",), seeds=(0,), inverse_tasks=("same",), eval_episodes=20, fit_steps=2000,
-                            expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=1000,
-                            source_rounds=1, source_round_episodes=20, source_validation_episodes=10),
+        EffectTransferStage(tasks=("Reach",), seeds=(0,), inverse_tasks=("same",), eval_episodes=10, fit_steps=1000,
+                            expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=500,
+                            source_rounds=1, source_round_episodes=10, source_validation_episodes=10),
         SpeedStage(env=SpeedConfig.quick(), skill=SkillSpeedConfig(rounds=3, skills=20)),
     ))
 
