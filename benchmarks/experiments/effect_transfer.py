@@ -7,13 +7,18 @@
    there, so a copy of that run's ``demos`` folder is reused);
 2. the **source strategy**: a :class:`~agents.skill_clone.MixtureClone` of the source expert's skills on the
    task observation only (the ``observation`` cut to its robot-agnostic part, and the goals: what a strategy
-   run on another robot can read), scored on its own robot;
+   run on another robot can read), then ``--source-rounds`` rounds of self-imitation on its own robot
+   (:func:`agents.success_finetune.self_improve`), scored on its own robot; fitted once per (task, robot, seed)
+   under ``<out>/strategies`` and shared by the cells of its other targets;
 3. zero-shot on the target robot, closed loop, one source skill per skill step, through
    * ``effect``: :class:`~agents.effect_translator.EffectTranslatedSkillWrapper` (observations in the source's
      frame, the effect-matching translator fitted with the cell's seed on the two robots' data),
    * ``density (frame)`` / ``identity (frame)``: the shipped density translator / no translation, with the same
      source-frame observations (:class:`~skill_envs.frames.SourceFrameObservation`),
-   * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today);
+   * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today),
+     and ``density (open loop)``: the source strategy's skill sequence on its own robot replayed through it;
+   * ``random (frame)``, ``domain-adv. (frame)``, ``CycleGAN (frame)``: a random rotation, and the Table 1
+     baselines trained in the cell on the two robots' closed-loop expert skill sequences;
 4. ``--finetune-episodes`` (50): the effect-translated strategy fine-tuned on the target robot
    (:mod:`agents.success_finetune`), written beside the cell (``<cell>.finetune-<hash>.json``), so that a run
    with another budget does not rerun the zero-shot cell.
