@@ -177,8 +177,11 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
     def validate() -> float:
         return float(np.mean(collect_episodes(env, clone, seeds, generator, stochastic=False)[2]))
 
+    def snapshot() -> dict[str, torch.Tensor]:
+        return {name: value.clone() for name, value in clone.state_dict().items()}
+
     validation, rounds = [validate()], []
-    best = ({k: v.clone() for k, v in clone.state_dict().items()}, 0)
+    best = (snapshot(), 0)
     for k in range(config.rounds):
         if max(validation) >= config.target:
             break
@@ -188,7 +191,7 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
         rounds.append(report.successes)
         validation.append(validate())
         if validation[-1] > validation[best[1]]:
-            best = ({name: v.clone() for name, v in clone.state_dict().items()}, k + 1)
+            best = (snapshot(), k + 1)
     clone.load_state_dict(best[0])
     episodes = len(validation) * config.validation_episodes + len(rounds) * config.episodes
     return SelfImproveReport(validation, rounds, best[1], episodes)

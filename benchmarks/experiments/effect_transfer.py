@@ -337,8 +337,10 @@ def _score(env: gym.Env, act: Callable, seeds: list[int]) -> dict[str, Any]:
 def skill_sequences(data: ExpertSkills, robot: str) -> SkillCorpus:
     """The skill sequences of ``data``'s closed-loop expert episodes, unlabelled: what the Table 1 baselines
     are trained on in a cell (window pairs are one per low-level step, not a sequence of skills)."""
-    rows = [np.flatnonzero(data.episode == e) for e in range(len(data.seeds)) if data.seeds[e] < WINDOW_SEED_BASE]
-    sequences = tuple(data.actions[r] for r in rows if len(r) > 1)
+    closed = np.flatnonzero(np.asarray(data.seeds)[data.episode] < WINDOW_SEED_BASE)
+    order = closed[np.argsort(data.episode[closed], kind="stable")]  # each episode's pairs together, in order
+    starts = np.unique(data.episode[order], return_index=True)[1]
+    sequences = tuple(data.actions[r] for r in np.split(order, starts[1:]) if len(r) > 1)
     if not sequences:
         raise ValueError(f"{data.env_id}: no closed-loop expert episode of two skills or more to train a translator "
                          "on; collect expert episodes (--expert-episodes)")
@@ -362,7 +364,7 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
     def framed(translator) -> gym.Env:
         return SourceFrameObservation(TranslatedSkillWrapper(target_env(), translator), source)
 
-    results, fits = {}, {}
+    results, fits, corpora = {}, {}, []
     for method in methods:
         actor = act
         if method == "effect":
@@ -377,9 +379,8 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
             env = TaskDictObservation(TranslatedSkillWrapper(target_env(), density))
             actor = open_loop_actor(source_skills) if method == "density_open" else act
         elif method in ADVERSARIAL:
-            trained = train_translator(ADVERSARIAL[method], skill_sequences(data[0], source),
-                                       skill_sequences(data[1], target),
-                                       AdversarialConfig(iterations=iterations, seed=seed))
+            corpora = corpora or [skill_sequences(data[0], source), skill_sequences(data[1], target)]
+            trained = train_translator(ADVERSARIAL[method], *corpora, AdversarialConfig(iterations=iterations, seed=seed))
             fits[method] = jsonable(trained.summary())
             env = framed(trained.translator)
         else:
@@ -605,7 +606,7 @@ def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], li
 def summary_counts(cells: list[dict], baselines: str | None = None) -> dict[str, int]:
     """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
     the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
-    return _rows(cells, baselines)[2] if cells else {"rows": 0, "met": 0, "doubled": 0}
+    return _rows(cells, baselines)[2]
 
 
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
@@ -657,8 +658,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
             "translator; **identity**: none; **random**: a fixed random rotation of the skill (`RandomTranslator`, "
-            "the cell's seed); **domain-adv.** / **CycleGAN**: the Table 1 baselines (`agents.translators`, 8,000 "
-            "iterations, the cell's seed) trained on the two robots' closed-loop expert skill sequences of the cell "
+            "the cell's seed); **domain-adv.** / **CycleGAN**: the Table 1 baselines (`agents.translators`, "
+            f"{first.get('baseline_iterations', BASELINE_ITERATIONS):,} iterations, the cell's seed) trained on the "
+            "two robots' closed-loop expert skill sequences of the cell "
             "(unpaired, unlabelled); *(frame)*: the same source-frame observations, *(raw)*: the target's own "
             "coordinates, *(open loop)*: the source strategy's skill sequence on its own robot (same evaluation "
             f"seed) translated and replayed blind, as the paper's zero-shot.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} "
