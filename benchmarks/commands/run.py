@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="how independent cells run: local process pool, or Ray tasks (pip install -e '.[ray]')")
     parser.add_argument("--workers", type=int, default=0, help="parallel cells (0: one per usable core)")
     parser.add_argument("--only", nargs="+", default=None, metavar="STAGE",
-                        help="stop after these stages (the stages they need still run)")
+                        help="run only these stages and the stages they need (cached ones are read back)")
     parser.add_argument("--leaderboard", default=None,
                         help="write the leaderboard sections from the run into this file ('' to skip; default "
                              "leaderboard.md for quick and paper, nothing for smoke)")

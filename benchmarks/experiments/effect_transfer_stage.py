@@ -34,8 +34,10 @@ class EffectTransferStage(Stage):
     tasks: tuple[str, ...] = ("Reach", "Push", "Slide")
     pairs: tuple[tuple[str, str], ...] = PAPER_PAIRS
     seeds: tuple[int, ...] = (0, 1, 2)
-    inverse_tasks: tuple[str, ...] = ("same", "other")
-    """``g_T`` on the target's data of the scored task, and of the other object task (Push <-> Slide)."""
+    inverse_tasks: tuple[str, ...] = ("same",)
+    """``g_T`` on the target's data of the scored task (the 27 cells of the full Table 2); ``("same", "other")``
+    adds the held-out rows, ``g_T`` on the other object task's data (Push <-> Slide), as ``skill-bench
+    effect-transfer --inverse-task same other`` does."""
     eval_episodes: int = 100
     fit_steps: int = 10_000
     expert_episodes: int = 400

@@ -293,8 +293,8 @@ def _write_suite_json(run_dir: Path, suite: Suite, outcomes: list[StageOutcome])
 
 def run_suite(suite: Suite, run_dir: str | os.PathLike, executor: Executor, command: str = "",
               only: Sequence[str] | None = None) -> list[StageOutcome]:
-    """Runs (or resumes) ``suite`` in ``run_dir``; returns one outcome per stage. ``only``: stop after the
-    last of these stages (their needs still run)."""
+    """Runs (or resumes) ``suite`` in ``run_dir``; returns one outcome per stage. ``only``: these stages and
+    the stages they need (transitively), in the suite's order; the others do not run."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     handler = _log_file(run_dir)
@@ -303,10 +303,7 @@ def run_suite(suite: Suite, run_dir: str | os.PathLike, executor: Executor, comm
         info = write_run_json(run_dir, invocation_info(suite, command, executor))
         log.info("suite %s in %s: %s (executor %s, commit %s)", suite.name, run_dir, command, executor.describe(),
                  (info["invocations"][-1].get("git_commit") or "unknown")[:10])
-        stages = list(suite.stages)
-        if only:
-            last = max(i for i, s in enumerate(stages) if s.name in only)
-            stages = stages[: last + 1]
+        stages = _with_needs(list(suite.stages), only) if only else list(suite.stages)
         upstream: dict[str, str] = {}
         outputs: dict[str, dict[str, Any]] = {}
         fail_after = os.environ.get(FAIL_AFTER_ENV)
@@ -328,6 +325,18 @@ def run_suite(suite: Suite, run_dir: str | os.PathLike, executor: Executor, comm
     finally:
         log.removeHandler(handler)
         handler.close()
+
+
+def _with_needs(stages: list[Stage], only: Sequence[str]) -> list[Stage]:
+    """The stages named in ``only`` and everything they need, transitively, in suite order."""
+    by_name = {s.name: s for s in stages}
+    wanted, todo = set(), [n for n in only if n in by_name]
+    while todo:
+        name = todo.pop()
+        if name not in wanted:
+            wanted.add(name)
+            todo.extend(n for n in by_name[name].needs if n in by_name)
+    return [s for s in stages if s.name in wanted]
 
 
 def _run_stage(stage: Stage, run_dir: Path, upstream: dict[str, str], outputs: dict[str, dict],

@@ -94,6 +94,26 @@ def test_stages_are_cached_and_rerun_when_config_or_outputs_change(tmp_path):
     assert "| numbers | ran |" in table and "numbers written" in table
 
 
+@dataclass(frozen=True)
+class Other(Stage):
+    name: ClassVar[str] = "other"
+
+    def run(self, ctx):
+        CALLS.append(self.name)
+        return {}
+
+
+def test_only_runs_the_named_stages_and_what_they_need(tmp_path):
+    suite = Suite("toy", "three toy stages", (Numbers(), Other(), Total()))
+    executor = make_executor("local", 1)
+    CALLS.clear()
+    assert [o.name for o in run_suite(suite, tmp_path, executor, only=["total"])] == ["numbers", "total"]
+    assert CALLS == ["numbers", "total"]  # "other" comes between them in the suite and does not run
+    CALLS.clear()
+    assert [(o.name, o.status) for o in run_suite(suite, tmp_path, executor, only=["other"])] == [("other", "ran")]
+    assert CALLS == ["other"]
+
+
 def test_injected_failure_then_resume_finishes_the_rest(tmp_path, monkeypatch):
     CALLS.clear()
     executor = make_executor("local", 1)
