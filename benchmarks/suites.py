@@ -64,7 +64,7 @@ def smoke_suite() -> Suite:
         EffectTransferStage(tasks=("Reach",), pairs=(("BaxterRight", "Sawyer"),), seeds=(0,), inverse_tasks=("same",),
                             eval_episodes=2, fit_steps=10, expert_episodes=2, window_episodes=1, finetune_episodes=2,
                             baseline_iterations=20, source_rounds=1, source_round_episodes=2,
-                            source_validation_episodes=2),
+                            source_validation_episodes=2, hrl_seeds=(0,), hrl_episodes=2),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -85,7 +85,8 @@ def quick_suite() -> Suite:
                       eval_episodes=5, hrl_curve_every=10, finetune_curve_every=10),
         EffectTransferStage(tasks=("Reach",), seeds=(0,), inverse_tasks=("same",), eval_episodes=10, fit_steps=1000,
                             expert_episodes=40, window_episodes=80, finetune_episodes=10, baseline_iterations=500,
-                            source_rounds=1, source_round_episodes=10, source_validation_episodes=10),
+                            source_rounds=1, source_round_episodes=10, source_validation_episodes=10,
+                            hrl_seeds=(0,), hrl_episodes=50),
         SpeedStage(env=SpeedConfig.quick(), skill=SkillSpeedConfig(rounds=3, skills=20)),
     ))
 

@@ -83,6 +83,7 @@ from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
 from benchmarks.harness.stats import success_summary
+from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
 from skill_envs.common import file_sha256, machine_info
 from skill_envs.frames import SourceFrameObservation, task_observations
@@ -98,7 +99,8 @@ from skill_envs.translators import (
 )
 from skill_envs.wrappers import TranslatedSkillWrapper
 
-SECTION = "effect_transfer"
+SECTION = "table2"
+"""The leaderboard section: Table 2 by success (the shaped-return Table 2 of the PPO sources is ``table2_returns``)."""
 PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
 """The paper's three robot pairs (source -> target)."""
 METHODS = ("effect", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
@@ -498,10 +500,11 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     return cell, True
 
 
-def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int]) -> list[dict]:
+def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int],
+                 episodes: int = HRL_EPISODES) -> list[dict]:
     """The learnability ``ppo`` cells of ``robot``'s ``task`` skill env under ``folder`` that are the paper's HRL
-    baseline of an effect-transfer row: :data:`HRL_EPISODES` training episodes, raw skills, the shipped skill
-    model, the same evaluation seeds; one per training seed."""
+    baseline of an effect-transfer row: ``episodes`` training episodes (the paper's :data:`HRL_EPISODES`), raw
+    skills, the shipped skill model, the same evaluation seeds; one per training seed."""
     found, model = {}, file_sha256(shipped_model_path(robot))
     for file in sorted((Path(folder) / "cells" / f"{task}-{robot}" / HRL_AGENT).glob("seed*.json")):
         try:
@@ -509,7 +512,7 @@ def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int
             key = cell["key"]
         except (OSError, ValueError, KeyError):
             continue  # unreadable or foreign: not a baseline
-        if (key.get("episodes") == HRL_EPISODES and key.get("eval_seeds") == list(eval_seeds)
+        if (key.get("episodes") == episodes and key.get("eval_seeds") == list(eval_seeds)
                 and key.get("skill_action") == "raw"
                 and key.get("skill_model_sha256") == model):
             found.setdefault(key["seed"], cell)
@@ -553,15 +556,16 @@ def run_finetune(options: dict, out: str, cell: dict, command: str) -> tuple[dic
     return result, True
 
 
-def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], list[list[str]], dict[str, int]]:
+def _rows(cells: list[dict], baselines: str | None,
+          hrl_episodes: int = HRL_EPISODES) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
     """The section's rows (one per task, pair and ``g_T`` data, over the fit seeds), the baseline table's rows,
-    and the counts against the targets."""
+    the returns table's rows and the counts against the targets."""
     groups: dict[tuple[str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
         held_out = k.get("inverse_data", {}).get("task", k["task"])
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
-    rows, baseline_rows, met, doubled, ahead, compared = [], [], 0, 0, 0, 0
+    rows, baseline_rows, return_rows, met, doubled, ahead, compared = [], [], [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
     interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"
     for (task, source, target, held_out), group in groups.items():
@@ -574,7 +578,7 @@ def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], li
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * retention[best]
         met, doubled = met + target_ok, doubled + twice
-        hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"]) if baselines else []
+        hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"], hrl_episodes) if baselines else []
         tuned = [c["finetune"]["finetune"]["successes"] for c in group if "finetune" in c]
         tuned_stats = success_summary(tuned) if len(tuned) == len(group) else None
         if tuned_stats:
@@ -598,29 +602,40 @@ def _rows(cells: list[dict], baselines: str | None) -> tuple[list[list[str]], li
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
                      interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
         baseline_rows.append([task, pair, data_label, *(interval(stats[m]) if m in stats else "—" for m in METHODS)])
+        mean = lambda values: f"{np.mean(values):.1f}"
+        paper = PAPER_TABLE2.get((pair, task))
+        return_rows.append([task, pair, data_label, mean([c["results"]["source"]["mean_return"] for c in group]),
+                            mean([c["mean_return"] for c in hrl]) if hrl else "—",
+                            mean([c["results"]["effect"]["mean_return"] for c in group]),
+                            mean([c["finetune"]["finetune"]["mean_return"] for c in group]) if tuned_stats else "—",
+                            " / ".join(f"{paper[k]:.1f}" for k in ("source", "hrl", "zero_shot", "finetune"))
+                            if paper else "—"])
     counts = {"rows": len(rows), "met": met, "doubled": doubled, "ahead": ahead, "compared": compared,
               "tuned_ahead": tuned_ahead, "tuned_rows": tuned_rows, "ft_hrl": ft_hrl, "ft_compared": ft_compared}
-    return rows, baseline_rows, counts
+    return rows, baseline_rows, return_rows, counts
 
 
-def summary_counts(cells: list[dict], baselines: str | None = None) -> dict[str, int]:
+def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes: int = HRL_EPISODES) -> dict[str, int]:
     """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
     the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
-    return _rows(cells, baselines)[2]
+    return _rows(cells, baselines, hrl_episodes)[3]
 
 
-def section(cells: list[dict], command: str, out: str, baselines: str | None = None) -> str:
-    head = "## Zero-shot transfer with the effect translator (issue 17)\n\n"
+def section(cells: list[dict], command: str, out: str, baselines: str | None = None,
+            hrl_episodes: int = HRL_EPISODES) -> str:
+    head = "## Task-strategy transfer (Table 2): success rates\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
-    rows, baseline_rows, counts = _rows(cells, baselines)
+    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes)
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
     table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
                             "source's own episodes", LABEL["effect"], "effect retention", "best baseline: retention",
-                            f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {HRL_EPISODES} ep.)",
+                            f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {hrl_episodes} ep.)",
                             "effect ≥ HRL"], rows, "lllllrrrrlrrl")
     baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
                                     "lll" + "r" * len(METHODS))
+    return_table = markdown_table(["task", "pair", "g_T data", "source (own robot)", "HRL", LABEL["effect"],
+                                   "fine-tune", "paper S / HRL / ZS / FT"], return_rows, "lllrrrrl")
     machine = cells[0]["machine"]
     first = cells[0]["key"]
     improve = first.get("source_strategy", {}).get("self_improve")
@@ -631,7 +646,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                     "episodes per fit seed, never counted against the target robot)" if improve else "")
     data = first["data"][first["source"]]
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
-    hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {HRL_EPISODES} "
+    hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
                 "training seeds, the same evaluation seeds)." if baselines else
                 " **HRL**: not given (pass `--baselines` a `skill-bench learnability --agents ppo` folder).")
@@ -669,7 +684,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
             f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n\nZero-shot success through every translator "
             "(the baselines of the retention column; the same strategy, cells and evaluation seeds):\n\n"
-            + baseline_table + "\n")
+            + baseline_table + "\n\nMean episode return beside the paper's (its Table 2: source / HRL / zero-shot / "
+            "fine-tune; its envs, rewards and horizons, not ours, so only the order within a row compares; our "
+            "returns are the shaped rewards of `skill_envs.tasks`):\n\n" + return_table + "\n")
 
 
 def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 4, width: int = 320,

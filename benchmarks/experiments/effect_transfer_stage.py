@@ -6,7 +6,8 @@ effect translator and every baseline translator, and its fine-tuning. The stage 
 of every (task, robot) its cells read, one after the other in this process (each collection runs its own
 workers), then runs the cells on the suite's executor (each cell resumes from its own file, so a killed run
 loses at most the cells in flight). Its section is ``effect_transfer`` (``quick.effect_transfer`` in a quick
-run). It uses the shipped skill models and translators (their hashes are in every cell's key and in the
+run), with the paper's HRL baseline on each target robot beside it (learnability ``ppo`` cells, ``hrl_seeds``,
+under the stage's ``hrl`` folder). It uses the shipped skill models and translators (their hashes are in every cell's key and in the
 stage's), as ``skill-bench effect-transfer`` does.
 """
 
@@ -17,13 +18,18 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
+import torch
 
 from benchmarks.experiments import effect_transfer as et
+from benchmarks.experiments.learnability import cells as learnability
+from benchmarks.experiments.learnability.config import LearnabilityConfig
 from benchmarks.harness.runner import FinishedStage, Stage, StageContext
 from benchmarks.paper import PAPER_PAIRS
 from skill_envs.registration import skill_id
 from skill_envs.skills.model import shipped_model_path
 from skill_envs.translators import shipped_translator_path
+
+HRL_FOLDER = "hrl"
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,11 @@ class EffectTransferStage(Stage):
     """Rounds of the source strategy's self-improvement on its own robot (``--source-rounds``)."""
     source_round_episodes: int = 100
     source_validation_episodes: int = 50
+    hrl_seeds: tuple[int, ...] = (0, 1, 2)
+    """Training seeds of the paper's HRL baseline on each target robot and task: learnability ``ppo`` cells (PPO on
+    the raw skills, the same evaluation seeds) under the stage's ``hrl`` folder; () for none."""
+    hrl_episodes: int = et.HRL_EPISODES
+    """The HRL baseline's target-robot episodes (the paper's 500)."""
 
     def options(self) -> dict[str, Any]:
         """The options dict of :mod:`~benchmarks.experiments.effect_transfer` (as its command builds it)."""
@@ -81,13 +92,34 @@ class EffectTransferStage(Stage):
         cells = list(et.each_cell(options))
         jobs = [{"options": o, "out": out, "cell": [task, source, target, seed], "command": ctx.command}
                 for o, task, source, target, seed in cells]
-        paths = ctx.executor.map(_stage_cell, jobs, desc="effect-transfer cells",
-                                 labels=[f"{task} {source}->{target} seed {seed} (g_T {et.inverse_task(o, task)})"
-                                         for o, task, source, target, seed in cells])
-        refs = [ctx.ref(p) for p in paths]
-        tuned = [ctx.ref(f) for f in (et.finetune_path(Path(p), et.finetune_config(options)) for p in paths)
+        labels = [f"{task} {source}->{target} seed {seed} (g_T {et.inverse_task(o, task)})"
+                  for o, task, source, target, seed in cells]
+        hrl = self.hrl_cells()
+        jobs += [{"hrl": self.hrl_config(ctx.dir), "cell": [task, robot, seed], "command": ctx.command}
+                 for task, robot, seed in hrl]
+        labels += [f"HRL {task} {robot} seed {seed}" for task, robot, seed in hrl]
+        paths = ctx.executor.map(_stage_cell, jobs, desc="effect-transfer cells", labels=labels)
+        refs = [ctx.ref(p) for p in paths[: len(cells)]]
+        tuned = [ctx.ref(f) for f in (et.finetune_path(Path(p), et.finetune_config(options)) for p in paths[: len(cells)])
                  if f.is_file()]
-        return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "files": refs + tuned}
+        hrl_refs = [ctx.ref(p) for p in paths[len(cells):]]
+        return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "hrl_dir": ctx.ref(ctx.dir / HRL_FOLDER),
+                "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "files": refs + tuned + hrl_refs}
+
+    def hrl_cells(self) -> list[tuple[str, str, int]]:
+        """(task, target robot, seed) of the HRL baseline's cells."""
+        targets = list(dict.fromkeys(target for _, target in self.pairs))
+        return [(task, robot, seed) for task in self.tasks for robot in targets for seed in self.hrl_seeds]
+
+    def hrl_config(self, folder: Path) -> LearnabilityConfig:
+        """The learnability settings of the HRL cells (``skill-bench learnability --agents ppo --skill-action raw``
+        with the stage's episodes and evaluation seeds; their curve every 100 episodes, or halfway in a shorter
+        run)."""
+        every = min(100, max(1, self.hrl_episodes // 2))
+        return LearnabilityConfig(agents=("ppo",), episodes=self.hrl_episodes, eval_episodes=self.eval_episodes,
+                                  curve_every=every, curve_episodes=min(20, self.eval_episodes), skill_action="raw",
+                                  out=str(Path(folder) / HRL_FOLDER), threads=1,
+                                  ppo_episodes_per_update=min(10, self.hrl_episodes))
 
     def headline(self, outputs: dict[str, Any]) -> str:
         return f"{len(outputs['cells'])} cells; see the effect_transfer section"
@@ -98,17 +130,25 @@ class EffectTransferStage(Stage):
     def sections(cls, done: FinishedStage) -> dict[str, str]:
         cells = _cells(done)
         command = cells[0].get("command", "skill-bench run") if cells else "skill-bench run"
-        return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])))}
+        return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])), **_hrl(done))}
 
     @classmethod
     def headline_rows(cls, done: FinishedStage) -> list[list[str]]:
-        summary = et.summary_counts(_cells(done))
+        summary = et.summary_counts(_cells(done), **_hrl(done))
         if not summary["rows"]:
             return []
         return [["effect-transfer rows meeting the retention target", f"{summary['met']} of {summary['rows']}",
                  "all (>= 80% BaxterRight->BaxterLeft, >= 60% Sawyer pairs)"],
                 ["effect-transfer rows with >= 2x the best baseline's retention",
                  f"{summary['doubled']} of {summary['rows']}", "all"]]
+
+
+def _hrl(done: FinishedStage) -> dict[str, Any]:
+    """The HRL baseline arguments of :func:`~benchmarks.experiments.effect_transfer.section` for a finished stage
+    (none for a stage that ran none)."""
+    if not done.outputs.get("hrl"):
+        return {}
+    return {"baselines": str(done.path(done.outputs["hrl_dir"])), "hrl_episodes": done.outputs["hrl_episodes"]}
 
 
 def _cells(done: FinishedStage) -> list[dict]:
@@ -128,8 +168,13 @@ def _cells(done: FinishedStage) -> list[dict]:
 
 
 def _stage_cell(job: dict[str, Any]) -> str:
-    """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`);
-    the cell file's path."""
+    """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`), or
+    one HRL baseline cell (:func:`benchmarks.experiments.learnability.cells.run_cell`); the cell file's path."""
+    if "hrl" in job:
+        config, (task, robot, seed) = job["hrl"], job["cell"]
+        torch.set_num_threads(config.threads)
+        learnability.run_cell(config, task, robot, "ppo", seed, command=job["command"])
+        return str(learnability.cell_path(config.out, learnability.cell_key(config, task, robot, "ppo", seed)))
     return str(et.run_one(job["options"], job["out"], *job["cell"], job["command"], log=lambda line: None))
 
 

@@ -32,13 +32,13 @@ Files (``--out-dir``, default ``runs/transfer``)::
 
 Reruns skip every method whose stored fingerprint (skill models, translator, budgets, PPO settings,
 evaluation seeds) matches, and resume unfinished training from its last checkpoint. ``--leaderboard``
-rebuilds the ``table2`` section from every ``results.json`` under ``--out-dir``; ``--table-only`` does only that.
+rebuilds the ``table2_returns`` section from every ``results.json`` under ``--out-dir``; ``--table-only`` does only that.
 
 Modules: :mod:`~.config` (CellConfig, its budgets, the constants), :mod:`~.inputs` (skill models, translator
 resolution and fingerprints), :mod:`~.policy_store` (the shared HRL policies), :mod:`~.baselines` (the shared
 SAC + HER baselines), :mod:`~.results`
 (``results.json``), :mod:`~.cell` (the methods), :mod:`~.figures` (learning curves), :mod:`~.report` (the
-``table2`` section), :mod:`~.stage` (the suite stage) and :mod:`~.command` (``skill-bench transfer``).
+``table2_returns`` section), :mod:`~.stage` (the suite stage) and :mod:`~.command` (``skill-bench transfer``).
 """
 
 from benchmarks.experiments.transfer.baselines import BaselineStore

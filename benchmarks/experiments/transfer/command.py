@@ -1,6 +1,6 @@
 """``skill-bench transfer``: its options are :class:`CellConfig`'s fields (name, type, default and help from
 the field and its docstring, through :mod:`benchmarks.harness.options`), ``--pair`` for source and target,
-``--skill-model`` for the skill models, then the options of the ``table2`` section it writes."""
+``--skill-model`` for the skill models, then the options of the ``table2_returns`` section it writes."""
 
 from __future__ import annotations
 
@@ -37,15 +37,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="skill model file for a robot instead of the shipped one (repeatable)")
     options.add_config_arguments(parser, CellConfig, exclude=[f.name for f in dataclasses.fields(CellSpec)],
                                  overrides=_OVERRIDES)
-    parser.add_argument("--leaderboard", default="leaderboard.md", help="write the table2 section here ('' to skip)")
-    parser.add_argument("--table-only", action="store_true", help="only rebuild the table2 section from the JSONs")
-    parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2")
-    parser.add_argument("--section", default="table2",
-                        help="leaderboard section written (another name keeps the main table2, e.g. for a table "
+    parser.add_argument("--leaderboard", default="leaderboard.md", help="write the table2_returns section here ('' to skip)")
+    parser.add_argument("--table-only", action="store_true", help="only rebuild the table2_returns section from the JSONs")
+    parser.add_argument("--table-translator", default=None, help="only cells of this translator label in table2_returns")
+    parser.add_argument("--section", default="table2_returns",
+                        help="leaderboard section written (another name keeps the main table2_returns, e.g. for a table "
                              "with another source budget)")
     parser.add_argument("--title", default=TABLE2_TITLE, help="heading of the written section")
     parser.add_argument("--figures", default=None,
-                        help="copy each table row's curves / GIF here and link them in table2 "
+                        help="copy each table row's curves / GIF here and link them in the section "
                              "(e.g. docs/figures/transfer)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
 

@@ -1,4 +1,5 @@
-"""The ``table2`` leaderboard section, built from the raw ``results.json`` of every cell under an output
+"""The ``table2_returns`` leaderboard section (Table 2 by shaped returns; Table 2 by success is
+:mod:`benchmarks.experiments.effect_transfer`'s ``table2``), built from the raw ``results.json`` of every cell under an output
 folder, one row per (translator, pair, task):
 
 1. **success** (the primary table): final-step ``is_success`` on the fixed evaluation seeds, the mean over
@@ -25,8 +26,8 @@ from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from skill_envs.common import atomic_copy
 
-TABLE2_TITLE = "Task-strategy transfer (Table 2)"
-"""Heading of the ``table2`` section."""
+TABLE2_TITLE = "Task-strategy transfer (Table 2) by shaped returns, PPO source strategies"
+"""Heading of the ``table2_returns`` section."""
 TASK_ORDER = ("Reach", "Push", "Slide")
 """Row order of the tasks within a pair."""
 SUCCESS_HEADER = ["pair", "task", "translator", "seeds × eval episodes", "Source", "HRL", "Zero-shot",
@@ -316,7 +317,7 @@ def success_lines(groups: dict[Group, list[dict]]) -> list[str]:
 
 def table2_section(out_dir: str | Path, translator: str | None = None, figures: str | Path | None = None,
                    title: str = TABLE2_TITLE) -> str:
-    """The ``table2`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
+    """The ``table2_returns`` leaderboard section built from the raw JSONs (one row per translator, pair, task); with
     ``figures``, each row's curves and GIF are copied there and linked (:func:`copy_figures`). ``title`` heads
     it (another title for a second table, e.g. one with another source budget)."""
     cells = [r for r in load_cells(out_dir) if translator is None or r["cell"]["translator"] == translator]
@@ -386,13 +387,13 @@ def _reach_text(values: list, budget: int) -> str:
 
 
 def write_table2(out_dir: str | Path, leaderboard: str | Path, translator: str | None = None,
-                 figures: str | Path | None = None, section: str = "table2", title: str = TABLE2_TITLE) -> Path:
+                 figures: str | Path | None = None, section: str = "table2_returns", title: str = TABLE2_TITLE) -> Path:
     """Writes :func:`table2_section` into the ``section`` markers of ``leaderboard``."""
     return write_section(leaderboard, section, table2_section(out_dir, translator, figures, title))
 
 
 def suite_section(done: FinishedStage) -> str:
-    """``table2`` of a suite run through :func:`table2_section`, plus each cell's learning curves."""
+    """``table2_returns`` of a suite run through :func:`table2_section`, plus each cell's learning curves."""
     out_dir = done.path(done.outputs["out_dir"])
     body = table2_section(shown_path(out_dir)).rstrip("\n")  # the writer globs this path and prints it
     images, gifs = [], []

@@ -142,13 +142,13 @@ class TransferStage(Stage, TransferBudgets):
         return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "files": refs}
 
     def headline(self, outputs: dict[str, Any]) -> str:
-        return f"{len(outputs['cells'])} cells; see the table2 section"
+        return f"{len(outputs['cells'])} cells; see the table2_returns section"
 
-    section_names: ClassVar[tuple[str, ...]] = ("table2",)
+    section_names: ClassVar[tuple[str, ...]] = ("table2_returns",)
 
     @classmethod
     def sections(cls, done: FinishedStage) -> dict[str, str]:
-        return {"table2": suite_section(done)}
+        return {"table2_returns": suite_section(done)}
 
     @classmethod
     def headline_rows(cls, done: FinishedStage) -> list[list[str]]:

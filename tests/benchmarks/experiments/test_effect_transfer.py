@@ -41,7 +41,7 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     for method in ("domain_adversarial_frame", "cyclegan_frame"):  # trained in the cell, seeded by it
         assert cell["fits"][method]["config"]["iterations"] == 20 and cell["fits"][method]["config"]["seed"] == 0
     assert cell["key"]["baseline_iterations"] == 20
-    section = read_section(board.read_text(), "effect_transfer")
+    section = read_section(board.read_text(), "table2")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
     assert "| Reach | BaxterRight->BaxterLeft | same task |" in section and "CycleGAN (frame)" in section
     rounds = cell["fits"]["source_strategy"]["self_improve"]
@@ -59,7 +59,7 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     capsys.readouterr()
     other_board = tmp_path / "lb2.md"  # the section from the cells there, seed 1 not run
     assert cli.main([*TINY, "--seeds", "0,1", "--report-only", "--out", str(out), "--leaderboard", str(other_board)]) == 0
-    report = read_section(other_board.read_text(), "effect_transfer")
+    report = read_section(other_board.read_text(), "table2")
     assert len(_cells(out)) == 1 and "--report-only" in report
     assert report.split("; commits of the cells")[1] == section.split("; commits of the cells")[1]  # the same cells
     before = path.read_bytes()
@@ -123,7 +123,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     planned = [(o["inverse_task"], task) for o, task, *_ in each_cell(_options(with_reach))]
     assert planned == [("same", "Reach"), ("same", "Push"), ("other", "Push")]  # Reach has no other task
     assert len(list(_cells(out))) == 2 and (out / "demos" / "Push-BaxterLeft").is_dir()
-    section = read_section(board.read_text(), "effect_transfer")
+    section = read_section(board.read_text(), "table2")
     assert "| Push | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section
     assert "| Push | BaxterRight->BaxterLeft | mirror | Slide (held out) | 1 |" in section
 
@@ -184,7 +184,8 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     def write(name, seed, successes, **changes):
         key = {"seed": seed, "episodes": 500, "eval_seeds": [1_000_000, 4], "skill_action": "raw",
                "skill_model_sha256": sha, **changes}
-        (folder / name).write_text(json.dumps({"key": key, "eval": {"successes": successes}}))
+        (folder / name).write_text(json.dumps({"key": key, "eval": {"successes": successes},
+                                               "mean_return": 10.0 * sum(successes)}))
 
     write("seed0-a.json", 0, [1, 0, 0, 0])
     write("seed1-b.json", 1, [1, 1, 0, 0])
@@ -196,7 +197,7 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     assert [c["key"]["seed"] for c in found] == [0, 1]
     assert hrl_baseline(tmp_path / "learn", "Push", "Sawyer", [1_000_000, 100]) == []
 
-    results = {m: {"successes": s} for m, s in [("source", [1, 1, 1, 0]), ("effect", [1, 1, 0, 0]),
+    results = {m: {"successes": s, "mean_return": 2.0 * sum(s)} for m, s in [("source", [1, 1, 1, 0]), ("effect", [1, 1, 0, 0]),
                                                  ("density_frame", [0, 0, 0, 0]), ("identity_frame", [0, 0, 0, 0]),
                                                  ("density_raw", [0, 0, 0, 0])]}
     key = {"task": "Push", "source": "BaxterLeft", "target": "Sawyer", "eval_seeds": [1_000_000, 4],
@@ -205,3 +206,5 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     text = section([cell], "skill-bench effect-transfer", "out", str(tmp_path / "learn"))
     # effect 50% against HRL's mean of 25% and 50%: 37.5%, so effect is ahead
     assert "| 38% [25%, 50%] (2 seeds) | ✓ |" in text and "effect zero-shot ≥ HRL in 1 of 1 rows" in text
+    # the returns table: source 6.0, HRL the mean of its cells' 10 and 20, effect 4.0, no fine-tune, the paper's row
+    assert "| Push | BaxterLeft->Sawyer | same task | 6.0 | 15.0 | 4.0 | — | 33.4 / 11.3 / 34.5 / 37.1 |" in text

@@ -97,7 +97,7 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
                      results["eval_seeds"])
     assert again["returns"] == methods["source"]["returns"] and again["skills"] == methods["source"]["skills"]
 
-    section = read_section(board.read_text(), "table2")
+    section = read_section(board.read_text(), "table2_returns")
     assert "| BaxterRight->Sawyer | Reach | random | 1 |" in section and "16.4 / 15.2 / 20.8 / 29.7" in section
     # the success table comes first: one row per cell group, each method's rate with its interval
     assert section.index("### Success") < section.index("### Returns")
@@ -107,9 +107,9 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     assert run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--figures", str(figures)]) == 0
     copied = figures / "BaxterRight-to-Sawyer_Reach_random_curves.png"
     assert copied.read_bytes() == Path(results["curves_png"]).read_bytes()
-    assert f"[learning curves]({copied.as_posix()})" in read_section(board.read_text(), "table2")
-    # a second table (e.g. another source budget) goes into its own section and leaves table2 as it was
-    main_table = read_section(board.read_text(), "table2")
+    assert f"[learning curves]({copied.as_posix()})" in read_section(board.read_text(), "table2_returns")
+    # a second table (e.g. another source budget) goes into its own section and leaves table2_returns as it was
+    main_table = read_section(board.read_text(), "table2_returns")
     assert run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "table2_other",
                     "--title", "Table 2, other budget"]) == 0
     other = read_section(board.read_text(), "table2_other")
@@ -137,7 +137,7 @@ def test_tiny_cell_end_to_end_and_skip_on_rerun(tmp_path, skill_models, capsys):
     for label in ("random", "other"):
         assert f"- `{label}`: Zero-shot ≥ HRL in " in body
     assert body.count(f"Mean zero-shot return over its rows: {zero_shot}.") == 2
-    assert read_section(board.read_text(), "table2") == main_table
+    assert read_section(board.read_text(), "table2_returns") == main_table
     with pytest.raises(ValueError, match="section name 'bad name'"):
         run_cli(["--table-only", "--out-dir", str(out), "--leaderboard", str(board), "--section", "bad name"])
 
@@ -263,7 +263,7 @@ def test_sac_her_baselines_run_on_the_cell_seeds_are_shared_and_shown(tmp_path, 
         assert m["train_episodes"] == 4 and m["low_level_steps"] == 4 * 50, name  # HRL's episodes and steps
         assert Path(m["baseline_file"]) == out / "baselines" / "Sawyer" / "Reach" / name / "ep4-seed0" / "result.json"
     assert methods["sac_her_joint"]["agent_steps"] == 4 * 50 and methods["sac_her"]["agent_steps"] < 4 * 50
-    section = read_section(board.read_text(), "table2")
+    section = read_section(board.read_text(), "table2_returns")
     assert "| HRL | SAC+HER | SAC+HER (joint space) | Zero-shot |" in section and "| FT ≥ HRL & SAC+HER |" in section
     assert "fine-tune ≥ both 4-episode baselines (SAC+HER and HRL) in " in section
 

@@ -179,7 +179,7 @@ def test_leaderboard_regenerated_from_fixture_results(fixture_run):
         fixture_run, "table1", "k", "plots", "label_accuracy.png").read_bytes()
     assert Path("docs/figures/smoke/skill-quality_k_Sawyer_skill_space.png").read_bytes() == b"png"
     assert read_section(text, "table1_ablations") is None  # the fixture run had no ablations
-    table2 = read_section(text, "table2")
+    table2 = read_section(text, "table2_returns")
     assert table2 == transfer.table2_section("runs/fixture/transfer/k").strip()
     assert "| 5.0 ± 0.0 | 3.0 ± 0.0 | – | 3.0 ± 1.0 | 2.0 ± 0.0 | 4.0 ± 1.0 |" in table2  # mean ± std over seeds
     assert "16.4 / 15.2 / 20.8 / 29.7" in table2
@@ -201,7 +201,7 @@ def test_reduced_suite_sections_go_beside_the_full_ones(fixture_run, tmp_path):
     text, full = board.read_text(), plain.read_text()
     assert read_section(text, "table1") == "full-budget table stays"
     assert read_section(text, "smoke.run") == read_section(full, "run")
-    for name in ("table1", "table2", "skill_quality", "env_speed"):
+    for name in ("table1", "table2_returns", "skill_quality", "env_speed"):
         body = read_section(text, f"smoke.{name}")
         assert body == read_section(full, name).replace("\n## ", "\n### ").replace("## ", "### ", 1), name
         assert body.startswith("### ")

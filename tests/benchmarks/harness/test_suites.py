@@ -267,7 +267,7 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     # the two translators' cells share the source and HRL policies: trained once, the same numbers in both
     assert cells[0]["methods"]["source"]["returns"] == cells[1]["methods"]["source"]["returns"]
     assert cells[0]["methods"]["hrl"]["returns"] == cells[1]["methods"]["hrl"]["returns"]
-    table2 = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]  # a line per translator
+    table2 = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2_returns"]  # a line per translator
     assert "- `density-backward`: retention" in table2 and "- `identity`: retention" in table2
     # Table 2 by success: one effect-transfer cell (every translator) with its fine-tuning, and its section
     (ref,) = stages["effect-transfer"]["outputs"]["cells"]
@@ -275,8 +275,14 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     assert (cell["key"]["task"], cell["key"]["source"], cell["key"]["target"]) == ("Reach", "BaxterRight", "Sawyer")
     assert set(cell["results"]) == {"source", *effect_transfer.METHODS}
     assert len(stages["effect-transfer"]["outputs"]["finetune"]) == 1
-    section = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["effect_transfer"]
+    section = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]
     assert "| Reach | BaxterRight->Sawyer | shift | same task | 1 |" in section and "fine-tune (2 ep.)" in section
+    # the HRL baseline ran in the stage (PPO on the target's raw skills, the stage's evaluation seeds) and is read
+    (hrl_ref,) = stages["effect-transfer"]["outputs"]["hrl"]
+    hrl = json.loads(runner.from_ref(out, hrl_ref).read_text())
+    assert (hrl["key"]["agent"], hrl["key"]["robot"], hrl["key"]["episodes"]) == ("ppo", "Sawyer", 2)
+    assert hrl["key"]["eval_seeds"] == cell["key"]["eval_seeds"]
+    assert "HRL on the target (PPO, 2 ep.)" in section and "(1 seed) |" in section
     # re-running skips every stage and prints the summary table
     assert run_command.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out
