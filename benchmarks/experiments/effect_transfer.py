@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import time
 from collections.abc import Callable
@@ -52,6 +53,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from matplotlib.figure import Figure  # the object API: no pyplot backend, safe headless
 
 from agents.demo_sac import WINDOW_SEED_BASE
 from agents.effect_translator import (
@@ -81,7 +83,7 @@ from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import exclusive_lock
 from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
-from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, write_section
+from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, save_png, write_section
 from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
@@ -587,7 +589,7 @@ def _rows(cells: list[dict], baselines: str | None,
             hrl_stats = success_summary([c["eval"]["successes"] for c in hrl])
             zs_ahead = stats["effect"]["mean"] >= hrl_stats["mean"]
             ahead, compared = ahead + zs_ahead, compared + 1
-            hrl_cells = [f"{interval(hrl_stats)} ({len(hrl)} seed{'s' if len(hrl) != 1 else ''})",
+            hrl_cells = [f"{interval(hrl_stats)} ({_seeds(len(hrl))})",
                          "✓" if zs_ahead else "✗"]
             if tuned_stats:
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
@@ -622,7 +624,7 @@ def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes
 
 
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None,
-            hrl_episodes: int = HRL_EPISODES) -> str:
+            hrl_episodes: int = HRL_EPISODES, figure: str | None = None) -> str:
     head = "## Task-strategy transfer (Table 2): success rates\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
@@ -682,11 +684,66 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
             "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "
-            f"least 7 of 9 cells.\n\n{summary}\n\n" + table + "\n\nZero-shot success through every translator "
+            f"least 7 of 9 cells.\n\n{summary}\n\n" + table
+            + (f"\n\nSuccess against target-robot episodes (HRL from scratch vs the translated strategy, zero-shot "
+               f"and fine-tuned):\n\n![Table 2 success curves]({figure})" if figure else "")
+            + "\n\nZero-shot success through every translator "
             "(the baselines of the retention column; the same strategy, cells and evaluation seeds):\n\n"
             + baseline_table + "\n\nMean episode return beside the paper's (its Table 2: source / HRL / zero-shot / "
             "fine-tune; its envs, rewards and horizons, not ours, so only the order within a row compares; our "
             "returns are the shaped rewards of `skill_envs.tasks`):\n\n" + return_table + "\n")
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
+
+
+def plot_curves(cells: list[dict], baselines: str | None, path: str | Path,
+                hrl_episodes: int = HRL_EPISODES) -> Path | None:
+    """Success against target-robot episodes, one panel per (task, pair): the HRL baseline's learning curve from
+    scratch (mean over its training seeds, min..max band; its curve points are scored on the first 20 evaluation
+    seeds, the last on all), the translated strategy at 0 episodes (effect zero-shot) and after fine-tuning (mean
+    over fit seeds), the source's own success as a dashed line; written atomically. ``None`` without cells."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for cell in cells:
+        k = cell["key"]
+        groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
+    if not groups:
+        return None
+    cols = min(3, len(groups))
+    rows = -(-len(groups) // cols)
+    fig = Figure(figsize=(4.0 * cols, 2.8 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax, ((task, source, target), group) in zip(axes.flat, groups.items()):
+        hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"], hrl_episodes) if baselines else []
+        curves = [c["curve"] for c in hrl if len(c.get("curve", [])) > 1]
+        if curves:
+            n = min(len(c) for c in curves)
+            x = [p["episodes"] for p in curves[0][:n]]
+            y = np.array([[p["success_rate"] for p in c[:n]] for c in curves])
+            ax.plot(x, y.mean(0), marker="o", ms=3, color="tab:grey", label=f"HRL from scratch ({_seeds(len(curves))})")
+            if len(curves) > 1:
+                ax.fill_between(x, y.min(0), y.max(0), color="tab:grey", alpha=0.2)
+        zero = np.mean([np.mean(c["results"]["effect"]["successes"]) for c in group])
+        tuned = [c["finetune"] for c in group if "finetune" in c]
+        if len(tuned) == len(group):
+            budget = tuned[0]["config"]["episodes"]
+            ax.plot([0, budget], [zero, np.mean([np.mean(t["finetune"]["successes"]) for t in tuned])], marker="s", ms=4,
+                    color="tab:blue", label=f"translated: zero-shot, fine-tune ({_seeds(len(group))})")
+        else:
+            ax.plot([0], [zero], marker="s", ms=4, color="tab:blue", label=f"translated zero-shot ({_seeds(len(group))})")
+        ax.axhline(np.mean([np.mean(c["results"]["source"]["successes"]) for c in group]), color="tab:green", lw=0.9,
+                   ls="--", label="source on its own robot")
+        ax.set_title(f"{task} {source}->{target}", fontsize=9)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xlabel("target-robot episodes", fontsize=8)
+        ax.set_ylabel("success", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="center right")
+    for ax in list(axes.flat)[len(groups):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return save_png(fig, Path(path), dpi=90)
 
 
 def write_effect_gif(cell_file: str | Path, path: str | Path, *, every: int = 4, width: int = 320,
@@ -733,16 +790,22 @@ def best_cell_file(cells: list[dict], out: str) -> Path | None:
     return None
 
 
+def cell_with_finetune(path: Path, config: SuccessFinetuneConfig | None) -> dict:
+    """A cell file's contents, with its fine-tuning result under ``finetune`` where ``config``'s file exists."""
+    cell = json.loads(path.read_text())
+    tuned = finetune_path(path, config) if config is not None else None
+    if tuned is not None and tuned.is_file():
+        cell["finetune"] = json.loads(tuned.read_text())
+    return cell
+
+
 def matching_cells(options: dict, out: str) -> list[dict]:
+    config = finetune_config(options) if options.get("finetune_episodes") else None
     found = []
     for cell_options, task, source, target, seed in each_cell(options):
         path = cell_path(out, cell_key(cell_options, out, task, source, target, seed))
         if path.is_file():
-            cell = json.loads(path.read_text())
-            tuned = finetune_path(path, finetune_config(options)) if options.get("finetune_episodes") else None
-            if tuned is not None and tuned.is_file():
-                cell["finetune"] = json.loads(tuned.read_text())
-            found.append(cell)
+            found.append(cell_with_finetune(path, config))
     return found
 
 
@@ -780,7 +843,12 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             for cell_options, task, source, target, seed in each_cell(options):
                 run_one(cell_options, args.out, task, source, target, seed, command)
         cells = matching_cells(options, args.out)
-        text = section(cells, command, args.out, args.baselines)
+        png = plot_curves(cells, args.baselines, Path(args.out) / "curves.png")
+        link = None
+        if png is not None:
+            base = Path(leaderboard).resolve().parent if leaderboard else Path.cwd()
+            link = Path(os.path.relpath(png.resolve(), base)).as_posix()
+        text = section(cells, command, args.out, args.baselines, figure=link)
         if leaderboard:
             write_section(leaderboard, SECTION, text)
         if args.gif:

@@ -103,8 +103,13 @@ class EffectTransferStage(Stage):
         tuned = [ctx.ref(f) for f in (et.finetune_path(Path(p), et.finetune_config(options)) for p in paths[: len(cells)])
                  if f.is_file()]
         hrl_refs = [ctx.ref(p) for p in paths[len(cells):]]
+        finished = [et.cell_with_finetune(Path(p), et.finetune_config(options)) for p in paths[: len(cells)]]
+        png = et.plot_curves(finished, str(ctx.dir / HRL_FOLDER) if hrl else None, ctx.dir / "curves.png",
+                             self.hrl_episodes)
+        curves = [ctx.ref(png)] if png else []
         return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "hrl_dir": ctx.ref(ctx.dir / HRL_FOLDER),
-                "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "files": refs + tuned + hrl_refs}
+                "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "curves": curves,
+                "files": refs + tuned + hrl_refs + curves}
 
     def hrl_cells(self) -> list[tuple[str, str, int]]:
         """(task, target robot, seed) of the HRL baseline's cells."""
@@ -130,7 +135,9 @@ class EffectTransferStage(Stage):
     def sections(cls, done: FinishedStage) -> dict[str, str]:
         cells = _cells(done)
         command = cells[0].get("command", "skill-bench run") if cells else "skill-bench run"
-        return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])), **_hrl(done))}
+        figure = next((done.image(done.path(ref)) for ref in done.outputs.get("curves", [])), None)
+        return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])), **_hrl(done),
+                                       figure=figure)}
 
     @classmethod
     def headline_rows(cls, done: FinishedStage) -> list[list[str]]:

@@ -6,6 +6,7 @@ import argparse
 import json
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 
@@ -173,7 +174,7 @@ def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
 
 
 def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
-    from benchmarks.experiments.effect_transfer import hrl_baseline, section
+    from benchmarks.experiments.effect_transfer import hrl_baseline, plot_curves, section
     from skill_envs.common import file_sha256
     from skill_envs.skills.model import shipped_model_path
 
@@ -184,8 +185,9 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     def write(name, seed, successes, **changes):
         key = {"seed": seed, "episodes": 500, "eval_seeds": [1_000_000, 4], "skill_action": "raw",
                "skill_model_sha256": sha, **changes}
+        curve = [{"episodes": e, "success_rate": r} for e, r in ((0, 0.0), (250, 0.1), (500, np.mean(successes)))]
         (folder / name).write_text(json.dumps({"key": key, "eval": {"successes": successes},
-                                               "mean_return": 10.0 * sum(successes)}))
+                                               "mean_return": 10.0 * sum(successes), "curve": curve}))
 
     write("seed0-a.json", 0, [1, 0, 0, 0])
     write("seed1-b.json", 1, [1, 1, 0, 0])
@@ -206,5 +208,8 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     text = section([cell], "skill-bench effect-transfer", "out", str(tmp_path / "learn"))
     # effect 50% against HRL's mean of 25% and 50%: 37.5%, so effect is ahead
     assert "| 38% [25%, 50%] (2 seeds) | ✓ |" in text and "effect zero-shot ≥ HRL in 1 of 1 rows" in text
+    png = plot_curves([cell], str(tmp_path / "learn"), tmp_path / "curves.png")
+    assert png.read_bytes()[:4] == b"\x89PNG" and plot_curves([], None, tmp_path / "none.png") is None
+    assert "![Table 2 success curves](c.png)" in section([cell], "cmd", "out", str(tmp_path / "learn"), figure="c.png")
     # the returns table: source 6.0, HRL the mean of its cells' 10 and 20, effect 4.0, no fine-tune, the paper's row
     assert "| Push | BaxterLeft->Sawyer | same task | 6.0 | 15.0 | 4.0 | — | 33.4 / 11.3 / 34.5 / 37.1 |" in text

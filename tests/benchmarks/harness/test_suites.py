@@ -283,6 +283,9 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     assert (hrl["key"]["agent"], hrl["key"]["robot"], hrl["key"]["episodes"]) == ("ppo", "Sawyer", 2)
     assert hrl["key"]["eval_seeds"] == cell["key"]["eval_seeds"]
     assert "HRL on the target (PPO, 2 ep.)" in section and "(1 seed) |" in section
+    # the success curves (HRL from scratch vs translated), copied beside the leaderboard
+    assert "![Table 2 success curves](docs/figures/smoke/effect-transfer_curves.png)" in section
+    assert (tmp_path / "docs" / "figures" / "smoke" / "effect-transfer_curves.png").read_bytes()[:4] == b"\x89PNG"
     # re-running skips every stage and prints the summary table
     assert run_command.run("smoke", out=str(out)) == 0
     printed = capsys.readouterr().out
