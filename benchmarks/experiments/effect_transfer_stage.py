@@ -5,10 +5,11 @@ source strategy that solves the task on its own robot, its zero-shot success on 
 effect translator and every baseline translator, and its fine-tuning. The stage first collects the expert data
 of every (task, robot) its cells read, one after the other in this process (each collection runs its own
 workers), then runs the cells on the suite's executor (each cell resumes from its own file, so a killed run
-loses at most the cells in flight). Its section is ``effect_transfer`` (``quick.effect_transfer`` in a quick
-run), with the paper's HRL baseline on each target robot beside it (learnability ``ppo`` cells, ``hrl_seeds``,
-under the stage's ``hrl`` folder). It uses the shipped skill models and translators (their hashes are in every cell's key and in the
-stage's), as ``skill-bench effect-transfer`` does.
+loses at most the cells in flight). Beside them it trains the paper's HRL baseline on each target robot
+(learnability ``ppo`` cells, ``hrl_seeds``, under the stage's ``hrl`` folder) and draws the success curves of HRL
+against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success (``quick.table2``
+in a quick run). It uses the shipped skill models and translators (their hashes are in every cell's key and in
+the stage's), as ``skill-bench effect-transfer`` does.
 """
 
 from __future__ import annotations
@@ -99,13 +100,13 @@ class EffectTransferStage(Stage):
                  for task, robot, seed in hrl]
         labels += [f"HRL {task} {robot} seed {seed}" for task, robot, seed in hrl]
         paths = ctx.executor.map(_stage_cell, jobs, desc="effect-transfer cells", labels=labels)
-        refs = [ctx.ref(p) for p in paths[: len(cells)]]
-        tuned = [ctx.ref(f) for f in (et.finetune_path(Path(p), et.finetune_config(options)) for p in paths[: len(cells)])
-                 if f.is_file()]
-        hrl_refs = [ctx.ref(p) for p in paths[len(cells):]]
-        finished = [et.cell_with_finetune(Path(p), et.finetune_config(options)) for p in paths[: len(cells)]]
-        png = et.plot_curves(finished, str(ctx.dir / HRL_FOLDER) if hrl else None, ctx.dir / "curves.png",
-                             self.hrl_episodes)
+        cell_paths, hrl_paths = [Path(p) for p in paths[: len(cells)]], paths[len(cells):]
+        config = et.finetune_config(options)
+        refs = [ctx.ref(p) for p in cell_paths]
+        tuned = [ctx.ref(f) for f in (et.finetune_path(p, config) for p in cell_paths) if f.is_file()]
+        hrl_refs = [ctx.ref(p) for p in hrl_paths]
+        png = et.plot_curves([et.cell_with_finetune(p, config) for p in cell_paths],
+                             str(ctx.dir / HRL_FOLDER) if hrl else None, ctx.dir / "curves.png", self.hrl_episodes)
         curves = [ctx.ref(png)] if png else []
         return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "hrl_dir": ctx.ref(ctx.dir / HRL_FOLDER),
                 "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "curves": curves,
@@ -127,7 +128,7 @@ class EffectTransferStage(Stage):
                                   ppo_episodes_per_update=min(10, self.hrl_episodes))
 
     def headline(self, outputs: dict[str, Any]) -> str:
-        return f"{len(outputs['cells'])} cells; see the effect_transfer section"
+        return f"{len(outputs['cells'])} cells, {len(outputs.get('hrl', []))} HRL cells; see the table2 section"
 
     section_names: ClassVar[tuple[str, ...]] = (et.SECTION,)
 
