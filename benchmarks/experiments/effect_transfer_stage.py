@@ -148,7 +148,11 @@ class EffectTransferStage(Stage):
         return [["effect-transfer rows meeting the retention target", f"{summary['met']} of {summary['rows']}",
                  "all (>= 80% BaxterRight->BaxterLeft, >= 60% Sawyer pairs)"],
                 ["effect-transfer rows with >= 2x the best baseline's retention",
-                 f"{summary['doubled']} of {summary['rows']}", "all"]]
+                 f"{summary['doubled']} of {summary['rows']}", "all"]] + (
+                [["effect-transfer rows with zero-shot >= HRL", f"{summary['ahead']} of {summary['compared']}",
+                  ">= 7 of 9"],
+                 ["effect-transfer rows with fine-tune >= HRL", f"{summary['ft_hrl']} of {summary['ft_compared']}",
+                  "all"]] if summary["compared"] else [])
 
 
 def _hrl(done: FinishedStage) -> dict[str, Any]:

@@ -292,6 +292,7 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     for stage in suite["order"]:
         assert f"| {stage} | cached |" in printed
     assert "| result | ours | target / paper |" in printed and "Table 1 BaxterRight→Sawyer density" in printed
+    assert "| effect-transfer rows with zero-shot >= HRL | " in printed
 
 
 @pytest.mark.slow
