@@ -32,6 +32,21 @@ source-frame observations) keeps at most 62% on Push and 35% on Slide; domain-ad
 the cell's expert skills 0-3%. An earlier run (fit seeds 0-1, no self-imitation) fitted ``g_T`` on the target's
 Slide data (it never saw a Push demonstration): Push kept 58% / 75% / 45%. Through the effect on the same robot
 (Sawyer -> Sawyer, a diagnostic script of this design) 74% against the clone's own 72%.
+
+Where it loses (Slide into Sawyer keeps a third of the source; diagnostics of fit seed 0 on 50 validation seeds
+7000000+ unless said, not benchmark rows): on its own robot the translation costs nothing (Slide BaxterLeft -> BaxterLeft 54%
+against the strategy's own 42%, Sawyer -> Sawyer 70% against 68%), but a Baxter strategy on Sawyer meets table
+layouts it never saw: Baxter's Slide draws put the blocks along x (within 60 degrees), Sawyer's mostly along y,
+and 93 of the 100 evaluation seeds' layouts lie outside Baxter's placements under the shift frame (of the 7
+inside, the cells' zero-shot solved 4 and 2). Turning the frame per episode so that every layout becomes one the source draws made it worse
+(BaxterLeft -> Sawyer 10% -> 6%, BaxterRight -> Sawyer 22% -> 10%), and so does a turn on the source's own robot: a
+180-degree turn about the centre of BaxterLeft's range, which maps its placements and the gripper's home onto
+themselves, takes BaxterLeft -> BaxterLeft from 54% to 28%. There ``g_T`` misses the effects it is asked for by
+twice as much (0.032 against 0.015 m summed over x, y, z per skill, effects of 0.07 m) while its skills move away
+from the source's (|z_T - z_S| 5.3 against 1.3): on its own robot's layouts it mostly echoes the source skill, and
+an effect it has to synthesise comes out imprecise. A richer effect did not help (the block's displacement added:
+52% / 28%; the end effector at half the skill too, fitted on window pairs: 46% / 14%). So the lever left is the
+inverse model's precision away from its expert data, not the frame or the effect's size.
 """
 
 from __future__ import annotations
