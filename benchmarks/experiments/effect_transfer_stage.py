@@ -109,7 +109,7 @@ class EffectTransferStage(Stage):
                              str(ctx.dir / HRL_FOLDER) if hrl else None, ctx.dir / "curves.png", self.hrl_episodes)
         curves = [ctx.ref(png)] if png else []
         return {"out_dir": ctx.ref(ctx.dir), "cells": refs, "finetune": tuned, "hrl_dir": ctx.ref(ctx.dir / HRL_FOLDER),
-                "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "curves": curves,
+                "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "curves": curves, "command": ctx.command,
                 "files": refs + tuned + hrl_refs + curves}
 
     def hrl_cells(self) -> list[tuple[str, str, int]]:
@@ -135,7 +135,8 @@ class EffectTransferStage(Stage):
     @classmethod
     def sections(cls, done: FinishedStage) -> dict[str, str]:
         cells = _cells(done)
-        command = cells[0].get("command", "skill-bench run") if cells else "skill-bench run"
+        command = done.outputs.get("command") or (cells[0].get("command", "skill-bench run") if cells else
+                                                   "skill-bench run")  # stages of before it kept the command
         figure = next((done.image(done.path(ref)) for ref in done.outputs.get("curves", [])), None)
         return {et.SECTION: et.section(cells, command, str(done.path(done.outputs["out_dir"])), **_hrl(done),
                                        figure=figure)}
