@@ -21,17 +21,16 @@ steps that the skill encodes); no paired data across robots.
 :class:`EffectTranslatedSkillWrapper` makes the target env look like the source's: observations in the source
 frame (task part and goals), actions in the source's skill space.
 
-Measured (issue 17; ``skill-bench effect-transfer --tasks Reach Push Slide``, fit seed 0 (0-1 for Push from
-BaxterRight), the leaderboard's
-``effect_transfer`` section; the source strategy a mixture clone of the source expert on task observations, 400
-closed-loop + 1000 window episodes, 10,000 steps, then up to 3 rounds of self-imitation on its own robot; 100
-evaluation seeds; 2-core AMD EPYC): zero-shot Reach 100% on every pair; Push BaxterLeft -> Sawyer 64% (83% of the
-source's own 77%), BaxterRight -> BaxterLeft 88% (of 72%), BaxterRight -> Sawyer 57% (of 72%); Slide 15% / 66% /
-15% (of 43% / 46% / 46%). The best baseline translator on the same strategy (the shipped density translator on
-source-frame observations) keeps at most 62% on Push and 35% on Slide; domain-adversarial and CycleGAN trained on
-the cell's expert skills 0-3%. An earlier run (fit seeds 0-1, no self-imitation) fitted ``g_T`` on the target's
-Slide data (it never saw a Push demonstration): Push kept 58% / 75% / 45%. Through the effect on the same robot
-(Sawyer -> Sawyer, a diagnostic script of this design) 74% against the clone's own 72%.
+Measured (issue 17; the paper suite's ``effect-transfer`` stage, the leaderboard's ``table2`` section: fit seeds
+0-2; the source strategy a mixture clone of the source expert on task observations, 400 closed-loop + 1000 window
+episodes, 10,000 steps, then up to 3 rounds of self-imitation on its own robot; 100 evaluation seeds; 2-core AMD
+EPYC): zero-shot Reach 100% on every pair; Push BaxterLeft -> Sawyer 57% (75% of the source's own 76%),
+BaxterRight -> BaxterLeft 85% (116% of 73%), BaxterRight -> Sawyer 60% (82% of 73%); Slide 21% / 61% / 24% (of 39%
+/ 53% / 53%). The best baseline translator on the same strategy (the shipped density translator on source-frame
+observations) keeps at most 60% on Push and 28% on Slide; domain-adversarial and CycleGAN trained on the cell's
+expert skills 0-2%. An earlier run (fit seeds 0-1, no self-imitation) fitted ``g_T`` on the target's Slide data (it
+never saw a Push demonstration): Push kept 58% / 75% / 45%. Through the effect on the same robot (Sawyer ->
+Sawyer, a diagnostic script of this design) 74% against the clone's own 72%.
 
 Where it loses (Slide into Sawyer keeps a third of the source; diagnostics of fit seed 0 on 50 validation seeds
 7000000+ unless said, not benchmark rows): on its own robot the translation costs nothing (Slide BaxterLeft -> BaxterLeft 54%
