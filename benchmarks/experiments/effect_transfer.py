@@ -83,7 +83,14 @@ from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import exclusive_lock
 from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
-from benchmarks.harness.sections import atomic_write_json, commit_label, markdown_table, save_png, write_section
+from benchmarks.harness.sections import (
+    atomic_write_json,
+    commit_label,
+    markdown_table,
+    save_png,
+    success_panel,
+    write_section,
+)
 from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
@@ -734,12 +741,7 @@ def plot_curves(cells: list[dict], baselines: str | None, path: str | Path,
             ax.plot([0], [zero], marker="s", ms=4, color="tab:blue", label=f"translated zero-shot ({_seeds(len(group))})")
         ax.axhline(np.mean([np.mean(c["results"]["source"]["successes"]) for c in group]), color="tab:green", lw=0.9,
                    ls="--", label="source on its own robot")
-        ax.set_title(f"{task} {source}->{target}", fontsize=9)
-        ax.set_ylim(-0.03, 1.03)
-        ax.set_xlabel("target-robot episodes", fontsize=8)
-        ax.set_ylabel("success", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.legend(fontsize=6, loc="center right")
+        success_panel(ax, f"{task} {source}->{target}", "target-robot episodes", legend="center right")
     for ax in list(axes.flat)[len(groups):]:
         ax.set_visible(False)
     fig.tight_layout()

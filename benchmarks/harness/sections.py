@@ -142,6 +142,16 @@ def figure_link(path: Path, output: Path, run_dir: Path) -> str:
     return Path(os.path.relpath(dest, home)).as_posix()
 
 
+def success_panel(ax, title: str, xlabel: str, legend: str = "upper left") -> None:
+    """The style of a success-curve panel (success 0..1 against ``xlabel``) of the benchmarks' figures."""
+    ax.set_title(title, fontsize=9)
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel("success", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6, loc=legend)
+
+
 def save_png(fig, path: str | os.PathLike, **savefig) -> Path:
     """Write matplotlib figure ``fig`` to ``path`` as PNG atomically (:func:`skill_envs.common.atomic_path`, with
     a temporary name the leftover cleaner of :mod:`benchmarks.harness.locks` knows); ``savefig``: its keywords."""
@@ -160,6 +170,7 @@ __all__ = [
     "commit_label",
     "figure_link",
     "save_png",
+    "success_panel",
     "shown_path",
     "atomic_write_json",
     "atomic_write_text",

@@ -26,7 +26,7 @@ from benchmarks.experiments.learnability.config import (
     TARGETS,
     LearnabilityConfig,
 )
-from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
+from benchmarks.harness.sections import commit_label, markdown_table, save_png, success_panel, write_section
 from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
 from skill_envs.robots import ROBOT_NAMES
 
@@ -264,12 +264,7 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
             if len(curves) > 1:
                 ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=colours[agent], alpha=0.15)
         ax.axhline(TARGETS[task], color="grey", lw=0.8, ls="--")
-        ax.set_title(f"{task}-{robot}", fontsize=9)
-        ax.set_ylim(-0.03, 1.03)
-        ax.set_xlabel("low-level steps", fontsize=8)
-        ax.set_ylabel("success", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.legend(fontsize=6, loc="upper left")
+        success_panel(ax, f"{task}-{robot}", "low-level steps")
     for ax in list(axes.flat)[len(envs):]:
         ax.set_visible(False)
     fig.tight_layout()
