@@ -707,21 +707,22 @@ def _seeds(n: int) -> str:
 
 def plot_curves(cells: list[dict], baselines: str | None, path: str | Path,
                 hrl_episodes: int = HRL_EPISODES) -> Path | None:
-    """Success against target-robot episodes, one panel per (task, pair): the HRL baseline's learning curve from
+    """Success against target-robot episodes, one panel per (task, pair, ``g_T`` data): the HRL baseline's learning curve from
     scratch (mean over its training seeds, min..max band; its curve points are scored on the first 20 evaluation
     seeds, the last on all), the translated strategy at 0 episodes (effect zero-shot) and after fine-tuning (mean
     over fit seeds), the source's own success as a dashed line; written atomically. ``None`` without cells."""
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
-        groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
+        groups.setdefault((k["task"], k["source"], k["target"], k.get("inverse_data", {}).get("task", k["task"])),
+                          []).append(cell)
     if not groups:
         return None
     cols = min(3, len(groups))
     rows = -(-len(groups) // cols)
     fig = Figure(figsize=(4.0 * cols, 2.8 * rows))
     axes = fig.subplots(rows, cols, squeeze=False)
-    for ax, ((task, source, target), group) in zip(axes.flat, groups.items()):
+    for ax, ((task, source, target, held_out), group) in zip(axes.flat, groups.items()):
         hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"], hrl_episodes) if baselines else []
         curves = [c["curve"] for c in hrl if len(c.get("curve", [])) > 1]
         if curves:
@@ -741,7 +742,8 @@ def plot_curves(cells: list[dict], baselines: str | None, path: str | Path,
             ax.plot([0], [zero], marker="s", ms=4, color="tab:blue", label=f"translated zero-shot ({_seeds(len(group))})")
         ax.axhline(np.mean([np.mean(c["results"]["source"]["successes"]) for c in group]), color="tab:green", lw=0.9,
                    ls="--", label="source on its own robot")
-        success_panel(ax, f"{task} {source}->{target}", "target-robot episodes", legend="center right")
+        title = f"{task} {source}->{target}" + (f" (g_T on {held_out})" if held_out != task else "")
+        success_panel(ax, title, "target-robot episodes", legend="center right")
     for ax in list(axes.flat)[len(groups):]:
         ax.set_visible(False)
     fig.tight_layout()
