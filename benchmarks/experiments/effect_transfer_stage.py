@@ -186,8 +186,8 @@ def _stage_cell(job: dict[str, Any]) -> str:
     if "hrl" in job:
         config, (task, robot, seed) = job["hrl"], job["cell"]
         torch.set_num_threads(config.threads)
-        learnability.run_cell(config, task, robot, "ppo", seed, command=job["command"])
-        return str(learnability.cell_path(config.out, learnability.cell_key(config, task, robot, "ppo", seed)))
+        cell, _ = learnability.run_cell(config, task, robot, "ppo", seed, command=job["command"])
+        return str(learnability.cell_path(config.out, cell["key"]))
     return str(et.run_one(job["options"], job["out"], *job["cell"], job["command"], log=lambda line: None))
 
 
