@@ -53,6 +53,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -62,7 +63,7 @@ from torch import nn
 
 from agents.demo_sac import WINDOW_SEED_BASE
 from agents.expert_skills import ExpertSkills
-from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone, read_payload
+from agents.skill_clone import MixtureClone, MixtureCloneConfig, MixtureCloneReport, fit_mixture_clone, read_payload
 from skill_envs.common import atomic_path
 from skill_envs.frames import (
     WorkspaceMap,
@@ -230,25 +231,47 @@ def fit_effect_translator(source_data: ExpertSkills, target_data: ExpertSkills, 
                           seed: int = 0) -> tuple[EffectTranslator, EffectTranslatorReport]:
     """Fits ``f_S`` on the source robot's expert data and ``g_T`` on the target's (each in its own frame), with
     seeded initialisation and minibatches. ``source_env`` / ``target_env``: the two robots' skill envs of one
-    task (their spaces, skill lengths and observation layouts)."""
+    task (their spaces, skill lengths and observation layouts).
+
+    The two fits are independent (:func:`fit_forward_model`, :func:`fit_inverse_model`; each reseeds torch), so
+    ``f_S`` is the same for every target of a source and ``g_T`` for every source of a target: a harness may fit
+    each once and assemble the translators of several pairs from them, bit for bit."""
+    translator = new_effect_translator(source_env, target_env, config)
+    forward = fit_forward_model(translator, source_data, source_env, seed)
+    inverse = fit_inverse_model(translator, target_data, target_env, seed)
+    return translator, EffectTranslatorReport(**forward, inverse=asdict(inverse))
+
+
+def new_effect_translator(source_env: gym.Env, target_env: gym.Env,
+                          config: EffectTranslatorConfig | None = None) -> EffectTranslator:
+    """An unfitted translator between the two robots' skill envs of one task (``ValueError`` for envs of two
+    tasks)."""
     config = config or EffectTranslatorConfig()
     source, target = robot_of(source_env), robot_of(target_env)
     task_dim, target_dim = task_layout(source_env)[0], task_layout(target_env)[0]
     if target_dim != task_dim:
         raise ValueError(f"{source} and {target} envs have task parts of {task_dim} and {target_dim} values: pass "
                          "the two robots' envs of one task")
+    return EffectTranslator(source, target, task_dim, source_env.action_space, target_env.observation_space,
+                            target_env.action_space, config)
+
+
+def fit_forward_model(translator: EffectTranslator, source_data: ExpertSkills, source_env: gym.Env,
+                      seed: int = 0) -> dict[str, Any]:
+    """Fits ``translator.forward_model`` (``f_S``) on the source robot's expert data (weights from
+    ``torch.manual_seed(seed)``, minibatches from a generator seeded with ``seed``); the report's forward fields
+    (pairs, mean absolute error per effect value, the effects' mean size)."""
+    config = translator.config
     if source_data.actions.shape[1:] != source_env.action_space.shape:
-        raise ValueError(f"source data's actions {source_data.actions.shape[1:]} are not {source}'s skills "
-                         f"{source_env.action_space.shape}; collect them in {source}'s skill env")
-    translator = EffectTranslator(source, target, task_dim, source_env.action_space, target_env.observation_space,
-                                  target_env.action_space, config)
+        raise ValueError(f"source data's actions {source_data.actions.shape[1:]} are not {translator.source_robot}'s "
+                         f"skills {source_env.action_space.shape}; collect them in {translator.source_robot}'s skill env")
     torch.manual_seed(seed)
     for module in translator.forward_model.modules():
         if isinstance(module, nn.Linear):
             module.reset_parameters()
     effects = skill_effects(source_data, source_env.unwrapped.skill_length)
     keep = np.isfinite(effects).all(1)
-    task = {k: v[keep] for k, v in task_observations(source_data.observations, task_dim).items()}
+    task = {k: v[keep] for k, v in task_observations(source_data.observations, translator.task_dim).items()}
     x = ForwardModel.inputs(task, source_data.actions[keep])
     y = torch.as_tensor(effects[keep])
     translator.forward_model.shift.copy_(x.mean(0))
@@ -263,16 +286,23 @@ def fit_effect_translator(source_data: ExpertSkills, target_data: ExpertSkills, 
         optimizer.step()
     with torch.no_grad():
         error = (translator.forward_model(x) - y).abs().mean(0)
+    return {"forward_pairs": int(keep.sum()), "forward_abs_error": error.tolist(),
+            "effect_abs_mean": y.abs().mean(0).tolist()}
 
+
+def fit_inverse_model(translator: EffectTranslator, target_data: ExpertSkills, target_env: gym.Env,
+                      seed: int = 0) -> MixtureCloneReport:
+    """Fits ``translator.inverse`` (``g_T``) on the target robot's expert data: its observations and each skill's
+    effect, against the skill (:func:`agents.skill_clone.fit_mixture_clone` with ``seed``)."""
+    config = translator.config
     target_effects = skill_effects(target_data, target_env.unwrapped.skill_length)
     keep_t = np.isfinite(target_effects).all(1)
     observations = {k: v[keep_t] for k, v in target_data.observations.items()} | {EFFECT_KEY: target_effects[keep_t]}
     inverse_data = ExpertSkills(target_data.env_id, target_data.skill_action, observations, target_data.actions[keep_t],
                                 target_data.episode[keep_t], target_data.seeds, target_data.successes,
                                 target_data.model_sha256)
-    inverse = fit_mixture_clone(translator.inverse, inverse_data, steps=config.steps, batch_size=config.batch_size,
-                                lr=config.lr, seed=seed)
-    return translator, EffectTranslatorReport(int(keep.sum()), error.tolist(), y.abs().mean(0).tolist(), asdict(inverse))
+    return fit_mixture_clone(translator.inverse, inverse_data, steps=config.steps, batch_size=config.batch_size,
+                             lr=config.lr, seed=seed)
 
 
 class EffectTranslatedSkillWrapper(gym.Wrapper):
@@ -322,5 +352,5 @@ class EffectTranslatedSkillWrapper(gym.Wrapper):
 
 
 __all__ = ["EFFECT_DIM", "EffectTranslatedSkillWrapper", "EffectTranslator", "EffectTranslatorConfig",
-           "EffectTranslatorReport", "ForwardModel", "fit_effect_translator", "load_effect_translator",
-           "skill_effects"]
+           "EffectTranslatorReport", "ForwardModel", "fit_effect_translator", "fit_forward_model", "fit_inverse_model",
+           "load_effect_translator", "new_effect_translator", "skill_effects"]

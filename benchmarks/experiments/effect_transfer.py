@@ -35,7 +35,12 @@ BaxterRight -> BaxterLeft and >= 60% on the Sawyer pairs, and at least twice the
 
 Files: ``<out>/cells/<Task>/<Source>-to-<Target>/seed<k>-<key hash>.json`` (a rerun skips cells whose key
 matches; beside it ``.strategy.pt``, ``.effect.pt`` and the fine-tuning results), ``<out>/demos/`` (the expert
-data); the leaderboard's ``effect_transfer`` section.
+data); the leaderboard's ``table2`` section. What several cells share is computed once and read back by the rest
+(parallel cells wait for the first under a file lock): the source strategy and its run on its own robot under
+``<out>/strategies`` (per task, source and seed), the effect translator's halves under ``<out>/translator_parts``
+(``f_S`` per task, source and seed; ``g_T`` per task, target, its data and seed: the fits are independent and
+seeded, so a translator assembled from them is the one fitted whole, bit for bit). A cell lists what it read back
+(``read_back``).
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pickle
 import shlex
 import time
 from collections.abc import Callable
@@ -60,8 +66,11 @@ from agents.effect_translator import (
     EffectTranslatedSkillWrapper,
     EffectTranslator,
     EffectTranslatorConfig,
-    fit_effect_translator,
+    EffectTranslatorReport,
+    fit_forward_model,
+    fit_inverse_model,
     load_effect_translator,
+    new_effect_translator,
 )
 from agents.expert_skills import ExpertSkills
 from agents.hrl import evaluate
@@ -80,7 +89,7 @@ from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
-from benchmarks.harness.locks import exclusive_lock
+from benchmarks.harness.locks import exclusive_lock, waiting_lock
 from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import (
@@ -94,7 +103,7 @@ from benchmarks.harness.sections import (
 from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
-from skill_envs.common import file_sha256, machine_info
+from skill_envs.common import atomic_path, file_sha256, machine_info
 from skill_envs.frames import SourceFrameObservation, task_observations
 from skill_envs.registration import skill_id
 from skill_envs.robots import ROBOT_NAMES
@@ -438,32 +447,114 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
     return cell
 
 
+def strategy_path(out: str, key: dict) -> tuple[Path, dict[str, Any]]:
+    """Where a cell's source strategy is kept, and what it depends on (the cells of its task, robot and seed share
+    it, whatever the target)."""
+    shared = {k: key[k] for k in ("version", "task", "source", "seed", "fit_steps", "source_strategy")}
+    shared["data"] = key["data"][key["source"]]
+    shared["skill_model"] = key["skill_models"][key["source"]]
+    return Path(out) / "strategies" / f"{key['task']}-{key['source']}" / f"seed{key['seed']}-{key_hash(shared)}.pt", shared
+
+
 def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: ExpertSkills) -> tuple[MixtureClone, dict]:
     """The cell's source strategy and its fit record: fitted on the source expert's task observations with the
     cell's seed, then (``--source-rounds``) improved on its own robot; kept under ``<out>/strategies`` and read
     back by the other cells of its task, robot and seed."""
-    shared = {k: key[k] for k in ("version", "task", "source", "seed", "fit_steps", "source_strategy")}
-    shared["data"] = key["data"][key["source"]]
-    shared["skill_model"] = key["skill_models"][key["source"]]
-    path = Path(out) / "strategies" / f"{key['task']}-{key['source']}" / f"seed{key['seed']}-{key_hash(shared)}.pt"
+    path, shared = strategy_path(out, key)
     record_path = path.with_suffix(".json")
-    if path.is_file() and record_path.is_file():
-        try:
-            record = json.loads(record_path.read_text())
-            if record.get("key") == shared:
-                return load_mixture_clone(path, own.observation_space, own.action_space), record["fit"]
-        except (ValueError, OSError):
-            pass  # unreadable: fit it again
-    task_data = _task_data(data, own.task_obs_dim)
-    strategy = MixtureClone(own.observation_space, own.action_space,
-                            MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
-    fit = {**fit_mixture_clone(strategy, task_data, steps=options["fit_steps"], seed=key["seed"]).__dict__}
-    improve = source_config(options)
-    if improve is not None:
-        fit["self_improve"] = asdict(self_improve(strategy, task_data, own, improve, seed=key["seed"]))
-    strategy.save(path)
-    atomic_write_json(record_path, {"key": shared, "fit": fit})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with waiting_lock(path.parent, f"{path.stem}.lock"):  # parallel cells of one source: one fits, the rest read
+        if path.is_file() and record_path.is_file():
+            try:
+                record = json.loads(record_path.read_text())
+                if record.get("key") == shared:
+                    return load_mixture_clone(path, own.observation_space, own.action_space), record["fit"]
+            except (ValueError, OSError):
+                pass  # unreadable: fit it again
+        task_data = _task_data(data, own.task_obs_dim)
+        strategy = MixtureClone(own.observation_space, own.action_space,
+                                MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
+        fit = {**fit_mixture_clone(strategy, task_data, steps=options["fit_steps"], seed=key["seed"]).__dict__}
+        improve = source_config(options)
+        if improve is not None:
+            fit["self_improve"] = asdict(self_improve(strategy, task_data, own, improve, seed=key["seed"]))
+        strategy.save(path)
+        atomic_write_json(record_path, {"key": shared, "fit": fit})
     return strategy, fit
+
+
+def source_run(out: str, key: dict, own: gym.Env, act: Callable, seeds: list[int]) -> tuple[dict[str, Any], bool]:
+    """The source strategy's :func:`agents.hrl.evaluate` run on its own robot on the cell's evaluation seeds, and
+    whether it was read back: kept beside the strategy (``<strategy>.eval-<hash>.json``) for its other targets'
+    cells (the strategy is deterministic, so the run is the same)."""
+    path, shared = strategy_path(out, key)
+    run_key = {"strategy": shared, "eval_seeds": key["eval_seeds"]}
+    file = path.with_name(f"{path.stem}.eval-{key_hash(run_key)}.json")
+    with waiting_lock(path.parent, f"{file.stem}.lock"):
+        try:
+            stored = json.loads(file.read_text())
+            if stored.get("key") == run_key:
+                return stored["run"], True
+        except (ValueError, OSError, AttributeError):
+            pass  # none yet, or unreadable: run it
+        run = evaluate(own, act, seeds)
+        atomic_write_json(file, {"key": run_key, "run": run})
+    return run, False
+
+
+PART_FORMAT = "skill_envs.effect_transfer.translator_part/1"
+
+
+def translator_part_keys(key: dict, config: EffectTranslatorConfig) -> dict[str, dict[str, Any]]:
+    """What each half of a cell's effect translator depends on: ``forward`` (``f_S``) the source robot's data and
+    the seed, whatever the target; ``inverse`` (``g_T``) the target's data of the task it is fitted on and the
+    seed, whatever the source."""
+    fits = {k: v for k, v in asdict(config).items() if k != "kind"}  # the workspace map is not part of a fit
+    common = {"version": KEY_VERSION, "seed": key["seed"], "config": fits}
+    held_out = key.get("inverse_data")
+    return {"forward": {**common, "model": "f_S", "task": key["task"], "robot": key["source"],
+                        "data": key["data"][key["source"]], "skill_model": key["skill_models"][key["source"]]},
+            "inverse": {**common, "model": "g_T", "task": key["task"], "robot": key["target"],
+                        "fitted_on": held_out["task"] if held_out else key["task"],
+                        "data": held_out["data"] if held_out else key["data"][key["target"]],
+                        "skill_model": key["skill_models"][key["target"]]}}
+
+
+def _translator_part(out: str, part_key: dict, module: torch.nn.Module, fit: Callable[[], dict]) -> tuple[dict, bool]:
+    """``module``'s weights and fit report from ``<out>/translator_parts`` when a part of this key is there (read
+    back, ``True``), else fitted by ``fit()`` (which returns the report) and kept there."""
+    folder = Path(out) / "translator_parts" / f"{part_key['task']}-{part_key['robot']}"
+    path = folder / f"{part_key['model']}-seed{part_key['seed']}-{key_hash(part_key)}.pt"
+    folder.mkdir(parents=True, exist_ok=True)
+    with waiting_lock(folder, f"{path.stem}.lock"):  # parallel cells sharing this half: one fits, the rest read
+        try:
+            stored = torch.load(path, map_location="cpu", weights_only=True)
+            if isinstance(stored, dict) and stored.get("format") == PART_FORMAT and stored.get("key") == part_key:
+                module.load_state_dict(stored["state"])
+                return stored["report"], True
+        except (OSError, RuntimeError, ValueError, KeyError, EOFError, pickle.UnpicklingError):
+            pass  # none yet, or unreadable / of other shapes: fit it again
+        report = fit()
+        with atomic_path(path) as tmp:
+            torch.save({"format": PART_FORMAT, "key": part_key, "state": module.state_dict(), "report": report}, tmp)
+    return report, False
+
+
+def effect_translator(options: dict, key: dict, out: str, data: tuple[ExpertSkills, ExpertSkills],
+                      envs: tuple[gym.Env, gym.Env]) -> tuple[EffectTranslator, EffectTranslatorReport, list[str]]:
+    """The cell's effect translator (:func:`agents.effect_translator.fit_effect_translator`'s, bit for bit): its
+    ``f_S`` fitted once per (task, source, seed) and its ``g_T`` once per (task, target, its data, seed), kept under
+    ``<out>/translator_parts`` for the other cells that share them; also which halves were read back."""
+    config = EffectTranslatorConfig(steps=options["fit_steps"], std_floor=STD_FLOOR["translator"])
+    translator = new_effect_translator(*envs, config)
+    keys = translator_part_keys(key, config)
+    seed = key["seed"]
+    forward, forward_read = _translator_part(out, keys["forward"], translator.forward_model,
+                                             lambda: fit_forward_model(translator, data[0], envs[0], seed))
+    inverse, inverse_read = _translator_part(out, keys["inverse"], translator.inverse,
+                                             lambda: asdict(fit_inverse_model(translator, data[1], envs[1], seed)))
+    read = [name for name, was in (("forward", forward_read), ("inverse", inverse_read)) if was]
+    return translator, EffectTranslatorReport(**forward, inverse=inverse), read
 
 
 def run_cell(options: dict, out: str, task: str, source: str, target: str, seed: int, command: str) -> tuple[dict, bool]:
@@ -486,23 +577,22 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     strategy, strategy_fit = source_strategy(options, out, key, own, source_data)
     act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
-    source_run = evaluate(own, act, seeds)
-    translator, translator_fit = fit_effect_translator(source_data, target_data, source_env, target_env,
-                                                       EffectTranslatorConfig(steps=options["fit_steps"],
-                                                                              std_floor=STD_FLOOR["translator"]),
-                                                       seed=seed)
+    own_run, run_read = source_run(out, key, own, act, seeds)
+    translator, translator_fit, read = effect_translator(options, key, out, (source_data, target_data),
+                                                         (source_env, target_env))
     files = model_paths(path)
     strategy.save(files["strategy"])
     translator.save(files["effect_translator"])
-    results, fits = zero_shot(list(METHODS), task, source, target, seed, act, seeds, source_run["skills"],
+    results, fits = zero_shot(list(METHODS), task, source, target, seed, act, seeds, own_run["skills"],
                               translator, (source_data, target_data),
                               key.get("baseline_iterations", BASELINE_ITERATIONS))
     for env in (source_env, target_env, own):
         env.close()
-    cell = {"key": key, "results": {"source": _summary(source_run), **results},
+    cell = {"key": key, "results": {"source": _summary(own_run), **results},
             "fits": {"source_strategy": strategy_fit, "effect_translator": translator_fit.__dict__, **fits},
             "frame": translator.mapping.kind, "inverse_task": inverse_task(options, task),
             "models": {name: file.name for name, file in files.items()},
+            "read_back": [*(["source_run"] if run_read else []), *read],  # shared with another cell, not rerun
             "wall_s": time.perf_counter() - start, "machine": machine_info(),
             "command": command}
     atomic_write_json(path, cell)

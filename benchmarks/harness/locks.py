@@ -55,11 +55,11 @@ def exclusive_lock(path: str | os.PathLike, busy: Callable[[str, str], Exception
 
 
 @contextlib.contextmanager
-def waiting_lock(folder: str | os.PathLike) -> Iterator[None]:
-    """Hold the exclusive ``flock`` of ``<folder>/.lock``, waiting for another holder to finish (the file stays):
+def waiting_lock(folder: str | os.PathLike, name: str = ".lock") -> Iterator[None]:
+    """Hold the exclusive ``flock`` of ``<folder>/<name>``, waiting for another holder to finish (the file stays):
     parallel jobs that share one result (a Table 2 policy or baseline) let the first compute it and the rest
-    read it back."""
-    with open(Path(folder) / ".lock", "w") as lock:
+    read it back. One folder may hold the locks of several results, one ``name`` each."""
+    with open(Path(folder) / name, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         yield
 

@@ -13,7 +13,10 @@ from agents.effect_translator import (
     EffectTranslatedSkillWrapper,
     EffectTranslatorConfig,
     fit_effect_translator,
+    fit_forward_model,
+    fit_inverse_model,
     load_effect_translator,
+    new_effect_translator,
     skill_effects,
 )
 from agents.expert_skills import collect_expert_skills, collect_expert_windows
@@ -49,6 +52,34 @@ def test_effects_are_the_displacement_over_the_skill_and_unknown_at_the_end(data
     np.testing.assert_allclose(steps[0], closed.observations["observation"][1, :4] - closed.observations["observation"][0, :4],
                                atol=1e-6)
     assert np.isnan(steps[-1]).all()
+
+
+def _same_state(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def test_halves_fitted_for_other_pairs_assemble_the_translator_fitted_whole(data, envs):
+    """f_S does not depend on the target nor g_T on the source: the harness fits each once per robot and seed."""
+    source_env, target_env = envs
+    whole, report = fit_effect_translator(*data, source_env, target_env, TINY, seed=3)
+    third = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0")
+    for_sawyer = new_effect_translator(source_env, third, TINY)  # BaxterRight -> Sawyer: the same f_S
+    torch.manual_seed(123)  # whatever ran before, each fit reseeds
+    forward = fit_forward_model(for_sawyer, data[0], source_env, seed=3)
+    assert _same_state(for_sawyer.forward_model, whole.forward_model)
+    assert forward == {k: getattr(report, k) for k in ("forward_pairs", "forward_abs_error", "effect_abs_mean")}
+    from_left = new_effect_translator(target_env, target_env, TINY)  # BaxterLeft -> BaxterLeft: the same g_T
+    inverse = fit_inverse_model(from_left, data[1], target_env, seed=3)
+    assert _same_state(from_left.inverse, whole.inverse)
+    assert repr(inverse.__dict__) == repr(report.inverse)  # NaN valid NLL with two episodes: compare as text
+    assembled = new_effect_translator(source_env, target_env, TINY)
+    assembled.forward_model.load_state_dict(for_sawyer.forward_model.state_dict())
+    assembled.inverse.load_state_dict(from_left.inverse.state_dict())
+    assert _same_state(assembled, whole)
+    other, _ = fit_effect_translator(*data, source_env, target_env, TINY, seed=4)
+    assert not _same_state(other.forward_model, whole.forward_model) and not _same_state(other.inverse, whole.inverse)
+    third.close()
 
 
 def test_fit_translate_save_load_and_the_wrapper(data, envs, tmp_path):

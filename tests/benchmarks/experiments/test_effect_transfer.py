@@ -83,6 +83,37 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     assert "no longer gives the source successes the cell recorded" in capsys.readouterr().err
 
 
+def test_cells_of_one_source_share_its_run_and_f_S_and_give_the_numbers_of_a_cell_run_alone(tmp_path):
+    shared, alone = tmp_path / "shared", tmp_path / "alone"
+    both = [*TINY, "--pairs", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer", "--finetune-episodes", "0"]
+    assert cli.main([*both, "--out", str(shared), "--no-leaderboard"]) == 0
+    cells = {json.loads(p.read_text())["key"]["target"]: p for p in _cells(shared)}
+    first, second = (json.loads(cells[t].read_text()) for t in ("BaxterLeft", "Sawyer"))
+    assert first["read_back"] == [] and second["read_back"] == ["source_run", "forward"]  # g_T is Sawyer's own
+    parts = sorted(p.relative_to(shared / "translator_parts").as_posix() for p in
+                   (shared / "translator_parts").rglob("*.pt"))
+    assert [p.split("-seed")[0] for p in parts] == ["Reach-BaxterLeft/g_T", "Reach-BaxterRight/f_S",
+                                                   "Reach-Sawyer/g_T"]
+    assert len(list((shared / "strategies" / "Reach-BaxterRight").glob("seed0-*.eval-*.json"))) == 1
+    assert cli.main([*TINY, "--pairs", "BaxterRight->Sawyer", "--finetune-episodes", "0", "--out", str(alone),
+                     "--no-leaderboard"]) == 0
+    (path,) = _cells(alone)
+    fresh = json.loads(path.read_text())
+    assert fresh["read_back"] == [] and path.name == cells["Sawyer"].name  # the same key
+    assert fresh["results"] == second["results"]
+    assert fresh["fits"]["effect_translator"] == second["fits"]["effect_translator"]
+    states = [torch.load(model_paths(p)["effect_translator"], weights_only=False)["state"] for p in (path, cells["Sawyer"])]
+    assert states[0].keys() == states[1].keys() and all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+    # a half that cannot be read (a killed writer's leftover, another version) is fitted again, not trusted
+    (forward,) = (shared / "translator_parts" / "Reach-BaxterRight").glob("f_S-*.pt")
+    forward.write_bytes(b"not a torch file")
+    cells["Sawyer"].unlink()
+    assert cli.main([*both, "--out", str(shared), "--no-leaderboard"]) == 0
+    again = json.loads(cells["Sawyer"].read_text())
+    assert again["read_back"] == ["source_run", "inverse"] and again["results"] == second["results"]
+    assert torch.load(forward, weights_only=True)["key"]["model"] == "f_S"  # written again
+
+
 def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(tmp_path):
     out = tmp_path / "out"
     argv = [*TINY, "--tasks", "Push", "--inverse-task", "other", "--out", str(out), "--no-leaderboard"]
