@@ -232,11 +232,18 @@ def _mean_nll(clone: MixtureClone, x: torch.Tensor, y: torch.Tensor, chunk: int 
 
 def fit_mixture_clone(clone: MixtureClone, data: ExpertSkills, *, steps: int = 10_000, batch_size: int = 256,
                       lr: float = 1e-3, valid_fraction: float = 0.1, seed: int = 0,
-                      check_every: int = 1000) -> MixtureCloneReport:
+                      check_every: int = 1000, keep: str = "valid") -> MixtureCloneReport:
     """Maximum likelihood of the expert's actions (Adam, ``steps`` minibatches drawn by a ``torch.Generator``
     seeded with ``seed``; the weights are initialised from ``torch.manual_seed(seed)``'s stream). Every
-    ``valid_fraction``-th episode (by index, so every source of ``data`` is represented) is held out, and the
-    weights of the check with the lowest held-out NLL are kept (all pairs train when there is one episode)."""
+    ``valid_fraction``-th episode (by index, so every source of ``data`` is represented) is held out, and
+    ``keep="valid"`` keeps the weights of the check with the lowest held-out NLL (all pairs train when there is
+    one episode); ``keep="last"`` keeps the last step's (the held-out NLL is still reported).
+
+    The held-out NLL is a poor guide for a clone that reads the task observation only (no joint state): the
+    source strategies of ``skill-bench effect-transfer`` had their lowest held-out NLL at step 1000-2000 of
+    10,000, and Slide-BaxterLeft (fit seed 0, 100 evaluation seeds, no self-imitation) succeeded in 25% of
+    episodes with those weights, 52 / 73 / 80% with the last of 3,000 / 10,000 / 30,000 steps, while the held-out
+    NLL rose from -5.1 to -4.1 / -3.0 / +4.6."""
     if data.actions.shape[1:] != (clone.action_dim,):
         raise ValueError(f"expert skills have actions of shape {data.actions.shape[1:]}; the clone acts in "
                          f"({clone.action_dim},): collect them in the env the clone acts in ({data.env_id})")
@@ -246,6 +253,8 @@ def fit_mixture_clone(clone: MixtureClone, data: ExpertSkills, *, steps: int = 1
     if steps < 1 or batch_size < 1 or check_every < 1 or not 0 <= valid_fraction < 1:
         raise ValueError(f"steps={steps}, batch_size={batch_size}, check_every={check_every}, valid_fraction="
                          f"{valid_fraction}; pass positive counts and a fraction in [0, 1)")
+    if keep not in ("valid", "last"):
+        raise ValueError(f"keep={keep!r}; pass 'valid' (the lowest held-out NLL's weights) or 'last'")
     torch.manual_seed(seed)
     for module in clone.modules():
         if isinstance(module, nn.Linear):
@@ -267,7 +276,7 @@ def fit_mixture_clone(clone: MixtureClone, data: ExpertSkills, *, steps: int = 1
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        if len(xv) and (step % check_every == 0 or step == steps):
+        if keep == "valid" and len(xv) and (step % check_every == 0 or step == steps):
             valid = _mean_nll(clone, xv, yv)
             if valid < best:
                 best, kept_step = valid, step

@@ -143,6 +143,15 @@ SOURCE_ROUNDS = 3
 28% as fitted, then 38 / 18 / 42% after rounds 1-3 (round 3 kept; 43% on the 100 evaluation seeds against 25% as
 fitted), Slide-BaxterRight 34, then 36 / 42 / 58% (46% against 31%), Push-BaxterRight 60, then 82% (stopped at the
 80% target); Push-BaxterLeft and Reach met it as fitted (no round)."""
+SOURCE_FIT_STEPS = 30_000
+"""Default ``--source-fit-steps``: gradient steps of the source strategy's fit, whose last weights it keeps
+(``--source-keep last``). Measured (fit seed 0, 100 evaluation seeds, no self-imitation, 2-core AMD EPYC): see
+:data:`SOURCE_KEEP`."""
+SOURCE_KEEP = "last"
+"""Default ``--source-keep``: ``last`` keeps the fit's last weights; ``valid`` the lowest held-out NLL's (the cells
+before it). The source strategy reads the task observation only, and its held-out NLL bottomed out at step
+1000-2000 of 10,000 on every source of the paper run while success kept rising. Slide-BaxterLeft: 25% with the
+NLL's weights (step 1000), the last of 3,000 / 10,000 / 30,000 steps 52 / 73 / 80%."""
 BASELINE_ITERATIONS = 8_000
 """Training iterations of the adversarial baselines (Table 1's budget)."""
 OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
@@ -176,6 +185,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
                              "skills) "
                              "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
+    parser.add_argument("--source-fit-steps", type=int, default=SOURCE_FIT_STEPS,
+                        help="gradient steps of the source strategy's fit (default %(default)s; the translators' "
+                             "fits take --fit-steps)")
+    parser.add_argument("--source-keep", choices=("last", "valid"), default=SOURCE_KEEP,
+                        help="the source strategy's weights: of its fit's last step (default), or of the check "
+                             "with the lowest held-out NLL (valid: the cells before this option)")
     parser.add_argument("--source-rounds", type=int, default=SOURCE_ROUNDS,
                         help="rounds of success-filtered self-imitation of the source strategy on its own robot "
                              f"(agents.success_finetune.self_improve: {SelfImproveConfig().episodes} episodes each, "
@@ -217,8 +232,8 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.finetune_episodes < 0 or args.source_rounds < 0:
         raise ValueError(f"--finetune-episodes {args.finetune_episodes} / --source-rounds {args.source_rounds}; pass "
                          "0 (none) or more")
-    for name in ("eval_episodes", "fit_steps", "expert_episodes", "threads", "baseline_iterations",
-                 "source_round_episodes", "source_validation_episodes"):
+    for name in ("eval_episodes", "fit_steps", "source_fit_steps", "expert_episodes", "threads",
+                 "baseline_iterations", "source_round_episodes", "source_validation_episodes"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}; pass at least 1")
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
@@ -232,6 +247,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "eval_episodes": args.eval_episodes, "fit_steps": args.fit_steps,
             "expert_episodes": args.expert_episodes, "window_episodes": args.window_episodes,
             "finetune_episodes": args.finetune_episodes, "baseline_iterations": args.baseline_iterations,
+            "source_fit_steps": args.source_fit_steps, "source_keep": args.source_keep,
             "source_rounds": args.source_rounds, "source_round_episodes": args.source_round_episodes,
             "source_validation_episodes": args.source_validation_episodes,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
@@ -276,7 +292,16 @@ def strategy_key(options: dict, out: str, task: str, source: str, seed: int) -> 
     if improve is not None:  # added later: the keys of cells with the clone as fitted stay as they were
         key["self_improve"] = {**asdict(improve), "seed_base": SELF_IMPROVE_SEED_BASE,
                                "validation_seed_base": VALIDATION_SEED_BASE}
+    steps, keep = source_fit(options)
+    if keep != "valid" or steps != options["fit_steps"]:  # likewise: the fit of the cells before these options
+        key["fit"] = {"steps": steps, "keep": keep}
     return key
+
+
+def source_fit(options: dict) -> tuple[int, str]:
+    """The source strategy's fit: its gradient steps and which weights it keeps (options from before these two
+    existed: ``--fit-steps`` steps, the lowest held-out NLL's weights)."""
+    return options.get("source_fit_steps") or options["fit_steps"], options.get("source_keep", "valid")
 
 
 def cell_key(options: dict, out: str, task: str, source: str, target: str, seed: int) -> dict[str, Any]:
@@ -474,7 +499,8 @@ def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: Expe
         task_data = _task_data(data, own.task_obs_dim)
         strategy = MixtureClone(own.observation_space, own.action_space,
                                 MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
-        fit = {**fit_mixture_clone(strategy, task_data, steps=options["fit_steps"], seed=key["seed"]).__dict__}
+        steps, keep = source_fit(options)
+        fit = {**fit_mixture_clone(strategy, task_data, steps=steps, seed=key["seed"], keep=keep).__dict__}
         improve = source_config(options)
         if improve is not None:
             fit["self_improve"] = asdict(self_improve(strategy, task_data, own, improve, seed=key["seed"]))

@@ -51,6 +51,10 @@ class EffectTransferStage(Stage):
     window_episodes: int = 1000
     finetune_episodes: int = 50
     baseline_iterations: int = et.BASELINE_ITERATIONS
+    source_fit_steps: int = et.SOURCE_FIT_STEPS
+    """Gradient steps of the source strategy's fit (``--source-fit-steps``)."""
+    source_keep: str = et.SOURCE_KEEP
+    """Which weights of that fit the source strategy keeps (``--source-keep``)."""
     source_rounds: int = et.SOURCE_ROUNDS
     """Rounds of the source strategy's self-improvement on its own robot (``--source-rounds``)."""
     source_round_episodes: int = 100
@@ -67,7 +71,8 @@ class EffectTransferStage(Stage):
                 "eval_episodes": self.eval_episodes, "fit_steps": self.fit_steps,
                 "expert_episodes": self.expert_episodes, "window_episodes": self.window_episodes,
                 "finetune_episodes": self.finetune_episodes, "baseline_iterations": self.baseline_iterations,
-                "inverse_tasks": list(self.inverse_tasks), "source_rounds": self.source_rounds,
+                "inverse_tasks": list(self.inverse_tasks), "source_fit_steps": self.source_fit_steps,
+                "source_keep": self.source_keep, "source_rounds": self.source_rounds,
                 "source_round_episodes": self.source_round_episodes,
                 "source_validation_episodes": self.source_validation_episodes}
 

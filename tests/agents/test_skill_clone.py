@@ -83,6 +83,21 @@ def test_same_seed_same_clone_and_save_load(tmp_path):
         load_mixture_clone(tmp_path / "none.pt", OBS, ACT)
 
 
+def test_keep_last_keeps_the_final_weights_where_the_held_out_nll_would_stop_early():
+    data = _bimodal(n_episodes=20)  # few episodes: the held-out NLL turns up while the fit goes on
+    obs = {k: v[:10] for k, v in data.observations.items()}
+    early, last, end_only = (MixtureClone(OBS, ACT, _small()) for _ in range(3))
+    chosen = fit_mixture_clone(early, data, steps=400, seed=1, check_every=20)
+    assert chosen.kept_step < 400, "the held-out NLL did not stop this fit early: pick data that overfit"
+    report = fit_mixture_clone(last, data, steps=400, seed=1, check_every=20, keep="last")
+    assert report.kept_step == 400 and np.isfinite(report.valid_nll) and report.valid_nll > chosen.valid_nll
+    fit_mixture_clone(end_only, data, steps=400, seed=1, check_every=400)  # one check, at the end: the same weights
+    np.testing.assert_array_equal(last.predict(obs)[0], end_only.predict(obs)[0])
+    assert not np.array_equal(last.predict(obs)[0], early.predict(obs)[0])
+    with pytest.raises(ValueError, match="keep='best'; pass 'valid'"):
+        fit_mixture_clone(MixtureClone(OBS, ACT, _small()), data, steps=1, keep="best")
+
+
 def test_mismatched_data_fails_with_the_fix():
     data = _bimodal(n_episodes=10)
     wide = MixtureClone(OBS, spaces.Box(-1.0, 1.0, (3,), dtype=np.float32), _small())

@@ -19,7 +19,7 @@ from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
-        "--fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2",
+        "--fit-steps", "10", "--source-fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2",
         "--baseline-iterations", "20", "--source-rounds", "2", "--source-round-episodes", "2",
         "--source-validation-episodes", "2"]
 
@@ -39,6 +39,8 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     for result in cell["results"].values():
         assert len(result["successes"]) == 2 and 0 <= result["success_rate"] <= 1
     assert cell["fits"]["source_strategy"]["steps"] == 10 and cell["fits"]["effect_translator"]["inverse"]["steps"] == 10
+    assert cell["key"]["source_strategy"]["fit"] == {"steps": 10, "keep": "last"}
+    assert cell["fits"]["source_strategy"]["kept_step"] == 10  # the last weights, whatever the held-out NLL
     for method in ("domain_adversarial_frame", "cyclegan_frame"):  # trained in the cell, seeded by it
         assert cell["fits"][method]["config"]["iterations"] == 20 and cell["fits"][method]["config"]["seed"] == 0
     assert cell["key"]["baseline_iterations"] == 20
