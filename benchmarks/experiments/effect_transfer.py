@@ -139,7 +139,8 @@ HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
 SOURCE_ROUNDS = 3
-"""Default ``--source-rounds``. Measured (fit seed 0, 2-core AMD EPYC): on the 50 validation seeds Slide-BaxterLeft
+"""Default ``--source-rounds``. Measured with the fits' held-out-NLL weights (``--source-keep valid``, the cells before
+it; fit seed 0, 2-core AMD EPYC): on the 50 validation seeds Slide-BaxterLeft
 28% as fitted, then 38 / 18 / 42% after rounds 1-3 (round 3 kept; 43% on the 100 evaluation seeds against 25% as
 fitted), Slide-BaxterRight 34, then 36 / 42 / 58% (46% against 31%), Push-BaxterRight 60, then 82% (stopped at the
 80% target); Push-BaxterLeft and Reach met it as fitted (no round)."""
