@@ -49,6 +49,7 @@ import argparse
 import json
 import os
 import pickle
+import re
 import shlex
 import time
 from collections.abc import Callable
@@ -119,6 +120,8 @@ from skill_envs.wrappers import TranslatedSkillWrapper
 
 SECTION = "table2"
 """The leaderboard section: Table 2 by success (the shaped-return Table 2 of the PPO sources is ``table2_returns``)."""
+TITLE = "Task-strategy transfer (Table 2): success rates"
+"""The heading of :data:`SECTION` (``--title`` gives another section its own)."""
 PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
 """The paper's three robot pairs (source -> target)."""
 METHODS = ("effect", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
@@ -204,6 +207,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baseline-iterations", type=int, default=BASELINE_ITERATIONS,
                         help="training iterations of the domain-adversarial and CycleGAN baselines of each cell "
                              f"(default {BASELINE_ITERATIONS:,}, Table 1's)")
+    parser.add_argument("--section", default=SECTION,
+                        help="leaderboard section written (default %(default)s, the paper suite's; another name keeps "
+                             "it, e.g. for a run with other options)")
+    parser.add_argument("--title", default=TITLE, help="heading of the written section")
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write the section (and --gif) from the cells already under --out")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -240,6 +247,9 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.section):
+        raise ValueError(f"--section {args.section!r}: a leaderboard section name is letters, digits and _ . - only, "
+                         f"e.g. {SECTION}_seed0")
     if "other" in args.inverse_task and not set(tasks) & set(OTHER_TASK):
         raise ValueError(f"--inverse-task other with --tasks {tasks}: only {' and '.join(OTHER_TASK)} have another "
                          "task of their observation layout (Reach is run with `same` only); add one or pass "
@@ -748,8 +758,8 @@ def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes
 
 
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None,
-            hrl_episodes: int = HRL_EPISODES, figure: str | None = None) -> str:
-    head = "## Task-strategy transfer (Table 2): success rates\n\n"
+            hrl_episodes: int = HRL_EPISODES, figure: str | None = None, title: str = TITLE) -> str:
+    head = f"## {title}\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
     rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes)
@@ -771,6 +781,10 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                     f"stopping at {improve['target']:.0%}; *source's own episodes*: those rounds' and validations' "
                     "episodes per fit seed, never counted against the target robot)" if improve else "")
     data = first["data"][first["source"]]
+    fit = first.get("source_strategy", {}).get("fit")
+    fit_text = (f"{fit['steps']:,} steps, the cell's seed, the last step's weights" if fit and fit["keep"] == "last" else
+                f"{(fit or {}).get('steps', first['fit_steps']):,} steps, the cell's seed, the weights of the check "
+                "with the lowest held-out NLL")
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
@@ -790,7 +804,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"{machine.get('date', '?')}. The source strategy is a mixture clone (`agents.skill_clone`) of the source "
             "robot's scripted expert choosing skills, on the **task observation only** (task part + goals), fitted "
             f"on {data['expert_episodes']} closed-loop + {data.get('window_episodes', 0)} window expert episodes "
-            f"({first['fit_steps']:,} steps, the cell's seed){improve_text}; it never trains on the target robot. "
+            f"({fit_text}){improve_text}; it never trains on the target robot. "
             "Zero-shot: closed "
             "loop on the target robot, one source skill per skill step. **effect**: `agents.effect_translator` (the "
             "source skill's end-effector / gripper effect by a forward model of the source, the target skill of "
@@ -969,9 +983,9 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
         if png is not None:
             base = Path(leaderboard).resolve().parent if leaderboard else Path.cwd()
             link = Path(os.path.relpath(png.resolve(), base)).as_posix()
-        text = section(cells, command, args.out, args.baselines, figure=link)
+        text = section(cells, command, args.out, args.baselines, figure=link, title=args.title)
         if leaderboard:
-            write_section(leaderboard, SECTION, text)
+            write_section(leaderboard, args.section, text)
         if args.gif:
             file = best_cell_file(cells, args.out)
             if file is None:
@@ -980,7 +994,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
             gif, seed = write_effect_gif(file, args.gif)
             print(f"effect-transfer: {gif} from {file} (evaluation seed {seed})")
     print(f"effect-transfer: {time.perf_counter() - start:.0f} s; cells under {args.out}/cells"
-          + (f", section '{SECTION}' of {leaderboard}" if leaderboard else ""))
+          + (f", section '{args.section}' of {leaderboard}" if leaderboard else ""))
     return 0
 
 

@@ -61,8 +61,10 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     assert "of 1 fine-tuned rows" in section
     capsys.readouterr()
     other_board = tmp_path / "lb2.md"  # the section from the cells there, seed 1 not run
-    assert cli.main([*TINY, "--seeds", "0,1", "--report-only", "--out", str(out), "--leaderboard", str(other_board)]) == 0
-    report = read_section(other_board.read_text(), "table2")
+    assert cli.main([*TINY, "--seeds", "0,1", "--report-only", "--out", str(out), "--leaderboard", str(other_board),
+                     "--section", "table2_tiny", "--title", "Tiny Table 2"]) == 0
+    report = read_section(other_board.read_text(), "table2_tiny")
+    assert report.startswith("## Tiny Table 2\n") and "(10 steps, the cell's seed, the last step's weights)" in report
     assert len(_cells(out)) == 1 and "--report-only" in report
     assert report.split("; commits of the cells")[1] == section.split("; commits of the cells")[1]  # the same cells
     before = path.read_bytes()
@@ -169,6 +171,8 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     (["--fit-steps", "0"], "--fit-steps 0"),
     (["--baseline-iterations", "0"], "--baseline-iterations 0"),
     (["--inverse-task", "other"], "--inverse-task other with --tasks ['Reach']"),
+    (["--source-fit-steps", "0"], "--source-fit-steps 0"),
+    (["--section", "table2 -->"], "--section 'table2 -->'"),
 ])
 def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
