@@ -489,7 +489,8 @@ def strategy_path(out: str, key: dict) -> tuple[Path, dict[str, Any]]:
     shared = {k: key[k] for k in ("version", "task", "source", "seed", "fit_steps", "source_strategy")}
     shared["data"] = key["data"][key["source"]]
     shared["skill_model"] = key["skill_models"][key["source"]]
-    return Path(out) / "strategies" / f"{key['task']}-{key['source']}" / f"seed{key['seed']}-{key_hash(shared)}.pt", shared
+    folder = Path(out) / "strategies" / f"{key['task']}-{key['source']}"
+    return folder / f"seed{key['seed']}-{key_hash(shared)}.pt", shared
 
 
 def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: ExpertSkills) -> tuple[MixtureClone, dict]:
