@@ -90,7 +90,7 @@ from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
-from benchmarks.harness.locks import exclusive_lock, waiting_lock
+from benchmarks.harness.locks import computed_once, exclusive_lock
 from benchmarks.harness.options import split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import (
@@ -499,15 +499,17 @@ def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: Expe
     back by the other cells of its task, robot and seed."""
     path, shared = strategy_path(out, key)
     record_path = path.with_suffix(".json")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with waiting_lock(path.parent, f"{path.stem}.lock"):  # parallel cells of one source: one fits, the rest read
-        if path.is_file() and record_path.is_file():
-            try:
-                record = json.loads(record_path.read_text())
-                if record.get("key") == shared:
-                    return load_mixture_clone(path, own.observation_space, own.action_space), record["fit"]
-            except (ValueError, OSError):
-                pass  # unreadable: fit it again
+
+    def read() -> tuple[MixtureClone, dict] | None:
+        try:
+            record = json.loads(record_path.read_text())
+            if record.get("key") == shared and path.is_file():
+                return load_mixture_clone(path, own.observation_space, own.action_space), record["fit"]
+        except (ValueError, OSError, AttributeError, KeyError):
+            pass  # none yet, or unreadable: fit it again
+        return None
+
+    def compute() -> tuple[MixtureClone, dict]:
         task_data = _task_data(data, own.task_obs_dim)
         strategy = MixtureClone(own.observation_space, own.action_space,
                                 MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
@@ -518,7 +520,10 @@ def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: Expe
             fit["self_improve"] = asdict(self_improve(strategy, task_data, own, improve, seed=key["seed"]))
         strategy.save(path)
         atomic_write_json(record_path, {"key": shared, "fit": fit})
-    return strategy, fit
+        return strategy, fit
+
+    # parallel cells of one source: one fits, the rest read it back
+    return computed_once(path.parent, f"{path.stem}.lock", read, compute)[0]
 
 
 def source_run(out: str, key: dict, own: gym.Env, act: Callable, seeds: list[int]) -> tuple[dict[str, Any], bool]:
@@ -528,16 +533,20 @@ def source_run(out: str, key: dict, own: gym.Env, act: Callable, seeds: list[int
     path, shared = strategy_path(out, key)
     run_key = {"strategy": shared, "eval_seeds": key["eval_seeds"]}
     file = path.with_name(f"{path.stem}.eval-{key_hash(run_key)}.json")
-    with waiting_lock(path.parent, f"{file.stem}.lock"):
+
+    def read() -> dict[str, Any] | None:
         try:
             stored = json.loads(file.read_text())
-            if stored.get("key") == run_key:
-                return stored["run"], True
-        except (ValueError, OSError, AttributeError):
-            pass  # none yet, or unreadable: run it
+            return stored["run"] if stored.get("key") == run_key else None
+        except (ValueError, OSError, AttributeError, KeyError):
+            return None  # none yet, or unreadable: run it
+
+    def compute() -> dict[str, Any]:
         run = evaluate(own, act, seeds)
         atomic_write_json(file, {"key": run_key, "run": run})
-    return run, False
+        return run
+
+    return computed_once(path.parent, f"{file.stem}.lock", read, compute)
 
 
 PART_FORMAT = "skill_envs.effect_transfer.translator_part/1"
@@ -563,19 +572,25 @@ def _translator_part(out: str, part_key: dict, module: torch.nn.Module, fit: Cal
     back, ``True``), else fitted by ``fit()`` (which returns the report) and kept there."""
     folder = Path(out) / "translator_parts" / f"{part_key['task']}-{part_key['robot']}"
     path = folder / f"{part_key['model']}-seed{part_key['seed']}-{key_hash(part_key)}.pt"
-    folder.mkdir(parents=True, exist_ok=True)
-    with waiting_lock(folder, f"{path.stem}.lock"):  # parallel cells sharing this half: one fits, the rest read
+
+    def read() -> dict | None:
         try:
             stored = torch.load(path, map_location="cpu", weights_only=True)
             if isinstance(stored, dict) and stored.get("format") == PART_FORMAT and stored.get("key") == part_key:
                 module.load_state_dict(stored["state"])
-                return stored["report"], True
+                return stored["report"]
         except (OSError, RuntimeError, ValueError, KeyError, EOFError, pickle.UnpicklingError):
             pass  # none yet, or unreadable / of other shapes: fit it again
+        return None
+
+    def compute() -> dict:
         report = fit()
         with atomic_path(path) as tmp:
             torch.save({"format": PART_FORMAT, "key": part_key, "state": module.state_dict(), "report": report}, tmp)
-    return report, False
+        return report
+
+    # parallel cells sharing this half: one fits, the rest read it back
+    return computed_once(folder, f"{path.stem}.lock", read, compute)
 
 
 def effect_translator(options: dict, key: dict, out: str, data: tuple[ExpertSkills, ExpertSkills],

@@ -17,6 +17,9 @@ import socket
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
 
 
 @contextlib.contextmanager
@@ -64,6 +67,20 @@ def waiting_lock(folder: str | os.PathLike, name: str = ".lock") -> Iterator[Non
         yield
 
 
+def computed_once(folder: str | os.PathLike, name: str, read: Callable[[], T | None],
+                  compute: Callable[[], T]) -> tuple[T, bool]:
+    """A result that parallel jobs share, computed by the first of them: holding :func:`waiting_lock` of
+    ``<folder>/<name>`` (the folder is created), ``read()`` returns the stored result, or ``None`` when there is none
+    of the wanted key or it cannot be read; then ``compute()`` computes it and stores it. Returns the result and
+    whether it was read back. The jobs that wait read what the first one stored."""
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    with waiting_lock(folder, name):
+        found = read()
+        if found is not None:
+            return found, True
+        return compute(), False
+
+
 RUN_LOCK = ".suite.lock"
 """The file in a run folder whose ``flock`` a suite run holds (a second run on the folder fails at once)."""
 
@@ -104,4 +121,4 @@ def remove_leftover_temp_files(out_dir: Path) -> list[Path]:
 
 
 
-__all__ = ["RUN_LOCK", "exclusive_lock", "remove_leftover_temp_files", "run_lock"]
+__all__ = ["RUN_LOCK", "computed_once", "exclusive_lock", "remove_leftover_temp_files", "run_lock", "waiting_lock"]

@@ -32,7 +32,7 @@ from agents.demo_sac import (
     expert_clone_data,
     fit_prior,
 )
-from agents.expert_skills import collect_expert_actions, load_expert_skills
+from agents.expert_skills import ExpertSkills, collect_expert_actions, load_expert_skills
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from benchmarks.experiments.learnability.config import (
@@ -48,7 +48,7 @@ from benchmarks.experiments.learnability.config import (
     check_config,
     parse_env,
 )
-from benchmarks.harness.locks import waiting_lock
+from benchmarks.harness.locks import computed_once
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
@@ -278,14 +278,17 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
     folder = Path(config.out) / "demos" / f"{task}-{robot}"
     path = folder / f"{key_hash(data_key)}.npz"
     record = path.with_suffix(".json")
-    folder.mkdir(parents=True, exist_ok=True)
-    with waiting_lock(folder):
+
+    def read() -> tuple[ExpertSkills, dict] | None:
         stored = load_cell(record) if record.is_file() else None
         if stored is not None and stored.get("key") == data_key and path.is_file():
             try:
                 return load_expert_skills(path), stored
             except ValueError:
                 pass  # unreadable: collect again
+        return None
+
+    def compute() -> tuple[ExpertSkills, dict]:
         start = time.perf_counter()
         data, rounds = collect()
         data.save(path)
@@ -293,6 +296,8 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
                   "machine": machine_info()}
         atomic_write_json(record, stored)
         return data, stored
+
+    return computed_once(folder, ".lock", read, compute)[0]
 
 
 def _clone_record(config: LearnabilityConfig, stored: dict, report, fit_s: float, eval_s: float) -> dict[str, Any]:

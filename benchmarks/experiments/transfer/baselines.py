@@ -25,7 +25,7 @@ from benchmarks.experiments.learnability import cells as learnability  # called 
 from benchmarks.experiments.learnability.config import AGENT_LABEL, OBSERVATION, LearnabilityConfig, check_config
 from benchmarks.experiments.transfer.config import BASELINES, CellConfig
 from benchmarks.experiments.transfer.inputs import CellInputs
-from benchmarks.harness.locks import waiting_lock
+from benchmarks.harness.locks import computed_once
 from skill_envs.common import atomic_write_json
 from skill_envs.registration import skill_id
 
@@ -99,12 +99,15 @@ class BaselineStore:
             raise ValueError(f"unknown baseline {agent!r}; expected one of {list(BASELINES)}")
         key = json.loads(json.dumps(self.fingerprint(agent)))
         done = self.path(agent)
-        done.parent.mkdir(parents=True, exist_ok=True)
-        with waiting_lock(done.parent):  # parallel cells sharing this baseline: one trains, the rest wait
+
+        def read() -> dict | None:
             if done.is_file():
                 saved = json.loads(done.read_text())
                 if saved.get("key") == key:
                     return {**saved, "trained_now": False}
+            return None
+
+        def train() -> dict:
             config = self.learnability_config(agent)
             check_config(config)
             start = time.perf_counter()
@@ -112,7 +115,10 @@ class BaselineStore:
                                              key)
             saved = {"key": key, **trained, "wall_s_this_run": time.perf_counter() - start}
             atomic_write_json(done, saved)
-        return {**saved, "trained_now": True}
+            return {**saved, "trained_now": True}
+
+        # parallel cells sharing this baseline: one trains, the rest wait and read it back
+        return computed_once(done.parent, ".lock", read, train)[0]
 
     def method_result(self, agent: str) -> dict:
         """The baseline as a cell's method result: its final evaluation (the cell's seeds), its training budget

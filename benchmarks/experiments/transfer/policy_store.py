@@ -13,7 +13,7 @@ from agents import hrl  # called as hrl.train_hrl, so a test can count the train
 from agents.transfer import task_skill_env
 from benchmarks.experiments.transfer.config import CellConfig
 from benchmarks.experiments.transfer.inputs import CellInputs
-from benchmarks.harness.locks import waiting_lock
+from benchmarks.harness.locks import computed_once
 from skill_envs.common import atomic_write_json
 
 
@@ -50,18 +50,22 @@ class PolicyStore:
             "robot": robot, "task": c.task, "skill_model": self.inputs.model_hashes[robot],
             "config": config.learning_key(), "eval_seeds": c.eval_seeds, "curve": points,
             "curve_seeds": c.curve_seeds}))
-        store.mkdir(parents=True, exist_ok=True)
-        with waiting_lock(store):  # parallel cells sharing this policy: one trains, the rest wait
-            return self._policy_locked(robot, store, key, config, points)
+        done_file = store / "result.json"
 
-    def _policy_locked(self, robot: str, store: Path, key: dict, config: hrl.HRLConfig, points: list[int]) -> dict:
-        """:meth:`policy` with the lock held: reads it back when its key matches, else trains it."""
+        def read() -> dict | None:
+            if done_file.is_file() and (store / "policy.zip").is_file():
+                saved = json.loads(done_file.read_text())
+                if saved.get("key") == key:
+                    return {**saved, "path": str(store / "policy.zip"), "trained_now": False}
+            return None
+
+        # parallel cells sharing this policy: one trains, the rest wait and read it back
+        return computed_once(store, ".lock", read, lambda: self._train(robot, store, key, config, points))[0]
+
+    def _train(self, robot: str, store: Path, key: dict, config: hrl.HRLConfig, points: list[int]) -> dict:
+        """Trains the policy of :meth:`policy` (its lock held) and stores it under ``store``."""
         c = self.config
         done_file = store / "result.json"
-        if done_file.is_file() and (store / "policy.zip").is_file():
-            saved = json.loads(done_file.read_text())
-            if saved.get("key") == key:
-                return {**saved, "path": str(store / "policy.zip"), "trained_now": False}
         model_path = str(self.inputs.models[robot])
         env, eval_env = task_skill_env(robot, c.task, model_path), task_skill_env(robot, c.task, model_path)
         start = time.perf_counter()
