@@ -49,7 +49,6 @@ import argparse
 import json
 import os
 import pickle
-import re
 import shlex
 import time
 from collections.abc import Callable
@@ -91,7 +90,7 @@ from benchmarks.experiments.learnability.cells import TaskDictObservation, clone
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import computed_once, exclusive_lock
-from benchmarks.harness.options import split_list
+from benchmarks.harness.options import add_section_arguments, check_section, split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from benchmarks.harness.sections import (
     atomic_write_json,
@@ -207,10 +206,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baseline-iterations", type=int, default=BASELINE_ITERATIONS,
                         help="training iterations of the domain-adversarial and CycleGAN baselines of each cell "
                              f"(default {BASELINE_ITERATIONS:,}, Table 1's)")
-    parser.add_argument("--section", default=SECTION,
-                        help="leaderboard section written (default %(default)s, the paper suite's; another name keeps "
-                             "it, e.g. for a run with other options)")
-    parser.add_argument("--title", default=TITLE, help="heading of the written section")
+    add_section_arguments(parser, SECTION, TITLE)
     parser.add_argument("--report-only", action="store_true",
                         help="run nothing: write the section (and --gif) from the cells already under --out")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -247,9 +243,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     if args.window_episodes < 0 or not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"--window-episodes {args.window_episodes} / --seeds {seeds}: pass >= 0 windows and "
                          "distinct non-negative seeds")
-    if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.section):
-        raise ValueError(f"--section {args.section!r}: a leaderboard section name is letters, digits and _ . - only, "
-                         f"e.g. {SECTION}_seed0")
+    check_section(args.section)
     if "other" in args.inverse_task and not set(tasks) & set(OTHER_TASK):
         raise ValueError(f"--inverse-task other with --tasks {tasks}: only {' and '.join(OTHER_TASK)} have another "
                          "task of their observation layout (Reach is run with `same` only); add one or pass "

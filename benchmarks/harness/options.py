@@ -23,6 +23,7 @@ import argparse
 import ast
 import dataclasses
 import inspect
+import re
 import textwrap
 import types
 import typing
@@ -146,4 +147,21 @@ def config_from_args(config_cls: type, args: argparse.Namespace, *, exclude: Ite
     return config_cls(**values)
 
 
-__all__ = ["add_config_arguments", "config_from_args", "field_docs", "flag", "robot_items", "split_list"]
+def add_section_arguments(parser: argparse.ArgumentParser, section: str, title: str) -> None:
+    """``--section`` (default ``section``, the suites' name) and ``--title`` (default ``title``): which leaderboard
+    section a command writes and its heading, so that a run with other options keeps the suites' section."""
+    parser.add_argument("--section", default=section,
+                        help="leaderboard section written (default %(default)s, the paper suite's; another name keeps "
+                             "it, e.g. for a run with other options)")
+    parser.add_argument("--title", default=title, help="heading of the written section")
+
+
+def check_section(name: str) -> str:
+    """``--section``'s value, or a ``ValueError`` naming it and the characters a section name may use."""
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise ValueError(f"--section {name!r}: a leaderboard section name is letters, digits and _ . - only, "
+                         "e.g. table2_seed0")
+    return name
+
+
+__all__ = ["add_config_arguments", "add_section_arguments", "check_section", "config_from_args", "field_docs", "flag", "robot_items", "split_list"]

@@ -11,6 +11,7 @@ from benchmarks.experiments.learnability.cells import run
 from benchmarks.experiments.learnability.config import (
     SECTION,
     SKILL_ACTIONS,
+    TITLE,
     LearnabilityConfig,
     check_config,
     parse_env,
@@ -35,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=options.field_docs(LearnabilityConfig)["skill_models"])
     parser.add_argument(options.flag("state_prior"), action="append", default=[], metavar="ROBOT=PATH",
                         help=options.field_docs(LearnabilityConfig)["state_priors"])
+    options.add_section_arguments(parser, SECTION, TITLE)
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
@@ -69,6 +71,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     """Run every missing cell under one lock on ``--out``, then draw the curves and write the section."""
     if args.no_leaderboard and args.leaderboard is not None:
         raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
+    options.check_section(args.section)
     config = config_from_args(args)  # every option checked before a folder is made
     leaderboard = leaderboard_and_out(args)
     command = shlex.join(["skill-bench", *argv])
@@ -80,9 +83,9 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     with exclusive_lock(Path(config.out) / ".learnability.lock", busy):
         start = time.perf_counter()
         run(config, command=command)
-        png, _ = write_report(config, command, leaderboard)
+        png, _ = write_report(config, command, leaderboard, args.section, args.title)
     print(f"learnability: {time.perf_counter() - start:.0f} s; cells under {config.out}/cells"
-          + (f", curves {png}" if png else "") + (f", section '{SECTION}' of {leaderboard}" if leaderboard else ""))
+          + (f", curves {png}" if png else "") + (f", section '{args.section}' of {leaderboard}" if leaderboard else ""))
     return 0
 
 

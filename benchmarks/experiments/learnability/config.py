@@ -13,6 +13,8 @@ from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
 SECTION = "learnability"
+TITLE = "Learnability: success after a fixed budget, skill space vs joint space"
+"""The heading of :data:`SECTION` (``--title`` gives another section its own)."""
 AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo", "bc_mixture",
           "bc_mixture_joint")
 """Every agent; ``sac_her_task`` and the demo agents are opt-in (not in :data:`DEFAULT_AGENTS`)."""
@@ -233,6 +235,6 @@ def check_config(config: LearnabilityConfig) -> None:
     _check_skill_models(config)
 
 
-__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_PAIRS", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS",
-           "EVAL_SEED_BASE", "JOINT_AGENTS", "MIXTURE_AGENTS", "KEY_VERSION", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS", "TARGETS",
-           "LearnabilityConfig", "check_config", "parse_env"]
+__all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_PAIRS", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS", "EVAL_SEED_BASE",
+           "JOINT_AGENTS", "KEY_VERSION", "MIXTURE_AGENTS", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS",
+           "TARGETS", "TITLE", "LearnabilityConfig", "check_config", "parse_env"]

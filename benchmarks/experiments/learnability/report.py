@@ -24,6 +24,7 @@ from benchmarks.experiments.learnability.config import (
     SECTION,
     SKILL_AGENTS,
     TARGETS,
+    TITLE,
     LearnabilityConfig,
 )
 from benchmarks.harness.sections import commit_label, markdown_table, save_png, success_panel, write_section
@@ -133,9 +134,9 @@ def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
 
 
 def learnability_section(config: LearnabilityConfig, cells: list[dict], command: str,
-                         curves_link: str | None = None) -> str:
-    """The ``learnability`` section, from the cell files alone."""
-    head = "## Learnability: success after a fixed budget, skill space vs joint space\n\n"
+                         curves_link: str | None = None, title: str = TITLE) -> str:
+    """The ``learnability`` section (headed ``title``), from the cell files alone."""
+    head = f"## {title}\n\n"
     if not cells:
         return head + f"No finished cells under `{config.out}` for these settings yet (`{command}`).\n"
     stats = aggregate(cells)
@@ -273,17 +274,19 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
     return path
 
 
-def write_report(config: LearnabilityConfig, command: str, leaderboard: str | None) -> tuple[Path | None, str]:
-    """Draws ``curves.png`` and (``leaderboard`` not ``None``) writes the section; returns (png, section text)."""
+def write_report(config: LearnabilityConfig, command: str, leaderboard: str | None, section: str = SECTION,
+                 title: str = TITLE) -> tuple[Path | None, str]:
+    """Draws ``curves.png`` and (``leaderboard`` not ``None``) writes ``section`` headed ``title``; returns (png,
+    section text)."""
     cells = matching_cells(config)
     png = plot_curves(cells, Path(config.out) / "curves.png")
     link = None
     if png is not None:
         base = Path(leaderboard).resolve().parent if leaderboard else Path.cwd()
         link = os.path.relpath(png.resolve(), base)
-    text = learnability_section(config, cells, command, link)
+    text = learnability_section(config, cells, command, link, title)
     if leaderboard:
-        write_section(leaderboard, SECTION, text)
+        write_section(leaderboard, section, text)
     return png, text
 
 

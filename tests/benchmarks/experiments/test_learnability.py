@@ -66,6 +66,12 @@ def test_tiny_run_writes_cells_curves_and_section_and_a_rerun_skips_them(tmp_pat
     assert cli.main(argv) == 0
     assert "done before, skipped" in capsys.readouterr().out
     assert {f: f.read_bytes() for f in cell_files(out)} == before
+    # --section / --title: the same report under another section, the suites' one left as it was.
+    suites = read_section(board.read_text(), "learnability")
+    assert cli.main([*argv, "--section", "learnability_sac", "--title", "SAC and PPO on Reach"]) == 0
+    other = read_section(board.read_text(), "learnability_sac")
+    assert other.startswith("## SAC and PPO on Reach\n") and "`Reach-Sawyer` | `sac_her`" in other
+    assert read_section(board.read_text(), "learnability") == suites
     # Another budget is another cell: it would train.
     with pytest.raises(AssertionError, match="trained again"):
         lb.run(tiny_config(out, eval_episodes=3), progress=None)
@@ -212,6 +218,7 @@ def fails(argv, capsys, *expected):
     (["--skill-model", "Sawyer=/nonexistent/Sawyer.pt"], ["no skill model for Sawyer", "/nonexistent/Sawyer.pt"]),
     (["--skill-action", "white"], ["--skill-action", "invalid choice"]),
     (["--leaderboard", "x.md", "--no-leaderboard"], ["--leaderboard and --no-leaderboard"]),
+    (["--section", "learnability -->"], ["--section 'learnability -->'", "letters, digits"]),
 ])
 def test_bad_options_are_refused_in_one_line(argv, expected, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
