@@ -145,10 +145,11 @@ SOURCE_ROUNDS = 0
 (``--source-keep valid``, the cells before it; fit seed 0, 2-core AMD EPYC) the rounds helped: on the 50 validation
 seeds Slide-BaxterLeft 28% as fitted, then 38 / 18 / 42% after rounds 1-3 (round 3 kept; 43% on the 100 evaluation
 seeds against 25% as fitted), Slide-BaxterRight 34, then 36 / 42 / 58% (46% against 31%), Push-BaxterRight 60, then
-82%. With the default fit (:data:`SOURCE_FIT_STEPS` steps, last weights) they did not: three rounds of 100 episodes
-(``runs/si/si.py`` of session 18, not shipped) validated Slide-BaxterLeft 78% -> 72 / 74 / 70% (seed 0), 74% -> 62 / 68
-/ 70% (seed 1), Slide-BaxterRight 76% -> 70 / 64 / 44% (seed 1), round 0 kept each time, at 92-135 s a source;
-Slide-BaxterRight and Push-BaxterRight (seed 0) validated 82% and 86% as fitted and ran none."""
+82%. With the default fit (:data:`SOURCE_FIT_STEPS` steps, last weights) they did not (session 18: a
+``skill-bench effect-transfer`` cell for seed 0, ``runs/si/si.py``, not shipped, for the rest): three rounds of 100
+episodes validated Slide-BaxterLeft 78% -> 72 / 74 / 70% (seed 0), 74% -> 62 / 68 / 70% (seed 1), Slide-BaxterRight
+76% -> 70 / 64 / 44% (seed 1), round 0 kept each time, at 92-135 s a source; Slide-BaxterRight and Push-BaxterRight
+(seed 0) validated 82% and 86% as fitted and ran none."""
 SOURCE_FIT_STEPS = 30_000
 """Default ``--source-fit-steps``: gradient steps of the source strategy's fit, whose last weights it keeps
 (``--source-keep last``). Measured (fit seed 0, 100 evaluation seeds, no self-imitation, 2-core AMD EPYC): see
