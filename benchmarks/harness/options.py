@@ -23,7 +23,6 @@ import argparse
 import ast
 import dataclasses
 import inspect
-import re
 import textwrap
 import types
 import typing
@@ -31,6 +30,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from benchmarks.harness.sections import is_section_name
 from skill_envs.robots import ROBOT_NAMES
 
 _SCALARS = {int: int, float: float, str: str, Path: Path}
@@ -158,10 +158,11 @@ def add_section_arguments(parser: argparse.ArgumentParser, section: str, title: 
 
 def check_section(name: str) -> str:
     """``--section``'s value, or a ``ValueError`` naming it and the characters a section name may use."""
-    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+    if not is_section_name(name):
         raise ValueError(f"--section {name!r}: a leaderboard section name is letters, digits and _ . - only, "
                          "e.g. table2_seed0")
     return name
 
 
-__all__ = ["add_config_arguments", "add_section_arguments", "check_section", "config_from_args", "field_docs", "flag", "robot_items", "split_list"]
+__all__ = ["add_config_arguments", "add_section_arguments", "check_section", "config_from_args", "field_docs", "flag",
+           "robot_items", "split_list"]

@@ -35,8 +35,13 @@ def end_marker(name: str) -> str:
     return f"<!-- {name}:end -->"
 
 
+def is_section_name(name: str) -> bool:
+    """Whether ``name`` can name a section (its markers): letters, digits, ``_``, ``.`` and ``-``, at least one."""
+    return bool(_NAME_RE.match(name))
+
+
 def _check_name(name: str) -> None:
-    if not _NAME_RE.match(name):
+    if not is_section_name(name):
         raise ValueError(f"section name {name!r} must be non-empty and use only letters, digits, '_', '.', '-'")
 
 
@@ -175,6 +180,7 @@ __all__ = [
     "atomic_write_json",
     "atomic_write_text",
     "end_marker",
+    "is_section_name",
     "markdown_table",
     "read_section",
     "replace_section",
