@@ -25,14 +25,18 @@ ROBOSUITE_REFS = {"Sawyer": ("Lift", "Sawyer"), "Baxter": ("TwoArmLift", "Baxter
 """robosuite robot model -> the robosuite ``(env, robots)`` our envs of that model are compared with."""
 
 TARGETS = {"vs_robosuite": 4.0, "vs_fetch": 2.0, "vs_bare": 0.85, "async_speedup": 1.7,
-           "native_speedup": 1.8, "skill_native_speedup": 3.0}  # the last two: issue 20, idle 2-core machine
-"""The ratios the envs must reach."""
+           "native_speedup": 1.8, "native_linear": 0.9, "skill_native_speedup": 3.0}  # the last three: issue 20
+"""The ratios the envs must reach (the vector envs' on an idle 2-core machine)."""
+NATIVE_LINEAR_ENVS = 8
+"""Sub-envs of the native vector env whose rate is held to linear scaling of bare ``mj_step`` over its threads
+(``native_linear``: total env-steps/s / (threads x the one-thread bare rate of its model))."""
 TARGET_TEXT = {
     "vs_robosuite": "ours / robosuite, same robot (JOINT_POSITION, 20 Hz)",
     "vs_fetch": "ours / FetchPush-v4",
     "vs_bare": f"ours / bare mj_step(nstep={N_SUBSTEPS}) on our own model",
     "async_speedup": "2-env AsyncVectorEnv / one env, total env-steps/s",
     "native_speedup": "2-env native vector env / one env, total env-steps/s",
+    "native_linear": f"{NATIVE_LINEAR_ENVS}-env native vector env / (its threads x bare mj_step), total env-steps/s",
     "skill_native_speedup": "8-env native vector skill env / 8 sequential skill envs, skill-steps/s",
 }
 SIZE_FIELDS = ("steps", "robosuite_steps", "warmup", "repeats")
@@ -134,7 +138,8 @@ class SpeedConfig:
 
 
 __all__ = [
-    "DEFAULT_ASYNC_ENV", "DEFAULT_NATIVE_NUM_ENVS", "DEFAULT_SKILL_NATIVE_ENV", "FETCH_ID", "QUICK_SIZES",
+    "DEFAULT_ASYNC_ENV", "DEFAULT_NATIVE_NUM_ENVS", "DEFAULT_SKILL_NATIVE_ENV", "FETCH_ID", "NATIVE_LINEAR_ENVS",
+    "QUICK_SIZES",
     "ROBOSUITE_REFS", "SCHEMA_VERSION", "SECTION", "SIZE_FIELDS", "SKILL_STEP_LOW_LEVEL_STEPS", "TARGETS",
     "TARGET_TEXT", "ConfigError", "SpeedConfig"
 ]

@@ -21,6 +21,7 @@ import skill_envs  # noqa: F401  (registers the SkillEnvs ids)
 from benchmarks.harness.sections import write_section
 from benchmarks.speed.env_speed.config import (
     FETCH_ID,
+    NATIVE_LINEAR_ENVS,
     ROBOSUITE_REFS,
     SCHEMA_VERSION,
     SECTION,
@@ -34,6 +35,7 @@ from benchmarks.speed.env_speed.steppers import (
     GymStepper,
     RobosuiteStepper,
     Stepper,
+    ThreadedBareStepper,
     VectorStepper,
     make_robosuite_env,
     model_label,
@@ -41,6 +43,7 @@ from benchmarks.speed.env_speed.steppers import (
     robot_of,
 )
 from skill_envs.common import atomic_write_json, machine_info
+from skill_envs.envs.vector.pool import usable_cpus
 
 
 @dataclass
@@ -48,7 +51,8 @@ class Case:
     """One measured thing: a name, its kind, how many steps a measurement times, and its stepper."""
 
     name: str
-    kind: str  # ours | bare | robosuite | fetch | single | async | native | sync | skill_native | skill_seq
+    kind: str  # ours | bare | bare_threads | bare_lockstep | robosuite | fetch | single | async | native | sync
+    #            | skill_native | skill_seq
     steps: int
     stepper: Stepper
     meta: dict[str, Any] = field(default_factory=dict)
@@ -96,23 +100,36 @@ def _fetch_case(config: SpeedConfig, progress: Progress) -> Case:
 
 
 def _vector_case(env_id: str, n: int, mode: str, kind: str, steps: int, seed: int, progress: Progress,
-                 warmup: int | None = None) -> Case:
+                 warmup: int | None = None, meta: dict[str, Any] | None = None) -> Case:
     """``gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)`` as a case named ``<kind><n>:<env_id>``."""
     progress(f"make_vec {env_id} x{n} ({mode})")
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)
-    return Case(f"{kind}{n}:{env_id}", kind, steps, VectorStepper(vec, seed), {"num_envs": n}, warmup=warmup)
+    return Case(f"{kind}{n}:{env_id}", kind, steps, VectorStepper(vec, seed), {"num_envs": n, **(meta or {})},
+                warmup=warmup)
 
 
-def _vector_cases(config: SpeedConfig, env_id: str, progress: Progress) -> list[Case]:
-    """One ``env_id`` env, the async vector env, then the native and Sync vector envs at each N."""
+def _vector_cases(config: SpeedConfig, env_id: str, progress: Progress, measured: set[str]) -> list[Case]:
+    """One ``env_id`` env, the async vector env, then the native and Sync vector envs at each N; with bare
+    ``mj_step`` on, before the native ones the threaded bare ``mj_step`` ceilings of their model (and its
+    one-thread rate where ``measured``, the names of the cases so far, lacks it)."""
     n, seed = config.num_async_envs, config.seed
     progress(f"make_vec {env_id} x{n}")
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="async")
-    cases = [Case(f"single:{env_id}", "single", config.steps, GymStepper(gym.make(env_id), seed)),
+    single = gym.make(env_id)
+    label = model_label(single)
+    cases = [Case(f"single:{env_id}", "single", config.steps, GymStepper(single, seed)),
              Case(f"async{n}:{env_id}", "async", config.steps, VectorStepper(vec, seed), {"num_envs": n})]
+    threads = usable_cpus()
+    if config.bare and config.native_num_envs and threads > 1:
+        if label not in measured:
+            cases.append(Case(label, "bare", config.steps, BareStepper(single), {"robot": robot_of(env_id)}))
+        for lockstep, kind in ((False, "bare_threads"), (True, "bare_lockstep")):
+            cases.append(Case(f"{kind.split('_')[1]}{threads}:{label}", kind, config.steps,
+                              ThreadedBareStepper(single, threads, seed, lockstep), {"model": label, "threads": threads}))
     for n in config.native_num_envs:
         for mode, kind in (("vector_entry_point", "native"), ("sync", "sync")):
-            cases.append(_vector_case(env_id, n, mode, kind, config.steps, seed, progress))
+            cases.append(_vector_case(env_id, n, mode, kind, config.steps, seed, progress,
+                                      meta={"model": label, "threads": min(n, threads)} if kind == "native" else {}))
     return cases
 
 
@@ -121,8 +138,11 @@ def _skill_vector_cases(config: SpeedConfig, env_id: str, progress: Progress) ->
     n = config.num_skill_native_envs
     skill_steps = max(n, config.steps // SKILL_STEP_LOW_LEVEL_STEPS)
     warmup = min(config.warmup, n)  # one vector step: a skill step is 14 env steps
-    return [_vector_case(env_id, n, mode, kind, skill_steps, config.seed, progress, warmup=warmup)
-            for mode, kind in (("sync", "skill_seq"), ("vector_entry_point", "skill_native"))]
+    cases = [_vector_case(env_id, n, mode, kind, skill_steps, config.seed, progress, warmup=warmup)
+             for mode, kind in (("sync", "skill_seq"), ("vector_entry_point", "skill_native"))]
+    low_level = cases[0].stepper.env.envs[0].unwrapped.low_level  # the model every sub-env simulates
+    cases[1].meta.update({"model": model_label(low_level), "threads": min(n, usable_cpus())})
+    return cases
 
 
 def build_cases(config: SpeedConfig, progress: Progress = lambda _: None) -> list[Case]:
@@ -133,7 +153,7 @@ def build_cases(config: SpeedConfig, progress: Progress = lambda _: None) -> lis
     if config.fetch:
         cases.append(_fetch_case(config, progress))
     if config.async_env_id is not None:
-        cases += _vector_cases(config, config.async_env_id, progress)
+        cases += _vector_cases(config, config.async_env_id, progress, {c.name for c in cases})
         if config.skill_native_env_id is not None:
             cases += _skill_vector_cases(config, config.skill_native_env_id, progress)
     return cases
@@ -220,16 +240,29 @@ def _vector_ratios(raw: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     single, vec = _first_of(raw, "single"), _first_of(raw, "async")
     if single and vec:
         ratios[vec] = {"async_speedup": _ratio(raw, vec, single, "async_speedup"), **_cpu_efficiency(raw, vec, single)}
+    for name, entry in raw.items():  # the threaded bare mj_step ceilings against one thread
+        if entry["kind"] in ("bare_threads", "bare_lockstep") and entry["model"] in raw:
+            ratios[name] = {"thread_scaling": _plain_ratio(raw, name, entry["model"])}
     for name, entry in raw.items():  # native / Sync vector envs at each N against the one env
         if single and entry["kind"] in ("native", "sync"):
             r = {"speedup": _plain_ratio(raw, name, single), **_cpu_efficiency(raw, name, single)}
             if entry["kind"] == "native" and entry.get("num_envs") == 2:
                 r["native_speedup"] = _ratio(raw, name, single, "native_speedup")
+            if entry["kind"] == "native" and entry.get("model") in raw:  # against linear scaling of bare mj_step
+                linear = _plain_ratio(raw, name, entry["model"], scale=1.0 / entry["threads"])
+                if entry["num_envs"] == NATIVE_LINEAR_ENVS:
+                    linear = {**linear, "target": TARGETS["native_linear"],
+                              "met": linear["value"] >= TARGETS["native_linear"]}
+                r["native_linear"] = linear
             ratios[name] = r
     skill_native, skill_seq = _first_of(raw, "skill_native"), _first_of(raw, "skill_seq")
     if skill_native and skill_seq:
+        entry = raw[skill_native]
         ratios[skill_native] = {"skill_native_speedup": _ratio(raw, skill_native, skill_seq, "skill_native_speedup"),
                                 **_cpu_efficiency(raw, skill_native, skill_seq)}
+        if entry.get("model") in raw:  # the speed-up were the native skill env nothing but mj_step on its threads
+            ratios[skill_native]["ceiling"] = _plain_ratio(
+                raw, entry["model"], skill_seq, scale=entry["threads"] / SKILL_STEP_LOW_LEVEL_STEPS)
     return ratios
 
 
@@ -239,9 +272,10 @@ def compute_ratios(raw: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return {**_reference_ratios(raw), **_vector_ratios(raw)}
 
 
-def _plain_ratio(raw: dict[str, dict], num: str, den: str) -> dict[str, Any]:
-    """The rate of ``num`` over that of ``den``: the median over rounds of the per-round ratios."""
-    per_round = [a / b for a, b in zip(raw[num]["rates"], raw[den]["rates"])]
+def _plain_ratio(raw: dict[str, dict], num: str, den: str, scale: float = 1.0) -> dict[str, Any]:
+    """The rate of ``num`` over that of ``den`` (times ``scale``): the median over rounds of the per-round
+    ratios."""
+    per_round = [scale * a / b for a, b in zip(raw[num]["rates"], raw[den]["rates"])]
     return {"reference": den, "value": statistics.median(per_round), "per_round": per_round}
 
 
@@ -264,7 +298,7 @@ def summarize(ratios: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per ratio kind: the worst value over envs, which env, the target and whether every env meets it."""
     summary: dict[str, dict[str, Any]] = {}
     for key, target in TARGETS.items():
-        values = {env: r[key]["value"] for env, r in ratios.items() if key in r}
+        values = {env: r[key]["value"] for env, r in ratios.items() if key in r and "target" in r[key]}
         if not values:
             continue
         worst = min(values, key=values.get)

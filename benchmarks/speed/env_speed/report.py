@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.harness.sections import commit_label, markdown_table, write_section
-from benchmarks.speed.env_speed.config import SECTION, SKILL_STEP_LOW_LEVEL_STEPS, TARGET_TEXT, TARGETS
+from benchmarks.speed.env_speed.config import (
+    NATIVE_LINEAR_ENVS,
+    SECTION,
+    SKILL_STEP_LOW_LEVEL_STEPS,
+    TARGET_TEXT,
+    TARGETS,
+)
 from skill_envs.scene import N_SUBSTEPS
 
 NOTES = [  # stored in each result JSON; the leaderboard shows a result's own notes
@@ -39,10 +45,21 @@ NATIVE_NOTES = [  # added to NOTES when a run has native vector env rows
     "native vector skill env (one batched policy call per low-level step for all sub-envs) vs a SyncVectorEnv of "
     "as many gym.make skill envs, stepped one after another; target >= "
     f"{TARGETS['skill_native_speedup']:g}x at N = 8 on an idle 2-core machine.",
+    "threadsK / lockstepK: bare mj_step on K threads (K = usable CPUs), each thread its own MjData of the native "
+    "env's model: free-running (each thread its share of the steps, no waiting: the machine's scaling of mj_step "
+    "over K threads) and in lockstep (every step one call of the native env's thread pool that steps each MjData "
+    "once and waits for all, as the native vector env steps: that scaling less the hand-off). The native rows' "
+    "'of linear' is their rate / (their threads x one-thread bare mj_step), target >= "
+    f"{TARGETS['native_linear']:g} at N = {NATIVE_LINEAR_ENVS}; the skill row's 'ceiling' is the speed-up a native "
+    "skill env would have were it nothing but mj_step on its threads (threads x bare rate / "
+    f"{SKILL_STEP_LOW_LEVEL_STEPS} over the sequential skill envs' rate): a target above it cannot be met on "
+    "this machine.",
 ]
 
 REFERENCE_LABELS = {
     "bare": "ceiling", "robosuite": "robosuite, JOINT_POSITION", "fetch": "gymnasium-robotics",
+    "bare_threads": "bare mj_step on threads, free-running, total steps/s",
+    "bare_lockstep": "bare mj_step on threads in lockstep (the native env's pool), total steps/s",
     "single": "one env", "async": "total env-steps/s", "native": "native vector env, total env-steps/s",
     "sync": "SyncVectorEnv, total env-steps/s", "skill_native": "native vector skill env, total skill-steps/s",
     "skill_seq": "SyncVectorEnv of skill envs (sequential), total skill-steps/s"}
@@ -89,6 +106,14 @@ def _reference_note(entry: dict[str, Any], ratios: dict[str, Any]) -> str:
         note += f", {_fmt_ratio(ratios[key])} {TARGETED_AGAINST[key]} {_at_least(key)}"
     elif "speedup" in ratios:
         note += f", {ratios['speedup']['value']:.2f}x vs one env"
+    elif "thread_scaling" in ratios:
+        note += f", {ratios['thread_scaling']['value']:.2f}x one thread ({entry['threads']} threads)"
+    linear = ratios.get("native_linear")
+    if linear is not None:
+        met = f" {'✓' if linear['met'] else '✗'} (>={linear['target']:g})" if "target" in linear else ""
+        note += f", {linear['value']:.2f} of linear ({entry['threads']} threads x bare){met}"
+    if "ceiling" in ratios:
+        note += f" (ceiling {ratios['ceiling']['value']:.2f}x: {entry['threads']} threads of bare mj_step)"
     if ratios.get("cpu_efficiency") is not None:
         skill = entry["kind"] == "skill_native"
         other = "the sequential skill envs" if skill else "one env"
@@ -117,7 +142,8 @@ def _contention_line(result: dict[str, Any]) -> str | None:
     """How busy the machine was: load averages and the lowest CPU share of a single-process measurement."""
     m = result["machine"]
     measurements = result["measurements"].values()
-    shares = [f for e in measurements if e["kind"] not in ("async", "native", "skill_native")  # several cores
+    several = ("async", "native", "skill_native", "bare_threads", "bare_lockstep")  # kinds that use several cores
+    shares = [f for e in measurements if e["kind"] not in several
               for f in e.get("cpu_fraction", [])]
     load = [x for x in (m.get("load_average_start"), m.get("load_average_end")) if x]
     if not shares and not load:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -137,6 +138,66 @@ class BareStepper(Stepper):
             data.ctrl[act_idx] = np.minimum(np.maximum(data.qpos[qpos_idx] + delta, lower), upper)
             step(model, data, nstep=N_SUBSTEPS)
         return n, resets
+
+    def step_at(self, k: int) -> int:
+        """Step ``k`` of the prepared ones alone (what :meth:`run` does for it); 1 if it reset first."""
+        reset = int(k > 0 and k % self.episode_steps == 0)
+        if reset:
+            self.begin()
+        data = self.data
+        data.ctrl[self.act_idx] = np.minimum(np.maximum(data.qpos[self.qpos_idx] + self.deltas[k], self.lower),
+                                             self.upper)
+        mujoco.mj_step(self.model, data, nstep=N_SUBSTEPS)
+        return reset
+
+
+class ThreadedBareStepper(Stepper):
+    """``threads`` :class:`BareStepper` of one env's model, each on its own ``MjData`` and thread: the physics
+    a vector env of ``threads`` sub-envs on a thread pool can at best run, with none of its Python.
+
+    Free-running (``lockstep=False``), each thread runs its ``n // threads`` steps without waiting for the
+    others: the machine's scaling of ``mj_step`` over threads. In lockstep, every step is one
+    :class:`~skill_envs.envs.vector.pool.Pool` call that steps each ``MjData`` once and waits for all of them,
+    as the native vector env's step does: that scaling less the cost of the per-step hand-off and of the
+    threads waiting for the slowest.
+    """
+
+    def __init__(self, env, threads: int, seed: int = 0, lockstep: bool = False):
+        from skill_envs.envs.vector.pool import Pool
+
+        if threads < 1:
+            raise ValueError(f"threads={threads!r}; expected an int >= 1")
+        self.parts = [BareStepper(env, seed + i) for i in range(threads)]
+        self.pool, self.lockstep, self.per_thread = Pool(threads, threads), lockstep, 0
+
+    def begin(self) -> None:
+        for part in self.parts:
+            part.begin()
+
+    def prepare(self, n: int) -> None:
+        self.per_thread = max(1, n // len(self.parts))
+        for part in self.parts:
+            part.prepare(self.per_thread)
+
+    def run(self, n: int) -> tuple[int, int]:
+        parts, m, resets = self.parts, self.per_thread, [0] * len(self.parts)
+
+        def whole(i: int) -> None:
+            resets[i] = parts[i].run(m)[1]
+
+        def one_step(k: int, i: int) -> None:
+            resets[i] += parts[i].step_at(k)
+
+        rows = range(len(parts))
+        if self.lockstep:
+            for k in range(m):
+                self.pool.run(partial(one_step, k), rows)
+        else:
+            self.pool.run(whole, rows)
+        return m * len(parts), sum(resets)
+
+    def close(self) -> None:
+        self.pool.close()
 
 
 class RobosuiteStepper(Stepper):

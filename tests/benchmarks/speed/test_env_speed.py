@@ -218,3 +218,66 @@ def test_cpu_accounting_helpers():
     }
     out = measurement._cpu_efficiency(raw, "v", "s")
     assert out == {"cpu_efficiency": 0.75, "cores_used": 1.0}
+
+
+# ------------------------------------------------------------------ threaded bare mj_step ceilings
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_threaded_bare_stepper_runs_each_thread_as_its_own_bare_stepper(lockstep):
+    """Every thread's MjData ends where a one-thread BareStepper of the same seed ends, bit for bit (episode
+    resets included): the threads share the compiled model and nothing else."""
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make(ENV)
+    env.reset(seed=0)
+    threaded = steppers.ThreadedBareStepper(env, threads=2, seed=5, lockstep=lockstep)
+    alone = [steppers.BareStepper(env, seed=5 + i) for i in range(2)]
+    steps = env.unwrapped.task.max_episode_steps + 7  # through one reset
+    try:
+        threaded.begin()
+        threaded.prepare(2 * steps)
+        done, resets = threaded.run(2 * steps)
+        assert (done, resets) == (2 * steps, 2)
+        for part, single in zip(threaded.parts, alone):
+            single.begin()
+            single.prepare(steps)
+            assert single.run(steps) == (steps, 1)
+            np.testing.assert_array_equal(part.data.qpos, single.data.qpos)
+            np.testing.assert_array_equal(part.data.qvel, single.data.qvel)
+        assert not np.array_equal(threaded.parts[0].data.qpos, threaded.parts[1].data.qpos)  # their own seeds
+    finally:
+        threaded.close()
+        env.close()
+
+
+def test_threaded_bare_stepper_rejects_no_threads():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="threads=0"):
+        steppers.ThreadedBareStepper(gym.make(ENV), threads=0)
+
+
+def test_native_rows_are_held_to_the_threaded_bare_ceilings(tmp_path, monkeypatch):
+    """With bare mj_step on, the native rows come with the threaded bare ceilings of their model, their share
+    of linear scaling (targeted at N = 8 only) and the skill row's ceiling."""
+    monkeypatch.setattr(measurement, "usable_cpus", lambda: 2)  # the ceilings need two threads, whatever runs this
+    config = tiny_config(tmp_path, steps=32, fetch=False, native_num_envs=(2, 8), leaderboard=None,
+                         skill_native_env_id="SkillEnvs/Reach-Sawyer-Skill-v0", num_skill_native_envs=2)
+    result = env_speed.run_benchmark(config, command="pytest ceilings")
+    raw, ratios, model = result["measurements"], result["ratios"], "mj_step:Sawyer[red]"
+    assert raw[f"threads2:{model}"]["kind"] == "bare_threads" and raw[f"lockstep2:{model}"]["kind"] == "bare_lockstep"
+    assert raw[f"threads2:{model}"]["steps"] == [32]  # 16 steps on each of 2 threads
+    for kind in ("threads", "lockstep"):
+        scaling = ratios[f"{kind}2:{model}"]["thread_scaling"]
+        assert scaling["reference"] == model and scaling["value"] > 0
+    native2, native8 = ratios[f"native2:{ENV}"]["native_linear"], ratios[f"native8:{ENV}"]["native_linear"]
+    assert "target" not in native2 and native8["target"] == 0.9 and native8["reference"] == model
+    per_round = raw[f"native8:{ENV}"]["rates"][0] / (2 * raw[model]["rates"][0])
+    assert native8["value"] == pytest.approx(per_round)
+    assert result["summary"]["native_linear"]["min_env"] == f"native8:{ENV}"  # N = 2 is not held to it
+    ceiling = ratios["skill_native2:SkillEnvs/Reach-Sawyer-Skill-v0"]["ceiling"]
+    seq = raw["skill_seq2:SkillEnvs/Reach-Sawyer-Skill-v0"]["rates"][0]
+    assert ceiling["value"] == pytest.approx(2 * raw[model]["rates"][0] / 14 / seq)
+    text = env_speed.render_markdown(result)
+    assert "of linear (2 threads x bare) ✗ (>=0.9)" in text or "of linear (2 threads x bare) ✓ (>=0.9)" in text
+    assert "ceiling" in text and "free-running" in text
