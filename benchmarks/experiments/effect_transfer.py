@@ -52,7 +52,7 @@ import pickle
 import shlex
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +150,11 @@ seeds against 25% as fitted), Slide-BaxterRight 34, then 36 / 42 / 58% (46% agai
 episodes validated Slide-BaxterLeft 78% -> 72 / 74 / 70% (seed 0), 74% -> 62 / 68 / 70% (seed 1), Slide-BaxterRight
 76% -> 70 / 64 / 44% (seed 1), round 0 kept each time, at 92-135 s a source; Slide-BaxterRight and Push-BaxterRight
 (seed 0) validated 82% and 86% as fitted and ran none."""
+SOURCE_LAYOUTS = ("own", "target", "both")
+"""``--source-layouts``: the table layouts of the source strategy's expert data. ``own`` (default): the source
+robot's; ``target``: the target robot's layouts placed on the source's table through the cell's workspace frame
+(the env's ``layouts_of``; a layout that lands off the source's table is the source's own); ``both``: the two sets
+of expert episodes together. Source-robot episodes either way: the target robot is never run for them."""
 SOURCE_FIT_STEPS = 30_000
 """Default ``--source-fit-steps``: gradient steps of the source strategy's fit, whose last weights it keeps
 (``--source-keep last``). Measured (fit seed 0, 100 evaluation seeds, no self-imitation, 2-core AMD EPYC): see
@@ -203,6 +208,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(agents.success_finetune.self_improve: {SelfImproveConfig().episodes} episodes each, "
                              f"until {SelfImproveConfig().target:.0%} success on validation seeds; default "
                              f"{SOURCE_ROUNDS}; 0: the clone as fitted). Source-robot episodes, never the target's")
+    parser.add_argument("--source-layouts", choices=SOURCE_LAYOUTS, default="own",
+                        help="table layouts of the source strategy's expert data: the source robot's own (default), "
+                             "the target robot's placed on the source's table in the cell's frame (target), or both "
+                             "sets of episodes (both); the source's success is still scored on its own layouts")
     parser.add_argument("--source-round-episodes", type=int, default=SelfImproveConfig().episodes,
                         help="source-robot episodes per --source-rounds round (default %(default)s)")
     parser.add_argument("--source-validation-episodes", type=int, default=SelfImproveConfig().validation_episodes,
@@ -259,13 +268,27 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "source_fit_steps": args.source_fit_steps, "source_keep": args.source_keep,
             "source_rounds": args.source_rounds, "source_round_episodes": args.source_round_episodes,
             "source_validation_episodes": args.source_validation_episodes,
-            "inverse_tasks": list(dict.fromkeys(args.inverse_task))}
+            "inverse_tasks": list(dict.fromkeys(args.inverse_task)),
+            **({"source_layouts": args.source_layouts} if args.source_layouts != "own" else {})}
 
 
 def _data_config(options: dict, out: str) -> LearnabilityConfig:
     """The learnability settings whose demo data key this cell's expert data share."""
     return LearnabilityConfig(out=out, skill_action="raw", demo_expert_episodes=options["expert_episodes"],
                               demo_window_episodes=options["window_episodes"], demo_clone_steps=10_000)
+
+
+def source_layouts(options: dict) -> str:
+    """The cell's ``--source-layouts`` (:data:`SOURCE_LAYOUTS`; ``own`` for options from before it)."""
+    layouts = options.get("source_layouts", "own")
+    if layouts not in SOURCE_LAYOUTS:
+        raise ValueError(f"source_layouts={layouts!r}; expected one of {', '.join(SOURCE_LAYOUTS)}")
+    return layouts
+
+
+def _layout_config(options: dict, out: str, target: str) -> LearnabilityConfig:
+    """The data settings of the source expert's episodes on ``target``'s layouts."""
+    return replace(_data_config(options, out), demo_layouts_of=target)
 
 
 def inverse_task(options: dict, task: str) -> str:
@@ -293,10 +316,14 @@ def source_config(options: dict) -> SelfImproveConfig | None:
                                                              default.validation_episodes))
 
 
-def strategy_key(options: dict, out: str, task: str, source: str, seed: int) -> dict[str, Any]:
-    """What a source strategy depends on (the cells of its task, robot and seed share it, whatever the target)."""
+def strategy_key(options: dict, out: str, task: str, source: str, seed: int, target: str) -> dict[str, Any]:
+    """What a source strategy depends on (the cells of its task, robot and seed share it, whatever the target,
+    unless ``--source-layouts`` puts the target's layouts in its data)."""
     key = {"clone": "MixtureClone, task observation, goal-frame features", "components": MixtureCloneConfig().components,
            "std_floor": STD_FLOOR["source_strategy"]}
+    layouts = source_layouts(options)
+    if layouts != "own":  # added later: the keys of cells on the source's own layouts stay as they were
+        key["layouts"] = {"mode": layouts, "data": clone_data_key(_layout_config(options, out, target), task, source)}
     improve = source_config(options)
     if improve is not None:  # added later: the keys of cells with the clone as fitted stay as they were
         key["self_improve"] = {**asdict(improve), "seed_base": SELF_IMPROVE_SEED_BASE,
@@ -317,7 +344,7 @@ def cell_key(options: dict, out: str, task: str, source: str, target: str, seed:
     data = _data_config(options, out)
     key = {"version": KEY_VERSION, "task": task, "source": source, "target": target, "seed": int(seed),
             "eval_seeds": [EVAL_SEED_BASE, options["eval_episodes"]], "fit_steps": options["fit_steps"],
-            "source_strategy": strategy_key(options, out, task, source, seed),
+            "source_strategy": strategy_key(options, out, task, source, seed, target),
             "translator": {"effect": "agents.effect_translator", "frame": "skill_envs.frames default kind",
                            "std_floor": STD_FLOOR["translator"],
                            "density_sha256": file_sha256(shipped_translator_path(source, target))},
@@ -454,6 +481,16 @@ def _cell_data(options: dict, out: str, task: str, source: str, target: str) -> 
         found.append(_data(data_config, robot_task, robot, env))
         env.close()
     return found[0], found[1]
+
+
+def _strategy_data(options: dict, out: str, key: dict, source_data: ExpertSkills, own: gym.Env) -> ExpertSkills:
+    """The expert data the cell's source strategy is fitted on (``--source-layouts``): the source's own
+    episodes, its episodes on the target's layouts, or both."""
+    layouts = source_layouts(options)
+    if layouts == "own":
+        return source_data
+    on_target = _data(_layout_config(options, out, key["target"]), key["task"], key["source"], own)
+    return on_target if layouts == "target" else source_data.extend(on_target)
 
 
 def _complete(stored: dict, missing: list[str], options: dict, out: str, path: Path) -> dict:
@@ -625,10 +662,15 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     source_data, target_data = _cell_data(options, out, task, source, target)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
     own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy, strategy_fit = source_strategy(options, out, key, own, source_data)
+    strategy, strategy_fit = source_strategy(options, out, key, own, _strategy_data(options, out, key, source_data, own))
     act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
     own_run, run_read = source_run(out, key, own, act, seeds)
+    diagnostics = {}
+    if source_layouts(options) != "own":  # the source on the layouts it was given, on its own robot
+        on_target = TaskDictObservation(gym.make(skill_id(task, source), layouts_of=target))
+        diagnostics["source_on_target_layouts"] = _summary(evaluate(on_target, act, seeds))
+        on_target.close()
     translator, translator_fit, read = effect_translator(options, key, out, (source_data, target_data),
                                                          (source_env, target_env))
     files = model_paths(path)
@@ -644,6 +686,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
             "frame": translator.mapping.kind, "inverse_task": inverse_task(options, task),
             "models": {name: file.name for name, file in files.items()},
             "read_back": [*(["source_run"] if run_read else []), *read],  # shared with another cell, not rerun
+            **({"diagnostics": diagnostics} if diagnostics else {}),
             "wall_s": time.perf_counter() - start, "machine": machine_info(),
             "command": command}
     atomic_write_json(path, cell)
@@ -765,6 +808,26 @@ def _rows(cells: list[dict], baselines: str | None,
     return rows, baseline_rows, return_rows, counts
 
 
+def _layout_rows(cells: list[dict]) -> list[list[str]]:
+    """Rows of the cells with ``--source-layouts`` (their ``source_on_target_layouts`` diagnostic): the source
+    on its own layouts, on the target's layouts placed on its table, and the effect zero-shot over the latter."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for cell in cells:
+        if "source_on_target_layouts" in cell.get("diagnostics", {}):
+            k = cell["key"]
+            groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
+    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"
+    rows = []
+    for (task, source, target), group in groups.items():
+        own, placed, effect = (success_summary([c[part][name]["successes"] for c in group])
+                               for part, name in (("results", "source"), ("diagnostics", "source_on_target_layouts"),
+                                                  ("results", "effect")))
+        kept = f"{effect['mean'] / placed['mean']:.0%}" if placed["mean"] else "—"
+        rows.append([task, f"{source}->{target}", group[0]["key"]["source_strategy"]["layouts"]["mode"],
+                     str(len(group)), interval(own), interval(placed), interval(effect), kept])
+    return rows
+
+
 def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes: int = HRL_EPISODES) -> dict[str, int]:
     """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
     the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
@@ -786,6 +849,15 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                                     "lll" + "r" * len(METHODS))
     return_table = markdown_table(["task", "pair", "g_T data", "source (own robot)", "HRL", LABEL["effect"],
                                    "fine-tune", "paper S / HRL / ZS / FT"], return_rows, "lllrrrrl")
+    layout_rows = _layout_rows(cells)
+    layout_table = ("" if not layout_rows else
+                    "\n\nThe source strategy on its own robot, on its own layouts and on the target robot's layouts "
+                    "placed on its table (the same evaluation seeds; layouts that would land off its table are its "
+                    "own), beside the effect zero-shot on the target: what translation keeps of what the source can "
+                    "do on those layouts:\n\n" + markdown_table(
+                        ["task", "pair", "source layouts", "seeds", "source (own layouts)",
+                         "source (target's layouts)", LABEL["effect"], "effect / source (target's layouts)"],
+                        layout_rows, "lllrrrrr"))
     machine = cells[0]["machine"]
     first = cells[0]["key"]
     improve = first.get("source_strategy", {}).get("self_improve")
@@ -799,6 +871,13 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
     fit_text = (f"{fit['steps']:,} steps, the cell's seed, the last step's weights" if fit and fit["keep"] == "last" else
                 f"{(fit or {}).get('steps', first['fit_steps']):,} steps, the cell's seed, the weights of the check "
                 "with the lowest held-out NLL")
+    layouts = first.get("source_strategy", {}).get("layouts")
+    layouts_text = ("" if layouts is None else
+                    " (*source layouts*: " + ("the target robot's table layouts placed on the source's table in the "
+                                              "cell's frame, where they fit" if layouts["mode"] == "target" else
+                                              "those episodes on its own layouts and as many again on the target "
+                                              "robot's layouts placed on its table in the cell's frame, where they "
+                                              "fit") + "; `--source-layouts`; still source-robot episodes)")
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
@@ -817,8 +896,8 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"{machine.get('cpu_model', '?')}, {machine.get('cpus_usable', '?')} usable CPUs, "
             f"{machine.get('date', '?')}. The source strategy is a mixture clone (`agents.skill_clone`) of the source "
             "robot's scripted expert choosing skills, on the **task observation only** (task part + goals), fitted "
-            f"on {data['expert_episodes']} closed-loop + {data.get('window_episodes', 0)} window expert episodes "
-            f"({fit_text}){improve_text}; it never trains on the target robot. "
+            f"on {data['expert_episodes']} closed-loop + {data.get('window_episodes', 0)} window expert episodes"
+            f"{layouts_text} ({fit_text}){improve_text}; it never trains on the target robot. "
             "Zero-shot: closed "
             "loop on the target robot, one source skill per skill step. **effect**: `agents.effect_translator` (the "
             "source skill's end-effector / gripper effect by a forward model of the source, the target skill of "
@@ -839,6 +918,7 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             f"least 7 of 9 cells.\n\n{summary}\n\n" + table
             + (f"\n\nSuccess against target-robot episodes (HRL from scratch vs the translated strategy, zero-shot "
                f"and fine-tuned):\n\n![Table 2 success curves]({figure})" if figure else "")
+            + layout_table
             + "\n\nZero-shot success through every translator "
             "(the baselines of the retention column; the same strategy, cells and evaluation seeds):\n\n"
             + baseline_table + "\n\nMean episode return beside the paper's (its Table 2: source / HRL / zero-shot / "
@@ -966,8 +1046,9 @@ def run_one(options: dict, out: str, task: str, source: str, target: str, seed: 
     r = cell["results"]
     how = f"{cell['wall_s']:.0f} s" if ran else "done before, skipped"
     log(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(options, task)}): source "
-        f"{r['source']['success_rate']:.0%}, " + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS)
-        + f" ({how})")
+        f"{r['source']['success_rate']:.0%}"
+        + "".join(f" ({v['success_rate']:.0%} on the target's layouts)" for v in cell.get("diagnostics", {}).values())
+        + ", " + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})")
     if options["finetune_episodes"]:
         tuned, ran = run_finetune(options, out, cell, command)
         report = tuned["report"]

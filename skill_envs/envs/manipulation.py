@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium_robotics.core import GoalEnv
 
 from skill_envs.rendering import make_renderer
-from skill_envs.robots import ARM_DOF, Robot, get_robot_spec
+from skill_envs.robots import ARM_DOF, ROBOTS, Robot, get_robot_spec
 from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, TABLE_FULL_SIZE, build_model, table_top
 from skill_envs.tasks import make_task
 
@@ -39,6 +39,12 @@ class ManipulationEnv(GoalEnv):
         render_mode: ``None`` or ``"rgb_array"``.
         width, height: Size of rendered frames (pixels).
         camera_name: robosuite scene camera to render from (``frontview``, ``agentview``, ``birdview``, ``sideview``).
+        layouts_of: ``None`` (default): the boxes are placed in this robot's object range. A robot name: each
+            episode's layout is the one that robot's env would draw (its object range), placed on this robot's
+            table through :func:`skill_envs.frames.workspace_map` (``shift``, or ``mirror`` between the two arms
+            of one robot), so a source robot practises the layouts a target robot will be asked to solve; a
+            layout that lands off this table is replaced by this robot's own draw. Both draws come from
+            ``np_random`` every episode, so the stream is the same whichever is used.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
@@ -56,6 +62,7 @@ class ManipulationEnv(GoalEnv):
         width: int = 320,
         height: int = 240,
         camera_name: str = "frontview",
+        layouts_of: str | None = None,
     ):
         self._init_kwargs = {
             "robot": robot,
@@ -70,6 +77,8 @@ class ManipulationEnv(GoalEnv):
             "height": height,
             "camera_name": camera_name,
         }
+        if layouts_of is not None:  # only when set: the kwargs (and what is keyed on them) of other envs stay as they were
+            self._init_kwargs["layouts_of"] = layouts_of
         self.robot_spec = get_robot_spec(robot)
         self.task = make_task(task, reward_type=reward_type)
         if reward_weights:
@@ -99,6 +108,16 @@ class ManipulationEnv(GoalEnv):
         self.width, self.height, self.camera_name = width, height, camera_name
         self.action_scale = float(action_scale)
         self.init_qpos_noise = float(init_qpos_noise)
+        self.layouts_of = layouts_of
+        self._layout_map = None
+        if layouts_of is not None:
+            from skill_envs.frames import workspace_map  # frames imports the robots, not the envs
+
+            if not isinstance(layouts_of, str) or layouts_of not in ROBOTS:
+                raise ValueError(f"layouts_of={layouts_of!r}; expected None (this robot's own layouts) or the robot "
+                                 f"whose layouts to place on this table, one of {sorted(ROBOTS)}")
+            self._layout_spec = get_robot_spec(layouts_of)
+            self._layout_map = workspace_map(robot, layouts_of)
 
         self.model = build_model(self.robot_spec, self.task.boxes)
         self.data = mujoco.MjData(self.model)
@@ -233,6 +252,13 @@ class ManipulationEnv(GoalEnv):
         home = self.robot_spec.home + self.np_random.uniform(-1, 1, ARM_DOF) * self.init_qpos_noise
         self.robot.set_home(data, home)
         xy = self.task.sample_object_xy(self.np_random, self.robot_spec)  # drawn either way: same rng stream
+        if self._layout_map is not None:  # the other robot's draw, placed on this table where it fits
+            other = self.task.sample_object_xy(self.np_random, self._layout_spec)
+            mapped = self._layout_map.position(np.column_stack([other, np.zeros(len(other))]))[:, :2]
+            try:
+                xy = self._check_object_xy(mapped)
+            except ValueError:
+                pass  # off this table: this robot's own draw
         if placed is not None:
             xy = placed
         for (x, y), adr, half_z in zip(xy, self.box_qpos_idx, self.box_half_z):

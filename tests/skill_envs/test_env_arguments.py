@@ -92,3 +92,43 @@ def test_valid_edge_values_are_accepted():
     obs, reward, *_ = env.step(np.ones(8, np.float32))  # action_scale 0: the arm holds its pose
     np.testing.assert_allclose(obs["observation"][:3], before[:3], atol=1e-3)
     assert reward == pytest.approx(-2.0 * np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))
+
+
+# ------------------------------------------------------------------------------- layouts_of
+def test_layouts_of_places_another_robots_layouts_on_this_table_or_falls_back_to_its_own():
+    """Each layout is either a Sawyer layout (in Sawyer's object range) mapped onto BaxterLeft's table by the
+    shift frame, or, where that lands off the table, BaxterLeft's own draw of the same seed; the same seed gives
+    the same layout, and the default env is untouched."""
+    from skill_envs.frames import workspace_map
+    from skill_envs.robots import get_robot_spec
+
+    env = gym.make("SkillEnvs/Slide-BaxterLeft-v0", layouts_of="Sawyer")
+    own = gym.make("SkillEnvs/Slide-BaxterLeft-v0")
+    back = workspace_map("Sawyer", "BaxterLeft")  # BaxterLeft's table frame onto Sawyer's
+    sawyer = get_robot_spec("Sawyer")
+    mapped = fell_back = 0
+    for seed in range(60):
+        obs, _ = env.reset(seed=seed)
+        mine, _ = own.reset(seed=seed)
+        red = obs["achieved_goal"]
+        if np.array_equal(red, mine["achieved_goal"]) and np.array_equal(obs["desired_goal"], mine["desired_goal"]):
+            fell_back += 1
+            continue
+        x, y, _ = back.position(red)  # where Sawyer would have put it
+        assert sawyer.object_x_range[0] <= x <= sawyer.object_x_range[1], seed
+        assert sawyer.object_y_range[0] <= y <= sawyer.object_y_range[1], seed
+        mapped += 1
+        again, _ = env.reset(seed=seed)
+        np.testing.assert_array_equal(again["achieved_goal"], red)
+    assert mapped > 30 and fell_back > 0  # Sawyer's range is twice as deep: some of it lands off Baxter's table
+    assert env.unwrapped.layouts_of == "Sawyer" and own.unwrapped.layouts_of is None
+    assert "layouts_of" not in own.unwrapped._init_kwargs  # what is keyed on the default env's kwargs is unchanged
+    skill = gym.make("SkillEnvs/Slide-BaxterLeft-Skill-v0", layouts_of="Sawyer")  # the skill env passes it down
+    first, _ = skill.reset(seed=3)
+    np.testing.assert_array_equal(first["achieved_goal"], env.reset(seed=3)[0]["achieved_goal"])
+
+
+@pytest.mark.parametrize("value", ["Fetch", 3, ["Sawyer"]])
+def test_bad_layouts_of_is_refused_naming_it(value):
+    with pytest.raises(ValueError, match=r"layouts_of=.*expected None .*one of \['BaxterLeft', 'BaxterRight', 'Sawyer'\]"):
+        gym.make("SkillEnvs/Push-BaxterLeft-v0", layouts_of=value)

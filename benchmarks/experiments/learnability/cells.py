@@ -119,6 +119,8 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
         key["dagger_fit_loss"] = config.demo_clone_loss
     if config.skill_action == "prior":
         key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
+    if config.demo_layouts_of is not None:  # likewise: only data on another robot's layouts say so
+        key["layouts_of"] = config.demo_layouts_of
     return key
 
 
@@ -270,6 +272,8 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
             return data, [{"round": 0, "acting": "expert, joint actions", "episodes": len(data.seeds),
                            "success_rate": float(np.mean(data.successes)), "pairs": len(data)}]
         env_kwargs = {"skill_model": str(config.model_path(robot))}
+        if "layouts_of" in data_key:
+            env_kwargs["layouts_of"] = data_key["layouts_of"]
         if config.skill_action == "prior":
             env_kwargs["state_prior"] = str(config.prior_path(robot))
         return expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),

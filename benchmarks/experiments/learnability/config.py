@@ -96,6 +96,10 @@ class LearnabilityConfig:
     demo_window_episodes: int = 0
     """``sac_her_demo`` / ``bc_demo``: the expert's own low-level episodes (seeds 4,000,000+) every step of which
     adds a pair (the observation, the encoding of the expert's next ``H`` steps) to the cloned data; 0: none."""
+    demo_layouts_of: str | None = None
+    """The expert data's layouts: ``None`` the robot's own; a robot name: that robot's layouts placed on this
+    robot's table (the env's ``layouts_of``, :class:`skill_envs.envs.manipulation.ManipulationEnv`). Set by
+    ``skill-bench effect-transfer --source-layouts`` for a source strategy's data; not a learnability option."""
     demo_dagger_rounds: int = 0
     """``sac_her_demo``: DAgger rounds (the clone acts, the expert labels) before training."""
     demo_dagger_episodes: int = 200

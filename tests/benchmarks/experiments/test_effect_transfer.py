@@ -250,3 +250,42 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     assert "![Table 2 success curves](c.png)" in section([cell], "cmd", "out", str(tmp_path / "learn"), figure="c.png")
     # the returns table: source 6.0, HRL the mean of its cells' 10 and 20, effect 4.0, no fine-tune, the paper's row
     assert "| Push | BaxterLeft->Sawyer | same task | 6.0 | 15.0 | 4.0 | — | 33.4 / 11.3 / 34.5 / 37.1 |" in text
+
+
+def test_source_layouts_both_fits_the_strategy_on_its_own_and_the_targets_layouts(tmp_path):
+    """``--source-layouts both``: the source expert's episodes on its own layouts and as many on the target's
+    layouts placed on its table (their own data file, keyed by ``layouts_of``); the strategy's key says so, so
+    it is not the own-layout cells' strategy; the cell scores the source on both layouts and the section shows
+    that table. The target robot is not run for the source's data."""
+    out, board = tmp_path / "out", tmp_path / "lb.md"
+    argv = [*TINY, "--source-rounds", "0", "--finetune-episodes", "0", "--source-layouts", "both", "--out", str(out)]
+    assert cli.main([*argv, "--leaderboard", str(board)]) == 0
+    (path,) = _cells(out)
+    cell = json.loads(path.read_text())
+    layouts = cell["key"]["source_strategy"]["layouts"]
+    assert layouts["mode"] == "both" and layouts["data"]["layouts_of"] == "BaxterLeft"
+    assert layouts["data"]["env"] == "SkillEnvs/Reach-BaxterRight-Skill-v0"  # the source robot's episodes
+    records = [json.loads(f.read_text()) for f in (out / "demos" / "Reach-BaxterRight").glob("*.json")]
+    assert sorted(r["key"].get("layouts_of", "own") for r in records) == ["BaxterLeft", "own"]
+    pairs = sum(r["pairs"] for r in records)
+    assert cell["fits"]["source_strategy"]["train_pairs"] + cell["fits"]["source_strategy"]["valid_pairs"] == pairs
+    on_target = cell["diagnostics"]["source_on_target_layouts"]
+    assert len(on_target["successes"]) == 2 and 0 <= on_target["success_rate"] <= 1
+    section = read_section(board.read_text(), "table2")
+    assert "*source layouts*: those episodes on its own layouts and as many again" in section
+    assert "| Reach | BaxterRight->BaxterLeft | both | 1 |" in section and "source (target's layouts)" in section
+    own_key = effect_transfer.cell_key(_options(_parse([*TINY, "--out", str(out)])), str(out), "Reach", "BaxterRight",
+                                       "BaxterLeft", 0)
+    assert "layouts" not in own_key["source_strategy"] and own_key != cell["key"]
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return parser.parse_args(argv[1:])
+
+
+def test_bad_source_layouts_is_a_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main([*TINY, "--source-layouts", "mirror", "--out", str(tmp_path / "out"), "--no-leaderboard"])
+    assert exit_.value.code == 2 and "--source-layouts" in capsys.readouterr().err
