@@ -48,8 +48,15 @@ themselves, takes BaxterLeft -> BaxterLeft from 54% to 28%. There ``g_T`` misses
 twice as much (0.032 against 0.015 m summed over x, y, z per skill, effects of 0.07 m) while its skills move away
 from the source's (|z_T - z_S| 5.3 against 1.3): on its own robot's layouts it mostly echoes the source skill, and
 an effect it has to synthesise comes out imprecise. A richer effect did not help (the block's displacement added:
-52% / 28%; the end effector at half the skill too, fitted on window pairs: 46% / 14%). So the lever left is the
-inverse model's precision away from its expert data, not the frame or the effect's size.
+52% / 28%; the end effector at half the skill too, fitted on window pairs: 46% / 14%). Those were the NLL-kept
+sources. With the last-weights source (fit seed 0, 80% on its own layouts, zero-shot 37%) the loss is the source's,
+not the translator's: Sawyer's evaluation layouts placed on BaxterLeft's table in the shift frame (``reset(options=
+{"object_xy": ...})``; 27 of 100 do not fit on it) are solved by BaxterLeft's own expert in 77% of the 73 that fit,
+by the source strategy on its own robot in 41%, and by the effect zero-shot on Sawyer in 42% (x-directed 69 / 56%,
+y-directed 33 / 39%): on the layouts it can be given, the translation keeps what the source can do. Fitting the
+source on its expert's episodes on Sawyer's layouts (``skill-bench effect-transfer --source-layouts target|both``)
+raised the source there to 49 / 45% and zero-shot to 40 / 43%, and cost it 15-18 points on its own layouts (one
+seed; the expert itself solves 67% of those episodes closed loop against 92% on its own).
 """
 
 from __future__ import annotations
