@@ -31,10 +31,10 @@ observations) keeps at most 60% on Push and 28% on Slide; domain-adversarial and
 expert skills 0-2%. An earlier run (fit seeds 0-1, no self-imitation) fitted ``g_T`` on the target's Slide data (it
 never saw a Push demonstration): Push kept 58% / 75% / 45%. Through the effect on the same robot (Sawyer ->
 Sawyer, a diagnostic script of this design) 74% against the clone's own 72%. Those source strategies kept the
-weights of their fit's lowest held-out NLL (step 1000-2000); with the last of 30,000 steps (fit seed 0, the
-leaderboard's ``table2_last_weights``) the sources are at 82-89% on Push and 70-80% on Slide, and zero-shot Push 71 /
-88 / 65%, Slide 37 / 73 / 39% (BaxterLeft -> Sawyer, BaxterRight -> BaxterLeft, BaxterRight -> Sawyer): every row
-higher, Slide into Sawyer still under 60% of its source.
+weights of their fit's lowest held-out NLL (step 1000-2000); with the last of 30,000 steps (the paper stage of
+session 19, ``runs/paper19``, fit seeds 0-2: the leaderboard's ``table2``) the sources are at 85-86% on Push and
+66-75% on Slide, and zero-shot Push 69 / 88 / 70%, Slide 34 / 75 / 40% (BaxterLeft -> Sawyer, BaxterRight ->
+BaxterLeft, BaxterRight -> Sawyer): every row higher, Slide BaxterLeft -> Sawyer still under 60% of its source (46%).
 
 Where it loses (Slide into Sawyer keeps a third of the source; diagnostics of fit seed 0 on 50 validation seeds
 7000000+ unless said, not benchmark rows): on its own robot the translation costs nothing (Slide BaxterLeft -> BaxterLeft 54%
