@@ -123,6 +123,16 @@ class ExpertSkills:
                             np.concatenate([self.successes, other.successes]),
                             self.model_sha256)
 
+    def successful(self) -> ExpertSkills:
+        """Only the pairs of the episodes that succeeded (episodes renumbered in their order)."""
+        kept = np.flatnonzero(self.successes)
+        index = np.full(len(self.seeds), -1, dtype=np.int64)
+        index[kept] = np.arange(len(kept))
+        rows = index[self.episode] >= 0
+        return ExpertSkills(self.env_id, self.skill_action, {k: v[rows] for k, v in self.observations.items()},
+                            self.actions[rows], index[self.episode[rows]], self.seeds[kept], self.successes[kept],
+                            self.model_sha256)
+
     def save(self, path: str | os.PathLike) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

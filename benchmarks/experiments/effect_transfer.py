@@ -152,9 +152,10 @@ episodes validated Slide-BaxterLeft 78% -> 72 / 74 / 70% (seed 0), 74% -> 62 / 6
 (seed 0) validated 82% and 86% as fitted and ran none."""
 SOURCE_LAYOUTS = ("own", "target", "both")
 """``--source-layouts``: the table layouts of the source strategy's expert data. ``own`` (default): the source
-robot's; ``target``: the target robot's layouts placed on the source's table through the cell's workspace frame
-(the env's ``layouts_of``; a layout that lands off the source's table is the source's own); ``both``: the two sets
-of expert episodes together. Source-robot episodes either way: the target robot is never run for them."""
+robot's; ``target``: the expert's successful episodes on the target robot's layouts placed on the source's table
+through the cell's workspace frame (the env's ``layouts_of``; a layout that lands off the source's table is the
+source's own); ``both``: its own episodes and those. Source-robot episodes either way: the target robot is never
+run for them."""
 SOURCE_FIT_STEPS = 30_000
 """Default ``--source-fit-steps``: gradient steps of the source strategy's fit, whose last weights it keeps
 (``--source-keep last``). Measured (fit seed 0, 100 evaluation seeds, no self-imitation, 2-core AMD EPYC): see
@@ -323,7 +324,8 @@ def strategy_key(options: dict, out: str, task: str, source: str, seed: int, tar
            "std_floor": STD_FLOOR["source_strategy"]}
     layouts = source_layouts(options)
     if layouts != "own":  # added later: the keys of cells on the source's own layouts stay as they were
-        key["layouts"] = {"mode": layouts, "data": clone_data_key(_layout_config(options, out, target), task, source)}
+        key["layouts"] = {"mode": layouts, "data": clone_data_key(_layout_config(options, out, target), task, source),
+                          "episodes": "successful"}
     improve = source_config(options)
     if improve is not None:  # added later: the keys of cells with the clone as fitted stay as they were
         key["self_improve"] = {**asdict(improve), "seed_base": SELF_IMPROVE_SEED_BASE,
@@ -485,11 +487,14 @@ def _cell_data(options: dict, out: str, task: str, source: str, target: str) -> 
 
 def _strategy_data(options: dict, out: str, key: dict, source_data: ExpertSkills, own: gym.Env) -> ExpertSkills:
     """The expert data the cell's source strategy is fitted on (``--source-layouts``): the source's own
-    episodes, its episodes on the target's layouts, or both."""
+    episodes, its successful episodes on the target's layouts, or both. Only the successful ones: the expert
+    fails more there (Slide, BaxterLeft on Sawyer's layouts: 67% closed loop against 92% on its own), and with
+    its failures in the data the clone learned them too (Slide BaxterLeft->Sawyer, fit seed 0: zero-shot 43%
+    with every episode, 54% with the successful ones; seed 1: 33% / 55%; ``runs/prof/success_only.py``)."""
     layouts = source_layouts(options)
     if layouts == "own":
         return source_data
-    on_target = _data(_layout_config(options, out, key["target"]), key["task"], key["source"], own)
+    on_target = _data(_layout_config(options, out, key["target"]), key["task"], key["source"], own).successful()
     return on_target if layouts == "target" else source_data.extend(on_target)
 
 
@@ -873,11 +878,13 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                 "with the lowest held-out NLL")
     layouts = first.get("source_strategy", {}).get("layouts")
     layouts_text = ("" if layouts is None else
-                    " (*source layouts*: " + ("the target robot's table layouts placed on the source's table in the "
-                                              "cell's frame, where they fit" if layouts["mode"] == "target" else
-                                              "those episodes on its own layouts and as many again on the target "
-                                              "robot's layouts placed on its table in the cell's frame, where they "
-                                              "fit") + "; `--source-layouts`; still source-robot episodes)")
+                    " (*source layouts*: " + ("the successful ones of as many on the target robot's table layouts "
+                                              "placed on the source's table in the cell's frame, where they fit"
+                                              if layouts["mode"] == "target" else
+                                              "those episodes on its own layouts and the successful ones of as many "
+                                              "again on the target robot's layouts placed on its table in the cell's "
+                                              "frame, where they fit") + "; `--source-layouts`; still source-robot "
+                    "episodes)")
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "

@@ -116,3 +116,18 @@ def test_expert_actions_pair_every_step_with_the_joint_action_the_expert_took(tm
     assert load_expert_skills(data.save(tmp_path / "joint.npz")).actions.shape == (100, 8)
     with pytest.raises(ValueError, match="pass its SkillEnvs/<Task>-<Robot>-v0 id"):
         collect_expert_actions(REACH, [5], workers=1, progress=False)
+
+
+def test_successful_keeps_only_the_pairs_of_successful_episodes_renumbered():
+    from agents.expert_skills import ExpertSkills
+
+    obs = {"observation": np.arange(7, dtype=np.float32)[:, None]}
+    data = ExpertSkills("SkillEnvs/Push-Sawyer-Skill-v0", "raw", obs, np.arange(7, dtype=np.float32)[:, None],
+                        np.array([0, 0, 1, 1, 1, 2, 3]), np.array([10, 11, 12, 13]),
+                        np.array([True, False, True, False]), "sha")
+    kept = data.successful()
+    np.testing.assert_array_equal(kept.observations["observation"][:, 0], [0, 1, 5])
+    np.testing.assert_array_equal(kept.actions[:, 0], [0, 1, 5])
+    np.testing.assert_array_equal(kept.episode, [0, 0, 1])
+    np.testing.assert_array_equal(kept.seeds, [10, 12])
+    assert kept.successes.all() and kept.model_sha256 == "sha" and len(data.extend(kept)) == 10

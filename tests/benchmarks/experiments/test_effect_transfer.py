@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from agents.effect_translator import load_effect_translator
+from agents.expert_skills import load_expert_skills
 from agents.skill_clone import load_mixture_clone
 from benchmarks import cli
 from benchmarks.experiments import effect_transfer
@@ -265,14 +266,17 @@ def test_source_layouts_both_fits_the_strategy_on_its_own_and_the_targets_layout
     layouts = cell["key"]["source_strategy"]["layouts"]
     assert layouts["mode"] == "both" and layouts["data"]["layouts_of"] == "BaxterLeft"
     assert layouts["data"]["env"] == "SkillEnvs/Reach-BaxterRight-Skill-v0"  # the source robot's episodes
-    records = [json.loads(f.read_text()) for f in (out / "demos" / "Reach-BaxterRight").glob("*.json")]
-    assert sorted(r["key"].get("layouts_of", "own") for r in records) == ["BaxterLeft", "own"]
-    pairs = sum(r["pairs"] for r in records)
+    files = {json.loads(f.read_text())["key"].get("layouts_of", "own"): f.with_suffix(".npz")
+             for f in (out / "demos" / "Reach-BaxterRight").glob("*.json")}
+    assert sorted(files) == ["BaxterLeft", "own"]
+    own_data, placed = (load_expert_skills(files[k]) for k in ("own", "BaxterLeft"))
+    pairs = len(own_data) + int(np.isin(placed.episode, np.flatnonzero(placed.successes)).sum())  # placed: successes
     assert cell["fits"]["source_strategy"]["train_pairs"] + cell["fits"]["source_strategy"]["valid_pairs"] == pairs
+    assert layouts["episodes"] == "successful"
     on_target = cell["diagnostics"]["source_on_target_layouts"]
     assert len(on_target["successes"]) == 2 and 0 <= on_target["success_rate"] <= 1
     section = read_section(board.read_text(), "table2")
-    assert "*source layouts*: those episodes on its own layouts and as many again" in section
+    assert "*source layouts*: those episodes on its own layouts and the successful ones of as many again" in section
     assert "| Reach | BaxterRight->BaxterLeft | both | 1 |" in section and "source (target's layouts)" in section
     own_key = effect_transfer.cell_key(_options(_parse([*TINY, "--out", str(out)])), str(out), "Reach", "BaxterRight",
                                        "BaxterLeft", 0)
