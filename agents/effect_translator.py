@@ -54,9 +54,9 @@ not the translator's: Sawyer's evaluation layouts placed on BaxterLeft's table i
 {"object_xy": ...})``; 27 of 100 do not fit on it) are solved by BaxterLeft's own expert in 77% of the 73 that fit,
 by the source strategy on its own robot in 41%, and by the effect zero-shot on Sawyer in 42% (x-directed 69 / 56%,
 y-directed 33 / 39%): on the layouts it can be given, the translation keeps what the source can do. Fitting the
-source on its expert's episodes on Sawyer's layouts (``skill-bench effect-transfer --source-layouts target|both``)
-raised the source there to 49 / 45% and zero-shot to 40 / 43%, and cost it 15-18 points on its own layouts (one
-seed; the expert itself solves 67% of those episodes closed loop against 92% on its own).
+source also on its expert's successful episodes on Sawyer's layouts (``skill-bench effect-transfer --source-layouts
+both``, fit seeds 0-2; the expert solves 67% of them closed loop against 92% on its own) takes the source to 58% on
+Sawyer's layouts (72% on its own) and zero-shot to 51% (54 / 55 / 45%) against 34%: 71% of the source.
 """
 
 from __future__ import annotations
