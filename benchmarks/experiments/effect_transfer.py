@@ -533,10 +533,12 @@ def strategy_path(out: str, key: dict) -> tuple[Path, dict[str, Any]]:
     return folder / f"seed{key['seed']}-{key_hash(shared)}.pt", shared
 
 
-def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: ExpertSkills) -> tuple[MixtureClone, dict]:
+def source_strategy(options: dict, out: str, key: dict, own: gym.Env,
+                    data: Callable[[], ExpertSkills]) -> tuple[MixtureClone, dict]:
     """The cell's source strategy and its fit record: fitted on the source expert's task observations with the
     cell's seed, then (``--source-rounds``) improved on its own robot; kept under ``<out>/strategies`` and read
-    back by the other cells of its task, robot and seed."""
+    back by the other cells of its task, robot and seed. ``data()`` gives the expert data; it is called only when
+    the strategy is fitted here."""
     path, shared = strategy_path(out, key)
     record_path = path.with_suffix(".json")
 
@@ -550,7 +552,7 @@ def source_strategy(options: dict, out: str, key: dict, own: gym.Env, data: Expe
         return None
 
     def compute() -> tuple[MixtureClone, dict]:
-        task_data = _task_data(data, own.task_obs_dim)
+        task_data = _task_data(data(), own.task_obs_dim)
         strategy = MixtureClone(own.observation_space, own.action_space,
                                 MixtureCloneConfig(std_floor=STD_FLOOR["source_strategy"]))
         steps, keep = source_fit(options)
@@ -667,7 +669,8 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     source_data, target_data = _cell_data(options, out, task, source, target)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
     own = TaskDictObservation(gym.make(skill_id(task, source)))
-    strategy, strategy_fit = source_strategy(options, out, key, own, _strategy_data(options, out, key, source_data, own))
+    strategy, strategy_fit = source_strategy(options, out, key, own,
+                                             lambda: _strategy_data(options, out, key, source_data, own))
     act = _actor(strategy)
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
     own_run, run_read = source_run(out, key, own, act, seeds)
@@ -765,7 +768,6 @@ def _rows(cells: list[dict], baselines: str | None,
         groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
     rows, baseline_rows, return_rows, met, doubled, ahead, compared = [], [], [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
-    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"
     for (task, source, target, held_out), group in groups.items():
         pair = f"{source}->{target}"
         present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
@@ -785,7 +787,7 @@ def _rows(cells: list[dict], baselines: str | None,
             hrl_stats = success_summary([c["eval"]["successes"] for c in hrl])
             zs_ahead = stats["effect"]["mean"] >= hrl_stats["mean"]
             ahead, compared = ahead + zs_ahead, compared + 1
-            hrl_cells = [f"{interval(hrl_stats)} ({_seeds(len(hrl))})",
+            hrl_cells = [f"{_interval(hrl_stats)} ({_seeds(len(hrl))})",
                          "✓" if zs_ahead else "✗"]
             if tuned_stats:
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
@@ -794,12 +796,13 @@ def _rows(cells: list[dict], baselines: str | None,
         data_label = "same task" if held_out == task else f"{held_out} (held out)"
         improved = [c.get("fits", {}).get("source_strategy", {}).get("self_improve") for c in group]
         own_episodes = (" / ".join(f"{r['episodes']}" for r in improved) if all(improved) else "0")
-        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), interval(stats["source"]), own_episodes,
-                     interval(stats["effect"]),
+        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), _interval(stats["source"]),
+                     own_episodes,
+                     _interval(stats["effect"]),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
-                     interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
-        baseline_rows.append([task, pair, data_label, *(interval(stats[m]) if m in stats else "—" for m in METHODS)])
+                     _interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
+        baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—" for m in METHODS)])
         mean = lambda values: f"{np.mean(values):.1f}"
         paper = PAPER_TABLE2.get((pair, task))
         return_rows.append([task, pair, data_label, mean([c["results"]["source"]["mean_return"] for c in group]),
@@ -813,6 +816,11 @@ def _rows(cells: list[dict], baselines: str | None,
     return rows, baseline_rows, return_rows, counts
 
 
+def _interval(stats: dict[str, float]) -> str:
+    """``51% [45%, 55%]``: a success summary's mean and 95% interval."""
+    return f"{stats['mean']:.0%} [{stats['low']:.0%}, {stats['high']:.0%}]"
+
+
 def _layout_rows(cells: list[dict]) -> list[list[str]]:
     """Rows of the cells with ``--source-layouts`` (their ``source_on_target_layouts`` diagnostic): the source
     on its own layouts, on the target's layouts placed on its table, and the effect zero-shot over the latter."""
@@ -821,7 +829,6 @@ def _layout_rows(cells: list[dict]) -> list[list[str]]:
         if "source_on_target_layouts" in cell.get("diagnostics", {}):
             k = cell["key"]
             groups.setdefault((k["task"], k["source"], k["target"]), []).append(cell)
-    interval = lambda st: f"{st['mean']:.0%} [{st['low']:.0%}, {st['high']:.0%}]"
     rows = []
     for (task, source, target), group in groups.items():
         own, placed, effect = (success_summary([c[part][name]["successes"] for c in group])
@@ -829,7 +836,7 @@ def _layout_rows(cells: list[dict]) -> list[list[str]]:
                                                   ("results", "effect")))
         kept = f"{effect['mean'] / placed['mean']:.0%}" if placed["mean"] else "—"
         rows.append([task, f"{source}->{target}", group[0]["key"]["source_strategy"]["layouts"]["mode"],
-                     str(len(group)), interval(own), interval(placed), interval(effect), kept])
+                     str(len(group)), _interval(own), _interval(placed), _interval(effect), kept])
     return rows
 
 

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium_robotics.core import GoalEnv
 
+from skill_envs.frames import workspace_map
 from skill_envs.rendering import make_renderer
 from skill_envs.robots import ARM_DOF, ROBOTS, Robot, get_robot_spec
 from skill_envs.scene import CONTROL_HZ, N_SUBSTEPS, TABLE_FULL_SIZE, build_model, table_top
@@ -77,7 +78,7 @@ class ManipulationEnv(GoalEnv):
             "height": height,
             "camera_name": camera_name,
         }
-        if layouts_of is not None:  # only when set: the kwargs (and what is keyed on them) of other envs stay as they were
+        if layouts_of is not None:  # only when set: the kwargs (and all keyed on them) of other envs stay as they were
             self._init_kwargs["layouts_of"] = layouts_of
         self.robot_spec = get_robot_spec(robot)
         self.task = make_task(task, reward_type=reward_type)
@@ -111,8 +112,6 @@ class ManipulationEnv(GoalEnv):
         self.layouts_of = layouts_of
         self._layout_map = None
         if layouts_of is not None:
-            from skill_envs.frames import workspace_map  # frames imports the robots, not the envs
-
             if not isinstance(layouts_of, str) or layouts_of not in ROBOTS:
                 raise ValueError(f"layouts_of={layouts_of!r}; expected None (this robot's own layouts) or the robot "
                                  f"whose layouts to place on this table, one of {sorted(ROBOTS)}")

@@ -123,9 +123,10 @@ def _vector_cases(config: SpeedConfig, env_id: str, progress: Progress, measured
     if config.bare and config.native_num_envs and threads > 1:
         if label not in measured:
             cases.append(Case(label, "bare", config.steps, BareStepper(single), {"robot": robot_of(env_id)}))
-        for lockstep, kind in ((False, "bare_threads"), (True, "bare_lockstep")):
-            cases.append(Case(f"{kind.split('_')[1]}{threads}:{label}", kind, config.steps,
-                              ThreadedBareStepper(single, threads, seed, lockstep), {"model": label, "threads": threads}))
+        for lockstep, kind, name in ((False, "bare_threads", "threads"), (True, "bare_lockstep", "lockstep")):
+            cases.append(Case(f"{name}{threads}:{label}", kind, config.steps,
+                              ThreadedBareStepper(single, threads, seed, lockstep),
+                              {"model": label, "threads": threads}))
     for n in config.native_num_envs:
         for mode, kind in (("vector_entry_point", "native"), ("sync", "sync")):
             cases.append(_vector_case(env_id, n, mode, kind, config.steps, seed, progress,

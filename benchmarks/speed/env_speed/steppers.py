@@ -128,19 +128,11 @@ class BareStepper(Stepper):
         mujoco.mj_forward(self.model, data)
 
     def run(self, n: int) -> tuple[int, int]:
-        step, model, data = mujoco.mj_step, self.model, self.data
-        qpos_idx, act_idx, lower, upper = self.qpos_idx, self.act_idx, self.lower, self.upper
-        resets = 0
-        for k, delta in enumerate(self.deltas[:n]):
-            if k and k % self.episode_steps == 0:
-                self.begin()
-                resets += 1
-            data.ctrl[act_idx] = np.minimum(np.maximum(data.qpos[qpos_idx] + delta, lower), upper)
-            step(model, data, nstep=N_SUBSTEPS)
-        return n, resets
+        return n, sum(self.step_at(k) for k in range(n))
 
     def step_at(self, k: int) -> int:
-        """Step ``k`` of the prepared ones alone (what :meth:`run` does for it); 1 if it reset first."""
+        """Step ``k`` of the prepared ones (restoring the reset state first at an episode's start); 1 if it
+        reset."""
         reset = int(k > 0 and k % self.episode_steps == 0)
         if reset:
             self.begin()
