@@ -64,7 +64,8 @@ def smoke_suite() -> Suite:
         EffectTransferStage(tasks=("Reach",), pairs=(("BaxterRight", "Sawyer"),), seeds=(0,), inverse_tasks=("same",),
                             eval_episodes=2, fit_steps=10, source_fit_steps=10, expert_episodes=2, window_episodes=1,
                             finetune_episodes=2, baseline_iterations=20, source_rounds=1, source_round_episodes=2,
-                            source_validation_episodes=2, hrl_seeds=(0,), hrl_episodes=2),
+                            source_validation_episodes=2, hrl_seeds=(0,), hrl_episodes=2,
+                            source_layouts=(("BaxterRight->Sawyer", "both"),)),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -92,6 +93,13 @@ def quick_suite() -> Suite:
     ))
 
 
+PAPER_SOURCE_LAYOUTS = (("BaxterLeft->Sawyer", "both"),)
+"""The paper suite's ``--source-layouts``: BaxterLeft's source strategy for Sawyer is fitted on its own layouts and
+Sawyer's placed on its table. Measured (fit seeds 0-2, 100 evaluation seeds, 2-core AMD EPYC; sections ``table2``
+and ``table2_source_layouts``): Slide BaxterLeft->Sawyer zero-shot 34% -> 51% (retention 46% -> 71%); Push seed 0
+71% -> 72%. Not for BaxterRight->Sawyer: Slide seed 0 39% -> 35%."""
+
+
 def paper_suite() -> Suite:
     """The full protocol: 2,000 demos per robot, full TVI, all Table 1 methods + ablations and Table 2, 3 seeds."""
     return Suite("paper", "the paper's full protocol, 3 seeds", (
@@ -100,7 +108,7 @@ def paper_suite() -> Suite:
         SkillQualityStage(demos=30),
         Table1Stage(),
         TransferStage(translators=PAPER_TABLE2_TRANSLATORS),
-        EffectTransferStage(),
+        EffectTransferStage(source_layouts=PAPER_SOURCE_LAYOUTS),
         SpeedStage(skill=SkillSpeedConfig(), translator=TranslatorSpeedConfig(iterations=8000)),
     ))
 

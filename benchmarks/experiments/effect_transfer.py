@@ -156,6 +156,12 @@ robot's; ``target``: the expert's successful episodes on the target robot's layo
 through the cell's workspace frame (the env's ``layouts_of``; a layout that lands off the source's table is the
 source's own); ``both``: its own episodes and those. Source-robot episodes either way: the target robot is never
 run for them."""
+LAYOUTS_TEXT = {"own": "those episodes, on its own layouts",
+                "target": "the successful ones of as many on the target robot's table layouts placed on the source's "
+                          "table in the cell's frame, where they fit",
+                "both": "those episodes on its own layouts and the successful ones of as many again on the target "
+                        "robot's layouts placed on its table in the cell's frame, where they fit"}
+"""What the section says of each :data:`SOURCE_LAYOUTS` mode's expert data."""
 SOURCE_FIT_STEPS = 30_000
 """Default ``--source-fit-steps``: gradient steps of the source strategy's fit, whose last weights it keeps
 (``--source-keep last``). Measured (fit seed 0, 100 evaluation seeds, no self-imitation, 2-core AMD EPYC): see
@@ -209,10 +215,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(agents.success_finetune.self_improve: {SelfImproveConfig().episodes} episodes each, "
                              f"until {SelfImproveConfig().target:.0%} success on validation seeds; default "
                              f"{SOURCE_ROUNDS}; 0: the clone as fitted). Source-robot episodes, never the target's")
-    parser.add_argument("--source-layouts", choices=SOURCE_LAYOUTS, default="own",
-                        help="table layouts of the source strategy's expert data: the source robot's own (default), "
-                             "the target robot's placed on the source's table in the cell's frame (target), or both "
-                             "sets of episodes (both); the source's success is still scored on its own layouts")
+    parser.add_argument("--source-layouts", nargs="+", default=["own"], metavar="[PAIR=]MODE",
+                        help="table layouts of the source strategy's expert data: the source robot's own (own, "
+                             "default), the target robot's placed on the source's table in the cell's frame "
+                             "(target), or both sets of episodes (both); the source's success is still scored on "
+                             "its own layouts. One MODE for every pair, or SOURCE->TARGET=MODE items for some "
+                             "(the other pairs: own), e.g. 'BaxterLeft->Sawyer=both'")
     parser.add_argument("--source-round-episodes", type=int, default=SelfImproveConfig().episodes,
                         help="source-robot episodes per --source-rounds round (default %(default)s)")
     parser.add_argument("--source-validation-episodes", type=int, default=SelfImproveConfig().validation_episodes,
@@ -270,7 +278,38 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "source_rounds": args.source_rounds, "source_round_episodes": args.source_round_episodes,
             "source_validation_episodes": args.source_validation_episodes,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task)),
-            **({"source_layouts": args.source_layouts} if args.source_layouts != "own" else {})}
+            **_layouts_option(args.source_layouts, [_pair(p) for p in split_list(args.pairs)])}
+
+
+def _layouts_option(items: list[str], pairs: list[tuple[str, str]]) -> dict[str, Any]:
+    """The options entry of ``--source-layouts``: none for ``own`` everywhere (the keys of the cells before it), a
+    mode for every pair, or ``{"SOURCE->TARGET": mode}`` for the pairs named (the others ``own``)."""
+    items = split_list(items)
+    if len(items) == 1 and "=" not in items[0]:
+        _check_layouts(items[0], "--source-layouts")
+        return {} if items[0] == "own" else {"source_layouts": items[0]}
+    named = [f"{s}->{t}" for s, t in pairs]
+    per_pair: dict[str, str] = {}
+    for item in items:
+        pair, _, mode = item.rpartition("=")
+        if not pair:
+            raise ValueError(f"--source-layouts {' '.join(items)}: give one MODE for every pair, or only "
+                             "SOURCE->TARGET=MODE items, e.g. 'BaxterLeft->Sawyer=both'")
+        _check_layouts(mode, f"--source-layouts {item!r}")
+        try:
+            source, target = _pair(pair)
+        except ValueError as err:
+            raise ValueError(f"--source-layouts {item!r}: {err}") from None
+        if f"{source}->{target}" not in named:
+            raise ValueError(f"--source-layouts {item!r}: {source}->{target} is not one of --pairs ({', '.join(named)})")
+        per_pair[f"{source}->{target}"] = mode
+    per_pair = {pair: mode for pair, mode in per_pair.items() if mode != "own"}
+    return {"source_layouts": per_pair} if per_pair else {}
+
+
+def _check_layouts(mode: str, where: str) -> None:
+    if mode not in SOURCE_LAYOUTS:
+        raise ValueError(f"{where}: {mode!r} is not a layout mode; pass one of {', '.join(SOURCE_LAYOUTS)}")
 
 
 def _data_config(options: dict, out: str) -> LearnabilityConfig:
@@ -279,9 +318,12 @@ def _data_config(options: dict, out: str) -> LearnabilityConfig:
                               demo_window_episodes=options["window_episodes"], demo_clone_steps=10_000)
 
 
-def source_layouts(options: dict) -> str:
-    """The cell's ``--source-layouts`` (:data:`SOURCE_LAYOUTS`; ``own`` for options from before it)."""
+def source_layouts(options: dict, source: str, target: str) -> str:
+    """The ``--source-layouts`` mode (:data:`SOURCE_LAYOUTS`) of the pair ``source -> target``: the options' one
+    mode, the pair's entry where they name modes per pair, ``own`` where they name none (options from before it)."""
     layouts = options.get("source_layouts", "own")
+    if isinstance(layouts, dict):
+        layouts = layouts.get(f"{source}->{target}", "own")
     if layouts not in SOURCE_LAYOUTS:
         raise ValueError(f"source_layouts={layouts!r}; expected one of {', '.join(SOURCE_LAYOUTS)}")
     return layouts
@@ -300,12 +342,16 @@ def inverse_task(options: dict, task: str) -> str:
 
 def each_cell(options: dict):
     """``(cell options, task, source, target, seed)`` of every cell the options ask for, in run order (``other``
-    inverse data only for the tasks that have another task of their layout)."""
+    inverse data only for the tasks that have another task of their layout; the pair's ``--source-layouts`` mode,
+    absent for ``own``)."""
     for task in options["tasks"]:
         for choice in [c for c in options["inverse_tasks"] if c == "same" or task in OTHER_TASK]:
             for source, target in options["pairs"]:
+                layouts = source_layouts(options, source, target)
+                cell = {k: v for k, v in options.items() if k != "source_layouts"}
+                cell.update({"inverse_task": choice}, **({"source_layouts": layouts} if layouts != "own" else {}))
                 for seed in options["seeds"]:
-                    yield {**options, "inverse_task": choice}, task, source, target, seed
+                    yield dict(cell), task, source, target, seed
 
 
 def source_config(options: dict) -> SelfImproveConfig | None:
@@ -322,7 +368,7 @@ def strategy_key(options: dict, out: str, task: str, source: str, seed: int, tar
     unless ``--source-layouts`` puts the target's layouts in its data)."""
     key = {"clone": "MixtureClone, task observation, goal-frame features", "components": MixtureCloneConfig().components,
            "std_floor": STD_FLOOR["source_strategy"]}
-    layouts = source_layouts(options)
+    layouts = source_layouts(options, source, target)
     if layouts != "own":  # added later: the keys of cells on the source's own layouts stay as they were
         key["layouts"] = {"mode": layouts, "data": clone_data_key(_layout_config(options, out, target), task, source),
                           "episodes": "successful"}
@@ -491,7 +537,7 @@ def _strategy_data(options: dict, out: str, key: dict, source_data: ExpertSkills
     fails more there (Slide, BaxterLeft on Sawyer's layouts: 67% closed loop against 92% on its own), and with
     its failures in the data the clone learned them too (Slide BaxterLeft->Sawyer, fit seed 0: zero-shot 43%
     with every episode, 54% with the successful ones; seed 1: 33% / 55%; ``runs/prof/success_only.py``)."""
-    layouts = source_layouts(options)
+    layouts = source_layouts(options, key["source"], key["target"])
     if layouts == "own":
         return source_data
     on_target = _data(_layout_config(options, out, key["target"]), key["task"], key["source"], own).successful()
@@ -675,7 +721,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     seeds = list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + options["eval_episodes"]))
     own_run, run_read = source_run(out, key, own, act, seeds)
     diagnostics = {}
-    if source_layouts(options) != "own":  # the source on the layouts it was given, on its own robot
+    if source_layouts(options, source, target) != "own":  # the source on the layouts it was given, on its own robot
         on_target = TaskDictObservation(gym.make(skill_id(task, source), layouts_of=target))
         diagnostics["source_on_target_layouts"] = _summary(evaluate(on_target, act, seeds))
         on_target.close()
@@ -757,18 +803,24 @@ def run_finetune(options: dict, out: str, cell: dict, command: str) -> tuple[dic
     return result, True
 
 
-def _rows(cells: list[dict], baselines: str | None,
-          hrl_episodes: int = HRL_EPISODES) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
-    """The section's rows (one per task, pair and ``g_T`` data, over the fit seeds), the baseline table's rows,
-    the returns table's rows and the counts against the targets."""
-    groups: dict[tuple[str, str, str, str], list[dict]] = {}
+def layout_mode(cell: dict) -> str:
+    """The ``--source-layouts`` mode a cell's source strategy was fitted with (``own`` for the cells before it)."""
+    return cell["key"].get("source_strategy", {}).get("layouts", {}).get("mode", "own")
+
+
+def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPISODES, with_layouts: bool = False,
+          ) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
+    """The section's rows (one per task, pair, ``g_T`` data and source layouts, over the fit seeds; with their
+    ``--source-layouts`` column when ``with_layouts``), the baseline table's rows, the returns table's rows and the
+    counts against the targets."""
+    groups: dict[tuple[str, str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
         held_out = k.get("inverse_data", {}).get("task", k["task"])
-        groups.setdefault((k["task"], k["source"], k["target"], held_out), []).append(cell)
+        groups.setdefault((k["task"], k["source"], k["target"], held_out, layout_mode(cell)), []).append(cell)
     rows, baseline_rows, return_rows, met, doubled, ahead, compared = [], [], [], 0, 0, 0, 0
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
-    for (task, source, target, held_out), group in groups.items():
+    for (task, source, target, held_out, layouts), group in groups.items():
         pair = f"{source}->{target}"
         present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *present)}
@@ -796,7 +848,8 @@ def _rows(cells: list[dict], baselines: str | None,
         data_label = "same task" if held_out == task else f"{held_out} (held out)"
         improved = [c.get("fits", {}).get("source_strategy", {}).get("self_improve") for c in group]
         own_episodes = (" / ".join(f"{r['episodes']}" for r in improved) if all(improved) else "0")
-        rows.append([task, pair, group[0]["frame"], data_label, str(len(group)), _interval(stats["source"]),
+        rows.append([task, pair, group[0]["frame"], data_label, *([layouts] if with_layouts else []), str(len(group)),
+                     _interval(stats["source"]),
                      own_episodes,
                      _interval(stats["effect"]),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
@@ -851,12 +904,15 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
     head = f"## {title}\n\n"
     if not cells:
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
-    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes)
+    modes = sorted({layout_mode(c) for c in cells})
+    with_layouts = modes != ["own"]
+    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes, with_layouts)
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
-    table = markdown_table(["task", "pair", "frame", "g_T data", "seeds", "source (own robot)",
+    table = markdown_table(["task", "pair", "frame", "g_T data", *(["source layouts"] if with_layouts else []),
+                            "seeds", "source (own robot)",
                             "source's own episodes", LABEL["effect"], "effect retention", "best baseline: retention",
                             f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {hrl_episodes} ep.)",
-                            "effect ≥ HRL"], rows, "lllllrrrrlrrl")
+                            "effect ≥ HRL"], rows, "llll" + "l" * with_layouts + "lrrrrlrrl")
     baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
                                     "lll" + "r" * len(METHODS))
     return_table = markdown_table(["task", "pair", "g_T data", "source (own robot)", "HRL", LABEL["effect"],
@@ -883,15 +939,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
     fit_text = (f"{fit['steps']:,} steps, the cell's seed, the last step's weights" if fit and fit["keep"] == "last" else
                 f"{(fit or {}).get('steps', first['fit_steps']):,} steps, the cell's seed, the weights of the check "
                 "with the lowest held-out NLL")
-    layouts = first.get("source_strategy", {}).get("layouts")
-    layouts_text = ("" if layouts is None else
-                    " (*source layouts*: " + ("the successful ones of as many on the target robot's table layouts "
-                                              "placed on the source's table in the cell's frame, where they fit"
-                                              if layouts["mode"] == "target" else
-                                              "those episodes on its own layouts and the successful ones of as many "
-                                              "again on the target robot's layouts placed on its table in the cell's "
-                                              "frame, where they fit") + "; `--source-layouts`; still source-robot "
-                    "episodes)")
+    layouts_text = ("" if not with_layouts else
+                    " (*source layouts*, a column of the table: " + "; ".join(f"`{m}`: {LAYOUTS_TEXT[m]}" for m in modes)
+                    + "; `--source-layouts`; still source-robot episodes)")
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "

@@ -57,6 +57,10 @@ class EffectTransferStage(Stage):
     """Which weights of that fit the source strategy keeps (``--source-keep``)."""
     source_rounds: int = et.SOURCE_ROUNDS
     """Rounds of the source strategy's self-improvement on its own robot (``--source-rounds``)."""
+    source_layouts: tuple[tuple[str, str], ...] = ()
+    """``("SOURCE->TARGET", mode)`` per pair whose source strategy is fitted on other table layouts than its own
+    (``--source-layouts PAIR=MODE``, :data:`~benchmarks.experiments.effect_transfer.SOURCE_LAYOUTS`); the other
+    pairs' on their own."""
     source_round_episodes: int = 100
     source_validation_episodes: int = 50
     hrl_seeds: tuple[int, ...] = (0, 1, 2)
@@ -74,7 +78,8 @@ class EffectTransferStage(Stage):
                 "inverse_tasks": list(self.inverse_tasks), "source_fit_steps": self.source_fit_steps,
                 "source_keep": self.source_keep, "source_rounds": self.source_rounds,
                 "source_round_episodes": self.source_round_episodes,
-                "source_validation_episodes": self.source_validation_episodes}
+                "source_validation_episodes": self.source_validation_episodes,
+                **({"source_layouts": dict(self.source_layouts)} if self.source_layouts else {})}
 
     def external_inputs(self) -> list[Path]:
         robots = sorted({r for pair in self.pairs for r in pair})

@@ -276,7 +276,9 @@ def test_source_layouts_both_fits_the_strategy_on_its_own_and_the_targets_layout
     on_target = cell["diagnostics"]["source_on_target_layouts"]
     assert len(on_target["successes"]) == 2 and 0 <= on_target["success_rate"] <= 1
     section = read_section(board.read_text(), "table2")
-    assert "*source layouts*: those episodes on its own layouts and the successful ones of as many again" in section
+    assert ("*source layouts*, a column of the table: `both`: those episodes on its own layouts and the successful "
+            "ones of as many again") in section
+    assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | both | 1 |" in section  # the main table's column
     assert "| Reach | BaxterRight->BaxterLeft | both | 1 |" in section and "source (target's layouts)" in section
     own_key = effect_transfer.cell_key(_options(_parse([*TINY, "--out", str(out)])), str(out), "Reach", "BaxterRight",
                                        "BaxterLeft", 0)
@@ -289,7 +291,64 @@ def _parse(argv):
     return parser.parse_args(argv[1:])
 
 
-def test_bad_source_layouts_is_a_usage_error(tmp_path, capsys):
+@pytest.mark.parametrize("layouts, expected", [
+    (["mirror"], "'mirror' is not a layout mode"),
+    (["BaxterLeft->Sawyer=mirror"], "'mirror' is not a layout mode"),
+    (["both", "BaxterLeft->Sawyer=both"], "give one MODE for every pair, or only SOURCE->TARGET=MODE items"),
+    (["BaxterRight->Sawyer=both"], "BaxterRight->Sawyer is not one of --pairs"),
+    (["Sawyer->Sawyer=both"], "--pairs 'Sawyer->Sawyer'"),
+])
+def test_bad_source_layouts_is_a_usage_error(tmp_path, capsys, layouts, expected):
+    argv = [*TINY, "--pairs", "BaxterRight->BaxterLeft", "BaxterLeft->Sawyer", "--source-layouts", *layouts]
     with pytest.raises(SystemExit) as exit_:
-        cli.main([*TINY, "--source-layouts", "mirror", "--out", str(tmp_path / "out"), "--no-leaderboard"])
-    assert exit_.value.code == 2 and "--source-layouts" in capsys.readouterr().err
+        cli.main([*argv, "--out", str(tmp_path / "out"), "--no-leaderboard"])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "--source-layouts" in err and expected in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_source_layouts_per_pair_sets_the_named_pairs_cells_only(tmp_path):
+    """``--source-layouts 'BaxterLeft->Sawyer=both'``: that pair's cells fit the source on both layouts (their
+    key says so), the other pair's cells are the own-layout cells (the same key as a run without the option)."""
+    out = str(tmp_path / "out")
+    pairs = ["--pairs", "BaxterRight->BaxterLeft", "BaxterLeft->Sawyer"]
+    per_pair = _options(_parse([*TINY, *pairs, "--source-layouts", "BaxterLeft->Sawyer=both", "--out", out]))
+    assert per_pair["source_layouts"] == {"BaxterLeft->Sawyer": "both"}
+    plain = _options(_parse([*TINY, *pairs, "--out", out]))
+    every = _options(_parse([*TINY, *pairs, "--source-layouts", "both", "--out", out]))
+    assert "source_layouts" not in plain and every["source_layouts"] == "both"
+    # naming a pair `own` is the same as not naming it
+    assert "source_layouts" not in _options(_parse([*TINY, *pairs, "--source-layouts", "BaxterLeft->Sawyer=own"]))
+
+    def keys(options):
+        return {(source, target): (cell.get("source_layouts", "own"),
+                                   effect_transfer.cell_key(cell, out, task, source, target, seed))
+                for cell, task, source, target, seed in each_cell(options)}
+
+    mixed, own, both = keys(per_pair), keys(plain), keys(every)
+    mirror, shift = ("BaxterRight", "BaxterLeft"), ("BaxterLeft", "Sawyer")
+    assert mixed[mirror] == own[mirror] and mixed[mirror][0] == "own"
+    assert mixed[shift] == both[shift] and mixed[shift][0] == "both" and mixed[shift] != own[shift]
+    assert mixed[shift][1]["source_strategy"]["layouts"]["data"]["layouts_of"] == "Sawyer"
+    assert effect_transfer.source_layouts(per_pair, *shift) == "both"
+    assert effect_transfer.source_layouts(per_pair, *mirror) == "own"
+
+
+def test_section_marks_each_rows_source_layouts():
+    """A section of cells fitted on different layouts: a *source layouts* column, one row per mode, and the text
+    says what each mode's data are; cells on their own layouts only: no such column."""
+    def cell(pair, mode):
+        source, target = pair
+        key = {"task": "Push", "source": source, "target": target, "eval_seeds": [1_000_000, 2], "fit_steps": 10,
+               "data": {source: {"expert_episodes": 2, "window_episodes": 1}},
+               "source_strategy": {"layouts": {"mode": mode}} if mode != "own" else {}}
+        results = {m: {"successes": [1, 0], "mean_return": 1.0} for m in ("source", *effect_transfer.METHODS)}
+        return {"key": key, "results": results, "frame": "shift", "machine": {}}
+
+    mixed = effect_transfer.section([cell(("BaxterLeft", "Sawyer"), "both"), cell(("BaxterRight", "Sawyer"), "own")],
+                                    "cmd", "out")
+    assert "| Push | BaxterLeft->Sawyer | shift | same task | both | 1 |" in mixed
+    assert "| Push | BaxterRight->Sawyer | shift | same task | own | 1 |" in mixed
+    assert "`both`: those episodes on its own layouts" in mixed and "`own`: those episodes, on its own layouts" in mixed
+    plain = effect_transfer.section([cell(("BaxterRight", "Sawyer"), "own")], "cmd", "out")
+    assert "source layouts" not in plain and "| Push | BaxterRight->Sawyer | shift | same task | 1 |" in plain

@@ -276,7 +276,10 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     assert set(cell["results"]) == {"source", *effect_transfer.METHODS}
     assert len(stages["effect-transfer"]["outputs"]["finetune"]) == 1
     section = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]
-    assert "| Reach | BaxterRight->Sawyer | shift | same task | 1 |" in section and "fine-tune (2 ep.)" in section
+    assert "| Reach | BaxterRight->Sawyer | shift | same task | both | 1 |" in section and "fine-tune (2 ep.)" in section
+    # the stage's per-pair --source-layouts: the source fitted on its own layouts and Sawyer's on its table
+    assert cell["key"]["source_strategy"]["layouts"]["data"]["layouts_of"] == "Sawyer"
+    assert "source_on_target_layouts" in cell["diagnostics"]
     # the HRL baseline ran in the stage (PPO on the target's raw skills, the stage's evaluation seeds) and is read
     (hrl_ref,) = stages["effect-transfer"]["outputs"]["hrl"]
     hrl = json.loads(runner.from_ref(out, hrl_ref).read_text())
