@@ -87,7 +87,7 @@ from agents.transfer import open_loop_actor
 from agents.translators import AdversarialConfig, train_translator
 from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
-from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, LearnabilityConfig
+from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, JOINT_AGENTS, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import computed_once, exclusive_lock
 from benchmarks.harness.options import add_section_arguments, check_section, split_list
@@ -105,7 +105,7 @@ from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
 from skill_envs.common import atomic_path, file_sha256, machine_info
 from skill_envs.frames import SourceFrameObservation, task_observations
-from skill_envs.registration import skill_id
+from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import shipped_model_path
 from skill_envs.tasks import TASKS
@@ -140,6 +140,11 @@ STD_FLOOR = {"source_strategy": 1e-3, "translator": 1e-2}
 HRL_EPISODES = 500
 """The paper's HRL baseline budget (target-robot episodes)."""
 HRL_AGENT = "ppo"
+SAC_AGENTS = ("sac_her", "sac_her_joint")
+"""The learnability benchmark's standard agents beside HRL (the target robot's other 500-episode baselines):
+SB3 SAC + HER in its skill space for :data:`HRL_EPISODES` episodes, and in its joint space for as many low-level
+steps; columns of the section where the ``--baselines`` folder holds their cells."""
+BASELINE_LABEL = {"ppo": "HRL", "sac_her": "SAC+HER (skill)", "sac_her_joint": "SAC+HER (joint)"}
 SOURCE_ROUNDS = 0
 """Default ``--source-rounds`` (0: the source strategy as fitted). With the fits' held-out-NLL weights
 (``--source-keep valid``, the cells before it; fit seed 0, 2-core AMD EPYC) the rounds helped: on the 50 validation
@@ -301,7 +306,8 @@ def _layouts_option(items: list[str], pairs: list[tuple[str, str]]) -> dict[str,
         except ValueError as err:
             raise ValueError(f"--source-layouts {item!r}: {err}") from None
         if f"{source}->{target}" not in named:
-            raise ValueError(f"--source-layouts {item!r}: {source}->{target} is not one of --pairs ({', '.join(named)})")
+            raise ValueError(f"--source-layouts {item!r}: {source}->{target} is not one of --pairs "
+                             f"({', '.join(named)})")
         per_pair[f"{source}->{target}"] = mode
     per_pair = {pair: mode for pair, mode in per_pair.items() if mode != "own"}
     return {"source_layouts": per_pair} if per_pair else {}
@@ -750,20 +756,39 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
 def hrl_baseline(folder: str | Path, task: str, robot: str, eval_seeds: list[int],
                  episodes: int = HRL_EPISODES) -> list[dict]:
     """The learnability ``ppo`` cells of ``robot``'s ``task`` skill env under ``folder`` that are the paper's HRL
-    baseline of an effect-transfer row: ``episodes`` training episodes (the paper's :data:`HRL_EPISODES`), raw
-    skills, the shipped skill model, the same evaluation seeds; one per training seed."""
-    found, model = {}, file_sha256(shipped_model_path(robot))
-    for file in sorted((Path(folder) / "cells" / f"{task}-{robot}" / HRL_AGENT).glob("seed*.json")):
+    baseline of an effect-transfer row (:func:`baseline_cells`)."""
+    return baseline_cells(folder, HRL_AGENT, task, robot, eval_seeds, episodes)
+
+
+def baseline_cells(folder: str | Path, agent: str, task: str, robot: str, eval_seeds: list[int],
+                   episodes: int = HRL_EPISODES) -> list[dict]:
+    """The learnability cells of ``agent`` on ``robot``'s ``task`` under ``folder`` that are a target-robot baseline
+    of an effect-transfer row: ``episodes`` training episodes (the paper's :data:`HRL_EPISODES`; a joint-space agent:
+    as many episodes' low-level steps, on the low-level env), the same evaluation seeds, and for a skill-space agent
+    raw skills of the shipped skill model; one per training seed."""
+    joint = agent in JOINT_AGENTS
+    found, model = {}, None if joint else file_sha256(shipped_model_path(robot))
+    for file in sorted((Path(folder) / "cells" / f"{task}-{robot}" / agent).glob("seed*.json")):
         try:
             cell = json.loads(file.read_text())
             key = cell["key"]
         except (OSError, ValueError, KeyError):
             continue  # unreadable or foreign: not a baseline
-        if (key.get("episodes") == episodes and key.get("eval_seeds") == list(eval_seeds)
-                and key.get("skill_action") == "raw"
-                and key.get("skill_model_sha256") == model):
+        space = (key.get("env") == low_level_id(task, robot) if joint else
+                 key.get("skill_action") == "raw" and key.get("skill_model_sha256") == model)
+        if key.get("episodes") == episodes and key.get("eval_seeds") == list(eval_seeds) and space:
             found.setdefault(key["seed"], cell)
     return [found[seed] for seed in sorted(found)]
+
+
+def _sac_columns(cells: list[dict], baselines: str | None, hrl_episodes: int) -> list[str]:
+    """The :data:`SAC_AGENTS` with a cell of some row's target under ``baselines`` (their section columns)."""
+    if not baselines:
+        return []
+    rows = {(c["key"]["task"], c["key"]["target"], tuple(c["key"]["eval_seeds"])) for c in cells}
+    return [agent for agent in SAC_AGENTS
+            if any(baseline_cells(baselines, agent, task, target, list(seeds), hrl_episodes)
+                   for task, target, seeds in rows)]
 
 
 def finetune_config(options: dict) -> SuccessFinetuneConfig:
@@ -809,17 +834,18 @@ def layout_mode(cell: dict) -> str:
 
 
 def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPISODES, with_layouts: bool = False,
-          ) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
+          sac: tuple[str, ...] = ()) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
     """The section's rows (one per task, pair, ``g_T`` data and source layouts, over the fit seeds; with their
-    ``--source-layouts`` column when ``with_layouts``), the baseline table's rows, the returns table's rows and the
-    counts against the targets."""
+    ``--source-layouts`` column when ``with_layouts``, and a column per agent of ``sac``, :data:`SAC_AGENTS`), the
+    baseline table's rows, the returns table's rows and the counts against the targets (``ft_all``: fine-tune >=
+    every target-robot baseline of the row, HRL and ``sac``, of ``ft_all_compared`` rows with them all)."""
     groups: dict[tuple[str, str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
         held_out = k.get("inverse_data", {}).get("task", k["task"])
         groups.setdefault((k["task"], k["source"], k["target"], held_out, layout_mode(cell)), []).append(cell)
     rows, baseline_rows, return_rows, met, doubled, ahead, compared = [], [], [], 0, 0, 0, 0
-    tuned_ahead = tuned_rows = ft_hrl = ft_compared = 0
+    tuned_ahead = tuned_rows = ft_hrl = ft_compared = ft_all = ft_all_compared = 0
     for (task, source, target, held_out, layouts), group in groups.items():
         pair = f"{source}->{target}"
         present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
@@ -845,6 +871,15 @@ def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPIS
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
         else:
             hrl_cells = ["—", "—"]
+        others = {agent: baseline_cells(baselines, agent, task, target, group[0]["key"]["eval_seeds"], hrl_episodes)
+                  for agent in sac}
+        other_stats = {agent: success_summary([c["eval"]["successes"] for c in found])
+                       for agent, found in others.items() if found}
+        sac_cells = [f"{_interval(other_stats[a])} ({_seeds(len(others[a]))})" if a in other_stats else "—"
+                     for a in sac]
+        if tuned_stats and hrl and len(other_stats) == len(sac):
+            best_baseline = max([hrl_stats["mean"], *(v["mean"] for v in other_stats.values())])
+            ft_all, ft_all_compared = ft_all + (tuned_stats["mean"] >= best_baseline), ft_all_compared + 1
         data_label = "same task" if held_out == task else f"{held_out} (held out)"
         improved = [c.get("fits", {}).get("source_strategy", {}).get("self_improve") for c in group]
         own_episodes = (" / ".join(f"{r['episodes']}" for r in improved) if all(improved) else "0")
@@ -854,7 +889,7 @@ def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPIS
                      _interval(stats["effect"]),
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
-                     _interval(tuned_stats) if tuned_stats else "—", *hrl_cells])
+                     _interval(tuned_stats) if tuned_stats else "—", *hrl_cells, *sac_cells])
         baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—" for m in METHODS)])
         mean = lambda values: f"{np.mean(values):.1f}"
         paper = PAPER_TABLE2.get((pair, task))
@@ -865,7 +900,8 @@ def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPIS
                             " / ".join(f"{paper[k]:.1f}" for k in ("source", "hrl", "zero_shot", "finetune"))
                             if paper else "—"])
     counts = {"rows": len(rows), "met": met, "doubled": doubled, "ahead": ahead, "compared": compared,
-              "tuned_ahead": tuned_ahead, "tuned_rows": tuned_rows, "ft_hrl": ft_hrl, "ft_compared": ft_compared}
+              "tuned_ahead": tuned_ahead, "tuned_rows": tuned_rows, "ft_hrl": ft_hrl, "ft_compared": ft_compared,
+              "ft_all": ft_all, "ft_all_compared": ft_all_compared}
     return rows, baseline_rows, return_rows, counts
 
 
@@ -896,7 +932,7 @@ def _layout_rows(cells: list[dict]) -> list[list[str]]:
 def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes: int = HRL_EPISODES) -> dict[str, int]:
     """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
     the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
-    return _rows(cells, baselines, hrl_episodes)[3]
+    return _rows(cells, baselines, hrl_episodes, sac=tuple(_sac_columns(cells, baselines, hrl_episodes)))[3]
 
 
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None,
@@ -906,13 +942,17 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
     modes = sorted({layout_mode(c) for c in cells})
     with_layouts = modes != ["own"]
-    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes, with_layouts)
+    sac = tuple(_sac_columns(cells, baselines, hrl_episodes))
+    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes, with_layouts, sac)
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
+    sac_headers = [{"sac_her": f"SAC+HER on the target (skill, {hrl_episodes} ep.)",
+                    "sac_her_joint": "SAC+HER on the target (joint, same low-level steps)"}[a] for a in sac]
     table = markdown_table(["task", "pair", "frame", "g_T data", *(["source layouts"] if with_layouts else []),
                             "seeds", "source (own robot)",
                             "source's own episodes", LABEL["effect"], "effect retention", "best baseline: retention",
                             f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {hrl_episodes} ep.)",
-                            "effect ≥ HRL"], rows, "llll" + "l" * with_layouts + "lrrrrlrrl")
+                            "effect ≥ HRL", *sac_headers], rows,
+                           "llll" + "l" * with_layouts + "lrrrrlrrl" + "r" * len(sac))
     baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
                                     "lll" + "r" * len(METHODS))
     return_table = markdown_table(["task", "pair", "g_T data", "source (own robot)", "HRL", LABEL["effect"],
@@ -940,18 +980,27 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                 f"{(fit or {}).get('steps', first['fit_steps']):,} steps, the cell's seed, the weights of the check "
                 "with the lowest held-out NLL")
     layouts_text = ("" if not with_layouts else
-                    " (*source layouts*, a column of the table: " + "; ".join(f"`{m}`: {LAYOUTS_TEXT[m]}" for m in modes)
+                    " (*source layouts*, a column of the table: "
+                    + "; ".join(f"`{m}`: {LAYOUTS_TEXT[m]}" for m in modes)
                     + "; `--source-layouts`; still source-robot episodes)")
     commits = ", ".join(dict.fromkeys(commit_label(c["machine"]) for c in cells))
     hrl_text = (f" **HRL**: the paper's baseline on the target robot, PPO on its raw skills for {hrl_episodes} "
                 f"episodes (`skill-bench learnability --agents ppo` cells under `{baselines}`, mean over their "
                 "training seeds, the same evaluation seeds)." if baselines else
                 " **HRL**: not given (pass `--baselines` a `skill-bench learnability --agents ppo` folder).")
+    sac_text = ("" if not sac else
+                " **SAC+HER on the target**: the learnability benchmark's standard agents on the target robot "
+                f"(`skill-bench learnability --agents {','.join(sac)}` cells under the same folder: SB3 SAC + "
+                "`HerReplayBuffer` with SB3's defaults, in its raw skill space for "
+                f"{hrl_episodes} episodes and in its joint space for as many low-level steps; mean over their "
+                "training seeds, the same evaluation seeds; — where a row's target has none).")
     c = counts
+    all_text = (f", ≥ every target-robot baseline (HRL, {', '.join(BASELINE_LABEL[a] for a in sac)}) in "
+                f"{c['ft_all']} of {c['ft_all_compared']}" if sac else "")
     summary = (f"**Retention target met in {c['met']} of {c['rows']} rows; ≥ 2× the best baseline in {c['doubled']} "
                f"of {c['rows']}; effect zero-shot ≥ HRL in {c['ahead']} of {c['compared']} rows with an HRL baseline; "
                f"fine-tune ≥ zero-shot in {c['tuned_ahead']} of {c['tuned_rows']} fine-tuned rows, ≥ HRL in "
-               f"{c['ft_hrl']} of {c['ft_compared']}.**")
+               f"{c['ft_hrl']} of {c['ft_compared']}{all_text}.**")
     tuned_text = (f" **fine-tune**: the translated strategy after {budget} target-robot episodes "
                   "(`agents.success_finetune`: it samples its skills, the pairs of the episodes that succeed are "
                   "imitated beside its original data, 2,000 Adam steps from its own weights; the translator "
@@ -975,7 +1024,8 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "two robots' closed-loop expert skill sequences of the cell "
             "(unpaired, unlabelled); *(frame)*: the same source-frame observations, *(raw)*: the target's own "
             "coordinates, *(open loop)*: the source strategy's skill sequence on its own robot (same evaluation "
-            f"seed) translated and replayed blind, as the paper's zero-shot.{tuned_text}{hrl_text} Success: final-step `is_success` on {first['eval_seeds'][1]} "
+            f"seed) translated and replayed blind, as the paper's zero-shot.{tuned_text}{hrl_text}{sac_text} "
+            f"Success: final-step `is_success` on {first['eval_seeds'][1]} "
             f"fixed seeds ({first['eval_seeds'][0]}+), mean over fit seeds [95% percentile bootstrap; over episodes with one "
             "seed]. **retention** = zero-shot / source success; targets (issue 17): ≥ 80% on "
             "BaxterRight->BaxterLeft, ≥ 60% on the Sawyer pairs, ≥ 2× the best baseline's; zero-shot ≥ HRL in at "

@@ -68,6 +68,12 @@ class EffectTransferStage(Stage):
     the raw skills, the same evaluation seeds) under the stage's ``hrl`` folder; () for none."""
     hrl_episodes: int = et.HRL_EPISODES
     """The HRL baseline's target-robot episodes (the paper's 500)."""
+    sac_seeds: tuple[int, ...] = ()
+    """Training seeds of SB3 SAC + HER in each target robot's raw skill space for ``hrl_episodes`` episodes
+    (learnability ``sac_her`` cells beside the HRL ones); () for none."""
+    sac_joint_seeds: tuple[int, ...] = ()
+    """Training seeds of SB3 SAC + HER in each target robot's joint space for as many low-level steps (learnability
+    ``sac_her_joint`` cells); () for none."""
 
     def options(self) -> dict[str, Any]:
         """The options dict of :mod:`~benchmarks.experiments.effect_transfer` (as its command builds it)."""
@@ -106,9 +112,9 @@ class EffectTransferStage(Stage):
         labels = [f"{task} {source}->{target} seed {seed} (g_T {et.inverse_task(o, task)})"
                   for o, task, source, target, seed in cells]
         hrl = self.hrl_cells()
-        jobs += [{"hrl": self.hrl_config(ctx.dir), "cell": [task, robot, seed], "command": ctx.command}
-                 for task, robot, seed in hrl]
-        labels += [f"HRL {task} {robot} seed {seed}" for task, robot, seed in hrl]
+        jobs += [{"hrl": self.hrl_config(ctx.dir), "cell": [task, robot, agent, seed], "command": ctx.command}
+                 for task, robot, agent, seed in hrl]
+        labels += [f"{et.BASELINE_LABEL[agent]} {task} {robot} seed {seed}" for task, robot, agent, seed in hrl]
         paths = ctx.executor.map(_stage_cell, jobs, desc="effect-transfer cells", labels=labels)
         cell_paths, hrl_paths = [Path(p) for p in paths[: len(cells)]], paths[len(cells):]
         config = et.finetune_config(options)
@@ -122,10 +128,13 @@ class EffectTransferStage(Stage):
                 "hrl": hrl_refs, "hrl_episodes": self.hrl_episodes, "curves": curves, "command": ctx.command,
                 "files": refs + tuned + hrl_refs + curves}
 
-    def hrl_cells(self) -> list[tuple[str, str, int]]:
-        """(task, target robot, seed) of the HRL baseline's cells."""
+    def hrl_cells(self) -> list[tuple[str, str, str, int]]:
+        """(task, target robot, agent, seed) of the target-robot baselines' cells: HRL (``ppo``), then SAC + HER
+        in skill and joint space (:data:`~benchmarks.experiments.effect_transfer.SAC_AGENTS`)."""
         targets = list(dict.fromkeys(target for _, target in self.pairs))
-        return [(task, robot, seed) for task in self.tasks for robot in targets for seed in self.hrl_seeds]
+        seeds = {et.HRL_AGENT: self.hrl_seeds, "sac_her": self.sac_seeds, "sac_her_joint": self.sac_joint_seeds}
+        return [(task, robot, agent, seed) for agent, agent_seeds in seeds.items() for task in self.tasks
+                for robot in targets for seed in agent_seeds]
 
     def hrl_config(self, folder: Path) -> LearnabilityConfig:
         """The learnability settings of the HRL cells (``skill-bench learnability --agents ppo --skill-action raw``
@@ -163,7 +172,9 @@ class EffectTransferStage(Stage):
                 [["effect-transfer rows with zero-shot >= HRL", f"{summary['ahead']} of {summary['compared']}",
                   ">= 7 of 9"],
                  ["effect-transfer rows with fine-tune >= HRL", f"{summary['ft_hrl']} of {summary['ft_compared']}",
-                  "all"]] if summary["compared"] else [])
+                  "all"]] if summary["compared"] else []) + (
+                [["effect-transfer rows with fine-tune >= every target-robot baseline (HRL, SAC+HER)",
+                  f"{summary['ft_all']} of {summary['ft_all_compared']}", "all"]] if summary["ft_all_compared"] else [])
 
 
 def _hrl(done: FinishedStage) -> dict[str, Any]:
@@ -194,9 +205,9 @@ def _stage_cell(job: dict[str, Any]) -> str:
     """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`), or
     one HRL baseline cell (:func:`benchmarks.experiments.learnability.cells.run_cell`); the cell file's path."""
     if "hrl" in job:
-        config, (task, robot, seed) = job["hrl"], job["cell"]
+        config, (task, robot, agent, seed) = job["hrl"], job["cell"]
         torch.set_num_threads(config.threads)
-        cell, _ = learnability.run_cell(config, task, robot, "ppo", seed, command=job["command"])
+        cell, _ = learnability.run_cell(config, task, robot, agent, seed, command=job["command"])
         return str(learnability.cell_path(config.out, cell["key"]))
     return str(et.run_one(job["options"], job["out"], *job["cell"], job["command"], log=lambda line: None))
 

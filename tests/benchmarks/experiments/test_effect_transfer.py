@@ -253,6 +253,50 @@ def test_hrl_baseline_column_reads_matching_ppo_cells_only(tmp_path):
     assert "| Push | BaxterLeft->Sawyer | same task | 6.0 | 15.0 | 4.0 | — | 33.4 / 11.3 / 34.5 / 37.1 |" in text
 
 
+def test_sac_her_baseline_columns_read_skill_and_joint_cells(tmp_path):
+    """SAC + HER cells beside the HRL ones: a skill-space column (raw skills of the shipped model) and a joint-space
+    column (the low-level env), each read only from matching cells; fine-tune is counted against every baseline."""
+    from benchmarks.experiments.effect_transfer import baseline_cells, section, summary_counts
+    from skill_envs.common import file_sha256
+    from skill_envs.skills.model import shipped_model_path
+
+    learn, sha = tmp_path / "learn", file_sha256(shipped_model_path("Sawyer"))
+
+    def write(agent, seed, successes, **key):
+        folder = learn / "cells" / "Push-Sawyer" / agent
+        folder.mkdir(parents=True, exist_ok=True)
+        key = {"seed": seed, "episodes": 500, "eval_seeds": [1_000_000, 4], **key}
+        (folder / f"seed{seed}-x.json").write_text(json.dumps({"key": key, "eval": {"successes": successes},
+                                                                "mean_return": 1.0}))
+
+    skill = {"skill_action": "raw", "skill_model_sha256": sha}
+    write("ppo", 0, [0, 0, 0, 0], **skill)
+    write("sac_her", 0, [1, 0, 0, 0], **skill)
+    write("sac_her", 1, [1, 1, 1, 1], skill_action="raw", skill_model_sha256="0" * 64)  # another skill model
+    write("sac_her_joint", 0, [1, 1, 0, 0], env="SkillEnvs/Push-Sawyer-v0")
+    write("sac_her_joint", 1, [1, 1, 1, 1], env="SkillEnvs/Push-BaxterLeft-v0")  # another robot's env
+    assert [c["key"]["seed"] for c in baseline_cells(learn, "sac_her", "Push", "Sawyer", [1_000_000, 4])] == [0]
+    assert [c["key"]["seed"] for c in baseline_cells(learn, "sac_her_joint", "Push", "Sawyer", [1_000_000, 4])] == [0]
+
+    def cell(tuned):
+        results = {m: {"successes": [1, 1, 1, 0], "mean_return": 1.0} for m in ("source", *effect_transfer.METHODS)}
+        key = {"task": "Push", "source": "BaxterLeft", "target": "Sawyer", "eval_seeds": [1_000_000, 4],
+               "fit_steps": 10, "data": {"BaxterLeft": {"expert_episodes": 2, "window_episodes": 1}}}
+        return {"key": key, "results": results, "frame": "shift", "machine": {},
+                "finetune": {"config": {"episodes": 2}, "finetune": {"successes": tuned, "mean_return": 1.0}}}
+
+    text = section([cell([1, 0, 0, 0])], "cmd", "out", str(learn))
+    assert "SAC+HER on the target (skill, 500 ep.) | SAC+HER on the target (joint, same low-level steps) |" in text
+    assert "| 25% [0%, 75%] (1 seed) | 50% [0%, 100%] (1 seed) |" in text  # one seed: intervals over episodes
+    # fine-tune 25%: >= HRL (0%) but not >= the joint-space SAC + HER (50%)
+    assert "≥ HRL in 1 of 1, ≥ every target-robot baseline (HRL, SAC+HER (skill), SAC+HER (joint)) in 0 of 1" in text
+    counts = summary_counts([cell([1, 1, 0, 0])], str(learn))
+    assert (counts["ft_all"], counts["ft_all_compared"]) == (1, 1)
+    # without SAC + HER cells: no such columns, no such count
+    plain = section([cell([1, 0, 0, 0])], "cmd", "out", None)
+    assert "SAC+HER" not in plain and summary_counts([cell([1, 0, 0, 0])], None)["ft_all_compared"] == 0
+
+
 def test_source_layouts_both_fits_the_strategy_on_its_own_and_the_targets_layouts(tmp_path):
     """``--source-layouts both``: the source expert's episodes on its own layouts and as many on the target's
     layouts placed on its table (their own data file, keyed by ``layouts_of``); the strategy's key says so, so
