@@ -95,9 +95,10 @@ def quick_suite() -> Suite:
 
 PAPER_SOURCE_LAYOUTS = (("BaxterLeft->Sawyer", "both"),)
 """The paper suite's ``--source-layouts``: BaxterLeft's source strategy for Sawyer is fitted on its own layouts and
-Sawyer's placed on its table. Measured (fit seeds 0-2, 100 evaluation seeds, 2-core AMD EPYC; sections ``table2``
-and ``table2_source_layouts``): Slide BaxterLeft->Sawyer zero-shot 34% -> 51% (retention 46% -> 71%); Push seed 0
-71% -> 72%. Not for BaxterRight->Sawyer: Slide seed 0 39% -> 35%."""
+Sawyer's placed on its table. Measured (100 evaluation seeds, 2-core AMD EPYC, against the own-layout cells of the
+same fit seeds): Slide BaxterLeft->Sawyer zero-shot 34% -> 51% (fit seeds 0-2; retention 46% -> 71%), Push 71% ->
+72% (seed 0). Not for BaxterRight->Sawyer: Slide zero-shot 40% -> 34% (seeds 0-2; retention 61% -> 54%), the
+translation there keeping 57% of the source's success on Sawyer's layouts against BaxterLeft's 88%."""
 
 
 def paper_suite() -> Suite:
