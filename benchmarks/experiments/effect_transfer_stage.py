@@ -6,7 +6,8 @@ effect translator and every baseline translator, and its fine-tuning. The stage 
 of every (task, robot) its cells read, one after the other in this process (each collection runs its own
 workers), then runs the cells on the suite's executor (each cell resumes from its own file, so a killed run
 loses at most the cells in flight). Beside them it trains the paper's HRL baseline on each target robot
-(learnability ``ppo`` cells, ``hrl_seeds``, under the stage's ``hrl`` folder) and draws the success curves of HRL
+(learnability ``ppo`` cells, ``hrl_seeds``, under the stage's ``hrl`` folder), and SB3 SAC + HER there in skill and
+joint space (``sac_her`` / ``sac_her_joint`` cells, ``sac_seeds`` / ``sac_joint_seeds``), and draws the success curves of HRL
 against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success (``quick.table2``
 in a quick run). It uses the shipped skill models and translators (their hashes are in every cell's key and in
 the stage's), as ``skill-bench effect-transfer`` does.
@@ -203,7 +204,7 @@ def _cells(done: FinishedStage) -> list[dict]:
 
 def _stage_cell(job: dict[str, Any]) -> str:
     """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`), or
-    one HRL baseline cell (:func:`benchmarks.experiments.learnability.cells.run_cell`); the cell file's path."""
+    one target-robot baseline cell (HRL or SAC + HER) (:func:`benchmarks.experiments.learnability.cells.run_cell`); the cell file's path."""
     if "hrl" in job:
         config, (task, robot, agent, seed) = job["hrl"], job["cell"]
         torch.set_num_threads(config.threads)
