@@ -7,8 +7,8 @@ of every (task, robot) its cells read, one after the other in this process (each
 workers), then runs the cells on the suite's executor (each cell resumes from its own file, so a killed run
 loses at most the cells in flight). Beside them it trains the paper's HRL baseline on each target robot
 (learnability ``ppo`` cells, ``hrl_seeds``, under the stage's ``hrl`` folder), and SB3 SAC + HER there in skill and
-joint space (``sac_her`` / ``sac_her_joint`` cells, ``sac_seeds`` / ``sac_joint_seeds``), and draws the success curves of HRL
-against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success (``quick.table2``
+joint space (``sac_her`` / ``sac_her_joint`` cells, ``sac_seeds`` / ``sac_joint_seeds``), and draws the success
+curves of HRL against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success (``quick.table2``
 in a quick run). It uses the shipped skill models and translators (their hashes are in every cell's key and in
 the stage's), as ``skill-bench effect-transfer`` does.
 """
