@@ -8,9 +8,9 @@ workers), then runs the cells on the suite's executor (each cell resumes from it
 loses at most the cells in flight). Beside them it trains the paper's HRL baseline on each target robot
 (learnability ``ppo`` cells, ``hrl_seeds``, under the stage's ``hrl`` folder), and SB3 SAC + HER there in skill and
 joint space (``sac_her`` / ``sac_her_joint`` cells, ``sac_seeds`` / ``sac_joint_seeds``), and draws the success
-curves of HRL against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success (``quick.table2``
-in a quick run). It uses the shipped skill models and translators (their hashes are in every cell's key and in
-the stage's), as ``skill-bench effect-transfer`` does.
+curves of HRL against the translated strategy (``curves.png``). Its section is ``table2``, Table 2 by success
+(``quick.table2`` in a quick run). It uses the shipped skill models and translators (their hashes are in every
+cell's key and in the stage's), as ``skill-bench effect-transfer`` does.
 """
 
 from __future__ import annotations
@@ -204,7 +204,8 @@ def _cells(done: FinishedStage) -> list[dict]:
 
 def _stage_cell(job: dict[str, Any]) -> str:
     """Executor job: one cell and its fine-tuning (:func:`~benchmarks.experiments.effect_transfer.run_one`), or
-    one target-robot baseline cell (HRL or SAC + HER) (:func:`benchmarks.experiments.learnability.cells.run_cell`); the cell file's path."""
+    one target-robot baseline cell, HRL or SAC + HER (:func:`benchmarks.experiments.learnability.cells.run_cell`);
+    the cell file's path."""
     if "hrl" in job:
         config, (task, robot, agent, seed) = job["hrl"], job["cell"]
         torch.set_num_threads(config.threads)
