@@ -207,8 +207,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baselines", default=None,
                         help="a `skill-bench learnability --agents ppo` output folder: its cells of the target robots "
                              f"({HRL_EPISODES} training episodes, the same evaluation seeds and skill model, raw "
-                             "skills) "
-                             "are the paper's HRL baseline column, zero-shot >= HRL counted per row")
+                             "skills) are the paper's HRL baseline column, zero-shot >= HRL counted per row; its "
+                             "`sac_her` / `sac_her_joint` cells, where it has them, two more baseline columns "
+                             "(SAC + HER in skill space, and in joint space for as many low-level steps)")
     parser.add_argument("--source-fit-steps", type=int, default=SOURCE_FIT_STEPS,
                         help="gradient steps of the source strategy's fit (default %(default)s; the translators' "
                              "fits take --fit-steps)")
