@@ -782,14 +782,21 @@ def baseline_cells(folder: str | Path, agent: str, task: str, robot: str, eval_s
     return [found[seed] for seed in sorted(found)]
 
 
-def _sac_columns(cells: list[dict], baselines: str | None, hrl_episodes: int) -> list[str]:
-    """The :data:`SAC_AGENTS` with a cell of some row's target under ``baselines`` (their section columns)."""
+def _target_baselines(cells: list[dict], baselines: str | None,
+                      hrl_episodes: int) -> dict[tuple[str, str, str, tuple[int, ...]], list[dict]]:
+    """The baseline cells (:func:`baseline_cells`) of HRL and :data:`SAC_AGENTS` for every row's task, target
+    robot and evaluation seeds, each read once: ``{(agent, task, target, eval_seeds): cells}`` (empty without
+    ``baselines``)."""
     if not baselines:
-        return []
+        return {}
     rows = {(c["key"]["task"], c["key"]["target"], tuple(c["key"]["eval_seeds"])) for c in cells}
-    return [agent for agent in SAC_AGENTS
-            if any(baseline_cells(baselines, agent, task, target, list(seeds), hrl_episodes)
-                   for task, target, seeds in rows)]
+    return {(agent, task, target, seeds): baseline_cells(baselines, agent, task, target, list(seeds), hrl_episodes)
+            for agent in (HRL_AGENT, *SAC_AGENTS) for task, target, seeds in rows}
+
+
+def _sac_columns(found: dict[tuple, list[dict]]) -> tuple[str, ...]:
+    """The :data:`SAC_AGENTS` with a cell of some row's target in ``found`` (their section columns)."""
+    return tuple(agent for agent in SAC_AGENTS if any(v for k, v in found.items() if k[0] == agent))
 
 
 def finetune_config(options: dict) -> SuccessFinetuneConfig:
@@ -834,12 +841,14 @@ def layout_mode(cell: dict) -> str:
     return cell["key"].get("source_strategy", {}).get("layouts", {}).get("mode", "own")
 
 
-def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPISODES, with_layouts: bool = False,
-          sac: tuple[str, ...] = ()) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
+def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool = False,
+          ) -> tuple[list[list[str]], list[list[str]], list[list[str]], dict[str, int]]:
     """The section's rows (one per task, pair, ``g_T`` data and source layouts, over the fit seeds; with their
-    ``--source-layouts`` column when ``with_layouts``, and a column per agent of ``sac``, :data:`SAC_AGENTS`), the
-    baseline table's rows, the returns table's rows and the counts against the targets (``ft_all``: fine-tune >=
-    every target-robot baseline of the row, HRL and ``sac``, of ``ft_all_compared`` rows with them all)."""
+    ``--source-layouts`` column when ``with_layouts``, and a column per SAC agent with cells in ``found``, the
+    target-robot baselines of :func:`_target_baselines`), the baseline table's rows, the returns table's rows and
+    the counts against the targets (``ft_all``: fine-tune >= every target-robot baseline of the row, HRL and SAC +
+    HER, of ``ft_all_compared`` rows with them all)."""
+    sac = _sac_columns(found)
     groups: dict[tuple[str, str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
@@ -857,7 +866,8 @@ def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPIS
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * retention[best]
         met, doubled = met + target_ok, doubled + twice
-        hrl = hrl_baseline(baselines, task, target, group[0]["key"]["eval_seeds"], hrl_episodes) if baselines else []
+        seeds = tuple(group[0]["key"]["eval_seeds"])
+        hrl = found.get((HRL_AGENT, task, target, seeds), [])
         tuned = [c["finetune"]["finetune"]["successes"] for c in group if "finetune" in c]
         tuned_stats = success_summary(tuned) if len(tuned) == len(group) else None
         if tuned_stats:
@@ -872,8 +882,7 @@ def _rows(cells: list[dict], baselines: str | None, hrl_episodes: int = HRL_EPIS
                 ft_hrl, ft_compared = ft_hrl + (tuned_stats["mean"] >= hrl_stats["mean"]), ft_compared + 1
         else:
             hrl_cells = ["—", "—"]
-        others = {agent: baseline_cells(baselines, agent, task, target, group[0]["key"]["eval_seeds"], hrl_episodes)
-                  for agent in sac}
+        others = {agent: found[(agent, task, target, seeds)] for agent in sac}
         other_stats = {agent: success_summary([c["eval"]["successes"] for c in found])
                        for agent, found in others.items() if found}
         sac_cells = [f"{_interval(other_stats[a])} ({_seeds(len(others[a]))})" if a in other_stats else "—"
@@ -933,7 +942,7 @@ def _layout_rows(cells: list[dict]) -> list[list[str]]:
 def summary_counts(cells: list[dict], baselines: str | None = None, hrl_episodes: int = HRL_EPISODES) -> dict[str, int]:
     """The section's counts against the targets: ``rows``, ``met`` (retention target), ``doubled`` (>= 2x
     the best baseline's retention), ``ahead`` of ``compared`` (zero-shot >= HRL), and the fine-tune counts."""
-    return _rows(cells, baselines, hrl_episodes, sac=tuple(_sac_columns(cells, baselines, hrl_episodes)))[3]
+    return _rows(cells, _target_baselines(cells, baselines, hrl_episodes))[3]
 
 
 def section(cells: list[dict], command: str, out: str, baselines: str | None = None,
@@ -943,8 +952,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
         return head + f"No finished cells under `{out}` yet (`{command}`).\n"
     modes = sorted({layout_mode(c) for c in cells})
     with_layouts = modes != ["own"]
-    sac = tuple(_sac_columns(cells, baselines, hrl_episodes))
-    rows, baseline_rows, return_rows, counts = _rows(cells, baselines, hrl_episodes, with_layouts, sac)
+    found = _target_baselines(cells, baselines, hrl_episodes)
+    sac = _sac_columns(found)
+    rows, baseline_rows, return_rows, counts = _rows(cells, found, with_layouts)
     budget = next((c["finetune"]["config"]["episodes"] for c in cells if "finetune" in c), None)
     sac_headers = [{"sac_her": f"SAC+HER on the target (skill, {hrl_episodes} ep.)",
                     "sac_her_joint": "SAC+HER on the target (joint, same low-level steps)"}[a] for a in sac]
