@@ -13,6 +13,12 @@ For each of a bounded sample of source skills:
    stayed from the source path (the infeasibility the paper mentions);
 3. **encode** the target's skill states with the target model's segment encoder (``encode_segment``).
 
+With ``frame`` (``shift`` / ``mirror``, :mod:`skill_envs.frames`) the path is carried from the source's
+workspace onto the target's before it is imitated: ``p_T = c_T + L (p_S - c_S)`` (``c`` the centres of the
+robots' object ranges, ``L = diag(1, -1, 1)`` for ``mirror``), and under ``mirror`` its orientations reflected
+too (``R_T = L R_S L``: quaternion ``(w, -x, y, -z)``). Without it (Table 1's protocol) the path keeps its
+table-frame coordinates, which may lie outside the target's reach (between the two Baxter arms, every path).
+
 This gives paired ``(z_S, z_T)`` skills; a :class:`~skill_envs.translators.MLPTranslator` is then fitted to
 them by regression (mean squared error), so it translates any source skill. No labels are read.
 """
@@ -28,6 +34,7 @@ import torch
 
 from agents.translators.common import RestartRecord, TrainResult
 from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.frames import FRAME_KINDS, workspace_map
 from skill_envs.ik import ik_delta, solve_ik
 from skill_envs.skills.model import SkillModel
 from skill_envs.translators import MLPTranslator
@@ -59,11 +66,17 @@ class StateImitationConfig:
     """Translator's fixed output std."""
     seed: int = 0
     """Seed of the skill sample, env resets and the network."""
+    frame: str | None = None
+    """Workspace frame the path is carried through onto the target's table (``shift`` / ``mirror``); ``None``: the
+    table frame unchanged (Table 1's)."""
 
     def __post_init__(self) -> None:
         for name in ("n_skills", "iterations", "hidden", "layers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"StateImitationConfig: {name} must be >= 1, got {getattr(self, name)}")
+        if self.frame is not None and self.frame not in FRAME_KINDS:
+            raise ValueError(f"StateImitationConfig: frame={self.frame!r}; expected one of {', '.join(FRAME_KINDS)} "
+                             "or None (the table frame unchanged)")
 
 
 def _place_arm(env: ManipulationEnv, skill_state: np.ndarray) -> None:
@@ -95,6 +108,44 @@ def decode_skill(env: ManipulationEnv, model: SkillModel, z: np.ndarray, start_s
         if broken:
             break
     return {"positions": np.asarray(positions), "quats": np.asarray(quats), "grippers": np.asarray(grippers)}
+
+
+def home_quat(env: ManipulationEnv) -> np.ndarray:
+    """The end effector's orientation (w, x, y, z), world frame, with ``env``'s arm at its home joints."""
+    data = mujoco.MjData(env.model)
+    env.robot.set_home(data, env.robot.spec.home)
+    mujoco.mj_kinematics(env.model, data)
+    return env.robot.ee_quat(data).copy()
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    return out
+
+
+def carry_path(path: dict[str, np.ndarray], source: str, target: str, kind: str, source_home: np.ndarray,
+               target_home: np.ndarray) -> dict[str, np.ndarray]:
+    """``path`` (of :func:`decode_skill`, on ``source``'s table) carried onto ``target``'s workspace through the
+    ``kind`` frame: positions by the map; orientations as turns from the source's home orientation
+    (``source_home``) applied to the target's (``target_home``), reflected under ``mirror``; gripper commands kept.
+
+    The robots' grip sites differ by a half turn about the approach axis (BaxterLeft's home is Sawyer's and
+    BaxterRight's turned 180 degrees), so carrying the orientation itself would ask the target's wrist for that
+    half turn, which the IK may take either way (into a joint limit on one side; measured: mean path error 0.13 m
+    against 0.007 m for the same 40 Push skills of BaxterRight followed by BaxterLeft).
+    """
+    # workspace_map(a, b) maps b's table frame onto a's, so (target, source) carries the source's onto the target's
+    mapping = workspace_map(target, source, kind)
+    home_inverse = np.empty(4)
+    mujoco.mju_negQuat(home_inverse, np.asarray(source_home, dtype=np.float64))
+    quats = []
+    for quat in np.asarray(path["quats"], dtype=np.float64):
+        turn = _quat_mul(quat, home_inverse)  # world-frame turn from the source's home orientation
+        if kind == "mirror":  # R -> L R L with L = diag(1, -1, 1): the turn about y kept, about x and z reversed
+            turn = turn * np.array([1.0, -1.0, 1.0, -1.0])
+        quats.append(_quat_mul(turn, target_home))
+    return {**path, "positions": mapping.position(path["positions"]), "quats": np.asarray(quats)}
 
 
 def imitate_path(env: ManipulationEnv, path: dict[str, np.ndarray], config: StateImitationConfig,
@@ -137,10 +188,13 @@ def imitation_pairs(source_model: SkillModel, target_model: SkillModel, source_s
     started = time.perf_counter()
     source_env = ManipulationEnv(robot=source_model.robot, task=config.task)
     target_env = ManipulationEnv(robot=target_model.robot, task=config.task)
+    homes = home_quat(source_env), home_quat(target_env)
     target_z, errors = [], []
     try:
         for i, (z, s0) in enumerate(zip(source_skills, start_states)):
             path = decode_skill(source_env, source_model, z, s0, config.seed + i)
+            if config.frame is not None:
+                path = carry_path(path, source_model.robot, target_model.robot, config.frame, *homes)
             states, error = imitate_path(target_env, path, config, config.seed + i)
             target_z.append(target_model.encode_segment(states))
             errors.append(error)
@@ -195,7 +249,9 @@ def train_state_imitation(source_model: SkillModel, target_model: SkillModel, so
 
 __all__ = [
     "StateImitationConfig",
+    "carry_path",
     "decode_skill",
+    "home_quat",
     "fit_regression",
     "imitate_path",
     "imitation_pairs",

@@ -19,6 +19,10 @@
      and ``density (open loop)``: the source strategy's skill sequence on its own robot replayed through it;
    * ``random (frame)``, ``domain-adv. (frame)``, ``CycleGAN (frame)``: a random rotation, and the Table 1
      baselines trained in the cell on the two robots' closed-loop expert skill sequences;
+   * ``state imitation (frame)``: the Table 1 baseline (:mod:`agents.translators.state_imitation`) on the
+     source expert's closed-loop skills of the cell (:data:`STATE_IMITATION_SKILLS` of them, decoded from their
+     start states), each end-effector path carried onto the target's table through the cell's frame and followed
+     there by IK;
 4. ``--finetune-episodes`` (50): the effect-translated strategy fine-tuned on the target robot
    (:mod:`agents.success_finetune`), written beside the cell (``<cell>.finetune-<hash>.json``), so that a run
    with another budget does not rerun the zero-shot cell.
@@ -84,7 +88,7 @@ from agents.success_finetune import (
     success_finetune,
 )
 from agents.transfer import open_loop_actor
-from agents.translators import AdversarialConfig, train_translator
+from agents.translators import AdversarialConfig, StateImitationConfig, train_state_imitation, train_translator
 from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, JOINT_AGENTS, LearnabilityConfig
@@ -104,10 +108,10 @@ from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
 from skill_envs.common import atomic_path, file_sha256, machine_info
-from skill_envs.frames import SourceFrameObservation, task_observations
+from skill_envs.frames import SourceFrameObservation, default_kind, task_observations
 from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
-from skill_envs.skills.model import shipped_model_path
+from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.tasks import TASKS
 from skill_envs.translators import (
     IdentityTranslator,
@@ -124,15 +128,23 @@ TITLE = "Task-strategy transfer (Table 2): success rates"
 PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
 """The paper's three robot pairs (source -> target)."""
 METHODS = ("effect", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
-           "domain_adversarial_frame", "cyclegan_frame")
+           "domain_adversarial_frame", "cyclegan_frame", "state_imitation_frame")
 """Zero-shot methods of a cell (each a baseline of ``effect`` but ``effect``). A cell that lacks some (it ran
 before they were added) gets them from its saved strategy, its key unchanged."""
 LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identity_frame": "identity (frame)",
          "density_raw": "density (raw)", "density_open": "density (open loop)", "random_frame": "random (frame)",
-         "domain_adversarial_frame": "domain-adv. (frame)", "cyclegan_frame": "CycleGAN (frame)"}
+         "domain_adversarial_frame": "domain-adv. (frame)", "cyclegan_frame": "CycleGAN (frame)",
+         "state_imitation_frame": "state imitation (frame)"}
 ADVERSARIAL = {"domain_adversarial_frame": "domain-adversarial", "cyclegan_frame": "cyclegan"}
 """The Table 1 baselines trained in each cell on the two robots' closed-loop expert skill sequences (no
 pairing, no labels; the shipped density translator was trained on the corpora)."""
+TRAINED = (*ADVERSARIAL, "state_imitation_frame")
+"""The methods whose translator is trained in the cell on its expert data."""
+STATE_IMITATION_SKILLS = 300
+"""Source skills the cell's state-imitation translator imitates (Table 1's sample size). Measured on 40 Push skills
+of BaxterRight followed by BaxterLeft (fit seed 0's cell data, 2-core AMD EPYC): mean end-effector distance from
+the source path 0.33 m in the table frame (Table 1's protocol: the right arm's paths lie outside the left arm's
+reach), 0.007 m carried through the mirror frame (the source arm following its own path: 0.007 m)."""
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 3
 """3: the fits floor the standard deviations that scale their inputs (:data:`STD_FLOOR`); 1: none."""
@@ -519,11 +531,40 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
             trained = train_translator(ADVERSARIAL[method], *corpora, AdversarialConfig(iterations=iterations, seed=seed))
             fits[method] = jsonable(trained.summary())
             env = framed(trained.translator)
+        elif method == "state_imitation_frame":
+            trained = state_imitation(data[0], source, target, seed)
+            fits[method] = jsonable(trained.summary())
+            env = framed(trained.translator)
         else:
             raise ValueError(f"unknown zero-shot method {method!r}; known: {', '.join(METHODS)}")
         results[method] = _score(env, actor, seeds)
         env.close()
     return results, fits
+
+
+def skill_starts(data: ExpertSkills) -> tuple[np.ndarray, np.ndarray]:
+    """``(skills, start states)`` of ``data``'s closed-loop expert skill steps: each skill and the robot's skill
+    state (arm joints and gripper opening, read from the observation) where it starts."""
+    closed = np.flatnonzero(np.asarray(data.seeds)[data.episode] < WINDOW_SEED_BASE)
+    if not len(closed):
+        raise ValueError(f"{data.env_id}: no closed-loop expert skill step to imitate; collect expert episodes "
+                         "(--expert-episodes)")
+    env = gym.make(data.env_id)
+    layout = env.unwrapped.low_level.observation_layout
+    env.close()
+    observation = np.asarray(data.observations["observation"])[closed]
+    starts = np.concatenate([observation[:, layout["joint_pos"]], observation[:, layout["gripper_opening"]]], axis=1)
+    return np.asarray(data.actions)[closed], starts
+
+
+def state_imitation(data: ExpertSkills, source: str, target: str, seed: int,
+                    n_skills: int = STATE_IMITATION_SKILLS):
+    """The cell's state-imitation translator (:func:`agents.translators.train_state_imitation`, the cell's seed) on
+    ``n_skills`` of the source expert's closed-loop skills, their paths carried through the cell's frame."""
+    skills, starts = skill_starts(data)
+    models = [load_skill_model(shipped_model_path(robot), robot) for robot in (source, target)]
+    config = StateImitationConfig(n_skills=n_skills, seed=seed, frame=default_kind(source, target))
+    return train_state_imitation(*models, skills, starts, config)
 
 
 def _cell_data(options: dict, out: str, task: str, source: str, target: str) -> tuple[ExpertSkills, ExpertSkills]:
@@ -565,7 +606,7 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
     if source_run["successes"] != stored["results"]["source"]["successes"]:
         raise ValueError(f"{path}: its saved strategy no longer gives the source successes the cell recorded (the "
                            "simulation or the models changed); delete the cell file and run it again")
-    data = _cell_data(options, out, key["task"], key["source"], key["target"]) if set(missing) & set(ADVERSARIAL) \
+    data = _cell_data(options, out, key["task"], key["source"], key["target"]) if set(missing) & set(TRAINED) \
         else None
     results, fits = zero_shot(missing, key["task"], key["source"], key["target"], key["seed"], act, seeds,
                               source_run["skills"], data=data,
