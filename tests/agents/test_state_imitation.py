@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
+import pytest
 import torch
 
 from agents.translators.state_imitation import (
     StateImitationConfig,
+    carry_path,
     decode_skill,
+    home_quat,
     imitate_path,
     imitation_pairs,
     train_state_imitation,
 )
 from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.frames import workspace_map
 from skill_envs.robots import get_robot_spec
 from skill_envs.skills import ActionMapping, Normaliser, SkillModel, SkillModelConfig
 from skill_envs.translators import MLPTranslator
@@ -54,3 +59,51 @@ def test_pairs_and_regression_translator_across_robots():
     assert terms["n_pairs"] == 2 and terms["regression_mse"] < 1.0 and np.isnan(result.restarts[0].objective)
     again = train_state_imitation(source, target, z, starts, config)
     np.testing.assert_array_equal(again.translator.translate(z), translator.translate(z))  # seeded
+
+
+def _turn(axis, angle):
+    quat = np.empty(4)
+    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=np.float64), angle)
+    return quat
+
+
+def _after(turn, quat):
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, turn, quat)
+    return out
+
+
+def _same_rotation(a, b):
+    return abs(abs(float(np.dot(a, b))) - 1.0) < 1e-9
+
+
+def test_carry_path_maps_positions_by_the_frame_and_turns_from_home_to_home():
+    homes = {r: home_quat(ManipulationEnv(robot=r)) for r in ("BaxterRight", "BaxterLeft", "Sawyer")}
+    assert not _same_rotation(homes["BaxterRight"], homes["BaxterLeft"])  # the grip sites differ by a half turn
+    positions = np.array([[0.0, -0.2, 0.1], [0.05, -0.25, 0.12]])
+    turned = _after(_turn([1, 0, 0], 0.3), homes["BaxterRight"])  # the source's home tilted about world x
+    path = {"positions": positions, "quats": np.stack([homes["BaxterRight"], turned]), "grippers": np.array([1.0])}
+    mirrored = carry_path(path, "BaxterRight", "BaxterLeft", "mirror", homes["BaxterRight"], homes["BaxterLeft"])
+    np.testing.assert_allclose(mirrored["positions"], workspace_map("BaxterLeft", "BaxterRight").position(positions))
+    assert np.all(mirrored["positions"][:, 1] > 0)  # onto the left arm's side of the table
+    assert _same_rotation(mirrored["quats"][0], homes["BaxterLeft"])  # home -> home, no half turn of the wrist
+    assert _same_rotation(mirrored["quats"][1], _after(_turn([1, 0, 0], -0.3), homes["BaxterLeft"]))  # reflected
+    shifted = carry_path(path, "BaxterRight", "Sawyer", "shift", homes["BaxterRight"], homes["Sawyer"])
+    np.testing.assert_allclose(shifted["positions"] - positions, np.broadcast_to(
+        workspace_map("Sawyer", "BaxterRight").position(np.zeros(3)), positions.shape))  # a shift: distances kept
+    assert _same_rotation(shifted["quats"][1], _after(_turn([1, 0, 0], 0.3), homes["Sawyer"]))  # the same turn
+    np.testing.assert_array_equal(shifted["grippers"], path["grippers"])
+
+
+def test_the_frame_brings_the_other_arms_paths_into_reach():
+    source, target = make_model("BaxterRight", 0), make_model("BaxterLeft", 1)
+    z = np.random.default_rng(0).normal(size=(3, 16))
+    starts = np.stack([start("BaxterRight")] * 3)
+    raw = imitation_pairs(source, target, z, starts, StateImitationConfig())
+    framed = imitation_pairs(source, target, z, starts, StateImitationConfig(frame="mirror"))
+    assert framed["ik_error"].max() < 0.05 < raw["ik_error"].min()  # metres from the (carried) source path
+
+
+def test_bad_frame_is_refused():
+    with pytest.raises(ValueError, match="frame='sideways'"):
+        StateImitationConfig(frame="sideways")

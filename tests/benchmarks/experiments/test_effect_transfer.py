@@ -45,9 +45,14 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     for method in ("domain_adversarial_frame", "cyclegan_frame"):  # trained in the cell, seeded by it
         assert cell["fits"][method]["config"]["iterations"] == 20 and cell["fits"][method]["config"]["seed"] == 0
     assert cell["key"]["baseline_iterations"] == 20
+    imitation = cell["fits"]["state_imitation_frame"]  # the source expert's skills, carried through the mirror frame
+    assert imitation["method"] == "state-imitation" and imitation["config"]["frame"] == "mirror"
+    assert imitation["config"]["seed"] == 0 and 1 <= imitation["terms"][0]["n_pairs"] <= 300
+    assert imitation["terms"][0]["ik_error"] < 0.05  # metres: the mirrored paths lie in the left arm's reach
     section = read_section(board.read_text(), "table2")
     assert "| Reach | BaxterRight->BaxterLeft | mirror | same task | 1 |" in section and "Retention target met in" in section
     assert "| Reach | BaxterRight->BaxterLeft | same task |" in section and "CycleGAN (frame)" in section
+    assert "state imitation (frame)" in section
     rounds = cell["fits"]["source_strategy"]["self_improve"]
     assert len(rounds["validation"]) == 1 + len(rounds["round_successes"]) and "up to 2 rounds of self-imitation" in section
     assert f"| {rounds['episodes']} |" in section  # the source's own episodes, reported
@@ -73,12 +78,14 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     assert "done before, skipped" in capsys.readouterr().out and path.read_bytes() == before
     # a cell of an older version (fewer methods) gets the missing ones from its saved strategy: the same numbers
     older = json.loads(before)
-    dropped = {m: older["results"].pop(m) for m in ("random_frame", "density_open", "cyclegan_frame")}
-    del older["fits"]["cyclegan_frame"]
+    dropped = {m: older["results"].pop(m) for m in ("random_frame", "density_open", "cyclegan_frame",
+                                                    "state_imitation_frame")}
+    del older["fits"]["cyclegan_frame"], older["fits"]["state_imitation_frame"]
     path.write_text(json.dumps(older))
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
     completed = json.loads(path.read_text())
-    assert completed["added_methods"]["methods"] == ["density_open", "random_frame", "cyclegan_frame"]
+    assert completed["added_methods"]["methods"] == ["density_open", "random_frame", "cyclegan_frame",
+                                                     "state_imitation_frame"]
     assert {m: completed["results"][m] for m in dropped} == dropped and completed["key"] == older["key"]
     older["results"]["source"]["successes"] = [1 - s for s in older["results"]["source"]["successes"]]
     path.write_text(json.dumps(older))
