@@ -12,7 +12,9 @@
    under ``<out>/strategies`` and shared by the cells of its other targets;
 3. zero-shot on the target robot, closed loop, one source skill per skill step, through
    * ``effect``: :class:`~agents.effect_translator.EffectTranslatedSkillWrapper` (observations in the source's
-     frame, the effect-matching translator fitted with the cell's seed on the two robots' data),
+     frame, the effect-matching translator fitted with the cell's seed on the two robots' data), and ``effect
+     (open loop)``: the source strategy's skill sequence on its own robot replayed blind through it (each skill
+     translated from the target's state at its step, as the translator needs; the strategy sees nothing);
    * ``density (frame)`` / ``identity (frame)``: the shipped density translator / no translation, with the same
      source-frame observations (:class:`~skill_envs.frames.SourceFrameObservation`),
    * ``density (raw)``: the shipped translator on the target's own coordinates (the harness's zero-shot today),
@@ -127,11 +129,14 @@ TITLE = "Task-strategy transfer (Table 2): success rates"
 """The heading of :data:`SECTION` (``--title`` gives another section its own)."""
 PAIRS = ("BaxterLeft->Sawyer", "BaxterRight->BaxterLeft", "BaxterRight->Sawyer")
 """The paper's three robot pairs (source -> target)."""
-METHODS = ("effect", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
+METHODS = ("effect", "effect_open", "density_frame", "identity_frame", "density_raw", "density_open", "random_frame",
            "domain_adversarial_frame", "cyclegan_frame", "state_imitation_frame")
-"""Zero-shot methods of a cell (each a baseline of ``effect`` but ``effect``). A cell that lacks some (it ran
-before they were added) gets them from its saved strategy, its key unchanged."""
-LABEL = {"effect": "effect (frame)", "density_frame": "density (frame)", "identity_frame": "identity (frame)",
+"""Zero-shot methods of a cell (each a baseline of ``effect`` but those of :data:`OWN`). A cell that lacks some (it
+ran before they were added) gets them from its saved strategy, its key unchanged."""
+OWN = ("effect", "effect_open")
+"""The effect translator's own zero-shot runs (closed loop, open loop): not baselines of it."""
+LABEL = {"effect": "effect (frame)", "effect_open": "effect (open loop)", "density_frame": "density (frame)",
+         "identity_frame": "identity (frame)",
          "density_raw": "density (raw)", "density_open": "density (open loop)", "random_frame": "random (frame)",
          "domain_adversarial_frame": "domain-adv. (frame)", "cyclegan_frame": "CycleGAN (frame)",
          "state_imitation_frame": "state imitation (frame)"}
@@ -515,8 +520,9 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
     results, fits, corpora = {}, {}, []
     for method in methods:
         actor = act
-        if method == "effect":
+        if method in OWN:
             env = EffectTranslatedSkillWrapper(target_env(), effect)
+            actor = open_loop_actor(source_skills) if method == "effect_open" else act
         elif method == "density_frame":
             env = framed(density)
         elif method == "identity_frame":
@@ -598,6 +604,7 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
     key = stored["key"]
     start = time.perf_counter()
     own, strategy, translated = cell_models(path, key)
+    effect = translated.translator
     translated.close()
     seeds = list(range(key["eval_seeds"][0], key["eval_seeds"][0] + key["eval_seeds"][1]))
     act = _actor(strategy)
@@ -609,7 +616,7 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
     data = _cell_data(options, out, key["task"], key["source"], key["target"]) if set(missing) & set(TRAINED) \
         else None
     results, fits = zero_shot(missing, key["task"], key["source"], key["target"], key["seed"], act, seeds,
-                              source_run["skills"], data=data,
+                              source_run["skills"], effect=effect, data=data,
                               iterations=key.get("baseline_iterations", BASELINE_ITERATIONS))
     cell = {**stored, "results": {**stored["results"], **results}, "fits": {**stored["fits"], **fits},
             "added_methods": {"methods": missing, "wall_s": time.perf_counter() - start, "machine": machine_info()}}
@@ -903,7 +910,7 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *present)}
         retention = {m: stats[m]["mean"] / stats["source"]["mean"] if stats["source"]["mean"] else 0.0
                      for m in present}
-        best = max((m for m in present if m != "effect"), key=lambda m: (retention[m], -METHODS.index(m)))
+        best = max((m for m in present if m not in OWN), key=lambda m: (retention[m], -METHODS.index(m)))
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * retention[best]
         met, doubled = met + target_ok, doubled + twice
@@ -1070,7 +1077,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "data*: the target's data of the scored task, or of the other object task, so that the target robot "
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
-            "translator; **identity**: none; **random**: a fixed random rotation of the skill (`RandomTranslator`, "
+            "translator; **effect (open loop)**: the source strategy's skill sequence on its own robot (same evaluation seed) "
+            "replayed blind through the effect translator, each skill translated from the target's state at its step; "
+            "**identity**: none; **random**: a fixed random rotation of the skill (`RandomTranslator`, "
             "the cell's seed); **domain-adv.** / **CycleGAN**: the Table 1 baselines (`agents.translators`, "
             f"{first.get('baseline_iterations', BASELINE_ITERATIONS):,} iterations, the cell's seed) trained on the "
             "two robots' closed-loop expert skill sequences of the cell "

@@ -79,12 +79,12 @@ def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path,
     # a cell of an older version (fewer methods) gets the missing ones from its saved strategy: the same numbers
     older = json.loads(before)
     dropped = {m: older["results"].pop(m) for m in ("random_frame", "density_open", "cyclegan_frame",
-                                                    "state_imitation_frame")}
+                                                    "state_imitation_frame", "effect_open")}
     del older["fits"]["cyclegan_frame"], older["fits"]["state_imitation_frame"]
     path.write_text(json.dumps(older))
     assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
     completed = json.loads(path.read_text())
-    assert completed["added_methods"]["methods"] == ["density_open", "random_frame", "cyclegan_frame",
+    assert completed["added_methods"]["methods"] == ["effect_open", "density_open", "random_frame", "cyclegan_frame",
                                                      "state_imitation_frame"]
     assert {m: completed["results"][m] for m in dropped} == dropped and completed["key"] == older["key"]
     older["results"]["source"]["successes"] = [1 - s for s in older["results"]["source"]["successes"]]
@@ -403,3 +403,16 @@ def test_section_marks_each_rows_source_layouts():
     assert "`both`: those episodes on its own layouts" in mixed and "`own`: those episodes, on its own layouts" in mixed
     plain = effect_transfer.section([cell(("BaxterRight", "Sawyer"), "own")], "cmd", "out")
     assert "source layouts" not in plain and "| Push | BaxterRight->Sawyer | shift | same task | 1 |" in plain
+
+
+def test_the_effect_translators_open_loop_is_not_its_baseline():
+    """The best baseline of a row is the best of the other translators, never ``effect (open loop)``."""
+    key = {"task": "Push", "source": "BaxterLeft", "target": "Sawyer", "eval_seeds": [1_000_000, 4], "fit_steps": 10,
+           "data": {"BaxterLeft": {"expert_episodes": 2, "window_episodes": 1}}, "source_strategy": {}}
+    rates = {"source": [1, 1, 1, 1], "effect": [1, 1, 0, 0], "effect_open": [1, 1, 1, 0],
+             "state_imitation_frame": [1, 0, 0, 0]}
+    results = {m: {"successes": rates.get(m, [0, 0, 0, 0]), "mean_return": 1.0}
+               for m in ("source", *effect_transfer.METHODS)}
+    text = effect_transfer.section([{"key": key, "results": results, "frame": "shift", "machine": {}}], "cmd", "out")
+    assert "| state imitation (frame): 25% (✓ ≥ 2×) |" in text and "effect (open loop): 75% (" not in text
+    assert "effect (open loop)" in text  # its own column of the zero-shot table
