@@ -65,7 +65,8 @@ def smoke_suite() -> Suite:
                             eval_episodes=2, fit_steps=10, source_fit_steps=10, expert_episodes=2, window_episodes=1,
                             finetune_episodes=2, baseline_iterations=20, source_rounds=1, source_round_episodes=2,
                             source_validation_episodes=2, hrl_seeds=(0,), hrl_episodes=2,
-                            source_layouts=(("BaxterRight->Sawyer", "both"),), sac_seeds=(0,), sac_joint_seeds=(0,)),
+                            source_layouts=(("BaxterRight->Sawyer", "both"),), sac_seeds=(0,), sac_joint_seeds=(0,),
+                            label_oracle=True),
         SpeedStage(env=SpeedConfig(env_ids=("SkillEnvs/Reach-Sawyer-v0",), steps=100, warmup=10, repeats=1,
                                    robosuite=False, fetch=False, async_env_id=None)),
     ))
@@ -109,7 +110,8 @@ def paper_suite() -> Suite:
         SkillQualityStage(demos=30),
         Table1Stage(),
         TransferStage(translators=PAPER_TABLE2_TRANSLATORS),
-        EffectTransferStage(source_layouts=PAPER_SOURCE_LAYOUTS, sac_seeds=(0, 1, 2), sac_joint_seeds=(0,)),
+        EffectTransferStage(source_layouts=PAPER_SOURCE_LAYOUTS, sac_seeds=(0, 1, 2), sac_joint_seeds=(0,),
+                            label_oracle=True),
         SpeedStage(skill=SkillSpeedConfig(), translator=TranslatorSpeedConfig(iterations=8000)),
     ))
 

@@ -25,6 +25,9 @@
      source expert's closed-loop skills of the cell (:data:`STATE_IMITATION_SKILLS` of them, decoded from their
      start states), each end-effector path carried onto the target's table through the cell's frame and followed
      there by IK;
+   * ``label-oracle (frame)``, with ``--corpus-dir``: a *diagnostic*, not a method (it reads the corpora's true skill
+     labels, :mod:`benchmarks.experiments.label_oracle`): the shipped density translation snapped to the nearest
+     target corpus skill of the source skill's label; never a row's best baseline;
 4. ``--finetune-episodes`` (50): the effect-translated strategy fine-tuned on the target robot
    (:mod:`agents.success_finetune`), written beside the cell (``<cell>.finetune-<hash>.json``), so that a run
    with another budget does not rerun the zero-shot cell.
@@ -93,6 +96,7 @@ from agents.transfer import open_loop_actor
 from agents.translators import AdversarialConfig, StateImitationConfig, train_state_imitation, train_translator
 from agents.translators.tuples import SkillCorpus
 from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
+from benchmarks.experiments.label_oracle import LabelOracleTranslator
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, JOINT_AGENTS, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import computed_once, exclusive_lock
@@ -135,11 +139,15 @@ METHODS = ("effect", "effect_open", "density_frame", "identity_frame", "density_
 ran before they were added) gets them from its saved strategy, its key unchanged."""
 OWN = ("effect", "effect_open")
 """The effect translator's own zero-shot runs (closed loop, open loop): not baselines of it."""
+DIAGNOSTICS = ("label_oracle_frame",)
+"""Zero-shot runs that read what no method may (the corpora's true labels), run where the options name labelled
+corpora (``corpus_dir``, ``--corpus-dir``); never a baseline of ``effect``. A cell without them gets them from its
+saved strategy when a later run names corpora, its key unchanged."""
 LABEL = {"effect": "effect (frame)", "effect_open": "effect (open loop)", "density_frame": "density (frame)",
          "identity_frame": "identity (frame)",
          "density_raw": "density (raw)", "density_open": "density (open loop)", "random_frame": "random (frame)",
          "domain_adversarial_frame": "domain-adv. (frame)", "cyclegan_frame": "CycleGAN (frame)",
-         "state_imitation_frame": "state imitation (frame)"}
+         "state_imitation_frame": "state imitation (frame)", "label_oracle_frame": "label-oracle (frame, diagnostic)"}
 ADVERSARIAL = {"domain_adversarial_frame": "domain-adversarial", "cyclegan_frame": "cyclegan"}
 """The Table 1 baselines trained in each cell on the two robots' closed-loop expert skill sequences (no
 pairing, no labels; the shipped density translator was trained on the corpora)."""
@@ -199,6 +207,12 @@ OTHER_TASK = {"Push": "Slide", "Slide": "Push"}
 """``--inverse-task other``: the task of the same observation layout whose target data fit ``g_T`` instead."""
 
 
+def cell_methods(options: dict) -> tuple[str, ...]:
+    """The zero-shot runs of a cell under ``options``: :data:`METHODS`, and :data:`DIAGNOSTICS` where the options
+    name labelled corpora."""
+    return METHODS + (DIAGNOSTICS if options.get("corpus_dir") else ())
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=["Push"], help="tasks, of Reach, Push, Slide (default Push)")
     parser.add_argument("--pairs", nargs="+", default=list(PAIRS), help="SOURCE->TARGET pairs (default: the "
@@ -248,6 +262,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="source-robot episodes per --source-rounds round (default %(default)s)")
     parser.add_argument("--source-validation-episodes", type=int, default=SelfImproveConfig().validation_episodes,
                         help="validation episodes (seeds 7000000..) that pick the best round (default %(default)s)")
+    parser.add_argument("--corpus-dir", default=None,
+                        help="folder of the robots' labelled corpora <Robot>.hdf5 (skill-bench collect): adds the "
+                             "label-oracle diagnostic to every cell (it reads the true skill labels; not a method, "
+                             "never a baseline)")
     parser.add_argument("--baseline-iterations", type=int, default=BASELINE_ITERATIONS,
                         help="training iterations of the domain-adversarial and CycleGAN baselines of each cell "
                              f"(default {BASELINE_ITERATIONS:,}, Table 1's)")
@@ -301,7 +319,20 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "source_rounds": args.source_rounds, "source_round_episodes": args.source_round_episodes,
             "source_validation_episodes": args.source_validation_episodes,
             "inverse_tasks": list(dict.fromkeys(args.inverse_task)),
+            **_corpus_option(args.corpus_dir, [_pair(p) for p in split_list(args.pairs)]),
             **_layouts_option(args.source_layouts, [_pair(p) for p in split_list(args.pairs)])}
+
+
+def _corpus_option(corpus_dir: str | None, pairs: list[tuple[str, str]]) -> dict[str, Any]:
+    """The options entry of ``--corpus-dir``: none without it; the folder, once every pair's corpora are there."""
+    if corpus_dir is None:
+        return {}
+    missing = sorted({str(Path(corpus_dir) / f"{robot}.hdf5") for pair in pairs for robot in pair
+                      if not (Path(corpus_dir) / f"{robot}.hdf5").is_file()})
+    if missing:
+        raise ValueError(f"--corpus-dir {corpus_dir}: no labelled corpus {', '.join(missing)}; collect them with "
+                         "`skill-bench collect --robot ROBOT --out DIR/ROBOT.hdf5`, or leave --corpus-dir out")
+    return {"corpus_dir": str(corpus_dir)}
 
 
 def _layouts_option(items: list[str], pairs: list[tuple[str, str]]) -> dict[str, Any]:
@@ -503,12 +534,12 @@ def skill_sequences(data: ExpertSkills, robot: str) -> SkillCorpus:
 def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int, act: Callable, seeds: list[int],
               source_skills: list, effect: EffectTranslator | None = None,
               data: tuple[ExpertSkills, ExpertSkills] | None = None,
-              iterations: int = BASELINE_ITERATIONS) -> tuple[dict, dict]:
+              iterations: int = BASELINE_ITERATIONS, corpus_dir: str | None = None) -> tuple[dict, dict]:
     """``(results, fits)`` of the zero-shot ``methods`` (of :data:`METHODS`) on the target robot: ``act`` the
     source strategy, ``source_skills`` its skill sequences on its own robot on ``seeds`` (replayed by
     ``density_open``), ``effect`` the cell's effect translator, ``data`` the (source, target) expert data
     the adversarial baselines train on (``iterations``, seeded by ``seed``; their training summaries are
-    ``fits``)."""
+    ``fits``); ``corpus_dir`` the labelled corpora of the label-oracle diagnostic."""
     density = load_shipped_translator(source, target)
 
     def target_env() -> gym.Env:
@@ -537,6 +568,13 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
             trained = train_translator(ADVERSARIAL[method], *corpora, AdversarialConfig(iterations=iterations, seed=seed))
             fits[method] = jsonable(trained.summary())
             env = framed(trained.translator)
+        elif method == "label_oracle_frame":
+            if corpus_dir is None:
+                raise ValueError("the label-oracle diagnostic needs the robots' labelled corpora: pass --corpus-dir")
+            oracle = LabelOracleTranslator(source, target, density.z_dim, base="density", corpus_dir=corpus_dir)
+            fits[method] = {"base": "density", "corpora": {robot: file_sha256(Path(corpus_dir) / f"{robot}.hdf5")
+                                                           for robot in (source, target)}}
+            env = framed(oracle)
         elif method == "state_imitation_frame":
             trained = state_imitation(data[0], source, target, seed)
             fits[method] = jsonable(trained.summary())
@@ -617,7 +655,8 @@ def _complete(stored: dict, missing: list[str], options: dict, out: str, path: P
         else None
     results, fits = zero_shot(missing, key["task"], key["source"], key["target"], key["seed"], act, seeds,
                               source_run["skills"], effect=effect, data=data,
-                              iterations=key.get("baseline_iterations", BASELINE_ITERATIONS))
+                              iterations=key.get("baseline_iterations", BASELINE_ITERATIONS),
+                              corpus_dir=options.get("corpus_dir"))
     cell = {**stored, "results": {**stored["results"], **results}, "fits": {**stored["fits"], **fits},
             "added_methods": {"methods": missing, "wall_s": time.perf_counter() - start, "machine": machine_info()}}
     atomic_write_json(path, cell)
@@ -762,7 +801,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
         except ValueError:
             stored = None  # unreadable: run it again
         if stored is not None and stored.get("key") == key:
-            missing = [m for m in METHODS if m not in stored["results"]]
+            missing = [m for m in cell_methods(options) if m not in stored["results"]]
             if not missing:
                 return stored, False
             return _complete(stored, missing, options, out, path), True
@@ -785,9 +824,9 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     files = model_paths(path)
     strategy.save(files["strategy"])
     translator.save(files["effect_translator"])
-    results, fits = zero_shot(list(METHODS), task, source, target, seed, act, seeds, own_run["skills"],
+    results, fits = zero_shot(list(cell_methods(options)), task, source, target, seed, act, seeds, own_run["skills"],
                               translator, (source_data, target_data),
-                              key.get("baseline_iterations", BASELINE_ITERATIONS))
+                              key.get("baseline_iterations", BASELINE_ITERATIONS), options.get("corpus_dir"))
     for env in (source_env, target_env, own):
         env.close()
     cell = {"key": key, "results": {"source": _summary(own_run), **results},
@@ -906,11 +945,12 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
     tuned_ahead = tuned_rows = ft_hrl = ft_compared = ft_all = ft_all_compared = 0
     for (task, source, target, held_out, layouts), group in groups.items():
         pair = f"{source}->{target}"
-        present = [m for m in METHODS if all(m in c["results"] for c in group)]  # cells of an older version: fewer
+        present = [m for m in METHODS + DIAGNOSTICS if all(m in c["results"] for c in group)]  # older cells: fewer
         stats = {m: success_summary([c["results"][m]["successes"] for c in group]) for m in ("source", *present)}
         retention = {m: stats[m]["mean"] / stats["source"]["mean"] if stats["source"]["mean"] else 0.0
                      for m in present}
-        best = max((m for m in present if m not in OWN), key=lambda m: (retention[m], -METHODS.index(m)))
+        best = max((m for m in present if m not in OWN + DIAGNOSTICS),
+                   key=lambda m: (retention[m], -METHODS.index(m)))
         target_ok = retention["effect"] >= RETENTION_TARGET[pair]
         twice = retention["effect"] >= 2 * retention[best]
         met, doubled = met + target_ok, doubled + twice
@@ -948,7 +988,8 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
                      _interval(tuned_stats) if tuned_stats else "—", *hrl_cells, *sac_cells])
-        baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—" for m in METHODS)])
+        baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—"
+                                                        for m in _zero_shot_columns(cells))])
         mean = lambda values: f"{np.mean(values):.1f}"
         paper = PAPER_TABLE2.get((pair, task))
         return_rows.append([task, pair, data_label, mean([c["results"]["source"]["mean_return"] for c in group]),
@@ -961,6 +1002,11 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
               "tuned_ahead": tuned_ahead, "tuned_rows": tuned_rows, "ft_hrl": ft_hrl, "ft_compared": ft_compared,
               "ft_all": ft_all, "ft_all_compared": ft_all_compared}
     return rows, baseline_rows, return_rows, counts
+
+
+def _zero_shot_columns(cells: list[dict]) -> tuple[str, ...]:
+    """The zero-shot table's columns: every method, and the diagnostics some cell ran."""
+    return METHODS + tuple(m for m in DIAGNOSTICS if any(m in c["results"] for c in cells))
 
 
 def _interval(stats: dict[str, float]) -> str:
@@ -1012,8 +1058,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
                             f"fine-tune ({budget or '—'} ep.)", f"HRL on the target (PPO, {hrl_episodes} ep.)",
                             "effect ≥ HRL", *sac_headers], rows,
                            "llll" + "l" * with_layouts + "lrrrrlrrl" + "r" * len(sac))
-    baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in METHODS)], baseline_rows,
-                                    "lll" + "r" * len(METHODS))
+    columns = _zero_shot_columns(cells)
+    baseline_table = markdown_table(["task", "pair", "g_T data", *(LABEL[m] for m in columns)], baseline_rows,
+                                    "lll" + "r" * len(columns))
     return_table = markdown_table(["task", "pair", "g_T data", "source (own robot)", "HRL", LABEL["effect"],
                                    "fine-tune", "paper S / HRL / ZS / FT"], return_rows, "lllrrrrl")
     layout_rows = _layout_rows(cells)
@@ -1077,8 +1124,9 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "data*: the target's data of the scored task, or of the other object task, so that the target robot "
             "never saw a demonstration of the task it is scored on) with observations in the source's frame "
             "(`skill_envs.frames`: shift, or mirror between the arms of one robot); **density**: the shipped "
-            "translator; **effect (open loop)**: the source strategy's skill sequence on its own robot (same evaluation seed) "
-            "replayed blind through the effect translator, each skill translated from the target's state at its step; "
+            "translator; **effect (open loop)**: the source strategy's skill sequence on its own robot (same "
+            "evaluation seed) replayed blind through the effect translator, each skill translated from the target's "
+            "state at its step; "
             "**identity**: none; **random**: a fixed random rotation of the skill (`RandomTranslator`, "
             "the cell's seed); **domain-adv.** / **CycleGAN**: the Table 1 baselines (`agents.translators`, "
             f"{first.get('baseline_iterations', BASELINE_ITERATIONS):,} iterations, the cell's seed) trained on the "
@@ -1088,6 +1136,10 @@ def section(cells: list[dict], command: str, out: str, baselines: str | None = N
             "state on the source robot, its end-effector path carried onto the target's table through the cell's "
             "frame (orientations as turns from home) and followed there by IK, the target's states encoded, and a "
             "regression translator fitted on the pairs (the cell's seed); "
+            + ("**label-oracle (frame, diagnostic)**: not a method and never a baseline (it reads the corpora's true "
+               "skill labels, `benchmarks.experiments.label_oracle`): the shipped density translation snapped to the "
+               "target corpus skill nearest to it among those of the source skill's label; "
+               if "label_oracle_frame" in columns else "") +
             "*(frame)*: the same source-frame observations, *(raw)*: the target's own "
             "coordinates, *(open loop)*: the source strategy's skill sequence on its own robot (same evaluation "
             f"seed) translated and replayed blind, as the paper's zero-shot.{tuned_text}{hrl_text}{sac_text} "
@@ -1228,7 +1280,7 @@ def run_one(options: dict, out: str, task: str, source: str, target: str, seed: 
     log(f"{task} {source}->{target} seed {seed} (g_T on {inverse_task(options, task)}): source "
         f"{r['source']['success_rate']:.0%}"
         + "".join(f" ({v['success_rate']:.0%} on the target's layouts)" for v in cell.get("diagnostics", {}).values())
-        + ", " + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in METHODS) + f" ({how})")
+        + ", " + ", ".join(f"{LABEL[m]} {r[m]['success_rate']:.0%}" for m in cell_methods(options)) + f" ({how})")
     if options["finetune_episodes"]:
         tuned, ran = run_finetune(options, out, cell, command)
         report = tuned["report"]
@@ -1274,12 +1326,14 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 __all__ = [
+    "DIAGNOSTICS",
     "METHODS",
     "PAIRS",
     "SECTION",
     "add_arguments",
     "best_cell_file",
     "cell_key",
+    "cell_methods",
     "hrl_baseline",
     "model_paths",
     "run_cell",

@@ -75,6 +75,13 @@ class EffectTransferStage(Stage):
     sac_joint_seeds: tuple[int, ...] = ()
     """Training seeds of SB3 SAC + HER in each target robot's joint space for as many low-level steps (learnability
     ``sac_her_joint`` cells); () for none."""
+    label_oracle: bool = False
+    """Add the label-oracle diagnostic to every cell (``--corpus-dir``): it reads the labelled corpora of the suite's
+    ``collect`` stage, which the stage then needs."""
+
+    @property
+    def needs(self) -> tuple[str, ...]:  # type: ignore[override]  # the corpora only for the label-oracle diagnostic
+        return ("collect",) if self.label_oracle else ()
 
     def options(self) -> dict[str, Any]:
         """The options dict of :mod:`~benchmarks.experiments.effect_transfer` (as its command builds it)."""
@@ -102,6 +109,8 @@ class EffectTransferStage(Stage):
 
     def run(self, ctx: StageContext) -> dict[str, Any]:
         options, out = self.options(), str(ctx.dir)
+        if self.label_oracle:
+            options["corpus_dir"] = str(corpus_folder(ctx, sorted({r for pair in self.pairs for r in pair})))
         config = et._data_config(options, out)
         for task, robot in self.datasets():
             env = gym.make(skill_id(task, robot))
@@ -200,6 +209,26 @@ def _cells(done: FinishedStage) -> list[dict]:
             cell["finetune"] = tuned[name]
         cells.append(cell)
     return cells
+
+
+def corpus_folder(ctx: StageContext, robots: list[str]) -> Path:
+    """A folder of ``<Robot>.hdf5`` links to the ``collect`` stage's corpora of ``robots`` (found or collected, in
+    whatever folders), the ``corpus_dir`` of the label-oracle diagnostic."""
+    corpora = ctx.inputs["collect"]["corpora"]
+    missing = [r for r in robots if r not in corpora]
+    if missing:
+        raise ValueError(f"the label-oracle diagnostic needs the corpora of {', '.join(missing)}: add them to the "
+                         "suite's collect stage (robots=...), or set label_oracle=False")
+    folder = ctx.dir / "corpora"
+    folder.mkdir(parents=True, exist_ok=True)
+    for robot in robots:
+        link, corpus = folder / f"{robot}.hdf5", ctx.path(corpora[robot]["path"]).resolve()
+        if not (link.is_symlink() and link.resolve() == corpus):
+            tmp = folder / f".{robot}.hdf5.tmp"
+            tmp.unlink(missing_ok=True)
+            tmp.symlink_to(corpus)
+            tmp.replace(link)
+    return folder
 
 
 def _stage_cell(job: dict[str, Any]) -> str:

@@ -181,6 +181,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     (["--inverse-task", "other"], "--inverse-task other with --tasks ['Reach']"),
     (["--source-fit-steps", "0"], "--source-fit-steps 0"),
     (["--section", "table2 -->"], "--section 'table2 -->'"),
+    (["--corpus-dir", "no_such_folder"], "no labelled corpus no_such_folder/BaxterLeft.hdf5"),
 ])
 def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:

@@ -273,9 +273,15 @@ def test_smoke_suite_end_to_end(smoke_run, capsys, tmp_path):
     (ref,) = stages["effect-transfer"]["outputs"]["cells"]
     cell = json.loads(runner.from_ref(out, ref).read_text())
     assert (cell["key"]["task"], cell["key"]["source"], cell["key"]["target"]) == ("Reach", "BaxterRight", "Sawyer")
-    assert set(cell["results"]) == {"source", *effect_transfer.METHODS}
+    assert set(cell["results"]) == {"source", *effect_transfer.METHODS, *effect_transfer.DIAGNOSTICS}
     assert len(stages["effect-transfer"]["outputs"]["finetune"]) == 1
+    # the label-oracle diagnostic reads the collect stage's corpora (linked into the stage's folder)
+    corpus = runner.from_ref(out, stages["collect"]["outputs"]["corpora"]["Sawyer"]["path"])
+    assert set(cell["fits"]["label_oracle_frame"]["corpora"]) == {"BaxterRight", "Sawyer"}
+    assert (stages["effect-transfer"]["dir"] / "corpora" / "Sawyer.hdf5").resolve() == corpus.resolve()
     section = leaderboard.sections(out, suites.STAGES, tmp_path / "board.md")["table2"]
+    assert "label-oracle (frame, diagnostic) |" in section
+    assert "**label-oracle (frame, diagnostic)**: not a method" in section
     assert "| Reach | BaxterRight->Sawyer | shift | same task | both | 1 |" in section
     assert "fine-tune (2 ep.)" in section
     # the stage's per-pair --source-layouts: the source fitted on its own layouts and Sawyer's on its table
