@@ -35,6 +35,7 @@ from agents.expert_skills import expert_skill_rollout
 from benchmarks.commands.collect import CollectConfig
 from benchmarks.harness import options
 from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
+from benchmarks.harness.stats import ratio_interval
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
 from skill_envs.robots import ROBOT_NAMES
@@ -257,13 +258,17 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
 def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, command: str,
                         sheet: str | None = None) -> str:
     """The ``skill_replay`` section, from the raw per-env results."""
-    rows, met = [], {"replay": 0, "closed": 0}
+    rows, met, surely = [], {"replay": 0, "closed": 0}, {"replay": 0, "closed": 0}
     for name, r in results.items():
         cells = [f"`{name}`", f"{r['expert_success']:.0%}"]
         for kind in ("replay", "closed"):
             ok = r["expert_success"] > 0 and r[f"{kind}_success"] >= config.target * r["expert_success"]
             met[kind] += ok
-            cells += [f"{r[f'{kind}_success']:.0%}", f"{r[f'{kind}_retained']:.0%} {'✓' if ok else '✗'}",
+            low, high = ratio_interval([e[f"{kind}_success"] for e in r["episodes"]],
+                                       [e["expert_success"] for e in r["episodes"]])
+            surely[kind] += bool(low >= config.target)
+            cells += [f"{r[f'{kind}_success']:.0%}",
+                      f"{r[f'{kind}_retained']:.0%} [{low:.0%}, {high:.0%}] {'✓' if ok else '✗'}",
                       f"{r[f'{kind}_any_success']:.0%}"]
         rows.append(cells + [f"{r['replay_return']:.1f} / {r['closed_return']:.1f}", str(len(r["episodes"]))])
     any_result = next(iter(results.values()))
@@ -286,8 +291,10 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
         "**Closed loop**: at every skill step the expert plans its next `H` steps from the robot's actual state "
         "(in a copy of the simulation), that segment is encoded into one `z`, and the skill env runs it: what a "
         "high-level policy that learned the expert's skill choices can do. Success is `info['is_success']` at "
-        f"the last step. Models: {', '.join(models)}. **Target (replay >= {config.target:.0%} of the expert) met "
-        f"on {met['replay']} of {len(results)} envs open loop, {met['closed']} of {len(results)} closed loop.**"
+        f"the last step; *retained* = replay success / the expert's on the same demos [95% paired percentile "
+        f"bootstrap over the demos]. Models: {', '.join(models)}. **Target (replay >= {config.target:.0%} of the "
+        f"expert) met on {met['replay']} of {len(results)} envs open loop, {met['closed']} of {len(results)} closed "
+        f"loop; with the interval's lower end at the target or above: {surely['replay']} and {surely['closed']}.**"
         "\n\n" + table + "\n"
     )
     if sheet:

@@ -35,6 +35,25 @@ def bootstrap_interval(values, resamples: int = BOOTSTRAP_RESAMPLES, seed: int =
     return float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
 
 
+def ratio_interval(numerators, denominators, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
+                   level: float = LEVEL) -> tuple[float, float]:
+    """Paired percentile bootstrap interval of ``mean(numerators) / mean(denominators)`` (e.g. a replay's success
+    over the expert's on the same demos): the pairs are resampled together, seeded; resamples whose denominator
+    mean is 0 are dropped."""
+    top, bottom = np.asarray(numerators, dtype=float), np.asarray(denominators, dtype=float)
+    if top.ndim != 1 or top.shape != bottom.shape or len(top) == 0:
+        raise ValueError(f"ratio_interval needs two non-empty lists of numbers of one length, got shapes {top.shape} "
+                         f"and {bottom.shape}")
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(top), size=(resamples, len(top)))
+    means, scale = top[picks].mean(axis=1), bottom[picks].mean(axis=1)
+    ratios = means[scale > 0] / scale[scale > 0]
+    if not len(ratios):
+        return float("nan"), float("nan")
+    alpha = (1 - level) / 2
+    return float(np.quantile(ratios, alpha)), float(np.quantile(ratios, 1 - alpha))
+
+
 def success_summary(per_seed_successes: Sequence[Sequence[float]]) -> dict[str, float | int | str]:
     """Mean success over training seeds with its 95% interval, from each seed's final-step successes.
 

@@ -98,8 +98,8 @@ def test_run_writes_raw_results_skips_finished_envs_and_writes_the_section(tmp_p
     sr.run(config, progress=False)  # same fingerprint: nothing re-run
     assert len(calls) == 8
     text = sr.leaderboard_section(results, config, "skill-bench skill-replay")
-    assert "met on 0 of 2 envs open loop, 2 of 2 closed loop" in text
-    assert "| `Push-Sawyer` | 100% | 50% | 50% ✗ | 100% | 100% | 100% ✓ | 100% |" in text
+    assert "met on 0 of 2 envs open loop, 2 of 2 closed loop; with the interval's lower end" in text
+    assert "| `Push-Sawyer` | 100% | 50% | 50% [0%, 100%] ✗ | 100% | 100% | 100% [100%, 100%] ✓ | 100% |" in text
 
 
 def test_bad_model_arguments_are_refused(tmp_path):

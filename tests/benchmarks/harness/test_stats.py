@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.harness.stats import bootstrap_interval, success_summary
+from benchmarks.harness.stats import bootstrap_interval, ratio_interval, success_summary
 
 
 def test_bootstrap_interval_is_seeded_brackets_the_mean_and_narrows_with_data():
@@ -31,3 +31,16 @@ def test_success_summary_over_seeds_and_over_episodes_of_one_seed():
     assert success_summary([[0] * 10])["high"] == 0.0
     with pytest.raises(ValueError, match="at least one seed"):
         success_summary([[]])
+
+
+def test_ratio_interval_resamples_pairs_and_brackets_the_ratio():
+    replay = np.array([1, 1, 0, 1, 1, 1, 0, 1] * 25, dtype=float)
+    expert = np.array([1, 1, 1, 1, 1, 1, 0, 1] * 25, dtype=float)
+    lo, hi = ratio_interval(replay, expert)
+    assert lo < replay.mean() / expert.mean() < hi and (lo, hi) == ratio_interval(replay, expert)
+    assert ratio_interval(expert, expert) == (1.0, 1.0)  # paired: a replay that fails where the expert does, exactly
+    lo_small, hi_small = ratio_interval(replay[:16], expert[:16])
+    assert hi_small - lo_small > hi - lo
+    assert np.isnan(ratio_interval([0.0, 0.0], [0.0, 0.0])[0])
+    with pytest.raises(ValueError, match="one length"):
+        ratio_interval([1.0, 0.0], [1.0])
