@@ -157,7 +157,9 @@ STATE_IMITATION_SKILLS = 300
 """Source skills the cell's state-imitation translator imitates (Table 1's sample size). Measured on 40 Push skills
 of BaxterRight followed by BaxterLeft (fit seed 0's cell data, 2-core AMD EPYC): mean end-effector distance from
 the source path 0.33 m in the table frame (Table 1's protocol: the right arm's paths lie outside the left arm's
-reach), 0.007 m carried through the mirror frame (the source arm following its own path: 0.007 m)."""
+reach), 0.13 m carried through the mirror frame with each orientation reflected as it is (the grip sites' half turn
+sends the wrist into a joint limit), 0.007 m with the orientations carried as turns from each robot's home
+(:func:`agents.translators.state_imitation.carry_path`; the source arm following its own paths: 0.007 m)."""
 RETENTION_TARGET = {"BaxterRight->BaxterLeft": 0.8, "BaxterLeft->Sawyer": 0.6, "BaxterRight->Sawyer": 0.6}
 KEY_VERSION = 3
 """3: the fits floor the standard deviations that scale their inputs (:data:`STD_FLOOR`); 1: none."""
