@@ -15,9 +15,10 @@ For each of a bounded sample of source skills:
 
 With ``frame`` (``shift`` / ``mirror``, :mod:`skill_envs.frames`) the path is carried from the source's
 workspace onto the target's before it is imitated: ``p_T = c_T + L (p_S - c_S)`` (``c`` the centres of the
-robots' object ranges, ``L = diag(1, -1, 1)`` for ``mirror``), and under ``mirror`` its orientations reflected
-too (``R_T = L R_S L``: quaternion ``(w, -x, y, -z)``). Without it (Table 1's protocol) the path keeps its
-table-frame coordinates, which may lie outside the target's reach (between the two Baxter arms, every path).
+robots' object ranges, ``L = diag(1, -1, 1)`` for ``mirror``), and its orientations as turns from the source's
+home orientation applied to the target's (under ``mirror`` the turn reflected, ``L R L``: :func:`carry_path`).
+Without it (Table 1's protocol) the path keeps its table-frame coordinates, which may lie outside the target's
+reach (between the two Baxter arms, every path).
 
 This gives paired ``(z_S, z_T)`` skills; a :class:`~skill_envs.translators.MLPTranslator` is then fitted to
 them by regression (mean squared error), so it translates any source skill. No labels are read.
@@ -251,8 +252,8 @@ __all__ = [
     "StateImitationConfig",
     "carry_path",
     "decode_skill",
-    "home_quat",
     "fit_regression",
+    "home_quat",
     "imitate_path",
     "imitation_pairs",
     "train_state_imitation",

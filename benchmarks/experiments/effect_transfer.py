@@ -114,7 +114,7 @@ from benchmarks.harness.stats import success_summary
 from benchmarks.paper import PAPER_TABLE2
 from benchmarks.reports.transfer_gif import record_frames, save_gif, side_by_side
 from skill_envs.common import atomic_path, file_sha256, machine_info
-from skill_envs.frames import SourceFrameObservation, default_kind, task_observations
+from skill_envs.frames import SourceFrameObservation, default_kind, task_layout, task_observations
 from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import load_skill_model, shipped_model_path
@@ -596,7 +596,7 @@ def skill_starts(data: ExpertSkills) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{data.env_id}: no closed-loop expert skill step to imitate; collect expert episodes "
                          "(--expert-episodes)")
     env = gym.make(data.env_id)
-    layout = env.unwrapped.low_level.observation_layout
+    _, layout = task_layout(env)
     env.close()
     observation = np.asarray(data.observations["observation"])[closed]
     starts = np.concatenate([observation[:, layout["joint_pos"]], observation[:, layout["gripper_opening"]]], axis=1)
@@ -937,7 +937,7 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
     target-robot baselines of :func:`_target_baselines`), the baseline table's rows, the returns table's rows and
     the counts against the targets (``ft_all``: fine-tune >= every target-robot baseline of the row, HRL and SAC +
     HER, of ``ft_all_compared`` rows with them all)."""
-    sac = _sac_columns(found)
+    sac, columns = _sac_columns(found), _zero_shot_columns(cells)
     groups: dict[tuple[str, str, str, str, str], list[dict]] = {}
     for cell in cells:
         k = cell["key"]
@@ -990,8 +990,7 @@ def _rows(cells: list[dict], found: dict[tuple, list[dict]], with_layouts: bool 
                      f"{retention['effect']:.0%} (≥{RETENTION_TARGET[pair]:.0%} {'✓' if target_ok else '✗'})",
                      f"{LABEL[best]}: {retention[best]:.0%} ({'✓' if twice else '✗'} ≥ 2×)",
                      _interval(tuned_stats) if tuned_stats else "—", *hrl_cells, *sac_cells])
-        baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—"
-                                                        for m in _zero_shot_columns(cells))])
+        baseline_rows.append([task, pair, data_label, *(_interval(stats[m]) if m in stats else "—" for m in columns)])
         mean = lambda values: f"{np.mean(values):.1f}"
         paper = PAPER_TABLE2.get((pair, task))
         return_rows.append([task, pair, data_label, mean([c["results"]["source"]["mean_return"] for c in group]),

@@ -31,8 +31,13 @@ def bootstrap_interval(values, resamples: int = BOOTSTRAP_RESAMPLES, seed: int =
         return float(values[0]), float(values[0])
     rng = np.random.default_rng(seed)
     means = values[rng.integers(0, len(values), size=(resamples, len(values)))].mean(axis=1)
+    return _percentiles(means, level)
+
+
+def _percentiles(samples: np.ndarray, level: float) -> tuple[float, float]:
+    """The central ``level`` interval of bootstrap ``samples``."""
     alpha = (1 - level) / 2
-    return float(np.quantile(means, alpha)), float(np.quantile(means, 1 - alpha))
+    return float(np.quantile(samples, alpha)), float(np.quantile(samples, 1 - alpha))
 
 
 def ratio_interval(numerators, denominators, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
@@ -48,10 +53,7 @@ def ratio_interval(numerators, denominators, resamples: int = BOOTSTRAP_RESAMPLE
     picks = rng.integers(0, len(top), size=(resamples, len(top)))
     means, scale = top[picks].mean(axis=1), bottom[picks].mean(axis=1)
     ratios = means[scale > 0] / scale[scale > 0]
-    if not len(ratios):
-        return float("nan"), float("nan")
-    alpha = (1 - level) / 2
-    return float(np.quantile(ratios, alpha)), float(np.quantile(ratios, 1 - alpha))
+    return _percentiles(ratios, level) if len(ratios) else (float("nan"), float("nan"))
 
 
 def success_summary(per_seed_successes: Sequence[Sequence[float]]) -> dict[str, float | int | str]:
