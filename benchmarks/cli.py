@@ -52,6 +52,8 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
                "benchmarks.commands.train_skills"),
     Subcommand("train-prior", "fit a robot's state-conditioned skill prior p(z | s) to its corpus (the skill envs' "
                "skill_action='prior')", "benchmarks.commands.train_prior"),
+    Subcommand("train-chart", "fit a robot's effect chart (skills addressed by their end-effector effect) on play in "
+               "its skill envs (the skill envs' skill_action='effect')", "benchmarks.commands.train_chart"),
     Subcommand("train-translator", "train one translator (density / domain-adversarial / cyclegan / ...) between two "
                "robots' skill spaces", "benchmarks.commands.train_translator"),
     # experiments

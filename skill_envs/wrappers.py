@@ -19,14 +19,15 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
     target env, clipped to the target env's action bounds. The action space is the source robot's skill
     space: ``Box(-source_bound, source_bound, (translator.z_dim,))``.
 
-    A target env whose actions are not raw skills (``skill_action="whitened"``) gets the action that runs
-    the translated skill (its ``action_from_skill``).
+    A target env whose actions are not raw skills (``skill_action="whitened"``, ``"prior"`` or ``"effect"``)
+    gets the action that runs the translated skill, or the nearest one (its ``action_from_skill``; under
+    ``"effect"`` the effect the robot's chart predicts for the skill, whose chart skill the env then runs).
 
     ``source_bound`` is the source skill space's bound (``SkillModel.config.z_bound`` of the source robot's
     model); by default the shipped source model's, or, for a robot without one, the target env's bounds.
 
     The target env must expose ``env.unwrapped.skill_model`` with ``.robot`` (str) and ``.z_dim`` (int) and
-    have a 1-D ``Box`` action space of size ``z_dim``. A translator for another target robot or another z dim
+    have a 1-D ``Box`` action space of size ``z_dim``, or another 1-D ``Box`` and an ``action_from_skill``. A translator for another target robot or another z dim
     fails at construction; a non-finite action or translation fails at :meth:`step`.
 
     Args:
@@ -70,9 +71,12 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
                 f"z_dim {z_dim!r}"
             )
         target_space = env.action_space
-        if not isinstance(target_space, spaces.Box) or target_space.shape != (z_dim,):
+        converts = getattr(env.unwrapped, "action_from_skill", None) is not None
+        if not isinstance(target_space, spaces.Box) or len(target_space.shape) != 1 or (
+                target_space.shape != (z_dim,) and not converts):
             raise TranslatorError(
-                f"TranslatedSkillWrapper: the env's action space must be Box(shape=({z_dim},)), got {target_space}"
+                f"TranslatedSkillWrapper: the env's action space must be Box(shape=({z_dim},)), or a 1-D Box of an "
+                f"env with action_from_skill, got {target_space}"
             )
         self.translator = translator
         _warn_if_other_model(translator, skill_model)
@@ -85,6 +89,10 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
                 )
             source_bound = _shipped_bound(translator.source_robot)
         if source_bound is None:
+            if target_space.shape != (z_dim,):
+                raise TranslatorError(
+                    f"TranslatedSkillWrapper: the env's actions are not skills ({target_space}), so they give no "
+                    "bound for the source's skills; pass source_bound= (the source SkillModel.config.z_bound)")
             low, high = target_space.low.copy(), target_space.high.copy()
         else:
             if (isinstance(source_bound, (bool, np.bool_)) or not isinstance(source_bound, (int, float, np.number))

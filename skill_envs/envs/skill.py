@@ -13,15 +13,16 @@ import gymnasium as gym
 import numpy as np
 
 from skill_envs.envs.manipulation import ManipulationEnv
+from skill_envs.skills.effect_chart import EFFECT_DIM, EffectChart, load_effect_chart, shipped_chart_path
 from skill_envs.skills.model import SkillModel, load_skill_model
 from skill_envs.skills.state_prior import StatePrior, load_state_prior, shipped_prior_path
 from skill_envs.tasks import TASKS
 
-
-SKILL_ACTIONS = ("raw", "whitened", "prior")
+SKILL_ACTIONS = ("raw", "whitened", "prior", "effect")
 """The skill env's action parameterisations (``skill_action=``)."""
 ACTION_WORDS = {"raw": "a skill latent z", "whitened": "a whitened skill",
-                "prior": "a skill in the state prior's coordinates"}
+                "prior": "a skill in the state prior's coordinates",
+                "effect": "a skill's effect: end-effector displacement x, y, z and gripper change, over the chart's cap"}
 
 
 def _load_prior(state_prior, model: SkillModel) -> StatePrior:
@@ -32,6 +33,16 @@ def _load_prior(state_prior, model: SkillModel) -> StatePrior:
                              f"({(state_prior.model_sha256 or 'in memory')[:10]}); pass the prior of this one")
         return state_prior
     return load_state_prior(shipped_prior_path(model.robot) if state_prior is None else state_prior, model)
+
+
+def _load_chart(effect_chart, model: SkillModel) -> EffectChart:
+    """``effect_chart`` as given (an :class:`EffectChart` or a file), or the shipped chart of the robot's model."""
+    if isinstance(effect_chart, EffectChart):
+        if effect_chart.model is not model and effect_chart.model_sha256 != model.file_sha256:
+            raise ValueError(f"effect_chart belongs to another {effect_chart.robot} skill model "
+                             f"({(effect_chart.model_sha256 or 'in memory')[:10]}); pass the chart of this one")
+        return effect_chart
+    return load_effect_chart(shipped_chart_path(model.robot) if effect_chart is None else effect_chart, model)
 
 
 class SkillEnv(gym.Env):
@@ -54,6 +65,11 @@ class SkillEnv(gym.Env):
     ``p(z | s)`` (:class:`~skill_envs.skills.state_prior.StatePrior`, SPiRL's prior), ``z = mean(s) +
     scale_tril(s) @ u`` at the robot's skill state ``s`` where the step starts: the skills the corpus used from
     states like this one. It reads the robot's state only (never the goal), so hindsight relabelling stays exact.
+    ``skill_action="effect"``: ``Box(-1, 1, (4,), float32)``, the skill's **effect**: the end effector's
+    displacement (x, y, z) over the step and the change of the gripper opening, each in units of the robot's
+    :class:`~skill_envs.skills.effect_chart.EffectChart` ``cap`` (the 95th percentile of its play's effects, about
+    5-8 cm); the chart, fitted on the robot's own executed skills, picks the skill that has that effect from the
+    robot's state (never the goal, so hindsight relabelling stays exact here too).
     :meth:`skill_from_action` and :meth:`action_from_skill` convert between an action and its skill.
 
     ## Observation Space
@@ -81,7 +97,8 @@ class SkillEnv(gym.Env):
     a :class:`~skill_envs.skills.SkillModel`; ``skill_action``: ``"raw"``, ``"whitened"`` (needs a model
     with a skill prior) or ``"prior"``; ``state_prior`` (for ``"prior"``): ``None`` (the prior shipped for the
     shipped model), a prior file path, or a :class:`~skill_envs.skills.state_prior.StatePrior` of this skill
-    model; every other keyword goes to the low-level env
+    model; ``effect_chart`` (for ``"effect"``): the same for the chart
+    (:class:`~skill_envs.skills.effect_chart.EffectChart`); every other keyword goes to the low-level env
     (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
 
     ## Version History
@@ -94,15 +111,19 @@ class SkillEnv(gym.Env):
 
     def __init__(self, robot: str = "Sawyer", task: str = "Reach",
                  skill_model: SkillModel | str | os.PathLike | None = None, skill_action: str = "raw",
-                 state_prior: StatePrior | str | os.PathLike | None = None, **low_level_kwargs: Any):
+                 state_prior: StatePrior | str | os.PathLike | None = None,
+                 effect_chart: EffectChart | str | os.PathLike | None = None, **low_level_kwargs: Any):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
         if skill_action not in SKILL_ACTIONS:
-            raise ValueError(f"skill_action={skill_action!r}; expected 'raw' (the skill z), 'whitened' or 'prior'")
+            raise ValueError(f"skill_action={skill_action!r}; expected 'raw' (the skill z), 'whitened', 'prior' or "
+                             "'effect'")
         if state_prior is not None and skill_action != "prior":
             raise ValueError(f"state_prior is given but skill_action={skill_action!r}; pass skill_action='prior'")
+        if effect_chart is not None and skill_action != "effect":
+            raise ValueError(f"effect_chart is given but skill_action={skill_action!r}; pass skill_action='effect'")
         self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, "skill_action": skill_action,
-                             "state_prior": state_prior, **low_level_kwargs}
+                             "state_prior": state_prior, "effect_chart": effect_chart, **low_level_kwargs}
         if skill_model is None:
             model = load_skill_model(robot)
         elif isinstance(skill_model, SkillModel):
@@ -129,10 +150,16 @@ class SkillEnv(gym.Env):
         self.state_prior: StatePrior | None = None
         if skill_action == "prior":
             self.state_prior = _load_prior(state_prior, model)
+        self.effect_chart: EffectChart | None = None
+        if skill_action == "effect":
+            self.effect_chart = _load_chart(effect_chart, model)
         self.skill_action = skill_action
         self._z_bound = float(model.config.z_bound)
-        bound = self._z_bound if skill_action == "raw" else self.WHITENED_BOUND
-        self.action_space = gym.spaces.Box(-bound, bound, shape=(model.z_dim,), dtype=np.float32)
+        if skill_action == "effect":
+            self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(EFFECT_DIM,), dtype=np.float32)
+        else:
+            bound = self._z_bound if skill_action == "raw" else self.WHITENED_BOUND
+            self.action_space = gym.spaces.Box(-bound, bound, shape=(model.z_dim,), dtype=np.float32)
         self.observation_space = self.low_level.observation_space
         self._low_level_steps = 0
         self._gripper_command = -1.0
@@ -160,8 +187,8 @@ class SkillEnv(gym.Env):
         z = raw.astype(np.float64)
         if z.shape != self.action_space.shape:
             raise ValueError(
-                f"skill action has shape {z.shape}; expected {self.action_space.shape}: one "
-                f"{self.skill_model.z_dim}-D skill latent of the {self.skill_model.robot} skill model"
+                f"skill action has shape {z.shape}; expected {self.action_space.shape}: "
+                f"{ACTION_WORDS[self.skill_action]} of the {self.skill_model.robot} skill model"
             )
         if not np.isfinite(z).all():
             raise ValueError(f"skill action contains NaN or inf: {z.tolist()}; pass finite values")
@@ -174,6 +201,8 @@ class SkillEnv(gym.Env):
             return action
         if self.skill_action == "prior":
             z = self.state_prior.to_skill(self._skill_state(), action)
+        elif self.skill_action == "effect":
+            z = self.effect_chart.to_skill(self._skill_state(), action)
         else:
             z = self.skill_model.prior.to_skill(action)
         return np.clip(z, -self._z_bound, self._z_bound)
@@ -185,6 +214,8 @@ class SkillEnv(gym.Env):
             action = z
         elif self.skill_action == "prior":
             action = self.state_prior.to_action(self._skill_state(), z)
+        elif self.skill_action == "effect":
+            action = self.effect_chart.to_action(self._skill_state(), z)
         else:
             action = self.skill_model.prior.to_whitened(z)
         return np.clip(action, self.action_space.low, self.action_space.high).astype(self.action_space.dtype)

@@ -111,7 +111,7 @@ def test_no_code_runs_from_a_prior_file(model, tmp_path):
 def test_bad_arguments_name_the_fix(prior_file):
     with pytest.raises(ValueError, match="pass skill_action='prior'"):
         gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", state_prior=prior_file)
-    with pytest.raises(ValueError, match="'raw' .* 'whitened' or 'prior'"):
+    with pytest.raises(ValueError, match="'raw' .* 'whitened', 'prior' or 'effect'"):
         gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_action="gaussian")
 
 

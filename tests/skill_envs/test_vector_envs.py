@@ -159,6 +159,11 @@ def test_reference_skill_model_matches_sync_vector_env_bit_for_bit():
     assert compare_with_sync(REACH_SKILL, 2, 5, seed=5, skill_model=model) == 2
 
 
+def test_effect_action_skill_env_matches_sync_vector_env_bit_for_bit():
+    # skill_action="effect": each sub-env's chart reads its own state where its skill starts
+    assert compare_with_sync(REACH_SKILL, 2, 5, seed=6, skill_action="effect") == 2
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["SkillEnvs/Push-BaxterLeft-Skill-v0", "SkillEnvs/Slide-BaxterRight-Skill-v0"])
 def test_push_and_slide_skill_envs_match_sync(env_id):

@@ -117,8 +117,7 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
         key |= {"window_episodes": config.demo_window_episodes, "window_seed_base": WINDOW_SEED_BASE}
     if config.demo_clone_loss != "nll" and config.demo_dagger_rounds:  # the DAgger refits' loss shapes the data
         key["dagger_fit_loss"] = config.demo_clone_loss
-    if config.skill_action == "prior":
-        key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
+    key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
     if config.demo_layouts_of is not None:  # likewise: only data on another robot's layouts say so
         key["layouts_of"] = config.demo_layouts_of
     return key
@@ -169,8 +168,7 @@ def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         path = config.model_path(robot)
         key["skill_action"] = config.skill_action
         key["skill_model_sha256"] = file_sha256(path)  # the content, not the path: a moved file is the same
-        if config.skill_action == "prior":
-            key["state_prior_sha256"] = file_sha256(config.prior_path(robot))
+        key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
     return key
 
 
@@ -223,8 +221,8 @@ def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, mode
     if agent in JOINT_AGENTS:
         return gym.make(low_level_id(task, robot))
     model = load_cell_model(config, robot) if model is None else model
-    extra = {"state_prior": config.prior_path(robot)} if config.skill_action == "prior" else {}
-    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action, **extra)
+    env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action,
+                   **config.action_files(robot))
     if agent == "ppo":
         return TaskObservationWrapper(env)
     if agent == "sac_her_task":
@@ -274,8 +272,7 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
         env_kwargs = {"skill_model": str(config.model_path(robot))}
         if "layouts_of" in data_key:
             env_kwargs["layouts_of"] = data_key["layouts_of"]
-        if config.skill_action == "prior":
-            env_kwargs["state_prior"] = str(config.prior_path(robot))
+        env_kwargs |= {name: str(path) for name, path in config.action_files(robot).items()}
         return expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),
                                  skill_action=config.skill_action, progress=False, **env_kwargs)
 

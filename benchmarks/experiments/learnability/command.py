@@ -23,7 +23,7 @@ from benchmarks.harness.options import robot_items, split_list
 from benchmarks.harness.paths import leaderboard_and_out
 from skill_envs.registration import skill_id
 
-_BY_HAND = ("skill_models", "state_priors")
+_BY_HAND = ("skill_models", "state_priors", "effect_charts")
 """Fields whose option is declared by hand (``dict`` fields: ``--skill-model ROBOT=PATH``, repeatable)."""
 
 
@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=options.field_docs(LearnabilityConfig)["skill_models"])
     parser.add_argument(options.flag("state_prior"), action="append", default=[], metavar="ROBOT=PATH",
                         help=options.field_docs(LearnabilityConfig)["state_priors"])
+    parser.add_argument(options.flag("effect_chart"), action="append", default=[], metavar="ROBOT=PATH",
+                        help=options.field_docs(LearnabilityConfig)["effect_charts"])
     options.add_section_arguments(parser, SECTION, TITLE)
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")
@@ -56,13 +58,14 @@ def config_from_args(args: argparse.Namespace) -> LearnabilityConfig:
     """The checked config of the parsed options (``ValueError`` naming the option otherwise)."""
     models = robot_items(args.skill_model, "--skill-model")
     priors = robot_items(args.state_prior, "--state-prior")
+    charts = robot_items(args.effect_chart, "--effect-chart")
     seeds = _seeds(args.seeds)
     envs = [skill_id(*parse_env(e)) for e in (args.envs or [])]  # a low-level id names its skill twin
     if len(set(envs)) != len(envs):
         raise ValueError(f"--envs names an env twice: {args.envs}")
     config = options.config_from_args(LearnabilityConfig, args, exclude=_BY_HAND, envs=tuple(envs),
                                       agents=tuple(split_list(args.agents)), seeds=seeds, skill_models=models,
-                                      state_priors=priors)
+                                      state_priors=priors, effect_charts=charts)
     check_config(config)
     return config
 

@@ -9,6 +9,7 @@ from agents.demo_sac import CLONE_LOSSES
 from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
 from skill_envs.robots import ROBOT_NAMES
+from skill_envs.skills.effect_chart import load_effect_chart, shipped_chart_path
 from skill_envs.skills.model import load_skill_model, shipped_model_path
 from skill_envs.skills.state_prior import load_state_prior, shipped_prior_path
 
@@ -75,10 +76,14 @@ class LearnabilityConfig:
     skill_models: dict[str, str] = field(default_factory=dict)
     """Skill model file of a robot, ROBOT=PATH (repeatable; others: the shipped model)."""
     skill_action: str = "raw"
-    """The skill envs' action space: ``raw`` (the skill z), ``whitened`` (needs a model with a skill prior) or
-    ``prior`` (the state-conditioned skill prior's coordinates; needs the robot's prior file)."""
+    """The skill envs' action space: ``raw`` (the skill z), ``whitened`` (needs a model with a skill prior),
+    ``prior`` (the state-conditioned skill prior's coordinates; needs the robot's prior file) or ``effect`` (the
+    skill's end-effector effect through the robot's effect chart; needs its chart file)."""
     state_priors: dict[str, str] = field(default_factory=dict)
     """State prior file of a robot, ROBOT=PATH (repeatable; others: the shipped prior), for ``--skill-action prior``."""
+    effect_charts: dict[str, str] = field(default_factory=dict)
+    """Effect chart file of a robot, ROBOT=PATH (repeatable; others: the shipped chart), for ``--skill-action
+    effect``."""
     out: str = "runs/learnability"
     """Folder of the cell files and curves.png."""
     threads: int = 1
@@ -133,6 +138,19 @@ class LearnabilityConfig:
     def prior_path(self, robot: str) -> Path:
         """The robot's state prior file (``--skill-action prior``)."""
         return Path(self.state_priors[robot]) if robot in self.state_priors else shipped_prior_path(robot)
+
+    def chart_path(self, robot: str) -> Path:
+        """The robot's effect chart file (``--skill-action effect``)."""
+        return Path(self.effect_charts[robot]) if robot in self.effect_charts else shipped_chart_path(robot)
+
+    def action_files(self, robot: str) -> dict[str, Path]:
+        """The files the skill env's action space reads besides the skill model, by ``SkillEnv`` keyword:
+        ``state_prior`` (``prior``), ``effect_chart`` (``effect``), none otherwise."""
+        if self.skill_action == "prior":
+            return {"state_prior": self.prior_path(robot)}
+        if self.skill_action == "effect":
+            return {"effect_chart": self.chart_path(robot)}
+        return {}
 
     def eval_seeds(self) -> list[int]:
         return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + self.eval_episodes))
@@ -213,7 +231,8 @@ def _check_budgets(config: LearnabilityConfig) -> None:
 
 
 def _check_skill_models(config: LearnabilityConfig) -> None:
-    unknown_robots = sorted((set(config.skill_models) | set(config.state_priors)) - set(ROBOT_NAMES))
+    unknown_robots = sorted((set(config.skill_models) | set(config.state_priors) | set(config.effect_charts))
+                            - set(ROBOT_NAMES))
     if unknown_robots:
         raise ValueError(f"--skill-model names unknown robots {unknown_robots}; robots are {list(ROBOT_NAMES)}")
     if not any(a in SKILL_AGENTS for a in config.agents):
@@ -228,6 +247,8 @@ def _check_skill_models(config: LearnabilityConfig) -> None:
                              "reference recipe)")
         if config.skill_action == "prior":
             load_state_prior(config.prior_path(robot), load_skill_model(path, robot))  # names what is wrong
+        if config.skill_action == "effect":
+            load_effect_chart(config.chart_path(robot), load_skill_model(path, robot))  # likewise
 
 
 def check_config(config: LearnabilityConfig) -> None:

@@ -26,11 +26,26 @@ from benchmarks.experiments.learnability.config import (
     TARGETS,
     TITLE,
     LearnabilityConfig,
+    parse_env,
 )
 from benchmarks.harness.sections import commit_label, markdown_table, save_png, success_panel, write_section
 from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
+from skill_envs.common import file_sha256
 from skill_envs.robots import ROBOT_NAMES
 
+
+def _action_files(config: LearnabilityConfig) -> str:
+    """What the action space reads besides the skill model, for the section's text."""
+    robots = sorted({parse_env(e)[1] for e in config.envs}, key=ROBOT_NAMES.index)
+    files = {r: config.action_files(r) for r in robots}
+    named = [f"`{path}` ({file_sha256(path)[:10]})" for r in robots for path in files[r].values() if path.is_file()]
+    if config.skill_action == "effect":
+        return (" (a 4-D effect: the end effector's displacement over the skill and the gripper's change, in units of "
+                "the robot's effect chart's cap, run as the skill its chart picks from the robot's state, "
+                "`skill_envs.skills.effect_chart`; charts " + ", ".join(named) + ")")
+    if config.skill_action == "prior":
+        return " (the state prior's coordinates; priors " + ", ".join(named) + ")"
+    return ""
 
 def aggregate(cells: list[dict]) -> dict[tuple[str, str, str], dict[str, Any]]:
     """(task, robot, agent) -> mean success over training seeds with its bootstrap interval, returns, counts."""
@@ -195,7 +210,7 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         "env step, SB3's other defaults), `ppo` the transfer harness's "
         "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
         "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "
-        f"Skill action space: `{config.skill_action}`. **success**: final-step `info['is_success']` of the "
+        f"Skill action space: `{config.skill_action}`{_action_files(config)}. **success**: final-step `info['is_success']` of the "
         f"deterministic policy on {config.eval_episodes} fixed evaluation seeds ({EVAL_SEED_BASE}.."
         f"{EVAL_SEED_BASE + config.eval_episodes - 1}), averaged over training seeds (n = "
         f"{'/'.join(map(str, seeds_n))}); **95% CI**: percentile bootstrap of that mean over the per-seed rates "

@@ -1,0 +1,202 @@
+"""An effect chart: skills addressed by what they do to the end effector, ``z = chart(s, e)``.
+
+A skill's raw latent says nothing an agent can read about where the arm goes; the state prior's coordinates
+(:mod:`skill_envs.skills.state_prior`) keep the agent on skills the corpus used but are as opaque. The chart
+addresses a skill by its **effect** ``e``: the end effector's displacement over the skill (x, y, z, metres)
+and the change of the gripper opening, each scaled by ``cap`` into ``[-1, 1]``. It holds two networks, both
+reading the robot's skill state ``s`` where the skill starts (joints and gripper; never the task's goal or
+objects, so hindsight relabelling stays exact):
+
+* the **inverse** ``p(z | s, e)``, a Gaussian mixture (``torch.distributions.MixtureSameFamily``); the chart's
+  skill for an effect is the mean of its most probable component (a skill the robot ran, not an average of
+  several unlike ones);
+* the **forward** model ``e = f(s, z)``, an MLP: the effect a skill is predicted to have, so a skill can be
+  written back as the action that asks for it (:meth:`EffectChart.to_action`).
+
+Both are fitted (:func:`agents.effect_chart.train_effect_chart`) on the robot's own skill env: skills drawn from
+its state prior, executed closed loop, each paired with the effect it had. ``SkillEnv(skill_action="effect")``
+acts through the chart. A chart file belongs to one skill model file (its sha256 is recorded and checked).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
+
+from skill_envs.common import atomic_path
+from skill_envs.skills.model import SkillModel, SkillModelError
+
+CHARTS_DIR = Path(__file__).parent / "charts"
+FORMAT = "skill_envs.effect_chart/1"
+EFFECT_DIM = 4
+"""End-effector displacement (x, y, z) over the skill, then the change of the gripper opening."""
+LOG_STD_RANGE = (-7.0, 2.0)
+
+
+class EffectChartError(SkillModelError):
+    """A chart file that is missing, malformed, or fitted to another skill model."""
+
+
+def _mlp(width_in: int, hidden: int, layers: int) -> nn.Sequential:
+    blocks: list[nn.Module] = []
+    for _ in range(layers):
+        blocks += [nn.Linear(width_in, hidden), nn.ReLU()]
+        width_in = hidden
+    return nn.Sequential(*blocks)
+
+
+class EffectChartNet(nn.Module):
+    """The inverse mixture ``p(z | s, a)`` and the forward MLP ``a = f(s, z)`` over normalised inputs.
+
+    ``s`` is the skill model's normalised skill state, ``a`` the effect in action units (effect / cap). Inputs
+    are standardised by the fixed buffers ``*_shift`` / ``*_scale`` the trainer sets from its data."""
+
+    def __init__(self, state_dim: int, z_dim: int, hidden: int = 256, layers: int = 2, components: int = 5):
+        super().__init__()
+        self.state_dim, self.z_dim, self.hidden, self.layers, self.components = state_dim, z_dim, hidden, layers, components
+        self.register_buffer("inverse_shift", torch.zeros(state_dim + EFFECT_DIM))
+        self.register_buffer("inverse_scale", torch.ones(state_dim + EFFECT_DIM))
+        self.register_buffer("forward_shift", torch.zeros(state_dim + z_dim))
+        self.register_buffer("forward_scale", torch.ones(state_dim + z_dim))
+        self.inverse_trunk = _mlp(state_dim + EFFECT_DIM, hidden, layers)
+        self.inverse_head = nn.Linear(hidden, components * (1 + 2 * z_dim))
+        self.forward_net = nn.Sequential(_mlp(state_dim + z_dim, hidden, layers), nn.Linear(hidden, EFFECT_DIM))
+
+    def inverse(self, states: torch.Tensor, actions: torch.Tensor) -> MixtureSameFamily:
+        x = (torch.cat([states, actions], -1) - self.inverse_shift) * self.inverse_scale
+        out = self.inverse_head(self.inverse_trunk(x))
+        k, d = self.components, self.z_dim
+        logits = out[..., :k]
+        means = out[..., k:k + k * d].reshape(*out.shape[:-1], k, d)
+        log_std = out[..., k + k * d:].reshape(*out.shape[:-1], k, d).clamp(*LOG_STD_RANGE)
+        return MixtureSameFamily(Categorical(logits=logits), Independent(Normal(means, log_std.exp()), 1))
+
+    def mode(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The mean of each row's most probable component."""
+        mixture = self.inverse(states, actions)
+        best = mixture.mixture_distribution.logits.argmax(-1)
+        means = mixture.component_distribution.base_dist.loc
+        return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
+
+    def effect(self, states: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Predicted effects in action units."""
+        return self.forward_net((torch.cat([states, z], -1) - self.forward_shift) * self.forward_scale)
+
+
+class EffectChart:
+    """The chart of one skill model: ``to_skill(s, a)`` / ``to_action(s, z)`` convert between an effect action
+    ``a`` in ``[-1, 1]^4`` (effect / ``cap``) and a skill."""
+
+    def __init__(self, net: EffectChartNet, model: SkillModel, cap, model_sha256: str | None,
+                 provenance: dict | None = None):
+        if net.state_dim != model.config.state_dim or net.z_dim != model.z_dim:
+            raise EffectChartError(
+                f"chart of state_dim {net.state_dim}, z_dim {net.z_dim} does not fit the {model.robot} skill model "
+                f"(state_dim {model.config.state_dim}, z_dim {model.z_dim})")
+        cap = np.asarray(cap, dtype=np.float64)
+        if cap.shape != (EFFECT_DIM,) or not (np.isfinite(cap).all() and (cap > 0).all()):
+            raise EffectChartError(f"chart cap {cap.tolist()}: expected {EFFECT_DIM} positive finite effect sizes")
+        self.net = net.eval()
+        self.model = model
+        self.cap = cap
+        self.model_sha256 = model_sha256
+        self.provenance = provenance or {}
+        self.file_sha256: str | None = None
+
+    @property
+    def robot(self) -> str:
+        return self.model.robot
+
+    def _states(self, states) -> torch.Tensor:
+        states = np.asarray(states, dtype=np.float64)
+        if states.shape[-1] != self.net.state_dim:
+            raise ValueError(f"skill states of shape {states.shape}; expected (..., {self.net.state_dim}) for "
+                             f"{self.robot}")
+        return torch.as_tensor(self.model.normaliser.state(states), dtype=torch.float32)
+
+    @torch.no_grad()
+    def to_skill(self, states, actions) -> np.ndarray:
+        """Effect actions (effect / cap) at skill states -> the chart's skills (float64)."""
+        actions = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=torch.float32)
+        return self.net.mode(self._states(states), actions).double().numpy()
+
+    @torch.no_grad()
+    def to_action(self, states, z) -> np.ndarray:
+        """Skills at skill states -> the effect actions the forward model predicts for them (not clipped)."""
+        z = torch.as_tensor(np.asarray(z, dtype=np.float64), dtype=torch.float32)
+        return self.net.effect(self._states(states), z).double().numpy()
+
+    def effect(self, states, z) -> np.ndarray:
+        """The predicted effect of skills in metres (and gripper-opening units)."""
+        return self.to_action(states, z) * self.cap
+
+    @torch.no_grad()
+    def log_prob(self, states, actions, z) -> np.ndarray:
+        """``log p(z | s, a)`` per row (nats)."""
+        actions = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=torch.float32)
+        z = torch.as_tensor(np.asarray(z, dtype=np.float64), dtype=torch.float32)
+        return self.net.inverse(self._states(states), actions).log_prob(z).double().numpy()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Weights, shape, cap and the skill model's sha256 in one file, written atomically."""
+        path = Path(path)
+        blob = {"format": FORMAT, "robot": self.robot, "model_sha256": self.model_sha256 or "",
+                "shape": json.dumps({"state_dim": self.net.state_dim, "z_dim": self.net.z_dim, "hidden": self.net.hidden,
+                                     "layers": self.net.layers, "components": self.net.components}),
+                "cap": json.dumps(self.cap.tolist()), "provenance": json.dumps(self.provenance),
+                "weights": self.net.state_dict()}
+        with atomic_path(path) as tmp:
+            torch.save(blob, tmp)
+        return path
+
+
+def shipped_chart_path(robot: str) -> Path:
+    return CHARTS_DIR / f"{robot}.pt"
+
+
+def load_effect_chart(path: str | os.PathLike, model: SkillModel) -> EffectChart:
+    """Read a chart file for ``model``; :class:`EffectChartError` names what is wrong with it.
+
+    Read with ``torch.load(weights_only=True)``. The file's recorded skill model sha256 must equal
+    ``model.file_sha256``: a chart of other skills would run other skills than the effects it is asked for.
+    """
+    path = Path(path)
+    fix = f"train one with `skill-bench train-chart --robot {model.robot}`"
+    if not path.is_file():
+        raise EffectChartError(f"no effect chart file at {path}: {fix}, or use skill_action='prior'")
+    raw = path.read_bytes()
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+            raise EffectChartError(f"{path} is not an effect chart file (format {blob.get('format')!r}; expected "
+                                   f"{FORMAT!r})" if isinstance(blob, dict) else f"{path} holds no dict")
+        shape: dict[str, Any] = json.loads(blob["shape"])
+        net = EffectChartNet(**shape)
+        net.load_state_dict(blob["weights"])
+        cap, provenance = json.loads(blob["cap"]), json.loads(blob["provenance"])
+    except EffectChartError:
+        raise
+    except Exception as error:  # a truncated / foreign / edited file: say which and how to mend it
+        raise EffectChartError(f"effect chart file {path} is unreadable ({type(error).__name__}: {error}); "
+                               f"{fix}") from error
+    if blob["robot"] != model.robot:
+        raise EffectChartError(f"effect chart {path} is for robot {blob['robot']!r}, the skill model for {model.robot!r}")
+    if model.file_sha256 is not None and blob["model_sha256"] != model.file_sha256:
+        raise EffectChartError(
+            f"effect chart {path} was fitted to skill model sha256 {blob['model_sha256'][:10]}, but this model is "
+            f"{model.file_sha256[:10]}: {fix} --model <model file>")
+    chart = EffectChart(net, model, cap, blob["model_sha256"] or None, provenance)
+    chart.file_sha256 = hashlib.sha256(raw).hexdigest()
+    return chart
+
+
+__all__ = ["CHARTS_DIR", "EFFECT_DIM", "EffectChart", "EffectChartError", "EffectChartNet", "load_effect_chart",
+           "shipped_chart_path"]
