@@ -87,6 +87,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                 "copy_info_dict": True, "learning_starts": starts}
     if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
         settings["gradient_steps"] = config.sac_gradient_steps
+    if config.sac_ent_coef != "auto" and agent not in DEMO_AGENTS:  # likewise; the demo agents tune their KL's
+        settings["ent_coef"] = config.sac_ent_coef
     if agent in DEMO_AGENTS:
         settings |= {"policy": "agents.demo_sac.PriorKLPolicy (KL to the cloned expert instead of entropy)",
                      "target_kl": config.demo_target_kl, "clone_fit_steps": config.demo_clone_steps,
@@ -246,8 +248,13 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
 
 
+def _ent_coef(text: str) -> str | float:
+    """SB3's ``ent_coef`` from the option's text: ``auto`` / ``auto_X`` as they are, a fixed number as a float."""
+    return text if text.startswith("auto") else float(text)
+
+
 def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
-    extra = {}
+    extra = {"ent_coef": _ent_coef(settings.get("ent_coef", "auto"))}
     if demo:
         extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
                  "actor_delay": settings.get("actor_delay_steps", 0)}

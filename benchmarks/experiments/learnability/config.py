@@ -93,6 +93,10 @@ class LearnabilityConfig:
     sac_learning_starts: int | None = None
     """SAC's random-action steps before learning (none: SB3's 100); raised to one episode if below (HER needs
     one)."""
+    sac_ent_coef: str = "auto"
+    """SAC's ``ent_coef``: ``auto`` (SB3's: tuned, starting at 1.0), ``auto_X`` (tuned, starting at X) or a fixed
+    positive number. The entropy bonus of a tuned coefficient starting at 1.0 outweighs a sparse-ish reward for
+    the first thousands of updates, and a skill-space agent gets only that many."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
@@ -196,6 +200,15 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
+    text = config.sac_ent_coef
+    number = text[5:] if text.startswith("auto_") else text
+    try:
+        ok = text == "auto" or float(number) > 0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"--sac-ent-coef {text!r}; pass auto, auto_X (tuned from X, e.g. auto_0.1) or a positive "
+                         "number (fixed)")
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
