@@ -22,7 +22,8 @@ SKILL_ACTIONS = ("raw", "whitened", "prior", "effect")
 """The skill env's action parameterisations (``skill_action=``)."""
 ACTION_WORDS = {"raw": "a skill latent z", "whitened": "a whitened skill",
                 "prior": "a skill in the state prior's coordinates",
-                "effect": "a skill's effect: end-effector displacement x, y, z and gripper change, over the chart's cap"}
+                "effect": "a skill's effect: end-effector displacement x, y, z over the chart's cap, then the gripper "
+                          "opening to end with"}
 
 
 def _load_prior(state_prior, model: SkillModel) -> StatePrior:
@@ -66,10 +67,11 @@ class SkillEnv(gym.Env):
     scale_tril(s) @ u`` at the robot's skill state ``s`` where the step starts: the skills the corpus used from
     states like this one. It reads the robot's state only (never the goal), so hindsight relabelling stays exact.
     ``skill_action="effect"``: ``Box(-1, 1, (4,), float32)``, the skill's **effect**: the end effector's
-    displacement (x, y, z) over the step and the change of the gripper opening, each in units of the robot's
-    :class:`~skill_envs.skills.effect_chart.EffectChart` ``cap`` (the 95th percentile of its play's effects, about
-    5-8 cm); the chart, fitted on the robot's own executed skills, picks the skill that has that effect from the
-    robot's state (never the goal, so hindsight relabelling stays exact here too).
+    displacement (x, y, z) over the step in units of the robot's
+    :class:`~skill_envs.skills.effect_chart.EffectChart` ``cap`` (the 95th percentile of its play's displacements,
+    5-10 cm), then the gripper opening the step should end with (-1 closed, +1 open); the chart, fitted on the
+    robot's own executed skills, picks the skill that has that effect from the robot's state (never the goal, so
+    hindsight relabelling stays exact here too).
     :meth:`skill_from_action` and :meth:`action_from_skill` convert between an action and its skill.
 
     ## Observation Space

@@ -3,15 +3,22 @@
 A skill's raw latent says nothing an agent can read about where the arm goes; the state prior's coordinates
 (:mod:`skill_envs.skills.state_prior`) keep the agent on skills the corpus used but are as opaque. The chart
 addresses a skill by its **effect** ``e``: the end effector's displacement over the skill (x, y, z, metres)
-and the change of the gripper opening, each scaled by ``cap`` into ``[-1, 1]``. It holds two networks, both
+and the change of the gripper opening, each in units of ``cap``. An *action* of the chart is the displacement
+in those units (``[-1, 1]``: up to the 95th percentile of the robot's play) and, as its fourth value, the
+gripper opening the skill should end with (-1 closed, +1 open; the chart asks for the change from the opening
+now, so every action is one the gripper can do). It holds two networks, both
 reading the robot's skill state ``s`` where the skill starts (joints and gripper; never the task's goal or
 objects, so hindsight relabelling stays exact):
 
-* the **inverse** ``p(z | s, e)``, a Gaussian mixture (``torch.distributions.MixtureSameFamily``); the chart's
-  skill for an effect is the mean of its most probable component (a skill the robot ran, not an average of
-  several unlike ones);
-* the **forward** model ``e = f(s, z)``, an MLP: the effect a skill is predicted to have, so a skill can be
-  written back as the action that asks for it (:meth:`EffectChart.to_action`).
+* the **inverse** ``p(z | s, e)``, a Gaussian mixture (``torch.distributions.MixtureSameFamily``): the skills
+  the robot ran from states like ``s`` that had effects like ``e``, one component per kind;
+* the **forward** model ``e = f(s, z)``, an MLP: the effect a skill is predicted to have.
+
+The chart's skill for an effect is, of the inverse's component means, the one whose forward-predicted effect
+is nearest the one asked for (a skill the robot ran, not an average of unlike ones; measured on Sawyer's Reach
+env, uniform actions: 1.2 / 1.1 / 1.2 tenths of a cap off in x / y / z against 1.4 / 1.2 / 1.9 for the most
+probable component's mean). :meth:`EffectChart.to_action` writes a skill back as the action that asks for its
+predicted effect.
 
 Both are fitted (:func:`agents.effect_chart.train_effect_chart`) on the robot's own skill env: skills drawn from
 its state prior, executed closed loop, each paired with the effect it had. ``SkillEnv(skill_action="effect")``
@@ -86,14 +93,21 @@ class EffectChartNet(nn.Module):
         means = mixture.component_distribution.base_dist.loc
         return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
 
+    def closest(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Of each row's component means, the one whose forward-predicted effect is nearest the one asked for."""
+        means = self.inverse(states, actions).component_distribution.base_dist.loc  # (..., K, z)
+        predicted = self.effect(states[..., None, :].expand(*means.shape[:-1], states.shape[-1]), means)
+        best = ((predicted - actions[..., None, :]) ** 2).sum(-1).argmin(-1)
+        return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
+
     def effect(self, states: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Predicted effects in action units."""
         return self.forward_net((torch.cat([states, z], -1) - self.forward_shift) * self.forward_scale)
 
 
 class EffectChart:
-    """The chart of one skill model: ``to_skill(s, a)`` / ``to_action(s, z)`` convert between an effect action
-    ``a`` in ``[-1, 1]^4`` (effect / ``cap``) and a skill."""
+    """The chart of one skill model: ``to_skill(s, a)`` / ``to_action(s, z)`` convert between an action ``a`` in
+    ``[-1, 1]^4`` (displacement / ``cap``, then the gripper opening to end with) and a skill."""
 
     def __init__(self, net: EffectChartNet, model: SkillModel, cap, model_sha256: str | None,
                  provenance: dict | None = None):
@@ -122,28 +136,47 @@ class EffectChart:
                              f"{self.robot}")
         return torch.as_tensor(self.model.normaliser.state(states), dtype=torch.float32)
 
-    @torch.no_grad()
-    def to_skill(self, states, actions) -> np.ndarray:
-        """Effect actions (effect / cap) at skill states -> the chart's skills (float64)."""
-        actions = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=torch.float32)
-        return self.net.mode(self._states(states), actions).double().numpy()
+    def units(self, states, actions) -> np.ndarray:
+        """Actions at skill states -> the effects they ask for, in cap units (the networks' coordinates): the
+        displacement as it is, the gripper's target opening ``(a + 1) / 2`` less the opening now (the skill
+        state's last value, in ``[0, 1]``)."""
+        states, units = np.asarray(states, dtype=np.float64), np.array(actions, dtype=np.float64)
+        units[..., 3] = ((units[..., 3] + 1.0) / 2.0 - states[..., -1]) / self.cap[3]
+        return units
+
+    def action_of(self, states, units) -> np.ndarray:
+        """The inverse of :meth:`units`: effects in cap units at skill states -> actions (not clipped)."""
+        states, actions = np.asarray(states, dtype=np.float64), np.array(units, dtype=np.float64)
+        actions[..., 3] = 2.0 * (states[..., -1] + actions[..., 3] * self.cap[3]) - 1.0
+        return actions
 
     @torch.no_grad()
-    def to_action(self, states, z) -> np.ndarray:
-        """Skills at skill states -> the effect actions the forward model predicts for them (not clipped)."""
+    def to_skill(self, states, actions) -> np.ndarray:
+        """Actions at skill states -> the chart's skills (float64)."""
+        units = torch.as_tensor(self.units(states, actions), dtype=torch.float32)
+        return self.net.closest(self._states(states), units).double().numpy()
+
+    @torch.no_grad()
+    def predicted_units(self, states, z) -> np.ndarray:
+        """Skills at skill states -> their effects in cap units, as the forward model predicts them."""
         z = torch.as_tensor(np.asarray(z, dtype=np.float64), dtype=torch.float32)
         return self.net.effect(self._states(states), z).double().numpy()
 
+    def to_action(self, states, z) -> np.ndarray:
+        """Skills at skill states -> the actions that ask for the effects the forward model predicts for them (not
+        clipped)."""
+        return self.action_of(states, self.predicted_units(states, z))
+
     def effect(self, states, z) -> np.ndarray:
-        """The predicted effect of skills in metres (and gripper-opening units)."""
-        return self.to_action(states, z) * self.cap
+        """The predicted effect of skills in metres (and the gripper opening's change)."""
+        return self.predicted_units(states, z) * self.cap
 
     @torch.no_grad()
     def log_prob(self, states, actions, z) -> np.ndarray:
-        """``log p(z | s, a)`` per row (nats)."""
-        actions = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=torch.float32)
+        """``log p(z | s, a)`` per row (nats), ``a`` an action."""
+        units = torch.as_tensor(self.units(states, actions), dtype=torch.float32)
         z = torch.as_tensor(np.asarray(z, dtype=np.float64), dtype=torch.float32)
-        return self.net.inverse(self._states(states), actions).log_prob(z).double().numpy()
+        return self.net.inverse(self._states(states), units).log_prob(z).double().numpy()
 
     def save(self, path: str | os.PathLike) -> Path:
         """Weights, shape, cap and the skill model's sha256 in one file, written atomically."""

@@ -80,7 +80,12 @@ def test_chart_coordinates_depend_on_the_state_and_the_effect(tiny_chart, model)
     assert not np.allclose(z[0], chart.to_skill(states[1:2], a[0:1])[0])  # another state, another skill
     assert not np.allclose(z[0], chart.to_skill(states[0:1], -a[0:1])[0])  # another effect, another skill
     assert chart.to_action(states, z).shape == (3, EFFECT_DIM)
-    np.testing.assert_allclose(chart.effect(states, z), chart.to_action(states, z) * chart.cap)
+    np.testing.assert_allclose(chart.effect(states, z), chart.predicted_units(states, z) * chart.cap)
+    # The fourth value is the opening to end with: the change asked for is from the opening now.
+    units = chart.units(states, a)
+    np.testing.assert_array_equal(units[:, :3], a[:, :3])
+    np.testing.assert_allclose(units[:, 3] * chart.cap[3], (a[:, 3] + 1) / 2 - states[:, -1])
+    np.testing.assert_allclose(chart.action_of(states, units), a)
     assert chart.log_prob(states, a, z).shape == (3,)
     with pytest.raises(ValueError, match=r"expected \(\.\.\., 8\)"):
         chart.to_skill(np.zeros(7), a[0])
@@ -124,7 +129,8 @@ def test_shipped_charts_reach_the_goal_by_asking_for_it():
             done = False
             while not done:
                 gap = obs["desired_goal"] - obs["observation"][:3]
-                obs, _, terminated, truncated, info = env.step(np.append(np.clip(gap / cap[:3], -1, 1), 0.0))
+                keep = 2 * obs["observation"][3] - 1  # the gripper as it is
+                obs, _, terminated, truncated, info = env.step(np.append(np.clip(gap / cap[:3], -1, 1), keep))
                 done = terminated or truncated
             wins += bool(info["is_success"])
         assert wins >= 8, (robot, wins)

@@ -120,6 +120,8 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
     if config.demo_clone_loss != "nll" and config.demo_dagger_rounds:  # the DAgger refits' loss shapes the data
         key["dagger_fit_loss"] = config.demo_clone_loss
     key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
+    if config.skill_action == "effect":
+        key["effect_action"] = EFFECT_ACTION
     if config.demo_layouts_of is not None:  # likewise: only data on another robot's layouts say so
         key["layouts_of"] = config.demo_layouts_of
     return key
@@ -171,7 +173,14 @@ def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         key["skill_action"] = config.skill_action
         key["skill_model_sha256"] = file_sha256(path)  # the content, not the path: a moved file is the same
         key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
+        if config.skill_action == "effect":
+            key["effect_action"] = EFFECT_ACTION
     return key
+
+
+EFFECT_ACTION = "displacement / cap, then the gripper opening to end with; the closest of the components' skills"
+"""What ``skill_action="effect"`` means in the code a cell ran (in the keys of effect cells: another meaning, another
+key)."""
 
 
 def key_hash(key: dict) -> str:
