@@ -27,11 +27,9 @@ acts through the chart. A chart file belongs to one skill model file (its sha256
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -39,7 +37,7 @@ from torch import nn
 from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
 
 from skill_envs.common import atomic_path
-from skill_envs.skills.model import SkillModel, SkillModelError
+from skill_envs.skills.model import SkillModel, SkillModelError, load_model_companion
 
 CHARTS_DIR = Path(__file__).parent / "charts"
 FORMAT = "skill_envs.effect_chart/1"
@@ -201,33 +199,17 @@ def load_effect_chart(path: str | os.PathLike, model: SkillModel) -> EffectChart
     Read with ``torch.load(weights_only=True)``. The file's recorded skill model sha256 must equal
     ``model.file_sha256``: a chart of other skills would run other skills than the effects it is asked for.
     """
-    path = Path(path)
-    fix = f"train one with `skill-bench train-chart --robot {model.robot}`"
-    if not path.is_file():
-        raise EffectChartError(f"no effect chart file at {path}: {fix}, or use skill_action='prior'")
-    raw = path.read_bytes()
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-            raise EffectChartError(f"{path} is not an effect chart file (format {blob.get('format')!r}; expected "
-                                   f"{FORMAT!r})" if isinstance(blob, dict) else f"{path} holds no dict")
-        shape: dict[str, Any] = json.loads(blob["shape"])
-        net = EffectChartNet(**shape)
+    def build(blob: dict) -> EffectChart:
+        net = EffectChartNet(**json.loads(blob["shape"]))
         net.load_state_dict(blob["weights"])
-        cap, provenance = json.loads(blob["cap"]), json.loads(blob["provenance"])
-    except EffectChartError:
-        raise
-    except Exception as error:  # a truncated / foreign / edited file: say which and how to mend it
-        raise EffectChartError(f"effect chart file {path} is unreadable ({type(error).__name__}: {error}); "
-                               f"{fix}") from error
-    if blob["robot"] != model.robot:
-        raise EffectChartError(f"effect chart {path} is for robot {blob['robot']!r}, the skill model for {model.robot!r}")
-    if model.file_sha256 is not None and blob["model_sha256"] != model.file_sha256:
-        raise EffectChartError(
-            f"effect chart {path} was fitted to skill model sha256 {blob['model_sha256'][:10]}, but this model is "
-            f"{model.file_sha256[:10]}: {fix} --model <model file>")
-    chart = EffectChart(net, model, cap, blob["model_sha256"] or None, provenance)
-    chart.file_sha256 = hashlib.sha256(raw).hexdigest()
+        return EffectChart(net, model, json.loads(blob["cap"]), blob["model_sha256"] or None,
+                           json.loads(blob["provenance"]))
+
+    train = f"skill-bench train-chart --robot {model.robot}"
+    _, chart, chart.file_sha256 = load_model_companion(
+        path, model, file_format=FORMAT, kind="effect chart", error=EffectChartError, build=build,
+        missing=f"train one with `{train}`, or use skill_action='prior'", retrain=f"retrain it with `{train}`",
+        mismatch=f"train a chart for this model (`{train} --model <model file>`)")
     return chart
 
 

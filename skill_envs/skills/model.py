@@ -478,7 +478,7 @@ class SkillModel:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike, robot: str | None = None) -> "SkillModel":
+    def load(cls, path: str | os.PathLike, robot: str | None = None) -> SkillModel:
         """Read a file written by :meth:`save`; ``robot`` checks it is that robot's model.
 
         The file is read with ``torch.load(weights_only=True)``: only tensors and plain containers,
@@ -627,3 +627,33 @@ def load_skill_model(robot_or_path: str | os.PathLike, robot: str | None = None)
     if isinstance(robot_or_path, str) and robot_or_path in ROBOTS:
         return SkillModel.load(shipped_model_path(robot_or_path), robot or robot_or_path)
     return SkillModel.load(robot_or_path, robot)
+
+
+def load_model_companion(path: str | os.PathLike, model: SkillModel, *, file_format: str, kind: str,
+                         error: type[Exception], missing: str, retrain: str, mismatch: str, build):
+    """Reads a file fitted to one skill model (a state prior, an effect chart) for ``model``: weights only
+    (``torch.load(weights_only=True)``: no code runs from the file), its format, ``build(blob)`` (the file's
+    object, built inside the check so that a malformed file is reported as one), its robot and the sha256 of
+    the skill model it records. Every refusal is ``error`` naming the file and the fix: ``missing`` (no file),
+    ``retrain`` (an unreadable one), ``mismatch`` (fitted to another model file). Returns ``(blob, built,
+    sha256 of the file)``."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"no {kind} file at {path}: {missing}")
+    raw = path.read_bytes()
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(blob, dict) or blob.get("format") != file_format:
+            raise error(f"{path} is not a {kind} file (format {blob.get('format')!r}; expected {file_format!r})"
+                        if isinstance(blob, dict) else f"{path} holds no dict")
+        built = build(blob)
+    except error:
+        raise
+    except Exception as exc:  # a truncated / foreign / edited file: say which and how to mend it
+        raise error(f"{kind} file {path} is unreadable ({type(exc).__name__}: {exc}); {retrain}") from exc
+    if blob["robot"] != model.robot:
+        raise error(f"{kind} {path} is for robot {blob['robot']!r}, the skill model for {model.robot!r}")
+    if model.file_sha256 is not None and blob["model_sha256"] != model.file_sha256:
+        raise error(f"{kind} {path} was fitted to skill model sha256 {blob['model_sha256'][:10]}, but this model is "
+                    f"{model.file_sha256[:10]}: {mismatch}")
+    return blob, built, hashlib.sha256(raw).hexdigest()

@@ -12,11 +12,9 @@ refuses a prior whose model is not the one given. :func:`agents.state_prior.trai
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -24,7 +22,7 @@ from torch import nn
 from torch.distributions import MultivariateNormal
 
 from skill_envs.common import atomic_path
-from skill_envs.skills.model import SkillModel, SkillModelError
+from skill_envs.skills.model import SkillModel, SkillModelError, load_model_companion
 
 PRIORS_DIR = Path(__file__).parent / "priors"
 FORMAT = "skill_envs.state_prior/1"
@@ -137,33 +135,15 @@ def load_state_prior(path: str | os.PathLike, model: SkillModel) -> StatePrior:
     Read with ``torch.load(weights_only=True)`` (no code runs from the file). The file's recorded skill model
     sha256 must equal ``model.file_sha256``: a prior fitted to other skills would map actions to wrong ones.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise StatePriorError(
-            f"no state prior file at {path}: train one with `skill-bench train-prior --robot {model.robot}`, "
-            "or use skill_action='whitened' (the model's state-independent prior)")
-    raw = path.read_bytes()
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-            raise StatePriorError(f"{path} is not a state prior file (format {blob.get('format')!r}; "
-                                  f"expected {FORMAT!r})" if isinstance(blob, dict) else f"{path} holds no dict")
-        shape: dict[str, Any] = json.loads(blob["shape"])
-        net = StatePriorNet(**shape)
+    def build(blob: dict) -> StatePrior:
+        net = StatePriorNet(**json.loads(blob["shape"]))
         net.load_state_dict(blob["weights"])
-        provenance = json.loads(blob["provenance"])
-    except StatePriorError:
-        raise
-    except Exception as error:  # a truncated / foreign / edited file: say which and how to mend it
-        raise StatePriorError(f"state prior file {path} is unreadable ({type(error).__name__}: {error}); "
-                              f"retrain it with `skill-bench train-prior --robot {model.robot}`") from error
-    if blob["robot"] != model.robot:
-        raise StatePriorError(f"state prior {path} is for robot {blob['robot']!r}, the skill model for {model.robot!r}")
-    if model.file_sha256 is not None and blob["model_sha256"] != model.file_sha256:
-        raise StatePriorError(
-            f"state prior {path} was fitted to skill model sha256 {blob['model_sha256'][:10]}, but this model is "
-            f"{model.file_sha256[:10]}: retrain the prior for this model (`skill-bench train-prior --robot "
-            f"{model.robot} --model <model file>`)")
-    prior = StatePrior(net, model, blob["model_sha256"] or None, provenance)
-    prior.file_sha256 = hashlib.sha256(raw).hexdigest()
+        return StatePrior(net, model, blob["model_sha256"] or None, json.loads(blob["provenance"]))
+
+    train = f"skill-bench train-prior --robot {model.robot}"
+    _, prior, prior.file_sha256 = load_model_companion(
+        path, model, file_format=FORMAT, kind="state prior", error=StatePriorError, build=build,
+        missing=f"train one with `{train}`, or use skill_action='whitened' (the model's state-independent prior)",
+        retrain=f"retrain it with `{train}`",
+        mismatch=f"retrain the prior for this model (`{train} --model <model file>`)")
     return prior
