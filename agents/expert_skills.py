@@ -265,6 +265,8 @@ def _window_episode(job: tuple) -> tuple[dict, list]:
         actions = z
     elif env.skill_action == "prior":
         actions = env.state_prior.to_action(states[:steps], z)
+    elif env.skill_action == "effect":
+        actions = env.effect_chart.to_action(states[:steps], z)
     else:
         actions = env.skill_model.prior.to_whitened(z)
     actions = np.clip(actions, skill_env.action_space.low, skill_env.action_space.high)

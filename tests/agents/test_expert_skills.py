@@ -104,6 +104,19 @@ def test_windows_pair_every_expert_step_with_the_encoding_of_its_next_h_steps():
         collect_expert_windows(REACH, [], workers=1, progress=False)
 
 
+def test_windows_in_effect_coordinates_are_the_charts_action_of_each_encoding():
+    """Under ``skill_action="effect"`` a window's label is the action that asks for the chart's predicted effect of
+    the encoded skill (from the state where the window starts), clipped to the box."""
+    data = collect_expert_windows(REACH, [5], skill_action="effect", workers=1, progress=False)
+    env = gym.make(REACH, skill_action="effect").unwrapped
+    demo = record_demo("SkillEnvs/Reach-Sawyer-v0", 5, vary=True, full_episode=True)
+    assert data.actions.shape == (env.episode_low_level_steps, 4) and data.skill_action == "effect"
+    for t in (0, 7):
+        z = env.skill_model.encode_segment(demo.skill_states[t:t + env.skill_length + 1])
+        want = np.clip(env.effect_chart.to_action(demo.skill_states[t], z), -1, 1)
+        np.testing.assert_allclose(data.actions[t], want, atol=1e-5)
+
+
 def test_expert_actions_pair_every_step_with_the_joint_action_the_expert_took(tmp_path):
     """``collect_expert_actions``: the same expert episode as the windows, in joint space (no skill model)."""
     low = "SkillEnvs/Reach-Sawyer-v0"
