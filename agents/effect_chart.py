@@ -191,11 +191,12 @@ def fit_chart(model: SkillModel, data: dict[str, np.ndarray], cfg: EffectChartCo
     chart = EffectChart(net, model, cap, model.file_sha256)
     with torch.no_grad():
         forward_error = ((net.effect(s_v, z_v) - a_v).abs().mean(0).double().numpy() * cap)
-        round_trip = ((net.effect(s_v, net.mode(s_v, a_v)) - a_v).abs().mean(0).double().numpy() * cap)
+        round_trip = ((net.effect(s_v, net.closest(s_v, a_v)) - a_v).abs().mean(0).double().numpy() * cap)
     metrics = {"train_skills": int(train.sum()), "valid_skills": int(valid.sum()), "cap": cap.tolist(),
                "effect_abs_mean": np.abs(data["effects"][valid_rows]).mean(0).tolist(),
                "valid_nll": min(h["valid"] for h in inverse_history),
                "forward_abs_error": forward_error.tolist(), "round_trip_abs_error": round_trip.tolist(),
+               "round_trip_rule": "closest",
                "history": {"inverse": inverse_history, "forward": forward_history}}
     return chart, metrics
 
@@ -226,7 +227,8 @@ def write_card(directory: Path = CHARTS_DIR) -> Path:
         mm = lambda values: " / ".join(f"{1000 * v:.0f}" for v in (values or [])[:3]) or "—"
         rows.append([path.name, blob["robot"], blob["model_sha256"][:10], p.get("train_skills"), p.get("valid_skills"),
                      mm(p.get("cap")), mm(p.get("effect_abs_mean")), f"{p.get('valid_nll', float('nan')):.2f}",
-                     mm(p.get("forward_abs_error")), mm(p.get("round_trip_abs_error")),
+                     mm(p.get("forward_abs_error")),
+                     mm(p.get("round_trip_abs_error")) + ("" if p.get("round_trip_rule") else " (1)"),
                      f"`{p.get('command') or 'not recorded'}`", (machine.get("git_commit") or "not recorded")[:12],
                      machine.get("cpu_model") or "not recorded"])
     header = ["file", "robot", "skill model sha256", "train skills", "valid skills", "cap x / y / z (mm)",
@@ -238,7 +240,9 @@ def write_card(directory: Path = CHARTS_DIR) -> Path:
              "**mean effect**: the held-out play's mean effect size; **valid NLL**: the inverse mixture's nats per",
              "held-out skill; **forward error**: mean |predicted - executed| effect of the held-out skills;",
              "**round trip**: mean |f(s, chart(s, e)) - e| on the held-out effects (the forward model's word on the",
-             "chart's skills). Written by `agents.effect_chart.write_card` from the files' provenance.", "",
+             "chart's skills). (1): measured when fitted with the most probable component's mean as the chart's",
+             "skill; the chart now takes the component whose predicted effect is nearest the request.",
+             "Written by `agents.effect_chart.write_card` from the files' provenance.", "",
              "| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
     lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in rows]
     return atomic_write_text(Path(directory) / "README.md", "\n".join(lines) + "\n")

@@ -66,6 +66,7 @@ def test_cap_and_fit_report(tiny_chart, play):
     assert (chart.cap >= 1e-3).all() and chart.cap.shape == (EFFECT_DIM,)
     assert metrics["train_skills"] + metrics["valid_skills"] == len(play["skills"]) and metrics["valid_skills"] == 8
     assert np.isfinite(metrics["valid_nll"]) and len(metrics["round_trip_abs_error"]) == EFFECT_DIM
+    assert metrics["round_trip_rule"] == "closest"
     with pytest.raises(ValueError, match="at least 11 episodes"):
         fit_chart(chart.model, {k: v[play["episode"] % 10 > 0] for k, v in play.items()}, EffectChartConfig(iterations=1))
 
@@ -87,6 +88,14 @@ def test_chart_coordinates_depend_on_the_state_and_the_effect(tiny_chart, model)
     np.testing.assert_allclose(units[:, 3] * chart.cap[3], (a[:, 3] + 1) / 2 - states[:, -1])
     np.testing.assert_allclose(chart.action_of(states, units), a)
     assert chart.log_prob(states, a, z).shape == (3,)
+    # The chart's skill is the component whose predicted effect is nearest the request: never farther than the
+    # most probable component's.
+    s_t = chart._states(states)
+    u_t = torch.as_tensor(chart.units(states, a), dtype=torch.float32)
+    with torch.no_grad():
+        gap = lambda z: ((chart.net.effect(s_t, z) - u_t) ** 2).sum(-1)
+        assert (gap(chart.net.closest(s_t, u_t)) <= gap(chart.net.mode(s_t, u_t)) + 1e-6).all()
+        np.testing.assert_allclose(z, chart.net.closest(s_t, u_t).double().numpy())
     with pytest.raises(ValueError, match=r"expected \(\.\.\., 8\)"):
         chart.to_skill(np.zeros(7), a[0])
 
