@@ -201,7 +201,7 @@ def _check_budgets(config: LearnabilityConfig) -> None:
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
     text = config.sac_ent_coef
-    number = text[5:] if text.startswith("auto_") else text
+    number = text.removeprefix("auto_")
     try:
         ok = text == "auto" or float(number) > 0
     except ValueError:

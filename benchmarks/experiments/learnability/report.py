@@ -40,9 +40,9 @@ def _action_files(config: LearnabilityConfig) -> str:
     files = {r: config.action_files(r) for r in robots}
     named = [f"`{path}` ({file_sha256(path)[:10]})" for r in robots for path in files[r].values() if path.is_file()]
     if config.skill_action == "effect":
-        return (" (a 4-D effect: the end effector's displacement over the skill and the gripper's change, in units of "
-                "the robot's effect chart's cap, run as the skill its chart picks from the robot's state, "
-                "`skill_envs.skills.effect_chart`; charts " + ", ".join(named) + ")")
+        return (" (a 4-D effect: the end effector's displacement over the skill in units of the robot's effect "
+                "chart's cap, then the gripper opening to end with, run as the skill its chart picks from the "
+                "robot's state, `skill_envs.skills.effect_chart`; charts " + ", ".join(named) + ")")
     if config.skill_action == "prior":
         return " (the state prior's coordinates; priors " + ", ".join(named) + ")"
     return ""
