@@ -26,24 +26,15 @@ ACTION_WORDS = {"raw": "a skill latent z", "whitened": "a whitened skill",
                           "opening to end with"}
 
 
-def _load_prior(state_prior, model: SkillModel) -> StatePrior:
-    """``state_prior`` as given (a :class:`StatePrior` or a file), or the shipped prior of the robot's model."""
-    if isinstance(state_prior, StatePrior):
-        if state_prior.model is not model and state_prior.model_sha256 != model.file_sha256:
-            raise ValueError(f"state_prior belongs to another {state_prior.robot} skill model "
-                             f"({(state_prior.model_sha256 or 'in memory')[:10]}); pass the prior of this one")
-        return state_prior
-    return load_state_prior(shipped_prior_path(model.robot) if state_prior is None else state_prior, model)
-
-
-def _load_chart(effect_chart, model: SkillModel) -> EffectChart:
-    """``effect_chart`` as given (an :class:`EffectChart` or a file), or the shipped chart of the robot's model."""
-    if isinstance(effect_chart, EffectChart):
-        if effect_chart.model is not model and effect_chart.model_sha256 != model.file_sha256:
-            raise ValueError(f"effect_chart belongs to another {effect_chart.robot} skill model "
-                             f"({(effect_chart.model_sha256 or 'in memory')[:10]}); pass the chart of this one")
-        return effect_chart
-    return load_effect_chart(shipped_chart_path(model.robot) if effect_chart is None else effect_chart, model)
+def _companion(given, model: SkillModel, keyword: str, kind: type, load, shipped):
+    """The ``keyword`` argument as given (a ``kind`` object of this model, or a file for ``load``), or the file
+    ``shipped(robot)`` of the robot's shipped model: the state prior of ``"prior"``, the chart of ``"effect"``."""
+    if isinstance(given, kind):
+        if given.model is not model and given.model_sha256 != model.file_sha256:
+            raise ValueError(f"{keyword} belongs to another {given.robot} skill model "
+                             f"({(given.model_sha256 or 'in memory')[:10]}); pass the {keyword} of this one")
+        return given
+    return load(shipped(model.robot) if given is None else given, model)
 
 
 class SkillEnv(gym.Env):
@@ -151,10 +142,12 @@ class SkillEnv(gym.Env):
             )
         self.state_prior: StatePrior | None = None
         if skill_action == "prior":
-            self.state_prior = _load_prior(state_prior, model)
+            self.state_prior = _companion(state_prior, model, "state_prior", StatePrior, load_state_prior,
+                                          shipped_prior_path)
         self.effect_chart: EffectChart | None = None
         if skill_action == "effect":
-            self.effect_chart = _load_chart(effect_chart, model)
+            self.effect_chart = _companion(effect_chart, model, "effect_chart", EffectChart, load_effect_chart,
+                                           shipped_chart_path)
         self.skill_action = skill_action
         self._z_bound = float(model.config.z_bound)
         if skill_action == "effect":

@@ -66,7 +66,8 @@ class EffectChartNet(nn.Module):
 
     def __init__(self, state_dim: int, z_dim: int, hidden: int = 256, layers: int = 2, components: int = 5):
         super().__init__()
-        self.state_dim, self.z_dim, self.hidden, self.layers, self.components = state_dim, z_dim, hidden, layers, components
+        self.state_dim, self.z_dim, self.hidden = state_dim, z_dim, hidden
+        self.layers, self.components = layers, components
         self.register_buffer("inverse_shift", torch.zeros(state_dim + EFFECT_DIM))
         self.register_buffer("inverse_scale", torch.ones(state_dim + EFFECT_DIM))
         self.register_buffer("forward_shift", torch.zeros(state_dim + z_dim))
@@ -180,8 +181,9 @@ class EffectChart:
         """Weights, shape, cap and the skill model's sha256 in one file, written atomically."""
         path = Path(path)
         blob = {"format": FORMAT, "robot": self.robot, "model_sha256": self.model_sha256 or "",
-                "shape": json.dumps({"state_dim": self.net.state_dim, "z_dim": self.net.z_dim, "hidden": self.net.hidden,
-                                     "layers": self.net.layers, "components": self.net.components}),
+                "shape": json.dumps({"state_dim": self.net.state_dim, "z_dim": self.net.z_dim,
+                                     "hidden": self.net.hidden, "layers": self.net.layers,
+                                     "components": self.net.components}),
                 "cap": json.dumps(self.cap.tolist()), "provenance": json.dumps(self.provenance),
                 "weights": self.net.state_dict()}
         with atomic_path(path) as tmp:

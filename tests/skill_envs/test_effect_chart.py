@@ -68,7 +68,8 @@ def test_cap_and_fit_report(tiny_chart, play):
     assert np.isfinite(metrics["valid_nll"]) and len(metrics["round_trip_abs_error"]) == EFFECT_DIM
     assert metrics["round_trip_rule"] == "closest"
     with pytest.raises(ValueError, match="at least 11 episodes"):
-        fit_chart(chart.model, {k: v[play["episode"] % 10 > 0] for k, v in play.items()}, EffectChartConfig(iterations=1))
+        no_held_out = {k: v[play["episode"] % 10 > 0] for k, v in play.items()}
+        fit_chart(chart.model, no_held_out, EffectChartConfig(iterations=1))
 
 
 def test_chart_coordinates_depend_on_the_state_and_the_effect(tiny_chart, model):
