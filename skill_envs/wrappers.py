@@ -28,8 +28,8 @@ class TranslatedSkillWrapper(gym.ActionWrapper, gym.utils.RecordConstructorArgs)
 
     The target env must expose ``env.unwrapped.skill_model`` with ``.robot`` (str) and ``.z_dim`` (int) and
     have a 1-D ``Box`` action space of size ``z_dim``, or another 1-D ``Box`` and an ``action_from_skill``. A
-    translator for another target robot or another z dim
-    fails at construction; a non-finite action or translation fails at :meth:`step`.
+    translator for another target robot or another z dim fails at construction; a non-finite action or
+    translation fails at :meth:`step`.
 
     Args:
         env: the target robot's skill-latent env, e.g. ``gym.make("SkillEnvs/Push-Sawyer-Skill-v0")``.

@@ -59,10 +59,11 @@ def _mlp(width_in: int, hidden: int, layers: int) -> nn.Sequential:
 
 
 class EffectChartNet(nn.Module):
-    """The inverse mixture ``p(z | s, a)`` and the forward MLP ``a = f(s, z)`` over normalised inputs.
+    """The inverse mixture ``p(z | s, u)`` and the forward MLP ``u = f(s, z)`` over normalised inputs.
 
-    ``s`` is the skill model's normalised skill state, ``a`` the effect in action units (effect / cap). Inputs
-    are standardised by the fixed buffers ``*_shift`` / ``*_scale`` the trainer sets from its data."""
+    ``s`` is the skill model's normalised skill state, ``u`` the effect in cap units (effect / cap; see
+    :meth:`EffectChart.units` for an action's). Inputs are standardised by the fixed buffers ``*_shift`` /
+    ``*_scale`` the trainer sets from its data."""
 
     def __init__(self, state_dim: int, z_dim: int, hidden: int = 256, layers: int = 2, components: int = 5):
         super().__init__()
@@ -76,8 +77,8 @@ class EffectChartNet(nn.Module):
         self.inverse_head = nn.Linear(hidden, components * (1 + 2 * z_dim))
         self.forward_net = nn.Sequential(_mlp(state_dim + z_dim, hidden, layers), nn.Linear(hidden, EFFECT_DIM))
 
-    def inverse(self, states: torch.Tensor, actions: torch.Tensor) -> MixtureSameFamily:
-        x = (torch.cat([states, actions], -1) - self.inverse_shift) * self.inverse_scale
+    def inverse(self, states: torch.Tensor, units: torch.Tensor) -> MixtureSameFamily:
+        x = (torch.cat([states, units], -1) - self.inverse_shift) * self.inverse_scale
         out = self.inverse_head(self.inverse_trunk(x))
         k, d = self.components, self.z_dim
         logits = out[..., :k]
@@ -85,22 +86,22 @@ class EffectChartNet(nn.Module):
         log_std = out[..., k + k * d:].reshape(*out.shape[:-1], k, d).clamp(*LOG_STD_RANGE)
         return MixtureSameFamily(Categorical(logits=logits), Independent(Normal(means, log_std.exp()), 1))
 
-    def mode(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def mode(self, states: torch.Tensor, units: torch.Tensor) -> torch.Tensor:
         """The mean of each row's most probable component."""
-        mixture = self.inverse(states, actions)
+        mixture = self.inverse(states, units)
         best = mixture.mixture_distribution.logits.argmax(-1)
         means = mixture.component_distribution.base_dist.loc
         return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
 
-    def closest(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def closest(self, states: torch.Tensor, units: torch.Tensor) -> torch.Tensor:
         """Of each row's component means, the one whose forward-predicted effect is nearest the one asked for."""
-        means = self.inverse(states, actions).component_distribution.base_dist.loc  # (..., K, z)
+        means = self.inverse(states, units).component_distribution.base_dist.loc  # (..., K, z)
         predicted = self.effect(states[..., None, :].expand(*means.shape[:-1], states.shape[-1]), means)
-        best = ((predicted - actions[..., None, :]) ** 2).sum(-1).argmin(-1)
+        best = ((predicted - units[..., None, :]) ** 2).sum(-1).argmin(-1)
         return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
 
     def effect(self, states: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        """Predicted effects in action units."""
+        """Predicted effects in cap units."""
         return self.forward_net((torch.cat([states, z], -1) - self.forward_shift) * self.forward_scale)
 
 

@@ -47,6 +47,7 @@ from benchmarks.experiments.learnability.config import (
     LearnabilityConfig,
     check_config,
     parse_env,
+    sb3_ent_coef,
 )
 from benchmarks.harness.locks import computed_once
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
@@ -119,9 +120,7 @@ def clone_data_key(config: LearnabilityConfig, task: str, robot: str) -> dict[st
         key |= {"window_episodes": config.demo_window_episodes, "window_seed_base": WINDOW_SEED_BASE}
     if config.demo_clone_loss != "nll" and config.demo_dagger_rounds:  # the DAgger refits' loss shapes the data
         key["dagger_fit_loss"] = config.demo_clone_loss
-    key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
-    if config.skill_action == "effect":
-        key["effect_action"] = EFFECT_ACTION
+    key |= action_key(config, robot)
     if config.demo_layouts_of is not None:  # likewise: only data on another robot's layouts say so
         key["layouts_of"] = config.demo_layouts_of
     return key
@@ -172,15 +171,22 @@ def cell_key(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         path = config.model_path(robot)
         key["skill_action"] = config.skill_action
         key["skill_model_sha256"] = file_sha256(path)  # the content, not the path: a moved file is the same
-        key |= {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
-        if config.skill_action == "effect":
-            key["effect_action"] = EFFECT_ACTION
+        key |= action_key(config, robot)
     return key
 
 
 EFFECT_ACTION = "displacement / cap, then the gripper opening to end with; the closest of the components' skills"
 """What ``skill_action="effect"`` means in the code a cell ran (in the keys of effect cells: another meaning, another
 key)."""
+
+
+def action_key(config: LearnabilityConfig, robot: str) -> dict[str, Any]:
+    """What a skill-space cell's action space reads besides the skill model: the sha256 of each file, and under
+    ``effect`` what the action means (nothing for ``raw`` / ``whitened``, so their keys stay as they were)."""
+    key: dict[str, Any] = {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
+    if config.skill_action == "effect":
+        key["effect_action"] = EFFECT_ACTION
+    return key
 
 
 def key_hash(key: dict) -> str:
@@ -257,13 +263,8 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
 
 
-def _ent_coef(text: str) -> str | float:
-    """SB3's ``ent_coef`` from the option's text: ``auto`` / ``auto_X`` as they are, a fixed number as a float."""
-    return text if text.startswith("auto") else float(text)
-
-
 def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
-    extra = {"ent_coef": _ent_coef(settings.get("ent_coef", "auto"))}
+    extra = {"ent_coef": sb3_ent_coef(settings.get("ent_coef", "auto"))}
     if demo:
         extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
                  "actor_delay": settings.get("actor_delay_steps", 0)}

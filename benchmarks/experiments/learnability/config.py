@@ -200,15 +200,7 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
-    text = config.sac_ent_coef
-    number = text.removeprefix("auto_")
-    try:
-        ok = text == "auto" or float(number) > 0
-    except ValueError:
-        ok = False
-    if not ok:
-        raise ValueError(f"--sac-ent-coef {text!r}; pass auto, auto_X (tuned from X, e.g. auto_0.1) or a positive "
-                         "number (fixed)")
+    sb3_ent_coef(config.sac_ent_coef)
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:
@@ -243,6 +235,19 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                              f"{config.ppo_episodes_per_update}: PPO can only be evaluated between rollouts")
 
 
+def sb3_ent_coef(text: str) -> str | float:
+    """SB3's ``ent_coef`` from ``--sac-ent-coef``'s text: ``auto`` / ``auto_X`` as they are, a fixed number as a
+    float; ``ValueError`` naming the forms otherwise."""
+    try:
+        ok = text == "auto" or float(text.removeprefix("auto_")) > 0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ValueError(f"--sac-ent-coef {text!r}; pass auto, auto_X (tuned from X, e.g. auto_0.1) or a positive "
+                         "number (fixed)")
+    return text if text.startswith("auto") else float(text)
+
+
 def _check_skill_models(config: LearnabilityConfig) -> None:
     unknown_robots = sorted((set(config.skill_models) | set(config.state_priors) | set(config.effect_charts))
                             - set(ROBOT_NAMES))
@@ -275,4 +280,4 @@ def check_config(config: LearnabilityConfig) -> None:
 
 __all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_PAIRS", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS", "EVAL_SEED_BASE",
            "JOINT_AGENTS", "KEY_VERSION", "MIXTURE_AGENTS", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS",
-           "TARGETS", "TITLE", "LearnabilityConfig", "check_config", "parse_env"]
+           "TARGETS", "TITLE", "LearnabilityConfig", "check_config", "parse_env", "sb3_ent_coef"]

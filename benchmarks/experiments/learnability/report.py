@@ -37,8 +37,8 @@ from skill_envs.robots import ROBOT_NAMES
 def _action_files(config: LearnabilityConfig) -> str:
     """What the action space reads besides the skill model, for the section's text."""
     robots = sorted({parse_env(e)[1] for e in config.envs}, key=ROBOT_NAMES.index)
-    files = {r: config.action_files(r) for r in robots}
-    named = [f"`{path}` ({file_sha256(path)[:10]})" for r in robots for path in files[r].values() if path.is_file()]
+    named = [f"`{path}` ({file_sha256(path)[:10]})" for r in robots for path in config.action_files(r).values()
+             if path.is_file()]
     if config.skill_action == "effect":
         return (" (a 4-D effect: the end effector's displacement over the skill in units of the robot's effect "
                 "chart's cap, then the gripper opening to end with, run as the skill its chart picks from the "
