@@ -90,6 +90,10 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         settings["gradient_steps"] = config.sac_gradient_steps
     if config.sac_ent_coef != "auto" and agent not in DEMO_AGENTS:  # likewise; the demo agents tune their KL's
         settings["ent_coef"] = config.sac_ent_coef
+    if config.sac_target_entropy is not None and agent not in DEMO_AGENTS:  # likewise
+        settings["target_entropy"] = float(config.sac_target_entropy)
+    if config.sac_gamma != 0.99 and agent not in DEMO_AGENTS:  # likewise
+        settings["gamma"] = float(config.sac_gamma)
     if agent in DEMO_AGENTS:
         settings |= {"policy": "agents.demo_sac.PriorKLPolicy (KL to the cloned expert instead of entropy)",
                      "target_kl": config.demo_target_kl, "clone_fit_steps": config.demo_clone_steps,
@@ -264,7 +268,8 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
 
 
 def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
-    extra = {"ent_coef": sb3_ent_coef(settings.get("ent_coef", "auto"))}
+    extra = {"ent_coef": sb3_ent_coef(settings.get("ent_coef", "auto")),
+             "target_entropy": settings.get("target_entropy", "auto"), "gamma": settings.get("gamma", 0.99)}
     if demo:
         extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
                  "actor_delay": settings.get("actor_delay_steps", 0)}

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from agents.demo_sac import CLONE_LOSSES
 from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.registration import LOW_LEVEL_IDS, SKILL_IDS
@@ -97,6 +99,14 @@ class LearnabilityConfig:
     """SAC's ``ent_coef``: ``auto`` (SB3's: tuned, starting at 1.0), ``auto_X`` (tuned, starting at X) or a fixed
     positive number. The entropy bonus of a tuned coefficient starting at 1.0 outweighs a sparse-ish reward for
     the first thousands of updates, and a skill-space agent gets only that many."""
+    sac_target_entropy: float | None = None
+    """SAC's ``target_entropy``, the entropy a tuned ``ent_coef`` holds (none: SB3's ``-action_dim``). A policy
+    whose best actions lie on the box's faces (a long reach asks for the largest move) cannot hold ``-action_dim``:
+    its squashed Gaussian's entropy falls below it, the tuned coefficient then grows all through training (0.1 ->
+    0.5 on Reach in the effect space) and the bonus comes to outweigh the reward."""
+    sac_gamma: float = 0.99
+    """SAC's discount (SB3's 0.99). A skill-space episode is a few skill steps long (Reach: 4), each step's reward
+    the sum of its low-level rewards, so a shorter horizon costs nothing and lowers the variance of the targets."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
@@ -201,6 +211,15 @@ def _check_budgets(config: LearnabilityConfig) -> None:
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
     sb3_ent_coef(config.sac_ent_coef)
+    if config.sac_target_entropy is not None:
+        if not config.sac_ent_coef.startswith("auto"):
+            raise ValueError(f"--sac-target-entropy {config.sac_target_entropy} with a fixed --sac-ent-coef "
+                             f"{config.sac_ent_coef}: the target only steers a tuned coefficient; pass --sac-ent-coef "
+                             "auto or auto_X, or drop --sac-target-entropy")
+        if not np.isfinite(config.sac_target_entropy):
+            raise ValueError(f"--sac-target-entropy {config.sac_target_entropy}; pass a finite number, e.g. -12")
+    if not 0 < config.sac_gamma <= 1:
+        raise ValueError(f"--sac-gamma {config.sac_gamma}; pass a discount in (0, 1], e.g. 0.95")
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:

@@ -207,7 +207,10 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         "(`sac_her_joint`: the same number of **low-level** steps, episodes x episode length, on the joint-space "
         "`-v0` env); `sac_her` and `sac_her_joint` are stable-baselines3 SAC + `HerReplayBuffer` "
         f"(`n_sampled_goal=4`, `future`, `copy_info_dict=True`, `gradient_steps={config.sac_gradient_steps}` per "
-        f"env step, `ent_coef={config.sac_ent_coef}`, SB3's other defaults), `ppo` the transfer harness's "
+        f"env step, `ent_coef={config.sac_ent_coef}`"
+        + ("" if config.sac_target_entropy is None else f", `target_entropy={config.sac_target_entropy:g}`")
+        + ("" if config.sac_gamma == 0.99 else f", `gamma={config.sac_gamma:g}`")
+        + ", SB3's other defaults), `ppo` the transfer harness's "
         "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
         "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "
         f"Skill action space: `{config.skill_action}`{_action_files(config)}. "

@@ -211,6 +211,11 @@ def fails(argv, capsys, *expected):
     (["--curve-every", "-1"], ["--curve-every -1"]),
     (["--threads", "0"], ["--threads 0"]),
     (["--sac-gradient-steps", "0"], ["--sac-gradient-steps 0"]),
+    (["--sac-ent-coef", "much"], ["--sac-ent-coef 'much'", "auto_X"]),
+    (["--sac-ent-coef", "0.05", "--sac-target-entropy", "-12"], ["--sac-target-entropy -12.0 with a fixed",
+                                                                 "--sac-ent-coef auto or auto_X"]),
+    (["--sac-target-entropy", "nan"], ["--sac-target-entropy nan", "finite"]),
+    (["--sac-gamma", "1.5"], ["--sac-gamma 1.5", "(0, 1]"]),
     (["--episodes", "15"], ["--episodes 15 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--curve-every", "25"], ["--curve-every 25 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
@@ -389,3 +394,24 @@ def test_section_names_every_commit_its_cells_ran_at(tmp_path):
     section = lb.learnability_section(config, [skill, joint], "cmd")
     assert "commits abc (`sac_her`), def (`sac_her_joint`);" in section
     assert "; commit abc;" in lb.learnability_section(config, [skill], "cmd")
+
+
+def test_sac_settings_reach_sb3_and_only_non_defaults_enter_the_key():
+    """``--sac-ent-coef`` / ``--sac-target-entropy`` / ``--sac-gradient-steps`` are what the SAC instance gets;
+    a cell with SB3's defaults keys none of them (the keys of cells run before the options existed stay put)."""
+    default = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_task",))
+    assert not {"ent_coef", "target_entropy", "gamma", "gradient_steps"} & set(
+        lb_cells.agent_settings(default, "sac_her_task", "Reach", "Sawyer"))
+    tuned = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_task",), skill_action="effect",
+                                  sac_ent_coef="auto_0.1", sac_target_entropy=-12.0, sac_gamma=0.95,
+                                  sac_gradient_steps=4)
+    settings = lb_cells.agent_settings(tuned, "sac_her_task", "Reach", "Sawyer")
+    assert (settings["ent_coef"], settings["target_entropy"], settings["gamma"], settings["gradient_steps"]) == (
+        "auto_0.1", -12.0, 0.95, 4)
+    env = lb_cells.make_env(tuned, "Reach", "Sawyer", "sac_her_task")
+    model = lb_cells._sac(env, settings, 0, demo=False)
+    assert model.target_entropy == -12.0 and model.gamma == 0.95 and model.gradient_steps == 4
+    assert float(model.log_ent_coef.exp().detach()) == pytest.approx(0.1)
+    assert env.observation_space["observation"].shape == (env.task_obs_dim,)
+    assert lb_cells._sac(env, lb_cells.agent_settings(default, "sac_her_task", "Reach", "Sawyer"), 0,
+                         demo=False).target_entropy == -4.0  # SB3's -action_dim of the effect box
