@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
+    parser.add_argument("--figure", default=None, metavar="PNG",
+                        help="where the learning curves go, linked from the section (default <out>/curves.png; "
+                             "e.g. docs/figures/learnability/NAME.png for a committed leaderboard)")
 
 
 def _seeds(values) -> tuple[int, ...]:
@@ -75,6 +78,8 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     if args.no_leaderboard and args.leaderboard is not None:
         raise ValueError("--leaderboard and --no-leaderboard contradict each other; pass one")
     options.check_section(args.section)
+    if args.figure is not None and Path(args.figure).suffix.lower() != ".png":
+        raise ValueError(f"--figure {args.figure}: the curves are a PNG; pass a path ending in .png")
     config = config_from_args(args)  # every option checked before a folder is made
     leaderboard = leaderboard_and_out(args)
     command = shlex.join(["skill-bench", *argv])
@@ -86,7 +91,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
     with exclusive_lock(Path(config.out) / ".learnability.lock", busy):
         start = time.perf_counter()
         run(config, command=command)
-        png, _ = write_report(config, command, leaderboard, args.section, args.title)
+        png, _ = write_report(config, command, leaderboard, args.section, args.title, args.figure)
     print(f"learnability: {time.perf_counter() - start:.0f} s; cells under {config.out}/cells"
           + (f", curves {png}" if png else "") + (f", section '{args.section}' of {leaderboard}" if leaderboard else ""))
     return 0

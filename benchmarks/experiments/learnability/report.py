@@ -294,11 +294,11 @@ def plot_curves(cells: list[dict], path: str | os.PathLike) -> Path | None:
 
 
 def write_report(config: LearnabilityConfig, command: str, leaderboard: str | None, section: str = SECTION,
-                 title: str = TITLE) -> tuple[Path | None, str]:
-    """Draws ``curves.png`` and (``leaderboard`` not ``None``) writes ``section`` headed ``title``; returns (png,
-    section text)."""
+                 title: str = TITLE, figure: str | os.PathLike | None = None) -> tuple[Path | None, str]:
+    """Draws the curves (to ``figure``, default ``<out>/curves.png``) and (``leaderboard`` not ``None``) writes
+    ``section`` headed ``title``, linking the picture; returns (png, section text)."""
     cells = matching_cells(config)
-    png = plot_curves(cells, Path(config.out) / "curves.png")
+    png = plot_curves(cells, Path(config.out) / "curves.png" if figure is None else Path(figure))
     link = None
     if png is not None:
         base = Path(leaderboard).resolve().parent if leaderboard else Path.cwd()

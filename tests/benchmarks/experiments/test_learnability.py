@@ -72,6 +72,13 @@ def test_tiny_run_writes_cells_curves_and_section_and_a_rerun_skips_them(tmp_pat
     other = read_section(board.read_text(), "learnability_sac")
     assert other.startswith("## SAC and PPO on Reach\n") and "`Reach-Sawyer` | `sac_her`" in other
     assert read_section(board.read_text(), "learnability") == suites
+    # --figure: the curves where a committed leaderboard can link them, the section linking that file.
+    figure = tmp_path / "docs" / "figures" / "reach.png"
+    assert cli.main([*argv, "--section", "learnability_fig", "--figure", str(figure)]) == 0
+    assert figure.stat().st_size > 1000 and "![Learnability curves](docs/figures/reach.png)" in read_section(
+        board.read_text(), "learnability_fig")
+    capsys.readouterr()
+    fails([*argv[1:], "--figure", str(tmp_path / "reach.svg")], capsys, "--figure", ".png")
     # Another budget is another cell: it would train.
     with pytest.raises(AssertionError, match="trained again"):
         lb.run(tiny_config(out, eval_episodes=3), progress=None)
