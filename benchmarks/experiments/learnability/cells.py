@@ -84,7 +84,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
     starts = 100 if config.sac_learning_starts is None else config.sac_learning_starts
     starts = max(starts, one_episode)  # HER samples whole episodes: it cannot learn before the first one ends
     settings = {"algorithm": "SAC + HerReplayBuffer (stable-baselines3 defaults otherwise)",
-                "policy": "MultiInputPolicy", "n_sampled_goal": 4, "goal_selection_strategy": "future",
+                "policy": "MultiInputPolicy", "n_sampled_goal": config.sac_her_goals,
+                "goal_selection_strategy": "future",
                 "copy_info_dict": True, "learning_starts": starts}
     if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
         settings["gradient_steps"] = config.sac_gradient_steps

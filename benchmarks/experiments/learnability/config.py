@@ -107,6 +107,9 @@ class LearnabilityConfig:
     sac_gamma: float = 0.99
     """SAC's discount (SB3's 0.99). A skill-space episode is a few skill steps long (Reach: 4), each step's reward
     the sum of its low-level rewards, so a shorter horizon costs nothing and lowers the variance of the targets."""
+    sac_her_goals: int = 4
+    """HER's ``n_sampled_goal``: relabelled goals per real one (SB3's 4). A skill-space episode has few steps (Reach:
+    4), so each holds few future goals to relabel with and a batch more real ones."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
@@ -220,6 +223,8 @@ def _check_budgets(config: LearnabilityConfig) -> None:
             raise ValueError(f"--sac-target-entropy {config.sac_target_entropy}; pass a finite number, e.g. -12")
     if not 0 < config.sac_gamma <= 1:
         raise ValueError(f"--sac-gamma {config.sac_gamma}; pass a discount in (0, 1], e.g. 0.95")
+    if config.sac_her_goals < 1:
+        raise ValueError(f"--sac-her-goals {config.sac_her_goals}; pass at least 1 (SB3's default: 4)")
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:

@@ -206,8 +206,8 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         f"{machine.get('date', '?')}. Each agent trains {config.episodes} episodes per training seed "
         "(`sac_her_joint`: the same number of **low-level** steps, episodes x episode length, on the joint-space "
         "`-v0` env); `sac_her` and `sac_her_joint` are stable-baselines3 SAC + `HerReplayBuffer` "
-        f"(`n_sampled_goal=4`, `future`, `copy_info_dict=True`, `gradient_steps={config.sac_gradient_steps}` per "
-        f"env step, `ent_coef={config.sac_ent_coef}`"
+        f"(`n_sampled_goal={config.sac_her_goals}`, `future`, `copy_info_dict=True`, "
+        f"`gradient_steps={config.sac_gradient_steps}` per env step, `ent_coef={config.sac_ent_coef}`"
         + ("" if config.sac_target_entropy is None else f", `target_entropy={config.sac_target_entropy:g}`")
         + ("" if config.sac_gamma == 0.99 else f", `gamma={config.sac_gamma:g}`")
         + ", SB3's other defaults), `ppo` the transfer harness's "

@@ -223,6 +223,7 @@ def fails(argv, capsys, *expected):
                                                                  "--sac-ent-coef auto or auto_X"]),
     (["--sac-target-entropy", "nan"], ["--sac-target-entropy nan", "finite"]),
     (["--sac-gamma", "1.5"], ["--sac-gamma 1.5", "(0, 1]"]),
+    (["--sac-her-goals", "0"], ["--sac-her-goals 0"]),
     (["--episodes", "15"], ["--episodes 15 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--curve-every", "25"], ["--curve-every 25 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
@@ -411,13 +412,14 @@ def test_sac_settings_reach_sb3_and_only_non_defaults_enter_the_key():
         lb_cells.agent_settings(default, "sac_her_task", "Reach", "Sawyer"))
     tuned = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_task",), skill_action="effect",
                                   sac_ent_coef="auto_0.1", sac_target_entropy=-12.0, sac_gamma=0.95,
-                                  sac_gradient_steps=4)
+                                  sac_gradient_steps=4, sac_her_goals=8)
     settings = lb_cells.agent_settings(tuned, "sac_her_task", "Reach", "Sawyer")
     assert (settings["ent_coef"], settings["target_entropy"], settings["gamma"], settings["gradient_steps"]) == (
         "auto_0.1", -12.0, 0.95, 4)
     env = lb_cells.make_env(tuned, "Reach", "Sawyer", "sac_her_task")
     model = lb_cells._sac(env, settings, 0, demo=False)
     assert model.target_entropy == -12.0 and model.gamma == 0.95 and model.gradient_steps == 4
+    assert settings["n_sampled_goal"] == 8 and model.replay_buffer.n_sampled_goal == 8
     assert float(model.log_ent_coef.exp().detach()) == pytest.approx(0.1)
     assert env.observation_space["observation"].shape == (env.task_obs_dim,)
     assert lb_cells._sac(env, lb_cells.agent_settings(default, "sac_her_task", "Reach", "Sawyer"), 0,
