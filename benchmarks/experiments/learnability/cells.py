@@ -89,12 +89,13 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                 "copy_info_dict": True, "learning_starts": starts}
     if config.sac_gradient_steps != 1:  # added later: SB3's default leaves the keys of earlier cells unchanged
         settings["gradient_steps"] = config.sac_gradient_steps
-    if config.sac_ent_coef != "auto" and agent not in DEMO_AGENTS:  # likewise; the demo agents tune their KL's
-        settings["ent_coef"] = config.sac_ent_coef
-    if config.sac_target_entropy is not None and agent not in DEMO_AGENTS:  # likewise
-        settings["target_entropy"] = float(config.sac_target_entropy)
-    if config.sac_gamma != 0.99 and agent not in DEMO_AGENTS:  # likewise
+    if config.sac_gamma != 0.99:  # likewise
         settings["gamma"] = float(config.sac_gamma)
+    if agent not in DEMO_AGENTS:  # likewise; the demo agents tune their KL's coefficient toward --demo-target-kl
+        if config.sac_ent_coef != "auto":
+            settings["ent_coef"] = config.sac_ent_coef
+        if config.sac_target_entropy is not None:
+            settings["target_entropy"] = float(config.sac_target_entropy)
     if agent in DEMO_AGENTS:
         settings |= {"policy": "agents.demo_sac.PriorKLPolicy (KL to the cloned expert instead of entropy)",
                      "target_kl": config.demo_target_kl, "clone_fit_steps": config.demo_clone_steps,
@@ -270,10 +271,11 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
 
 def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
     extra = {"ent_coef": sb3_ent_coef(settings.get("ent_coef", "auto")),
-             "target_entropy": settings.get("target_entropy", "auto"), "gamma": settings.get("gamma", 0.99)}
+             "target_entropy": settings.get("target_entropy", "auto")}
     if demo:
         extra = {"target_entropy": -float(settings["target_kl"]), "ent_coef": settings.get("kl_coef", "auto"),
                  "actor_delay": settings.get("actor_delay_steps", 0)}
+    extra["gamma"] = settings.get("gamma", 0.99)
     algorithm, policy = (DemoSAC, PriorKLPolicy) if demo else (SAC, "MultiInputPolicy")
     return algorithm(policy, env, replay_buffer_class=HerReplayBuffer,
                      replay_buffer_kwargs={"copy_info_dict": True, "n_sampled_goal": settings["n_sampled_goal"],

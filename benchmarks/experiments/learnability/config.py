@@ -100,7 +100,8 @@ class LearnabilityConfig:
     positive number. The entropy bonus of a tuned coefficient starting at 1.0 outweighs a sparse-ish reward for
     the first thousands of updates, and a skill-space agent gets only that many."""
     sac_target_entropy: float | None = None
-    """SAC's ``target_entropy``, the entropy a tuned ``ent_coef`` holds (none: SB3's ``-action_dim``). A policy
+    """SAC's ``target_entropy``, the entropy a tuned ``ent_coef`` holds (none: SB3's ``-action_dim``; the demo agents
+    hold ``demo_target_kl`` instead, as they ignore ``sac_ent_coef``). A policy
     whose best actions lie on the box's faces (a long reach asks for the largest move) cannot hold ``-action_dim``:
     its squashed Gaussian's entropy falls below it, the tuned coefficient then grows all through training (0.1 ->
     0.5 on Reach in the effect space) and the bonus comes to outweigh the reward."""
@@ -108,8 +109,7 @@ class LearnabilityConfig:
     """SAC's discount (SB3's 0.99). A skill-space episode is a few skill steps long (Reach: 4), each step's reward
     the sum of its low-level rewards, so a shorter horizon costs nothing and lowers the variance of the targets."""
     sac_her_goals: int = 4
-    """HER's ``n_sampled_goal``: relabelled goals per real one (SB3's 4). A skill-space episode has few steps (Reach:
-    4), so each holds few future goals to relabel with and a batch more real ones."""
+    """HER's ``n_sampled_goal``: relabelled transitions per real one in a batch (SB3's 4)."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""

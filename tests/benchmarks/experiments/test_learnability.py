@@ -424,3 +424,6 @@ def test_sac_settings_reach_sb3_and_only_non_defaults_enter_the_key():
     assert env.observation_space["observation"].shape == (env.task_obs_dim,)
     assert lb_cells._sac(env, lb_cells.agent_settings(default, "sac_her_task", "Reach", "Sawyer"), 0,
                          demo=False).target_entropy == -4.0  # SB3's -action_dim of the effect box
+    demo = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_demo",), sac_gamma=0.9, sac_target_entropy=-12.0)
+    demo_settings = lb_cells.agent_settings(demo, "sac_her_demo", "Reach", "Sawyer")
+    assert demo_settings["gamma"] == 0.9 and "target_entropy" not in demo_settings  # it holds --demo-target-kl
