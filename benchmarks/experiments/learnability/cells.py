@@ -21,6 +21,8 @@ import stable_baselines3
 import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from agents.demo_sac import (
     DAGGER_SEED_BASE,
@@ -91,6 +93,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         settings["gradient_steps"] = config.sac_gradient_steps
     if config.sac_gamma != 0.99:  # likewise
         settings["gamma"] = float(config.sac_gamma)
+    if config.sac_normalize_obs:  # likewise (refused with the demo agents: check_config)
+        settings["normalize_obs"] = dict(NORMALIZE_OBS)
     if agent not in DEMO_AGENTS:  # likewise; the demo agents tune their KL's coefficient toward --demo-target-kl
         if config.sac_ent_coef != "auto":
             settings["ent_coef"] = config.sac_ent_coef
@@ -269,7 +273,24 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
 
 
-def _sac(env: gym.Env, settings: dict, seed: int, demo: bool) -> SAC:
+NORMALIZE_OBS = {"wrapper": "stable_baselines3 VecNormalize", "norm_obs": True, "norm_reward": False, "clip_obs": 5.0}
+"""``--sac-normalize-obs``: the observation scaling of a SAC cell (its key's ``normalize_obs``)."""
+
+
+def _normalized(env: gym.Env, settings: dict) -> tuple[gym.Env | VecNormalize, Callable[[Any], Any]]:
+    """The env SAC trains on, and the map from a raw observation to the policy's input: ``env`` itself and the
+    identity, or (``normalize_obs`` in the settings) ``env`` under SB3's ``VecNormalize`` and its current scaling.
+    The replay buffer keeps the raw observations: HER relabels and computes rewards on raw goals, and each batch is
+    scaled by the statistics of the moment it is drawn."""
+    scaling = settings.get("normalize_obs")
+    if not scaling:
+        return env, lambda obs: obs
+    vec = VecNormalize(DummyVecEnv([lambda: Monitor(env)]), norm_obs=scaling["norm_obs"],
+                       norm_reward=scaling["norm_reward"], clip_obs=scaling["clip_obs"])
+    return vec, vec.normalize_obs
+
+
+def _sac(env: gym.Env | VecNormalize, settings: dict, seed: int, demo: bool) -> SAC:
     extra = {"ent_coef": sb3_ent_coef(settings.get("ent_coef", "auto")),
              "target_entropy": settings.get("target_entropy", "auto")}
     if demo:
@@ -344,8 +365,9 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     settings = key["settings"]
     budget_steps = config.episodes * episode_length(task)
     per_episode = episode_length(task) if joint else env.unwrapped.max_skill_steps
-    model = _sac(env, settings, seed, demo)
-    act = lambda obs, episode, step: model.predict(obs, deterministic=True)[0]
+    train_env, scaled = _normalized(env, settings)
+    model = _sac(train_env, settings, seed, demo)
+    act = lambda obs, episode, step: model.predict(scaled(obs), deterministic=True)[0]
     clone: dict[str, Any] | None = None
     if demo:
         t = time.perf_counter()

@@ -110,6 +110,12 @@ class LearnabilityConfig:
     the sum of its low-level rewards, so a shorter horizon costs nothing and lowers the variance of the targets."""
     sac_her_goals: int = 4
     """HER's ``n_sampled_goal``: relabelled transitions per real one in a batch (SB3's 4)."""
+    sac_normalize_obs: bool = False
+    """SAC agents (not the demo ones, whose clone is fitted on raw observations): observations and goals scaled by
+    running statistics (SB3's ``VecNormalize``, ``norm_reward=False``, ``clip_obs=5``; HER relabels and rewards on
+    the raw goals), as HER's reference implementation does. The task observation is in metres (goal-to-hand gaps of
+    3-15 cm), and the policy must map it onto moves in units of the robot's chart cap: unscaled, that takes weights
+    the first thousands of updates do not reach."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
@@ -225,6 +231,10 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         raise ValueError(f"--sac-gamma {config.sac_gamma}; pass a discount in (0, 1], e.g. 0.95")
     if config.sac_her_goals < 1:
         raise ValueError(f"--sac-her-goals {config.sac_her_goals}; pass at least 1 (SB3's default: 4)")
+    if config.sac_normalize_obs and any(a in DEMO_AGENTS for a in config.agents):
+        raise ValueError(f"--sac-normalize-obs with {', '.join(a for a in config.agents if a in DEMO_AGENTS)}: the "
+                         "demo agents clone the expert on raw observations; run them without it, or run only the SAC "
+                         "agents (sac_her, sac_her_task, sac_her_joint) with it")
     if config.sac_gradient_steps < 1:
         raise ValueError(f"--sac-gradient-steps {config.sac_gradient_steps}; pass at least 1")
     if config.sac_learning_starts is not None and config.sac_learning_starts < 0:

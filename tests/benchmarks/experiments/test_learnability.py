@@ -3,12 +3,15 @@ section's targets can fail; bad options are refused before anything runs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.vec_env import VecNormalize
 
 from benchmarks import cli
 from benchmarks.experiments import learnability as lb
@@ -224,6 +227,7 @@ def fails(argv, capsys, *expected):
     (["--sac-target-entropy", "nan"], ["--sac-target-entropy nan", "finite"]),
     (["--sac-gamma", "1.5"], ["--sac-gamma 1.5", "(0, 1]"]),
     (["--sac-her-goals", "0"], ["--sac-her-goals 0"]),
+    (["--sac-normalize-obs", "--agents", "sac_her,bc_demo"], ["--sac-normalize-obs with bc_demo", "raw observations"]),
     (["--episodes", "15"], ["--episodes 15 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--curve-every", "25"], ["--curve-every 25 is not a multiple of --ppo-episodes-per-update 10"]),
     (["--skill-model", "Sawyer"], ["--skill-model 'Sawyer'", "ROBOT=PATH"]),
@@ -427,3 +431,53 @@ def test_sac_settings_reach_sb3_and_only_non_defaults_enter_the_key():
     demo = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_demo",), sac_gamma=0.9, sac_target_entropy=-12.0)
     demo_settings = lb_cells.agent_settings(demo, "sac_her_demo", "Reach", "Sawyer")
     assert demo_settings["gamma"] == 0.9 and "target_entropy" not in demo_settings  # it holds --demo-target-kl
+
+
+def test_normalized_observations_scale_the_policy_input_and_keep_raw_goals_for_her():
+    """``--sac-normalize-obs``: SAC trains under ``VecNormalize`` (keyed only when set); the replay buffer holds the
+    raw observations HER relabels, the policy sees them scaled by the running statistics, and so does evaluation."""
+    plain = lb.LearnabilityConfig(envs=(REACH,), agents=("sac_her_task",), skill_action="effect")
+    assert "normalize_obs" not in lb_cells.agent_settings(plain, "sac_her_task", "Reach", "Sawyer")
+    config = dataclasses.replace(plain, sac_normalize_obs=True)
+    settings = lb_cells.agent_settings(config, "sac_her_task", "Reach", "Sawyer") | {"learning_starts": 8}
+    assert settings["normalize_obs"] == {"wrapper": "stable_baselines3 VecNormalize", "norm_obs": True,
+                                         "norm_reward": False, "clip_obs": 5.0}
+    assert lb_cells.cell_key(config, "Reach", "Sawyer", "sac_her_task", 0) != lb_cells.cell_key(
+        plain, "Reach", "Sawyer", "sac_her_task", 0)
+    env = lb_cells.make_env(config, "Reach", "Sawyer", "sac_her_task")
+    emitted = []  # the raw goals the env hands out
+
+    class Record(gym.Wrapper):
+        def reset(self, **kwargs):
+            obs, info = self.env.reset(**kwargs)
+            emitted.append(obs["desired_goal"])
+            return obs, info
+
+        def step(self, action):
+            obs, *rest = self.env.step(action)
+            emitted.append(obs["desired_goal"])
+            return obs, *rest
+
+        def compute_reward(self, *args, **kwargs):
+            return self.env.unwrapped.compute_reward(*args, **kwargs)
+
+    train_env, scaled = lb_cells._normalized(Record(env), settings)
+    assert isinstance(train_env, VecNormalize) and not train_env.norm_reward and train_env.clip_obs == 5.0
+    model = lb_cells._sac(train_env, settings, 0, demo=False)
+    model.learn(total_timesteps=12)
+    buffer = model.replay_buffer
+    stored = buffer.observations["desired_goal"][: buffer.pos, 0]
+    assert len(emitted) >= 3 and all(np.any(np.all(row == np.array(emitted), axis=1)) for row in stored)
+    obs, _ = env.reset(seed=3)
+    rms = train_env.obs_rms["observation"]
+    assert rms.count > 12 and np.allclose(scaled(obs)["observation"], np.clip(
+        (obs["observation"] - rms.mean) / np.sqrt(rms.var + train_env.epsilon), -5.0, 5.0))
+    assert not np.allclose(scaled(obs)["observation"], obs["observation"])
+    assert lb_cells._normalized(env, lb_cells.agent_settings(plain, "sac_her_task", "Reach", "Sawyer"))[0] is env
+
+
+def test_a_tiny_normalized_run_trains_and_keys_its_scaling(tmp_path):
+    config = tiny_config(tmp_path / "out", agents=("sac_her_task",), skill_action="effect", sac_normalize_obs=True)
+    (cell,) = lb.run(config, progress=None)
+    assert cell["key"]["settings"]["normalize_obs"]["norm_obs"] is True
+    assert cell["train_episodes"] == 6 and len(cell["eval"]["successes"]) == 2 and len(cell["curve"]) == 3
