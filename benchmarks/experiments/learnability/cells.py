@@ -45,6 +45,7 @@ from benchmarks.experiments.learnability.config import (
     JOINT_AGENTS,
     KEY_VERSION,
     MIXTURE_AGENTS,
+    NORMALIZE_OBS,
     OBSERVATION,
     LearnabilityConfig,
     check_config,
@@ -271,10 +272,6 @@ def _first(result: dict[str, Any], n: int) -> dict[str, Any]:
     returns, successes = result["returns"][:n], result["successes"][:n]
     return {"seeds": result["seeds"][:n], "returns": returns, "successes": successes,
             "mean_return": float(np.mean(returns)), "success_rate": float(np.mean(successes))}
-
-
-NORMALIZE_OBS = {"wrapper": "stable_baselines3 VecNormalize", "norm_obs": True, "norm_reward": False, "clip_obs": 5.0}
-"""``--sac-normalize-obs``: the observation scaling of a SAC cell (its key's ``normalize_obs``)."""
 
 
 def _normalized(env: gym.Env, settings: dict) -> tuple[gym.Env | VecNormalize, Callable[[Any], Any]]:

@@ -41,6 +41,8 @@ AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skil
                "bc_demo": "clone of the expert's skills, no RL",
                "bc_mixture": "mixture-density clone of the expert's skills, no RL",
                "bc_mixture_joint": "mixture-density clone of the expert's joint actions, no RL"}
+NORMALIZE_OBS = {"wrapper": "stable_baselines3 VecNormalize", "norm_obs": True, "norm_reward": False, "clip_obs": 5.0}
+"""``--sac-normalize-obs``: the observation scaling of a SAC cell (its key's ``normalize_obs``)."""
 DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_joint")
 """Agents that start from a clone of the expert's closed-loop skill choices (:mod:`agents.demo_sac`):
 ``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode),
@@ -114,8 +116,9 @@ class LearnabilityConfig:
     """SAC agents (not the demo ones, whose clone is fitted on raw observations): observations and goals scaled by
     running statistics (SB3's ``VecNormalize``, ``norm_reward=False``, ``clip_obs=5``; HER relabels and rewards on
     the raw goals), as HER's reference implementation does. The task observation is in metres (goal-to-hand gaps of
-    3-15 cm), and the policy must map it onto moves in units of the robot's chart cap: unscaled, that takes weights
-    the first thousands of updates do not reach."""
+    3-15 cm) and an effect action in units of the robot's chart cap (6-10 cm); with the scaling, SAC on Reach's task
+    observation in the effect space went from 77-81% to 93-94% on the Baxter arms (section
+    ``learnability_effect_norm``)."""
     sac_gradient_steps: int = 1
     """SAC gradient steps per env step (SB3's 1). At equal low-level steps a skill-space SAC gets ``H`` times fewer
     updates than a joint-space one; ``H`` (14) here gives it about as many."""
