@@ -9,7 +9,7 @@ robots' object ranges and ``L`` diagonal, either ``shift`` (``L = I``: distances
 Distances stay metric either way, so the tasks' success thresholds mean the same in both frames.
 
 :class:`SourceFrameObservation` is the target env's task observation (its robot-agnostic ``observation``
-prefix and the goals, as ``TaskDictObservation`` cuts it) mapped into the source's frame.
+prefix and the goals, as ``TaskDictObservationWrapper`` cuts it) mapped into the source's frame.
 
 Measured (issue 17, Push, a mixture clone of the source expert on task observations, 100 evaluation seeds):
 see :mod:`agents.effect_translator`.

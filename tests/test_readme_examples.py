@@ -37,6 +37,9 @@ def test_translator_plugin_example_runs():
 NOT_RUN = {
     "Training with SB3: SAC + HER on a skill env":
         "20 000 SAC steps as written take minutes; tests/test_readme_her_example.py runs it with 105 timesteps",
+    "Reach in 500 episodes: SAC + HER in the effect space":
+        "2 000 SAC steps at 4 gradient steps each take minutes; tests/test_readme_her_example.py runs it with 12 "
+        "steps and 2 evaluation seeds",
     "Starting from the expert's skills: SAC with a KL to a cloned prior":
         "400 expert episodes and 2 000 SAC steps take minutes; tests/test_readme_her_example.py runs it with 3 "
         "episodes and 12 steps",

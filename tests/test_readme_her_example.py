@@ -31,6 +31,31 @@ def test_sac_her_skill_env_example_trains():
     assert model._n_updates > 0  # it trained on HER-relabelled batches (learning_starts is SAC's default 100)
 
 
+EFFECT_TITLE = "### Reach in 500 episodes: SAC + HER in the effect space\n"
+
+
+def test_effect_space_recipe_trains_on_scaled_observations_and_evaluates():
+    body = README.read_text(encoding="utf-8").split(EFFECT_TITLE, 1)[1].split("\n#", 1)[0]
+    (block,) = re.findall(r"```python\n(.*?)```", body, flags=re.DOTALL)
+    short = (block.replace("total_timesteps=2_000", "total_timesteps=12")
+             .replace("range(1_000_000, 1_000_100)", "range(1_000_000, 1_000_002)")
+             .replace('SAC("MultiInputPolicy", venv,',
+                      'SAC("MultiInputPolicy", venv, buffer_size=2_000, learning_starts=8,'))
+    for part in ("total_timesteps=12", "1_000_002", "learning_starts=8"):
+        assert short.count(part) == 1, part
+    namespace: dict = {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        exec(compile(short, "README.md#reach-in-500-episodes", "exec"), namespace)
+    finally:
+        torch.set_num_threads(threads)
+    model, venv = namespace["model"], namespace["venv"]
+    assert model.num_timesteps == 12 and model._n_updates == 4 * 4 and model.gamma == 0.9
+    assert venv.obs_rms["observation"].count > 12 and len(namespace["successes"]) == 2
+    assert model.observation_space["observation"].shape == (13,)  # the task part only
+
+
 DEMO_TITLE = "### Starting from the expert's skills: SAC with a KL to a cloned prior\n"
 
 

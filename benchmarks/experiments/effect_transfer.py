@@ -95,8 +95,8 @@ from agents.success_finetune import (
 from agents.transfer import open_loop_actor
 from agents.translators import AdversarialConfig, StateImitationConfig, train_state_imitation, train_translator
 from agents.translators.tuples import SkillCorpus
-from benchmarks.experiments.learnability.cells import TaskDictObservation, clone_data, clone_data_key, key_hash
 from benchmarks.experiments.label_oracle import LabelOracleTranslator
+from benchmarks.experiments.learnability.cells import clone_data, clone_data_key, key_hash
 from benchmarks.experiments.learnability.config import EVAL_SEED_BASE, JOINT_AGENTS, LearnabilityConfig
 from benchmarks.experiments.table1.cells import jsonable
 from benchmarks.harness.locks import computed_once, exclusive_lock
@@ -126,6 +126,7 @@ from skill_envs.translators import (
     shipped_translator_path,
 )
 from skill_envs.wrappers import TranslatedSkillWrapper
+from skill_envs.wrappers_task import TaskDictObservationWrapper
 
 SECTION = "table2"
 """The leaderboard section: Table 2 by success (the shaped-return Table 2 of the PPO sources is ``table2_returns``)."""
@@ -487,7 +488,7 @@ def cell_models(cell_file: Path, key: dict, **env_kwargs) -> tuple[gym.Env, Mixt
     if missing:
         raise ValueError(f"{cell_file} has no saved models ({', '.join(missing)} missing): it ran before cells saved "
                          "them; delete the cell file and run it again")
-    own = TaskDictObservation(gym.make(skill_id(key["task"], key["source"]), **env_kwargs))
+    own = TaskDictObservationWrapper(gym.make(skill_id(key["task"], key["source"]), **env_kwargs))
     strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
     target = gym.make(skill_id(key["task"], key["target"]), **env_kwargs)
     translated = EffectTranslatedSkillWrapper(target, load_effect_translator(files["effect_translator"], target))
@@ -563,7 +564,7 @@ def zero_shot(methods: list[str], task: str, source: str, target: str, seed: int
         elif method == "random_frame":
             env = framed(RandomTranslator(source, target, density.z_dim, seed=seed))
         elif method in ("density_raw", "density_open"):
-            env = TaskDictObservation(TranslatedSkillWrapper(target_env(), density))
+            env = TaskDictObservationWrapper(TranslatedSkillWrapper(target_env(), density))
             actor = open_loop_actor(source_skills) if method == "density_open" else act
         elif method in ADVERSARIAL:
             corpora = corpora or [skill_sequences(data[0], source), skill_sequences(data[1], target)]
@@ -810,7 +811,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     start = time.perf_counter()
     source_data, target_data = _cell_data(options, out, task, source, target)
     source_env, target_env = gym.make(skill_id(task, source)), gym.make(skill_id(task, target))
-    own = TaskDictObservation(gym.make(skill_id(task, source)))
+    own = TaskDictObservationWrapper(gym.make(skill_id(task, source)))
     strategy, strategy_fit = source_strategy(options, out, key, own,
                                              lambda: _strategy_data(options, out, key, source_data, own))
     act = _actor(strategy)
@@ -818,7 +819,7 @@ def run_cell(options: dict, out: str, task: str, source: str, target: str, seed:
     own_run, run_read = source_run(out, key, own, act, seeds)
     diagnostics = {}
     if source_layouts(options, source, target) != "own":  # the source on the layouts it was given, on its own robot
-        on_target = TaskDictObservation(gym.make(skill_id(task, source), layouts_of=target))
+        on_target = TaskDictObservationWrapper(gym.make(skill_id(task, source), layouts_of=target))
         diagnostics["source_on_target_layouts"] = _summary(evaluate(on_target, act, seeds))
         on_target.close()
     translator, translator_fit, read = effect_translator(options, key, out, (source_data, target_data),

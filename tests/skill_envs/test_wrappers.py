@@ -22,6 +22,7 @@ from skill_envs.translators import (
     unregister_translator,
 )
 from skill_envs.wrappers import TranslatedSkillWrapper
+from skill_envs.wrappers_task import TaskDictObservationWrapper
 
 
 class FakeSkillEnv(gym.Env):
@@ -151,3 +152,31 @@ def test_translator_trained_on_the_env_skill_model_does_not_warn(tmp_path):
         warnings.simplefilter("error")
         TranslatedSkillWrapper(env, _translator_file(tmp_path, "a" * 64))
         TranslatedSkillWrapper(env, IdentityTranslator("BaxterRight", "Sawyer", 16))  # no metadata: not checked
+
+
+@pytest.mark.parametrize("env_id", ["SkillEnvs/Reach-BaxterLeft-Skill-v0", "SkillEnvs/Push-Sawyer-v0"])
+def test_task_dict_observation_cuts_only_the_observation_and_keeps_the_goals_for_her(env_id):
+    inner = gym.make(env_id)
+    env = TaskDictObservationWrapper(gym.make(env_id))
+    dim = env.task_obs_dim
+    assert dim == (13 if "Reach" in env_id else 22) and env.observation_space["observation"].shape == (dim,)
+    assert env.observation_space["desired_goal"] == inner.observation_space["desired_goal"]
+    obs, _ = env.reset(seed=5)
+    full, _ = inner.reset(seed=5)
+    np.testing.assert_array_equal(obs["observation"], full["observation"][:dim])
+    for key in ("achieved_goal", "desired_goal"):
+        np.testing.assert_array_equal(obs[key], full[key])
+    action = env.action_space.sample()
+    obs, reward, *_, info = env.step(action)
+    full, full_reward, *_ = inner.step(action)
+    np.testing.assert_array_equal(obs["observation"], full["observation"][:dim])
+    assert env.observation_space.contains(obs) and reward == full_reward
+    assert env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info) == reward
+
+
+def test_task_dict_observation_refuses_what_it_cannot_cut():
+    with pytest.raises(ValueError, match="GoalEnv Dict"):
+        TaskDictObservationWrapper(gym.make("Pendulum-v1"))
+    with pytest.raises(ValueError, match="task_obs_dim=99 must be in 1..") as raised:
+        TaskDictObservationWrapper(gym.make("SkillEnvs/Reach-Sawyer-v0"), task_obs_dim=99)
+    assert "the observation's length" in str(raised.value)

@@ -48,7 +48,6 @@ options and the run of ``skill-bench learnability``).
 from __future__ import annotations
 
 from benchmarks.experiments.learnability.cells import (
-                                                       TaskDictObservation,
                                                        agent_settings,
                                                        cell_key,
                                                        cell_path,
@@ -108,7 +107,6 @@ __all__ = [
     "SKILL_AGENTS",
     "TARGETS",
     "LearnabilityConfig",
-    "TaskDictObservation",
     "add_arguments",
     "agent_settings",
     "aggregate",

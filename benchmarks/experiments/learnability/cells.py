@@ -58,7 +58,7 @@ from skill_envs.registration import low_level_id, skill_id
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import load_skill_model
 from skill_envs.tasks import TASKS
-from skill_envs.wrappers_task import TaskObservationWrapper, _task_obs_dim_of
+from skill_envs.wrappers_task import TaskDictObservationWrapper, TaskObservationWrapper
 
 
 # ---------------------------------------------------------------------------------------- cell keys
@@ -217,22 +217,6 @@ def load_cell(path: Path) -> dict | None:
 
 
 # ------------------------------------------------------------------------------------------ agents
-class TaskDictObservation(gym.ObservationWrapper):
-    """The goal env's ``Dict`` with its ``observation`` cut to the robot-agnostic task part (for HER)."""
-
-    def __init__(self, env: gym.Env):
-        super().__init__(env)
-        self.task_obs_dim = _task_obs_dim_of(env.unwrapped)
-        spaces = dict(env.observation_space.spaces)
-        old = spaces["observation"]
-        spaces["observation"] = gym.spaces.Box(old.low[: self.task_obs_dim], old.high[: self.task_obs_dim],
-                                               dtype=old.dtype)
-        self.observation_space = gym.spaces.Dict(spaces)
-
-    def observation(self, observation: dict) -> dict:
-        return {**observation, "observation": np.asarray(observation["observation"])[: self.task_obs_dim]}
-
-
 def load_cell_model(config: LearnabilityConfig, robot: str, sha256: str | None = None):
     """The robot's skill model, loaded once for a cell; ``ValueError`` when the file's content is no longer the
     one the cell's key names (the file was replaced since the key was made)."""
@@ -254,7 +238,7 @@ def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, mode
     if agent == "ppo":
         return TaskObservationWrapper(env)
     if agent == "sac_her_task":
-        return TaskDictObservation(env)
+        return TaskDictObservationWrapper(env)
     return env
 
 
@@ -560,6 +544,6 @@ def matching_cells(config: LearnabilityConfig) -> list[dict]:
 
 
 
-__all__ = ["TaskDictObservation", "agent_settings", "cell_key", "cell_path", "episode_length", "joint_data_key", "key_hash",
+__all__ = ["agent_settings", "cell_key", "cell_path", "episode_length", "joint_data_key", "key_hash",
            "load_cell", "load_cell_model", "make_env", "matching_cells", "run", "run_cell", "train_mixture", "train_ppo",
            "train_sac"]

@@ -212,7 +212,8 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         + ("" if config.sac_target_entropy is None else f", `target_entropy={config.sac_target_entropy:g}`")
         + ("" if config.sac_gamma == 0.99 else f", `gamma={config.sac_gamma:g}`")
         + (", observations and goals scaled by SB3's `VecNormalize` (`norm_reward="
-           f"{NORMALIZE_OBS['norm_reward']}`, `clip_obs={NORMALIZE_OBS['clip_obs']:g}`)" if config.sac_normalize_obs else "")
+           f"{NORMALIZE_OBS['norm_reward']}`, `clip_obs={NORMALIZE_OBS['clip_obs']:g}`)"
+           if config.sac_normalize_obs else "")
         + ", SB3's other defaults), `ppo` the transfer harness's "
         "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
         "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "

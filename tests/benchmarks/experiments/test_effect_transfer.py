@@ -16,8 +16,8 @@ from agents.skill_clone import load_mixture_clone
 from benchmarks import cli
 from benchmarks.experiments import effect_transfer
 from benchmarks.experiments.effect_transfer import _options, add_arguments, each_cell, model_paths, write_effect_gif
-from benchmarks.experiments.learnability.cells import TaskDictObservation
 from benchmarks.harness.sections import read_section
+from skill_envs.wrappers_task import TaskDictObservationWrapper
 
 TINY = ["effect-transfer", "--tasks", "Reach", "--pairs", "BaxterRight->BaxterLeft", "--eval-episodes", "2",
         "--fit-steps", "10", "--source-fit-steps", "10", "--expert-episodes", "2", "--window-episodes", "1", "--finetune-episodes", "2",
@@ -139,7 +139,7 @@ def test_held_out_task_inverse_fits_on_the_other_task_and_the_models_load_back(t
     target = gym.make("SkillEnvs/Push-BaxterLeft-Skill-v0")
     translator = load_effect_translator(files["effect_translator"], target)
     assert (translator.source_robot, translator.target_robot) == ("BaxterRight", "BaxterLeft")
-    own = TaskDictObservation(gym.make("SkillEnvs/Push-BaxterRight-Skill-v0"))
+    own = TaskDictObservationWrapper(gym.make("SkillEnvs/Push-BaxterRight-Skill-v0"))
     strategy = load_mixture_clone(files["strategy"], own.observation_space, own.action_space)
     obs, _ = own.reset(seed=1_000_000)
     assert strategy.predict(obs)[0].shape == own.action_space.shape
@@ -208,7 +208,7 @@ def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
     record_frames = effect_transfer.record_frames
     monkeypatch.setattr(effect_transfer, "record_frames", succeeding)
     gif, seed = write_effect_gif(path, tmp_path / "cell.gif")
-    assert seed == 1_000_000 and [name for _, name in replayed] == ["TaskDictObservation",
+    assert seed == 1_000_000 and [name for _, name in replayed] == ["TaskDictObservationWrapper",
                                                                     "EffectTranslatedSkillWrapper"]
     from PIL import Image
     with Image.open(gif) as image:
