@@ -29,17 +29,27 @@ from benchmarks.experiments.learnability.config import (
     LearnabilityConfig,
     parse_env,
 )
-from benchmarks.harness.sections import commit_label, markdown_table, save_png, success_panel, write_section
+from benchmarks.harness.sections import commit_label, markdown_table, save_png, shown_path, success_panel, write_section
 from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
 from skill_envs.common import file_sha256
 from skill_envs.robots import ROBOT_NAMES
 
 
+def package_path(path: str | os.PathLike) -> str:
+    """A file shipped in the package as its path from the repository root (``skill_envs/skills/models/Sawyer.pt``,
+    the same whichever checkout ran the cell); any other file as :func:`shown_path` shows it."""
+    parts = Path(path).parts
+    for i in range(len(parts) - 2, -1, -1):
+        if parts[i:i + 2] == ("skill_envs", "skills"):
+            return Path(*parts[i:]).as_posix()
+    return shown_path(path)
+
+
 def _action_files(config: LearnabilityConfig) -> str:
     """What the action space reads besides the skill model, for the section's text."""
     robots = sorted({parse_env(e)[1] for e in config.envs}, key=ROBOT_NAMES.index)
-    named = [f"`{path}` ({file_sha256(path)[:10]})" for r in robots for path in config.action_files(r).values()
-             if path.is_file()]
+    named = [f"`{package_path(path)}` ({file_sha256(path)[:10]})" for r in robots
+             for path in config.action_files(r).values() if path.is_file()]
     if config.skill_action == "effect":
         return (" (a 4-D effect: the end effector's displacement over the skill in units of the robot's effect "
                 "chart's cap, then the gripper opening to end with, run as the skill its chart picks from the "
@@ -197,7 +207,7 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
     commit = f"commit {commit_label(machine)}" if len(by_commit) == 1 else "commits " + ", ".join(
         f"{label} ({', '.join(f'`{a}`' for a in sorted(agents, key=AGENTS.index))})"
         for label, agents in by_commit.items())
-    models = sorted({f"`{c['skill_model']['path']}` ({c['skill_model']['sha256'][:10]})"
+    models = sorted({f"`{package_path(c['skill_model']['path'])}` ({c['skill_model']['sha256'][:10]})"
                      for c in cells if c.get("skill_model")})
     seeds_n = sorted({len(s["rates"]) for s in stats.values()})
     text = (

@@ -481,3 +481,14 @@ def test_a_tiny_normalized_run_trains_and_keys_its_scaling(tmp_path):
     (cell,) = lb.run(config, progress=None)
     assert cell["key"]["settings"]["normalize_obs"]["norm_obs"] is True
     assert cell["train_episodes"] == 6 and len(cell["eval"]["successes"]) == 2 and len(cell["curve"]) == 3
+
+
+def test_shipped_files_are_named_from_the_repository_root_whichever_checkout_ran_the_cell(tmp_path):
+    from benchmarks.experiments.learnability.report import package_path
+    from benchmarks.harness.sections import shown_path
+
+    assert package_path("/work/wt/skill_envs/skills/models/Sawyer.pt") == "skill_envs/skills/models/Sawyer.pt"
+    nested = "/x/skill_envs/a/skill_envs/skills/charts/BaxterLeft.pt"
+    assert package_path(nested) == "skill_envs/skills/charts/BaxterLeft.pt"
+    elsewhere = tmp_path / "skill_envs" / "models" / "Sawyer.pt"  # not under skill_envs/skills: shown as it is
+    assert package_path(elsewhere) == shown_path(elsewhere) != "skill_envs/models/Sawyer.pt"

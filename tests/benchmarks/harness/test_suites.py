@@ -216,23 +216,37 @@ def test_ray_executor_without_ray_says_how_to_install():
 
 # ------------------------------------------------------------------------------ the smoke suite
 def digest(run_dir: Path) -> dict[str, Any]:
-    """The results of a run without timings and paths: equal for runs that computed the same."""
+    """The results of a run without timings and paths: equal for runs that computed the same (of the stages the
+    run has; a run with ``only`` has fewer)."""
     stages = load_stage_outputs(run_dir)
-    out: dict[str, Any] = {"collect": {r: (c["demos"], c["success_rate"])
-                                       for r, c in stages["collect"]["outputs"]["corpora"].items()}}
-    for robot, refs in stages["skill-quality"]["outputs"]["robots"].items():
+    outputs = lambda name: stages[name]["outputs"] if name in stages else {}
+    out: dict[str, Any] = {f"collect/{r}": (c["demos"], c["success_rate"])
+                           for r, c in outputs("collect").get("corpora", {}).items()}
+    for robot, entry in outputs("train-skills").get("models", {}).items():
+        weights = torch.load(runner.from_ref(run_dir, entry["path"]), map_location="cpu", weights_only=True)
+        out[f"model/{robot}"] = {k: v.tolist() for k, v in _tensors(weights).items()}
+    for robot, refs in outputs("skill-quality").get("robots", {}).items():
         res = json.loads(runner.from_ref(run_dir, refs["json"]).read_text())
         out[f"quality/{robot}"] = {k: res[k] for k in ("reconstruction", "segmentation", "purity")}
-    for ref in stages["table1"]["outputs"]["cells"]:
+    for ref in outputs("table1").get("cells", []):
         cell = json.loads(runner.from_ref(run_dir, ref).read_text())
         out[f"table1/{ref.split('/', 2)[2]}"] = (cell["metrics"], cell["training"].get("objectives"))
-    for ref in stages["transfer"]["outputs"]["cells"]:
+    for ref in outputs("transfer").get("cells", []):
         methods = json.loads(runner.from_ref(run_dir, ref).read_text())["methods"]
         out[f"transfer/{ref.split('/', 2)[2]}"] = {m: (v["returns"], v["successes"]) for m, v in methods.items()}
-    for ref in stages["effect-transfer"]["outputs"]["cells"] + stages["effect-transfer"]["outputs"]["finetune"]:
+    effect = outputs("effect-transfer")
+    for ref in effect.get("cells", []) + effect.get("finetune", []):
         cell = json.loads(runner.from_ref(run_dir, ref).read_text())
         out[f"effect-transfer/{ref.split('/', 2)[2]}"] = cell.get("results") or cell["finetune"]
     return out
+
+
+def _tensors(blob: Any, prefix: str = "") -> dict[str, torch.Tensor]:
+    """Every tensor of a saved model file, by its path in the file (the weights, whatever the file's layout)."""
+    if isinstance(blob, torch.Tensor):
+        return {prefix: blob}
+    items = blob.items() if isinstance(blob, dict) else enumerate(blob) if isinstance(blob, (list, tuple)) else ()
+    return {k: v for key, value in items for k, v in _tensors(value, f"{prefix}/{key}").items()}
 
 
 @pytest.fixture(scope="module")
@@ -321,20 +335,24 @@ def test_killed_smoke_run_resumes_to_the_same_results(smoke_run, tmp_path):
                             start_new_session=True)
     try:
         deadline = time.monotonic() + 300
-        while not list(out.glob("collect/*/done.json")):
-            assert proc.poll() is None, "the smoke run ended before its first stage finished"
-            assert time.monotonic() < deadline, "the first stage did not finish in 300 s"
-            time.sleep(0.2)
-        time.sleep(3.0)  # into train-skills: TVI has written a checkpoint or is about to
+        while not list(out.glob("train-skills/*/*/checkpoint.pt")):  # TVI's first checkpoint: kill it there
+            assert proc.poll() is None, "the smoke run ended before TVI wrote a checkpoint"
+            assert time.monotonic() < deadline, "TVI wrote no checkpoint in 300 s"
+            time.sleep(0.05)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)  # the run and its pool workers (its own session)
         proc.wait()
-    assert not list(out.glob("transfer/*/done.json")), "the run finished before it was killed"
-    assert run_command.run("smoke", out=str(out)) == 0
+    assert not list(out.glob("train-skills/*/done.json")), "train-skills finished before the run was killed"
+    # The resumed run goes as far as the first stage that reads the models (the later stages only read what these
+    # wrote, and test_smoke_suite_end_to_end / the ray test check that a whole run computes the same).
+    assert run_command.run("smoke", out=str(out), only=["skill-quality"]) == 0
     statuses = json.loads((out / "suite.json").read_text())["stages"]
-    assert statuses["collect"]["status"] == "cached" and statuses["speed"]["status"] == "ran"
-    assert digest(out) == digest(reference)
+    assert {name: entry["status"] for name, entry in statuses.items()} == {
+        "collect": "cached", "train-skills": "ran", "skill-quality": "ran"}
+    resumed, whole = digest(out), digest(reference)
+    assert {key.split("/")[0] for key in resumed} == {"collect", "model", "quality"}
+    assert resumed == {key: value for key, value in whole.items() if key in resumed}
 
 
 @pytest.mark.skipif(__import__("importlib").util.find_spec("ray") is None,
