@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -29,9 +30,22 @@ def _cells(out):
     return [p for p in (out / "cells").rglob("*.json") if ".finetune-" not in p.name]
 
 
-def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tmp_path, capsys):
-    out, board = tmp_path / "out", tmp_path / "lb.md"
-    assert cli.main([*TINY, "--out", str(out), "--leaderboard", str(board)]) == 0
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """One TINY run (out folder and leaderboard), run once for the tests that read it."""
+    root = tmp_path_factory.mktemp("tiny_effect_transfer")
+    assert cli.main([*TINY, "--out", str(root / "out"), "--leaderboard", str(root / "lb.md")]) == 0
+    return root
+
+
+def _copy_of(tiny_run, tmp_path):
+    """A private copy of the TINY run (``out``, ``lb.md``) that a test may change."""
+    shutil.copytree(tiny_run, tmp_path, dirs_exist_ok=True)
+    return tmp_path / "out", tmp_path / "lb.md"
+
+
+def test_tiny_cell_writes_its_results_and_section_and_a_rerun_skips_it(tiny_run, tmp_path, capsys):
+    out, board = _copy_of(tiny_run, tmp_path)
     (path,) = _cells(out)
     cell = json.loads(path.read_text())
     assert cell["key"]["source"] == "BaxterRight" and cell["key"]["target"] == "BaxterLeft"
@@ -190,9 +204,8 @@ def test_bad_options_are_refused_before_anything_runs(argv, message, tmp_path, c
     assert not (tmp_path / "out").exists()
 
 
-def test_gif_is_two_replays_side_by_side_640_px_wide(tmp_path, monkeypatch):
-    out = tmp_path / "out"
-    assert cli.main([*TINY, "--out", str(out), "--no-leaderboard"]) == 0
+def test_gif_is_two_replays_side_by_side_640_px_wide(tiny_run, tmp_path, monkeypatch):
+    out, _ = _copy_of(tiny_run, tmp_path)
     (path,) = _cells(out)
     cell = json.loads(path.read_text())
     cell["results"]["source"]["successes"][0] = cell["results"]["effect"]["successes"][0] = 1.0
