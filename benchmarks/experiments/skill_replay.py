@@ -38,6 +38,7 @@ from benchmarks.harness.sections import commit_label, markdown_table, save_png, 
 from benchmarks.harness.stats import ratio_interval
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
+from skill_envs.envs.skill import SKILL_ACTIONS
 from skill_envs.robots import ROBOT_NAMES
 from skill_envs.skills.model import SkillModel, load_skill_model, shipped_model_path
 from skill_envs.tasks import TASKS
@@ -73,6 +74,11 @@ class SkillReplayConfig:
     """Replays drawn in the contact sheet (0: none)."""
     workers: int = 0
     """Worker processes (0: one per usable core)."""
+    skill_action: str = "raw"
+    """The skill env's action space the replays act in: ``raw`` (the encoded ``z`` itself), or ``whitened`` /
+    ``prior`` / ``effect``, where each encoded ``z`` is written as that space's action (the env's
+    ``action_from_skill``; for ``effect`` the effect the chart's forward model predicts for it) and the env runs
+    the skill it maps that action to: the ceiling of an agent that acts in that space."""
 
     def model_path(self, robot: str) -> Path:
         return Path(self.models[robot]) if robot in self.models else shipped_model_path(robot)
@@ -104,9 +110,12 @@ def _env(env_id: str, **kwargs) -> gym.Env:
 def replay_skills(model: SkillModel, skill_states: np.ndarray, skill_env: gym.Env, seed: int,
                   frames: list | None = None) -> dict:
     """Encode one demo's skill states and replay them through ``skill_env`` (reset with ``seed``): one ``z``
-    per skill step, the skill the demo is in at low-level step ``k * H``. Returns the final-step success,
-    whether any step succeeded, the return and the skill steps taken; ``frames`` collects renders."""
+    per skill step, the skill the demo is in at low-level step ``k * H`` (sent as it is to a raw-action env,
+    else as the env's ``action_from_skill`` of it at the state the step starts from). Returns the final-step
+    success, whether any step succeeded, the return and the skill steps taken; ``frames`` collects renders."""
     z, _ = model.encode(skill_states)
+    env = skill_env.unwrapped
+    as_action = (lambda skill: skill) if env.skill_action == "raw" else env.action_from_skill
     obs, info = skill_env.reset(seed=seed)
     if frames is not None:
         frames.append(skill_env.render())
@@ -115,7 +124,7 @@ def replay_skills(model: SkillModel, skill_states: np.ndarray, skill_env: gym.En
     truncated = False
     while not truncated:
         step_z = z[min(steps * horizon, len(z) - 1)]
-        obs, reward, terminated, truncated, info = skill_env.step(step_z)
+        obs, reward, terminated, truncated, info = skill_env.step(as_action(step_z))
         total += float(reward)
         steps += 1
         any_success = any_success or bool(info["is_success"])
@@ -141,13 +150,13 @@ def replay_expert_closed_loop(model: SkillModel, skill_env: gym.Env, seed: int, 
 def replay_episode(job: tuple) -> dict:
     """One (robot, task, seed) job: the expert's demo on that seed, its open-loop replay in skill space and
     the expert's closed-loop execution in skill space."""
-    robot, task, seed, model_path, vary, action_noise = job
+    robot, task, seed, model_path, vary, action_noise, skill_action = job
     model = _model(model_path, robot)
     low_id, skill_id = f"SkillEnvs/{task}-{robot}-v0", f"SkillEnvs/{task}-{robot}-Skill-v0"
     demo = record_demo(low_id, seed, _env(low_id), vary=vary, action_noise=action_noise, full_episode=True)
-    key = f"{skill_id}|{model_path}"
+    key = f"{skill_id}|{model_path}|{skill_action}"
     if key not in _ENVS:
-        _ENVS[key] = gym.make(skill_id, skill_model=model)
+        _ENVS[key] = gym.make(skill_id, skill_model=model, skill_action=skill_action)
     replay = replay_skills(model, demo.skill_states, _ENVS[key], seed)
     closed = replay_expert_closed_loop(model, _ENVS[key], seed, vary)
     return {"seed": seed, "expert_success": bool(demo.success), **{f"replay_{k}": v for k, v in replay.items()},
@@ -156,15 +165,24 @@ def replay_episode(job: tuple) -> dict:
 
 def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
     path = config.model_path(robot)
-    return {"robot": robot, "task": task, "seeds": [config.first_seed, config.episodes], "vary": config.vary,
-            "action_noise": config.action_noise, "model": str(path),
-            "model_sha256": file_sha256(path)}
+    fingerprint = {"robot": robot, "task": task, "seeds": [config.first_seed, config.episodes], "vary": config.vary,
+                   "action_noise": config.action_noise, "model": str(path),
+                   "model_sha256": file_sha256(path)}
+    if config.skill_action != "raw":  # only then, so raw results stored before keep their fingerprint
+        env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=str(path), skill_action=config.skill_action)
+        fingerprint["skill_action"] = config.skill_action
+        fingerprint["action_files"] = {name: companion.file_sha256 for name in ("state_prior", "effect_chart")
+                                       if (companion := getattr(env.unwrapped, name)) is not None}
+        env.close()
+    return fingerprint
 
 
 def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
     """Replay every env (skipping those whose raw file has the same fingerprint); returns env -> result."""
     if config.episodes < 1:
         raise ValueError(f"episodes={config.episodes}; pass at least 1")
+    if config.skill_action not in SKILL_ACTIONS:
+        raise ValueError(f"skill_action={config.skill_action!r}; expected one of {list(SKILL_ACTIONS)}")
     unknown = sorted(set(config.models) - set(ROBOT_NAMES))
     if unknown:
         raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOT_NAMES)}")
@@ -185,7 +203,7 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
                     results[name] = stored
                     continue
             todo.append((name, fingerprint))
-    jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise)
+    jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise, config.skill_action)
             for _, fp in todo for seed in config.seeds()]
     workers = config.workers or len(os.sched_getaffinity(0))
     if jobs:
@@ -229,8 +247,8 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
             seed = config.first_seed
             demo = record_demo(f"SkillEnvs/{task}-{robot}-v0", seed, vary=config.vary,
                                action_noise=config.action_noise, full_episode=True)
-            env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=model, render_mode="rgb_array",
-                           width=320, height=240)
+            env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=model, skill_action=config.skill_action,
+                           render_mode="rgb_array", width=320, height=240)
             frames: list = []
             result = replay_skills(model, demo.skill_states, env, seed, frames)
             env.close()
@@ -276,12 +294,24 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
     commit = commit_label(machine)
     models = sorted({f"`{r['fingerprint']['model']}` ({r['fingerprint']['model_sha256'][:10]})"
                      for r in results.values()})
+    if config.skill_action == "raw":
+        heading, space = "## Skill replay: encoded expert demos executed in skill space", ""
+    else:
+        files = sorted({f"`{name}` {sha[:10]}" for r in results.values()
+                        for name, sha in r["fingerprint"].get("action_files", {}).items()})
+        heading = (f"## Skill replay in the `{config.skill_action}` action space: encoded expert demos executed "
+                   "as that space's actions")
+        space = (f" **Action space `{config.skill_action}`** (`gym.make(..., skill_action='{config.skill_action}')`;"
+                 f" {', '.join(files) or 'no file besides the model'}): every encoded `z` is sent as that space's "
+                 "action for it (the env's `action_from_skill` at the state the step starts from; for `effect`, "
+                 "the effect the chart's forward model predicts for it) and runs as the skill the env maps that "
+                 "action to, so the columns are the ceiling of an agent that acts in this space.")
     target = f"(>= {config.target:.0%})"
     table = markdown_table(["env", "expert", "open-loop replay", f"retained {target}", "at any step",
                             "closed loop", f"retained {target}", "at any step", "return (open / closed)", "demos"],
                            rows, "lrrrrrrrrr")
     text = (
-        "## Skill replay: encoded expert demos executed in skill space\n\n"
+        heading + "\n\n"
         f"Generated by `{command}`; commit {commit}; {machine.get('cpu_model', '?')}, "
         f"{machine.get('cpus_usable', '?')} usable CPUs, {machine.get('date', '?')}. The expert's demos on seeds "
         f"{config.first_seed}-{config.first_seed + config.episodes - 1} (no corpus holds them; the corpus's "
@@ -292,7 +322,7 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
         "(in a copy of the simulation), that segment is encoded into one `z`, and the skill env runs it: what a "
         "high-level policy that learned the expert's skill choices can do. Success is `info['is_success']` at "
         f"the last step; *retained* = replay success / the expert's on the same demos [95% paired percentile "
-        f"bootstrap over the demos]. Models: {', '.join(models)}. **Target (replay >= {config.target:.0%} of the "
+        f"bootstrap over the demos]. Models: {', '.join(models)}.{space} **Target (replay >= {config.target:.0%} of the "
         f"expert) met on {met['replay']} of {len(results)} envs open loop, {met['closed']} of {len(results)} closed "
         f"loop; with the interval's lower end at the target or above: {surely['replay']} and {surely['closed']}.**"
         "\n\n" + table + "\n"
@@ -312,13 +342,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``skill-bench skill-replay``: the fields of :class:`SkillReplayConfig`, and where the section
     goes."""
     options.add_config_arguments(parser, SkillReplayConfig, exclude=_BY_HAND + _NOT_OPTIONS, overrides={
-        "robots": {"choices": list(ROBOT_NAMES)}, "tasks": {"choices": list(TASKS)}})
+        "robots": {"choices": list(ROBOT_NAMES)}, "tasks": {"choices": list(TASKS)},
+        "skill_action": {"choices": list(SKILL_ACTIONS)}})
     parser.add_argument("--model", action="append", default=[], metavar="ROBOT=PATH",
                         help=options.field_docs(SkillReplayConfig)["models"])
     parser.add_argument("--leaderboard", default="leaderboard.md", help="Markdown file whose section is regenerated")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
     parser.add_argument("--sheet-link", default=None,
                         help="path of the contact sheet as the leaderboard links it (default: the written file)")
+    parser.add_argument("--section", default=None,
+                        help=f"leaderboard section written (default {SECTION!r}; {SECTION}_<skill action> for another "
+                             "action space, so the raw section stays)")
 
 
 def config_from_args(args: argparse.Namespace) -> SkillReplayConfig:
@@ -337,6 +371,7 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
               f"(retained {r['closed_retained']:.0%})")
     if not args.no_leaderboard:
         link = args.sheet_link or (str(sheet) if sheet else None)
-        write_section(args.leaderboard, SECTION, leaderboard_section(results, config,
+        section = args.section or (SECTION if config.skill_action == "raw" else f"{SECTION}_{config.skill_action}")
+        write_section(args.leaderboard, section, leaderboard_section(results, config,
                                                                      shlex.join(["skill-bench", *argv]), link))
     return 0

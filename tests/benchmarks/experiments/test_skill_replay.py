@@ -112,3 +112,48 @@ def test_bad_model_arguments_are_refused(tmp_path):
                                     out=str(tmp_path / "r")), progress=False)
     with pytest.raises(ValueError, match="unknown robots"):
         sr.run(sr.SkillReplayConfig(models={"Fetch": "x.pt"}, out=str(tmp_path / "r")), progress=False)
+
+
+class ActionLog(gym.Wrapper):
+    def __init__(self, env):
+        super().__init__(env)
+        self.sent = []
+
+    def step(self, action):
+        self.sent.append((self.env.unwrapped._skill_state(), np.array(action, copy=True)))
+        return self.env.step(action)
+
+
+def test_replays_in_the_effect_space_send_each_encoded_skill_as_the_effect_it_asks_for():
+    demo = record_demo("SkillEnvs/Reach-Sawyer-v0", 100_000, vary=True, full_episode=True)
+    env = ActionLog(gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_action="effect"))
+    inner = env.unwrapped
+    z, _ = inner.skill_model.encode(demo.skill_states)
+    result = sr.replay_skills(inner.skill_model, demo.skill_states, env, seed=100_000)
+    assert len(env.sent) == result["skill_steps"] == inner.max_skill_steps
+    for k, (state, action) in enumerate(env.sent):  # the chart's action for the demo's skill, at the state then
+        expected = np.clip(inner.effect_chart.to_action(state, z[min(k * inner.skill_length, len(z) - 1)]), -1, 1)
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+    job = ("Sawyer", "Reach", 100_000, str(sr.SkillReplayConfig().model_path("Sawyer")), True, 0.0, "effect")
+    episode = sr.replay_episode(job)
+    assert episode["replay_skill_steps"] == result["skill_steps"] and episode["replay_success"] == result["success"]
+    assert {"closed_success", "closed_any_success", "closed_return"} <= set(episode)
+
+
+def test_another_action_space_is_keyed_apart_and_named_in_its_section(tmp_path):
+    raw = sr._fingerprint(sr.SkillReplayConfig(), "Sawyer", "Reach")
+    effect = sr._fingerprint(sr.SkillReplayConfig(skill_action="effect"), "Sawyer", "Reach")
+    assert "skill_action" not in raw and "action_files" not in raw  # raw results stored before keep their key
+    chart = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_action="effect").unwrapped.effect_chart
+    assert effect["skill_action"] == "effect" and effect["action_files"] == {"effect_chart": chart.file_sha256}
+    assert {k: v for k, v in effect.items() if k not in ("skill_action", "action_files")} == raw
+    episodes = [{"expert_success": True, "replay_success": True, "closed_success": False}] * 2
+    summary = {"expert_success": 1.0, "replay_success": 1.0, "replay_retained": 1.0, "replay_any_success": 1.0,
+               "replay_return": 1.0, "closed_success": 0.0, "closed_retained": 0.0, "closed_any_success": 0.0,
+               "closed_return": 0.0}
+    results = {"Reach-Sawyer": {"fingerprint": effect, "machine": {}, "episodes": episodes, **summary}}
+    text = sr.leaderboard_section(results, sr.SkillReplayConfig(skill_action="effect"), "skill-bench skill-replay")
+    assert text.startswith("## Skill replay in the `effect` action space")
+    assert f"`effect_chart` {chart.file_sha256[:10]}" in text and "met on 1 of 1 envs open loop, 0 of 1" in text
+    with pytest.raises(ValueError, match="skill_action='joint'; expected one of"):
+        sr.run(sr.SkillReplayConfig(skill_action="joint", out=str(tmp_path / "r")), progress=False)
