@@ -34,7 +34,7 @@ import skill_envs  # noqa: F401  (registers the ids)
 from agents.expert_skills import expert_skill_rollout
 from benchmarks.commands.collect import CollectConfig
 from benchmarks.harness import options
-from benchmarks.harness.sections import commit_label, markdown_table, save_png, write_section
+from benchmarks.harness.sections import commit_label, markdown_table, package_path, save_png, write_section
 from benchmarks.harness.stats import ratio_interval
 from skill_envs.common import atomic_write_json, file_sha256, machine_info
 from skill_envs.demos import record_demo
@@ -292,7 +292,7 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
     any_result = next(iter(results.values()))
     machine = any_result["machine"]
     commit = commit_label(machine)
-    models = sorted({f"`{r['fingerprint']['model']}` ({r['fingerprint']['model_sha256'][:10]})"
+    models = sorted({f"`{package_path(r['fingerprint']['model'])}` ({r['fingerprint']['model_sha256'][:10]})"
                      for r in results.values()})
     if config.skill_action == "raw":
         heading, space = "## Skill replay: encoded expert demos executed in skill space", ""
@@ -322,7 +322,8 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
         "(in a copy of the simulation), that segment is encoded into one `z`, and the skill env runs it: what a "
         "high-level policy that learned the expert's skill choices can do. Success is `info['is_success']` at "
         f"the last step; *retained* = replay success / the expert's on the same demos [95% paired percentile "
-        f"bootstrap over the demos]. Models: {', '.join(models)}.{space} **Target (replay >= {config.target:.0%} of the "
+        f"bootstrap over the demos]. Models: {', '.join(models)}.{space} "
+        f"**Target (replay >= {config.target:.0%} of the "
         f"expert) met on {met['replay']} of {len(results)} envs open loop, {met['closed']} of {len(results)} closed "
         f"loop; with the interval's lower end at the target or above: {surely['replay']} and {surely['closed']}.**"
         "\n\n" + table + "\n"

@@ -171,8 +171,19 @@ def shown_path(path: str | os.PathLike) -> str:
     return Path(relative if not relative.startswith("..") else Path(path).resolve()).as_posix()
 
 
+def package_path(path: str | os.PathLike) -> str:
+    """A file shipped in the package as its path from the repository root (``skill_envs/skills/models/Sawyer.pt``,
+    the same whichever checkout ran the cell); any other file as :func:`shown_path` shows it."""
+    parts = Path(path).parts
+    for i in range(len(parts) - 2, -1, -1):
+        if parts[i:i + 2] == ("skill_envs", "skills"):
+            return Path(*parts[i:]).as_posix()
+    return shown_path(path)
+
+
 __all__ = [
     "commit_label",
+    "package_path",
     "figure_link",
     "save_png",
     "success_panel",

@@ -29,20 +29,17 @@ from benchmarks.experiments.learnability.config import (
     LearnabilityConfig,
     parse_env,
 )
-from benchmarks.harness.sections import commit_label, markdown_table, save_png, shown_path, success_panel, write_section
+from benchmarks.harness.sections import (
+    commit_label,
+    markdown_table,
+    package_path,
+    save_png,
+    success_panel,
+    write_section,
+)
 from benchmarks.harness.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
 from skill_envs.common import file_sha256
 from skill_envs.robots import ROBOT_NAMES
-
-
-def package_path(path: str | os.PathLike) -> str:
-    """A file shipped in the package as its path from the repository root (``skill_envs/skills/models/Sawyer.pt``,
-    the same whichever checkout ran the cell); any other file as :func:`shown_path` shows it."""
-    parts = Path(path).parts
-    for i in range(len(parts) - 2, -1, -1):
-        if parts[i:i + 2] == ("skill_envs", "skills"):
-            return Path(*parts[i:]).as_posix()
-    return shown_path(path)
 
 
 def _action_files(config: LearnabilityConfig) -> str:

@@ -484,8 +484,7 @@ def test_a_tiny_normalized_run_trains_and_keys_its_scaling(tmp_path):
 
 
 def test_shipped_files_are_named_from_the_repository_root_whichever_checkout_ran_the_cell(tmp_path):
-    from benchmarks.experiments.learnability.report import package_path
-    from benchmarks.harness.sections import shown_path
+    from benchmarks.harness.sections import package_path, shown_path
 
     assert package_path("/work/wt/skill_envs/skills/models/Sawyer.pt") == "skill_envs/skills/models/Sawyer.pt"
     nested = "/x/skill_envs/a/skill_envs/skills/charts/BaxterLeft.pt"
