@@ -297,7 +297,7 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
     if config.skill_action == "raw":
         heading, space = "## Skill replay: encoded expert demos executed in skill space", ""
     else:
-        files = sorted({f"`{name}` {sha[:10]}" for r in results.values()
+        files = sorted({f"{r['fingerprint']['robot']}'s `{name}` {sha[:10]}" for r in results.values()
                         for name, sha in r["fingerprint"].get("action_files", {}).items()})
         heading = (f"## Skill replay in the `{config.skill_action}` action space: encoded expert demos executed "
                    "as that space's actions")

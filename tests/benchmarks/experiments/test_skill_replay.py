@@ -154,6 +154,6 @@ def test_another_action_space_is_keyed_apart_and_named_in_its_section(tmp_path):
     results = {"Reach-Sawyer": {"fingerprint": effect, "machine": {}, "episodes": episodes, **summary}}
     text = sr.leaderboard_section(results, sr.SkillReplayConfig(skill_action="effect"), "skill-bench skill-replay")
     assert text.startswith("## Skill replay in the `effect` action space")
-    assert f"`effect_chart` {chart.file_sha256[:10]}" in text and "met on 1 of 1 envs open loop, 0 of 1" in text
+    assert f"Sawyer's `effect_chart` {chart.file_sha256[:10]}" in text and "met on 1 of 1 envs open loop, 0 of 1" in text
     with pytest.raises(ValueError, match="skill_action='joint'; expected one of"):
         sr.run(sr.SkillReplayConfig(skill_action="joint", out=str(tmp_path / "r")), progress=False)
