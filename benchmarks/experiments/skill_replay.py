@@ -79,6 +79,14 @@ class SkillReplayConfig:
     ``prior`` / ``effect``, where each encoded ``z`` is written as that space's action (the env's
     ``action_from_skill``; for ``effect`` the effect the chart's forward model predicts for it) and the env runs
     the skill it maps that action to: the ceiling of an agent that acts in that space."""
+    action_bound: float | None = None
+    """Half-width of the ``whitened`` / ``prior`` action box in standard deviations (the env's ``action_bound``;
+    default the env's, 2)."""
+
+    def env_kwargs(self) -> dict:
+        """The skill env's keywords besides the model: the action space, and its bound when given."""
+        return {"skill_action": self.skill_action} | (
+            {"action_bound": self.action_bound} if self.action_bound is not None else {})
 
     def model_path(self, robot: str) -> Path:
         return Path(self.models[robot]) if robot in self.models else shipped_model_path(robot)
@@ -150,13 +158,13 @@ def replay_expert_closed_loop(model: SkillModel, skill_env: gym.Env, seed: int, 
 def replay_episode(job: tuple) -> dict:
     """One (robot, task, seed) job: the expert's demo on that seed, its open-loop replay in skill space and
     the expert's closed-loop execution in skill space."""
-    robot, task, seed, model_path, vary, action_noise, skill_action = job
+    robot, task, seed, model_path, vary, action_noise, env_kwargs = job
     model = _model(model_path, robot)
     low_id, skill_id = f"SkillEnvs/{task}-{robot}-v0", f"SkillEnvs/{task}-{robot}-Skill-v0"
     demo = record_demo(low_id, seed, _env(low_id), vary=vary, action_noise=action_noise, full_episode=True)
-    key = f"{skill_id}|{model_path}|{skill_action}"
+    key = f"{skill_id}|{model_path}|{sorted(env_kwargs.items())}"
     if key not in _ENVS:
-        _ENVS[key] = gym.make(skill_id, skill_model=model, skill_action=skill_action)
+        _ENVS[key] = gym.make(skill_id, skill_model=model, **env_kwargs)
     replay = replay_skills(model, demo.skill_states, _ENVS[key], seed)
     closed = replay_expert_closed_loop(model, _ENVS[key], seed, vary)
     return {"seed": seed, "expert_success": bool(demo.success), **{f"replay_{k}": v for k, v in replay.items()},
@@ -169,8 +177,10 @@ def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
                    "action_noise": config.action_noise, "model": str(path),
                    "model_sha256": file_sha256(path)}
     if config.skill_action != "raw":  # only then, so raw results stored before keep their fingerprint
-        env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=str(path), skill_action=config.skill_action)
+        env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=str(path), **config.env_kwargs())
         fingerprint["skill_action"] = config.skill_action
+        if config.action_bound is not None:
+            fingerprint["action_bound"] = config.action_bound
         fingerprint["action_files"] = {name: companion.file_sha256 for name in ("state_prior", "effect_chart")
                                        if (companion := getattr(env.unwrapped, name)) is not None}
         env.close()
@@ -183,6 +193,9 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
         raise ValueError(f"episodes={config.episodes}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"skill_action={config.skill_action!r}; expected one of {list(SKILL_ACTIONS)}")
+    if config.action_bound is not None:  # the env names what is wrong with it
+        gym.make(f"SkillEnvs/Reach-{config.robots[0]}-Skill-v0", skill_model=str(config.model_path(config.robots[0])),
+                 **config.env_kwargs()).close()
     unknown = sorted(set(config.models) - set(ROBOT_NAMES))
     if unknown:
         raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOT_NAMES)}")
@@ -203,7 +216,7 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
                     results[name] = stored
                     continue
             todo.append((name, fingerprint))
-    jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise, config.skill_action)
+    jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise, config.env_kwargs())
             for _, fp in todo for seed in config.seeds()]
     workers = config.workers or len(os.sched_getaffinity(0))
     if jobs:
@@ -247,7 +260,7 @@ def contact_sheet(config: SkillReplayConfig, path: Path, columns: int = 5) -> Pa
             seed = config.first_seed
             demo = record_demo(f"SkillEnvs/{task}-{robot}-v0", seed, vary=config.vary,
                                action_noise=config.action_noise, full_episode=True)
-            env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=model, skill_action=config.skill_action,
+            env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=model, **config.env_kwargs(),
                            render_mode="rgb_array", width=320, height=240)
             frames: list = []
             result = replay_skills(model, demo.skill_states, env, seed, frames)
@@ -299,9 +312,11 @@ def leaderboard_section(results: dict[str, dict], config: SkillReplayConfig, com
     else:
         files = sorted({f"{r['fingerprint']['robot']}'s `{name}` {sha[:10]}" for r in results.values()
                         for name, sha in r["fingerprint"].get("action_files", {}).items()})
-        heading = (f"## Skill replay in the `{config.skill_action}` action space: encoded expert demos executed "
-                   "as that space's actions")
-        space = (f" **Action space `{config.skill_action}`** (`gym.make(..., skill_action='{config.skill_action}')`;"
+        bound = f", action_bound={config.action_bound:g}" if config.action_bound is not None else ""
+        heading = (f"## Skill replay in the `{config.skill_action}` action space{f' ({bound[2:]})' if bound else ''}:"
+                   " encoded expert demos executed as that space's actions")
+        space = (f" **Action space `{config.skill_action}`** "
+                 f"(`gym.make(..., skill_action='{config.skill_action}'{bound})`;"
                  f" {', '.join(files) or 'no file besides the model'}): every encoded `z` is sent as that space's "
                  "action for it (the env's `action_from_skill` at the state the step starts from; for `effect`, "
                  "the effect the chart's forward model predicts for it) and runs as the skill the env maps that "
@@ -372,7 +387,8 @@ def run_from_args(args: argparse.Namespace, argv: list[str]) -> int:
               f"(retained {r['closed_retained']:.0%})")
     if not args.no_leaderboard:
         link = args.sheet_link or (str(sheet) if sheet else None)
-        section = args.section or (SECTION if config.skill_action == "raw" else f"{SECTION}_{config.skill_action}")
+        section = args.section or (SECTION if config.skill_action == "raw" else f"{SECTION}_{config.skill_action}"
+                                   + (f"_bound{config.action_bound:g}" if config.action_bound is not None else ""))
         write_section(args.leaderboard, section, leaderboard_section(results, config,
                                                                      shlex.join(["skill-bench", *argv]), link))
     return 0

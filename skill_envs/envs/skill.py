@@ -6,6 +6,7 @@ Registered as ``SkillEnvs/<Task>-<Robot>-Skill-v0``.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from typing import Any
 
@@ -91,7 +92,10 @@ class SkillEnv(gym.Env):
     with a skill prior) or ``"prior"``; ``state_prior`` (for ``"prior"``): ``None`` (the prior shipped for the
     shipped model), a prior file path, or a :class:`~skill_envs.skills.state_prior.StatePrior` of this skill
     model; ``effect_chart`` (for ``"effect"``): the same for the chart
-    (:class:`~skill_envs.skills.effect_chart.EffectChart`); every other keyword goes to the low-level env
+    (:class:`~skill_envs.skills.effect_chart.EffectChart`); ``action_bound`` (for ``"whitened"`` / ``"prior"``):
+    the box's half-width in standard deviations (default ``WHITENED_BOUND``, 2: in 16 dimensions about half of a
+    Gaussian's samples have some coordinate beyond 2, so a wider box reaches more of the corpus's skills; 3.5 keeps
+    99% of a Gaussian's); every other keyword goes to the low-level env
     (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
 
     ## Version History
@@ -105,7 +109,8 @@ class SkillEnv(gym.Env):
     def __init__(self, robot: str = "Sawyer", task: str = "Reach",
                  skill_model: SkillModel | str | os.PathLike | None = None, skill_action: str = "raw",
                  state_prior: StatePrior | str | os.PathLike | None = None,
-                 effect_chart: EffectChart | str | os.PathLike | None = None, **low_level_kwargs: Any):
+                 effect_chart: EffectChart | str | os.PathLike | None = None, action_bound: float | None = None,
+                 **low_level_kwargs: Any):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
         if skill_action not in SKILL_ACTIONS:
@@ -115,8 +120,18 @@ class SkillEnv(gym.Env):
             raise ValueError(f"state_prior is given but skill_action={skill_action!r}; pass skill_action='prior'")
         if effect_chart is not None and skill_action != "effect":
             raise ValueError(f"effect_chart is given but skill_action={skill_action!r}; pass skill_action='effect'")
+        if action_bound is not None:
+            if skill_action not in ("whitened", "prior"):
+                raise ValueError(f"action_bound={action_bound!r} is given but skill_action={skill_action!r}; it is the "
+                                 "half-width of the 'whitened' / 'prior' box (the raw box is the model's z_bound, the "
+                                 "effect box [-1, 1])")
+            if isinstance(action_bound, bool) or not (isinstance(action_bound, numbers.Real)
+                                                      and np.isfinite(action_bound) and action_bound > 0):
+                raise ValueError(f"action_bound={action_bound!r}; expected a positive finite number of standard "
+                                 f"deviations (default {self.WHITENED_BOUND})")
         self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, "skill_action": skill_action,
-                             "state_prior": state_prior, "effect_chart": effect_chart, **low_level_kwargs}
+                             "state_prior": state_prior, "effect_chart": effect_chart, "action_bound": action_bound,
+                             **low_level_kwargs}
         if skill_model is None:
             model = load_skill_model(robot)
         elif isinstance(skill_model, SkillModel):
@@ -153,7 +168,7 @@ class SkillEnv(gym.Env):
         if skill_action == "effect":
             self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(EFFECT_DIM,), dtype=np.float32)
         else:
-            bound = self._z_bound if skill_action == "raw" else self.WHITENED_BOUND
+            bound = self._z_bound if skill_action == "raw" else float(action_bound or self.WHITENED_BOUND)
             self.action_space = gym.spaces.Box(-bound, bound, shape=(model.z_dim,), dtype=np.float32)
         self.observation_space = self.low_level.observation_space
         self._low_level_steps = 0
