@@ -158,6 +158,36 @@ def test_whitened_needs_a_prior_and_a_known_name():
         gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=reference_model(), skill_action="gaussian")
 
 
+def test_a_wider_whitened_box_reaches_skills_the_default_box_clips():
+    model = _with_prior(reference_model())
+    wide = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model, skill_action="whitened", action_bound=3.5)
+    default = gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", skill_model=model, skill_action="whitened")
+    assert wide.action_space.high.tolist() == [3.5] * 16 and wide.action_space.low.tolist() == [-3.5] * 16
+    wide.reset(seed=3), default.reset(seed=3)
+    u = np.zeros(16)
+    u[0] = 3.0  # three standard deviations along the first direction
+    z = model.prior.to_skill(u)
+    np.testing.assert_allclose(wide.unwrapped.action_from_skill(z), u, atol=1e-5)
+    assert default.unwrapped.action_from_skill(z)[0] == 2.0  # the default box cuts it to 2
+    a, *_ = wide.step(u.astype(np.float32))
+    b, *_ = default.step(u.astype(np.float32))
+    assert not np.array_equal(a["observation"], b["observation"])  # so another skill ran
+    import pickle
+    assert pickle.loads(pickle.dumps(wide.unwrapped)).action_space == wide.action_space
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"skill_action": "raw", "action_bound": 3.0}, "action_bound=3.0 is given but skill_action='raw'"),
+    ({"skill_action": "effect", "action_bound": 3.0}, "half-width of the 'whitened' / 'prior' box"),
+    ({"skill_action": "whitened", "action_bound": 0.0}, "action_bound=0.0; expected a positive finite"),
+    ({"skill_action": "whitened", "action_bound": float("nan")}, "action_bound=nan"),
+    ({"skill_action": "prior", "action_bound": "3"}, "action_bound='3'"),
+])
+def test_a_bad_action_bound_is_refused_with_the_fix(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("SkillEnvs/Reach-Sawyer-Skill-v0", **kwargs)
+
+
 def test_the_translated_skill_wrapper_sends_the_action_of_the_translated_skill():
     from skill_envs.translators import make_translator
     from skill_envs.wrappers import TranslatedSkillWrapper

@@ -134,7 +134,8 @@ def test_replays_in_the_effect_space_send_each_encoded_skill_as_the_effect_it_as
     for k, (state, action) in enumerate(env.sent):  # the chart's action for the demo's skill, at the state then
         expected = np.clip(inner.effect_chart.to_action(state, z[min(k * inner.skill_length, len(z) - 1)]), -1, 1)
         np.testing.assert_allclose(action, expected, atol=1e-6)
-    job = ("Sawyer", "Reach", 100_000, str(sr.SkillReplayConfig().model_path("Sawyer")), True, 0.0, "effect")
+    job = ("Sawyer", "Reach", 100_000, str(sr.SkillReplayConfig().model_path("Sawyer")), True, 0.0,
+           sr.SkillReplayConfig(skill_action="effect").env_kwargs())
     episode = sr.replay_episode(job)
     assert episode["replay_skill_steps"] == result["skill_steps"] and episode["replay_success"] == result["success"]
     assert {"closed_success", "closed_any_success", "closed_return"} <= set(episode)
@@ -157,3 +158,26 @@ def test_another_action_space_is_keyed_apart_and_named_in_its_section(tmp_path):
     assert f"Sawyer's `effect_chart` {chart.file_sha256[:10]}" in text and "met on 1 of 1 envs open loop, 0 of 1" in text
     with pytest.raises(ValueError, match="skill_action='joint'; expected one of"):
         sr.run(sr.SkillReplayConfig(skill_action="joint", out=str(tmp_path / "r")), progress=False)
+
+
+def test_a_wider_box_is_keyed_apart_passed_to_the_env_and_named(tmp_path):
+    wide = sr.SkillReplayConfig(skill_action="whitened", action_bound=3.5)
+    assert wide.env_kwargs() == {"skill_action": "whitened", "action_bound": 3.5}
+    assert sr.SkillReplayConfig(skill_action="whitened").env_kwargs() == {"skill_action": "whitened"}
+    key = sr._fingerprint(wide, "Sawyer", "Reach")
+    assert key["action_bound"] == 3.5 and "action_bound" not in sr._fingerprint(
+        sr.SkillReplayConfig(skill_action="whitened"), "Sawyer", "Reach")
+    job = ("Sawyer", "Reach", 100_000, str(wide.model_path("Sawyer")), True, 0.0, wide.env_kwargs())
+    assert sr.replay_episode(job)["replay_skill_steps"] >= 1
+    assert sr._ENVS[next(k for k in sr._ENVS if "action_bound" in k)].action_space.high[0] == 3.5
+    summary = {k: 1.0 for k in ("expert_success", "replay_success", "replay_retained", "replay_any_success",
+                                "replay_return", "closed_success", "closed_retained", "closed_any_success",
+                                "closed_return")}
+    results = {"Reach-Sawyer": {"fingerprint": key, "machine": {}, "episodes": [
+        {"expert_success": True, "replay_success": True, "closed_success": True}], **summary}}
+    text = sr.leaderboard_section(results, wide, "skill-bench skill-replay")
+    assert text.startswith("## Skill replay in the `whitened` action space (action_bound=3.5):")
+    assert "skill_action='whitened', action_bound=3.5)" in text
+    with pytest.raises(ValueError, match="action_bound=3.5 is given but skill_action='raw'"):
+        sr.run(sr.SkillReplayConfig(action_bound=3.5, out=str(tmp_path / "r")), progress=False)
+    assert not (tmp_path / "r").exists()  # refused before anything is written
