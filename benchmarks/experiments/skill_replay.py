@@ -176,11 +176,9 @@ def _fingerprint(config: SkillReplayConfig, robot: str, task: str) -> dict:
     fingerprint = {"robot": robot, "task": task, "seeds": [config.first_seed, config.episodes], "vary": config.vary,
                    "action_noise": config.action_noise, "model": str(path),
                    "model_sha256": file_sha256(path)}
-    if config.skill_action != "raw":  # only then, so raw results stored before keep their fingerprint
-        env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=str(path), **config.env_kwargs())
-        fingerprint["skill_action"] = config.skill_action
-        if config.action_bound is not None:
-            fingerprint["action_bound"] = config.action_bound
+    if config.env_kwargs() != {"skill_action": "raw"}:  # only then, so raw results stored before keep their key
+        env = gym.make(f"SkillEnvs/{task}-{robot}-Skill-v0", skill_model=str(path), **config.env_kwargs())  # checks
+        fingerprint |= config.env_kwargs()
         fingerprint["action_files"] = {name: companion.file_sha256 for name in ("state_prior", "effect_chart")
                                        if (companion := getattr(env.unwrapped, name)) is not None}
         env.close()
@@ -193,9 +191,6 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
         raise ValueError(f"episodes={config.episodes}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"skill_action={config.skill_action!r}; expected one of {list(SKILL_ACTIONS)}")
-    if config.action_bound is not None:  # the env names what is wrong with it
-        gym.make(f"SkillEnvs/Reach-{config.robots[0]}-Skill-v0", skill_model=str(config.model_path(config.robots[0])),
-                 **config.env_kwargs()).close()
     unknown = sorted(set(config.models) - set(ROBOT_NAMES))
     if unknown:
         raise ValueError(f"--model names unknown robots {unknown}; robots are {list(ROBOT_NAMES)}")
@@ -203,7 +198,6 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
         if not config.model_path(robot).is_file():
             raise FileNotFoundError(f"skill model {config.model_path(robot)} for {robot} does not exist")
     out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict] = {}
     todo = []
     for robot in config.robots:
@@ -216,6 +210,7 @@ def run(config: SkillReplayConfig, progress: bool = True) -> dict[str, dict]:
                     results[name] = stored
                     continue
             todo.append((name, fingerprint))
+    out.mkdir(parents=True, exist_ok=True)  # after the fingerprints: the env refuses a bad action space first
     jobs = [(fp["robot"], fp["task"], seed, fp["model"], config.vary, config.action_noise, config.env_kwargs())
             for _, fp in todo for seed in config.seeds()]
     workers = config.workers or len(os.sched_getaffinity(0))
