@@ -356,7 +356,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "robots": {"choices": list(ROBOT_NAMES)}, "tasks": {"choices": list(TASKS)},
         "skill_action": {"choices": list(SKILL_ACTIONS)}})
     parser.add_argument("--model", action="append", default=[], metavar="ROBOT=PATH",
-                        help=options.field_docs(SkillReplayConfig)["models"])
+                        help=options.field_help(SkillReplayConfig)["models"])
     parser.add_argument("--leaderboard", default="leaderboard.md", help="Markdown file whose section is regenerated")
     parser.add_argument("--no-leaderboard", action="store_true", help="do not touch any leaderboard file")
     parser.add_argument("--sheet-link", default=None,

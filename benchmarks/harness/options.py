@@ -56,6 +56,12 @@ def field_docs(config_cls: type) -> dict[str, str]:
     return docs
 
 
+def field_help(config_cls: type) -> dict[str, str]:
+    """:func:`field_docs` as argparse help: ``%`` doubled, since argparse formats help with ``%`` (a docstring's
+    "77% of seeds" would make ``--help`` raise)."""
+    return {name: doc.replace("%", "%%") for name, doc in field_docs(config_cls).items()}
+
+
 def _unwrap(hint: Any) -> tuple[Any, bool]:
     """``(T, optional)`` of a hint ``T`` or ``T | None``."""
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
@@ -122,7 +128,7 @@ def add_config_arguments(parser: argparse.ArgumentParser, config_cls: type, *, e
     """
     rename, overrides, exclude = dict(rename or {}), dict(overrides or {}), set(exclude)
     hints = typing.get_type_hints(config_cls)
-    docs = field_docs(config_cls)
+    docs = field_help(config_cls)
     for field in dataclasses.fields(config_cls):
         if field.name in exclude or not field.init:
             continue
@@ -164,5 +170,5 @@ def check_section(name: str) -> str:
     return name
 
 
-__all__ = ["add_config_arguments", "add_section_arguments", "check_section", "config_from_args", "field_docs", "flag",
-           "robot_items", "split_list"]
+__all__ = ["add_config_arguments", "add_section_arguments", "check_section", "config_from_args", "field_docs",
+           "field_help", "flag", "robot_items", "split_list"]

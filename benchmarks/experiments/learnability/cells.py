@@ -193,8 +193,10 @@ key)."""
 
 def action_key(config: LearnabilityConfig, robot: str) -> dict[str, Any]:
     """What a skill-space cell's action space reads besides the skill model: the sha256 of each file, and under
-    ``effect`` what the action means (nothing for ``raw`` / ``whitened``, so their keys stay as they were)."""
+    ``effect`` what the action means, and the box's ``action_bound`` when given (nothing for ``raw`` / ``whitened``
+    in the default box, so their keys stay as they were)."""
     key: dict[str, Any] = {f"{name}_sha256": file_sha256(path) for name, path in config.action_files(robot).items()}
+    key |= config.env_kwargs()
     if config.skill_action == "effect":
         key["effect_action"] = EFFECT_ACTION
     return key
@@ -234,7 +236,7 @@ def make_env(config: LearnabilityConfig, task: str, robot: str, agent: str, mode
         return gym.make(low_level_id(task, robot))
     model = load_cell_model(config, robot) if model is None else model
     env = gym.make(skill_id(task, robot), skill_model=model, skill_action=config.skill_action,
-                   **config.action_files(robot))
+                   **config.action_files(robot), **config.env_kwargs())
     if agent == "ppo":
         return TaskObservationWrapper(env)
     if agent == "sac_her_task":
@@ -299,7 +301,7 @@ def clone_data(config: LearnabilityConfig, task: str, robot: str, settings: dict
         env_kwargs = {"skill_model": str(config.model_path(robot))}
         if "layouts_of" in data_key:
             env_kwargs["layouts_of"] = data_key["layouts_of"]
-        env_kwargs |= {name: str(path) for name, path in config.action_files(robot).items()}
+        env_kwargs |= {name: str(path) for name, path in config.action_files(robot).items()} | config.env_kwargs()
         return expert_clone_data(data_key["env"], lambda: _sac(env, settings, 0, True), clone_config(config),
                                  skill_action=config.skill_action, progress=False, **env_kwargs)
 

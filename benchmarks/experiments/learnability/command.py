@@ -33,11 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_config_arguments(parser, LearnabilityConfig, exclude=_BY_HAND, overrides={
         "envs": {"metavar": "ID"}, "seeds": {"type": str}, "skill_action": {"choices": SKILL_ACTIONS}})
     parser.add_argument(options.flag("skill_model"), action="append", default=[], metavar="ROBOT=PATH",
-                        help=options.field_docs(LearnabilityConfig)["skill_models"])
+                        help=options.field_help(LearnabilityConfig)["skill_models"])
     parser.add_argument(options.flag("state_prior"), action="append", default=[], metavar="ROBOT=PATH",
-                        help=options.field_docs(LearnabilityConfig)["state_priors"])
+                        help=options.field_help(LearnabilityConfig)["state_priors"])
     parser.add_argument(options.flag("effect_chart"), action="append", default=[], metavar="ROBOT=PATH",
-                        help=options.field_docs(LearnabilityConfig)["effect_charts"])
+                        help=options.field_help(LearnabilityConfig)["effect_charts"])
     options.add_section_arguments(parser, SECTION, TITLE)
     parser.add_argument("--leaderboard", default=None, help="Markdown file whose section is regenerated "
                                                             "(default leaderboard.md)")

@@ -88,6 +88,11 @@ class LearnabilityConfig:
     effect_charts: dict[str, str] = field(default_factory=dict)
     """Effect chart file of a robot, ROBOT=PATH (repeatable; others: the shipped chart), for ``--skill-action
     effect``."""
+    action_bound: float | None = None
+    """Half-width of the ``whitened`` / ``prior`` action box in standard deviations (the skill env's
+    ``action_bound``; none: the env's default, 2, which clips every skill of the expert's with a coordinate beyond
+    2: a third to a half of them, section ``skill_replay_whitened``). Keyed only when given, so the cells of the
+    default box keep their keys."""
     out: str = "runs/learnability"
     """Folder of the cell files and curves.png."""
     threads: int = 1
@@ -169,6 +174,11 @@ class LearnabilityConfig:
         """The robot's effect chart file (``--skill-action effect``)."""
         return Path(self.effect_charts[robot]) if robot in self.effect_charts else shipped_chart_path(robot)
 
+    def env_kwargs(self) -> dict[str, float]:
+        """The skill env's keywords that shape the action box besides the action space: ``action_bound`` when
+        given, else none."""
+        return {} if self.action_bound is None else {"action_bound": float(self.action_bound)}
+
     def action_files(self, robot: str) -> dict[str, Path]:
         """The files the skill env's action space reads besides the skill model, by ``SkillEnv`` keyword:
         ``state_prior`` (``prior``), ``effect_chart`` (``effect``), none otherwise."""
@@ -222,6 +232,14 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
+    if config.action_bound is not None:
+        if config.skill_action not in ("whitened", "prior"):
+            raise ValueError(f"--action-bound {config.action_bound:g} with --skill-action {config.skill_action}: the "
+                             "bound is the half-width of the whitened / prior box; pass --skill-action whitened or "
+                             "prior, or drop --action-bound")
+        if isinstance(config.action_bound, bool) or not (np.isfinite(config.action_bound) and config.action_bound > 0):
+            raise ValueError(f"--action-bound {config.action_bound}; pass a positive number of standard deviations, "
+                             "e.g. 3.5")
     sb3_ent_coef(config.sac_ent_coef)
     if config.sac_target_entropy is not None:
         if not config.sac_ent_coef.startswith("auto"):

@@ -224,7 +224,10 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         + ", SB3's other defaults), `ppo` the transfer harness's "
         "high-level PPO (`agents.hrl`). **obs**: `full` = the env's Dict observation (task part + proprioception), "
         "`task` = the robot-agnostic task part + goal only (`TaskObservationWrapper`, as the transfer harness). "
-        f"Skill action space: `{config.skill_action}`{_action_files(config)}. "
+        f"Skill action space: `{config.skill_action}`{_action_files(config)}"
+        + ("" if config.action_bound is None else f", box ±{config.action_bound:g} standard deviations "
+           "(`action_bound`; the env's default is ±2)")
+        + ". "
         "**success**: final-step `info['is_success']` of the "
         f"deterministic policy on {config.eval_episodes} fixed evaluation seeds ({EVAL_SEED_BASE}.."
         f"{EVAL_SEED_BASE + config.eval_episodes - 1}), averaged over training seeds (n = "

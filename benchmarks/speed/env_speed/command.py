@@ -27,7 +27,7 @@ RENAME = {"env_ids": "envs", "async_env_id": "async_env", "native_num_envs": "na
 def _overrides() -> dict[str, dict[str, Any]]:
     """Option keywords that differ from the field: the sizes default to None so that ``--quick`` can pick them,
     ``--envs`` defaults to all envs, and the native rows are on by default on the command line."""
-    docs = options.field_docs(SpeedConfig)
+    docs = options.field_help(SpeedConfig)
     sizes = {name: {"default": None, "help": f"{docs[name]} (default: {getattr(SpeedConfig, name)}; --quick "
                                              f"{QUICK_SIZES[name]})"} for name in SIZE_FIELDS}
     return {**sizes,

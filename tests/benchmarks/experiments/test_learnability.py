@@ -234,6 +234,10 @@ def fails(argv, capsys, *expected):
     (["--skill-model", "Robby=x.pt"], ["--skill-model 'Robby=x.pt'", "ROBOT one of ['Sawyer', 'BaxterLeft', 'BaxterRight']"]),
     (["--skill-model", "Sawyer=/nonexistent/Sawyer.pt"], ["no skill model for Sawyer", "/nonexistent/Sawyer.pt"]),
     (["--skill-action", "white"], ["--skill-action", "invalid choice"]),
+    (["--action-bound", "3"], ["--action-bound 3 with --skill-action raw", "whitened or prior"]),
+    (["--skill-action", "effect", "--action-bound", "3"], ["--action-bound 3 with --skill-action effect"]),
+    (["--skill-action", "whitened", "--action-bound", "0"], ["--action-bound 0.0", "positive", "3.5"]),
+    (["--skill-action", "prior", "--action-bound", "inf"], ["--action-bound inf", "positive"]),
     (["--leaderboard", "x.md", "--no-leaderboard"], ["--leaderboard and --no-leaderboard"]),
     (["--section", "learnability -->"], ["--section 'learnability -->'", "letters, digits"]),
 ])
@@ -275,6 +279,25 @@ def test_prior_actions_key_the_prior_file_and_need_one_that_fits(tmp_path, capsy
     fails(["--skill-action", "prior", "--envs", REACH, "--state-prior", f"Sawyer={copy}", "--out",
            str(tmp_path / "out"), "--no-leaderboard"], capsys, "unreadable", "skill-bench train-prior")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_action_bound_widens_the_box_and_keys_only_the_cells_that_set_it(tmp_path):
+    plain = tiny_config(tmp_path, skill_action="whitened")
+    wide = tiny_config(tmp_path, skill_action="whitened", action_bound=3.5)
+    plain_key, wide_key = (lb.cell_key(c, "Reach", "Sawyer", "sac_her", 0) for c in (plain, wide))
+    assert "action_bound" not in plain_key and wide_key["action_bound"] == 3.5
+    assert {k: v for k, v in wide_key.items() if k != "action_bound"} == plain_key
+    assert lb_cells.cell_path(plain.out, plain_key) != lb_cells.cell_path(wide.out, wide_key)
+    for config, bound in ((plain, 2.0), (wide, 3.5)):
+        for agent in ("sac_her", "sac_her_task", "ppo"):
+            env = lb_cells.make_env(config, "Reach", "Sawyer", agent)
+            assert np.all(env.action_space.high == np.float32(bound)) and np.all(env.action_space.low == -bound)
+            env.close()
+    joint = lb_cells.make_env(wide, "Reach", "Sawyer", "sac_her_joint")  # no skill box: the bound is not its
+    assert joint.action_space.shape != (16,)
+    prior = tiny_config(tmp_path, skill_action="prior", action_bound=3.0)
+    assert lb_cells.clone_data_key(prior, "Push", "Sawyer")["action_bound"] == 3.0  # the demo data act in it too
+    assert "action_bound" not in lb_cells.clone_data_key(plain, "Push", "Sawyer")
 
 
 def test_demo_agent_clones_the_expert_once_per_env_and_reports_the_clone(tmp_path):

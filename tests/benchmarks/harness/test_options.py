@@ -28,6 +28,8 @@ class _Config:
     """Render a GIF."""
     corpus: str = "data/x.hdf5"
     """Demo corpus."""
+    share: float = 0.5
+    """Share kept (50% keeps half; 100%% is not a format either)."""
 
 
 def _parser(**kwargs) -> argparse.ArgumentParser:
@@ -60,6 +62,23 @@ def test_help_comes_from_the_docstring_with_the_default():
     text = _parser().format_help()
     assert "Training episodes per cell. (default: 500)" in " ".join(text.split())
     assert "--render, --no-render" in text and "second paragraph" not in text
+
+
+def test_a_percent_sign_in_a_docstring_reads_as_itself_in_the_help():
+    text = " ".join(_parser().format_help().split())  # argparse %-formats help: an unescaped % raised here
+    assert "Share kept (50% keeps half; 100%% is not a format either). (default: 0.5)" in text
+
+
+def test_every_skill_bench_command_prints_its_help(capsys):
+    from benchmarks import cli
+
+    commands = [sub.name for sub in cli.SUBCOMMANDS]
+    assert "learnability" in commands and len(commands) > 10
+    for name in commands:
+        with pytest.raises(SystemExit) as info:
+            cli.main([name, "--help"])
+        assert info.value.code == 0, name
+        assert f"usage: skill-bench {name}" in capsys.readouterr().out
 
 
 def test_rename_exclude_and_overrides():
