@@ -61,6 +61,8 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
                "plot and leaderboard", "benchmarks.experiments.skill_quality"),
     Subcommand("skill-replay", "encoded expert demos replayed through the skill envs as an agent acts: success beside "
                "the expert's", "benchmarks.experiments.skill_replay"),
+    Subcommand("exploration", "how often a uniform random policy in each action space (joint, raw, whitened, prior, "
+               "effect) moves the block on Push / Slide", "benchmarks.experiments.exploration"),
     Subcommand("learnability", "SAC+HER and PPO HRL learning the skill envs vs SAC+HER in joint space at equal "
                "low-level steps; resumable", "benchmarks.experiments.learnability"),
     Subcommand("effect-transfer", "zero-shot transfer of a source strategy that solves the task: the effect-matching "
