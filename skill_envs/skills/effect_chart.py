@@ -77,25 +77,31 @@ class EffectChartNet(nn.Module):
         self.inverse_head = nn.Linear(hidden, components * (1 + 2 * z_dim))
         self.forward_net = nn.Sequential(_mlp(state_dim + z_dim, hidden, layers), nn.Linear(hidden, EFFECT_DIM))
 
-    def inverse(self, states: torch.Tensor, units: torch.Tensor) -> MixtureSameFamily:
+    def _inverse_params(self, states: torch.Tensor, units: torch.Tensor):
+        """The mixture's ``logits (..., K)``, component ``means (..., K, z)`` and ``log_std (..., K, z)``."""
         x = (torch.cat([states, units], -1) - self.inverse_shift) * self.inverse_scale
         out = self.inverse_head(self.inverse_trunk(x))
         k, d = self.components, self.z_dim
         logits = out[..., :k]
         means = out[..., k:k + k * d].reshape(*out.shape[:-1], k, d)
         log_std = out[..., k + k * d:].reshape(*out.shape[:-1], k, d).clamp(*LOG_STD_RANGE)
+        return logits, means, log_std
+
+    def inverse(self, states: torch.Tensor, units: torch.Tensor) -> MixtureSameFamily:
+        logits, means, log_std = self._inverse_params(states, units)
         return MixtureSameFamily(Categorical(logits=logits), Independent(Normal(means, log_std.exp()), 1))
 
     def mode(self, states: torch.Tensor, units: torch.Tensor) -> torch.Tensor:
         """The mean of each row's most probable component."""
-        mixture = self.inverse(states, units)
-        best = mixture.mixture_distribution.logits.argmax(-1)
-        means = mixture.component_distribution.base_dist.loc
+        logits, means, _ = self._inverse_params(states, units)
+        best = logits.argmax(-1)
         return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
 
     def closest(self, states: torch.Tensor, units: torch.Tensor) -> torch.Tensor:
-        """Of each row's component means, the one whose forward-predicted effect is nearest the one asked for."""
-        means = self.inverse(states, units).component_distribution.base_dist.loc  # (..., K, z)
+        """Of each row's component means, the one whose forward-predicted effect is nearest the one asked for.
+        (The means straight from the head: building the mixture, with its argument checks, cost more than the
+        networks on every skill step.)"""
+        _, means, _ = self._inverse_params(states, units)  # (..., K, z)
         predicted = self.effect(states[..., None, :].expand(*means.shape[:-1], states.shape[-1]), means)
         best = ((predicted - units[..., None, :]) ** 2).sum(-1).argmin(-1)
         return torch.take_along_dim(means, best[..., None, None], dim=-2)[..., 0, :]
