@@ -47,7 +47,7 @@ PAPER_TABLE2_TRANSLATORS = (f"table1:{SHIPPED_TRANSLATOR_METHOD}", "table1:domai
 
 
 def smoke_suite() -> Suite:
-    """Every stage with tiny sizes, on its own tiny corpora and models (CI; about a minute on 2 cores)."""
+    """Every stage with tiny sizes, on its own tiny corpora and models (CI; 2.5 minutes on 2 cores, alone)."""
     robots = ("BaxterRight", "Sawyer")
     return Suite("smoke", "every stage with tiny sizes, its own corpora and models", (
         CollectStage(robots=robots, demos=6, chunk=3, workers=1),

@@ -1,5 +1,5 @@
 """``skill-bench run --suite``: the runner's caching and resume (toy stages, fast), cache keys, executors, and
-the real smoke suite end to end, killed part-way and resumed (slow: about a minute per run on 2 loaded cores)."""
+the real smoke suite end to end, killed part-way and resumed (slow: 2-3 minutes per run on 2 cores)."""
 
 from __future__ import annotations
 
