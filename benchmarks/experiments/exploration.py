@@ -18,7 +18,6 @@ from them.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import os
 import shlex
@@ -30,6 +29,7 @@ import numpy as np
 from tqdm import tqdm
 
 import skill_envs  # noqa: F401  (registers the ids)
+from benchmarks.experiments.learnability.cells import load_cell
 from benchmarks.harness import options
 from benchmarks.harness.sections import commit_label, markdown_table, package_path, write_section
 from benchmarks.harness.stats import bootstrap_interval
@@ -196,7 +196,7 @@ def run(config: ExplorationConfig, progress: bool = True) -> dict[tuple[str, str
         for robot in config.robots:
             for space in config.spaces:
                 fingerprint, path = _fingerprint(config, robot, task, space), result_path(config, robot, task, space)
-                stored = _read(path)
+                stored = load_cell(path)  # None when missing or unreadable: run again
                 if stored is not None and stored.get("fingerprint") == fingerprint:
                     cells[(task, robot, space)] = stored
                 else:
@@ -215,13 +215,6 @@ def run(config: ExplorationConfig, progress: bool = True) -> dict[tuple[str, str
             atomic_write_json(result_path(config, name[1], name[0], name[2]), payload)
             cells[name] = payload
     return cells
-
-
-def _read(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None  # missing or unreadable: run again
 
 
 def summarise(episodes: list[dict], moved_cm: float) -> dict:
