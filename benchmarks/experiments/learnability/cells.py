@@ -36,6 +36,7 @@ from agents.demo_sac import (
 )
 from agents.expert_skills import ExpertSkills, collect_expert_actions, load_expert_skills
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
+from agents.sac_checkpoint import load_sac, read_checkpoint, save_sac
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
@@ -339,9 +340,29 @@ def _clone_record(config: LearnabilityConfig, stored: dict, report, fit_s: float
             "wall_s": {"data_and_fit": fit_s, "eval": eval_s}}
 
 
+def checkpoint_path(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> Path:
+    """Where a SAC cell keeps its checkpoint while it trains (removed once the cell's file is written)."""
+    return Path(config.out) / "work" / f"{task}-{robot}" / agent / f"seed{seed}-{key_hash(key)}" / "checkpoint.pt"
+
+
+def _resume(model, path: Path, key: dict) -> dict[str, Any] | None:
+    """The caller's state of the checkpoint at ``path`` restored into ``model``, or ``None`` (no checkpoint, or
+    one of other settings: the cell starts afresh and overwrites it). An unreadable file raises with the fix."""
+    if not path.is_file():
+        return None
+    meta, _ = read_checkpoint(path)
+    if meta["state"].get("key") != json.loads(json.dumps(key)):
+        return None
+    return load_sac(model, path)
+
+
 def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:
     """Trains one SAC + HER cell; returns its results (final evaluation, curve, training episodes, counts).
-    A ``sac_her_demo`` cell first clones the expert's skill choices into the actor (and keeps a KL to them)."""
+    A ``sac_her_demo`` cell first clones the expert's skill choices into the actor (and keeps a KL to them).
+
+    Every ``config.checkpoint_every`` training episodes the model, its replay buffer and the progress so far are
+    saved (:mod:`agents.sac_checkpoint`, at an episode's end); a rerun of an unfinished cell resumes from there,
+    reseeded with ``seed + episodes done`` and from a fresh episode, as a resumed PPO cell does."""
     joint, demo = agent in JOINT_AGENTS, agent in DEMO_AGENTS
     model = None if joint else load_cell_model(config, robot, key["skill_model_sha256"])
     env, eval_env = make_env(config, task, robot, agent, model), make_env(config, task, robot, agent, model)
@@ -351,8 +372,10 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     train_env, scaled = _normalized(env, settings)
     model = _sac(train_env, settings, seed, demo)
     act = lambda obs, episode, step: model.predict(scaled(obs), deterministic=True)[0]
-    clone: dict[str, Any] | None = None
-    if demo:
+    ckpt = checkpoint_path(config, task, robot, agent, seed, key)
+    saved = _resume(model, ckpt, key) if agent != "bc_demo" else None
+    clone: dict[str, Any] | None = None if saved is None else saved["clone"]
+    if demo and saved is None:
         t = time.perf_counter()
         data, stored = clone_data(config, task, robot, settings, env)
         report = fit_prior(model, data, steps=config.demo_clone_steps, seed=seed, loss=config.demo_clone_loss)
@@ -365,8 +388,15 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
             clone |= {"success_rate": alone["success_rate"], "mean_return": alone["mean_return"],
                       "successes": alone["successes"]}
     curve_seeds = config.eval_seeds()[: config.curve_episodes]
-    points = config.curve_points()
-    state = {"episodes": 0, "low_level_steps": 0, "returns": [], "successes": [], "curve": [], "eval_s": 0.0}
+    state = {"episodes": 0, "low_level_steps": 0, "returns": [], "successes": [], "curve": [], "eval_s": 0.0,
+             "train_s": 0.0, "resumed_from": []}
+    if saved is not None:
+        state = saved["progress"]
+        state["resumed_from"].append(state["episodes"])
+        model.set_random_seed(seed + state["episodes"])  # new streams: the resumed run is not the unbroken one
+        _print(f"  {task}-{robot} {agent} seed {seed}: resumed from {ckpt} at {state['episodes']} episodes")
+    points = [p for p in config.curve_points() if saved is None or p > state["episodes"]]
+    boundary = {"last_done": False, "saved_at": state["episodes"]}
 
     def evaluate_due() -> None:
         while points and points[0] <= state["episodes"]:
@@ -378,27 +408,41 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
             _print(f"  {task}-{robot} {agent} seed {seed}: {state['episodes']} episodes, success "
                    f"{result['success_rate']:.0%} on {len(curve_seeds)} curve seeds")
 
+    def within_budget() -> bool:
+        return state["low_level_steps"] < budget_steps if joint else state["episodes"] < config.episodes
+
     class Progress(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            # After the last step's transition is stored and its updates are done: an episode's end is a
+            # point a resumed run can start from.
+            due = config.checkpoint_every and state["episodes"] - boundary["saved_at"] >= config.checkpoint_every
+            if boundary["last_done"] and due and within_budget():
+                state["train_s"] += time.perf_counter() - clock["start"]
+                clock["start"] = time.perf_counter()
+                save_sac(model, ckpt, {"key": key, "progress": state, "clone": clone})
+                boundary["saved_at"] = state["episodes"]
+
         def _on_step(self) -> bool:
+            boundary["last_done"] = False
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
                 state["low_level_steps"] += int(info.get("low_level_steps", 1))
                 if done:
+                    boundary["last_done"] = True
                     state["episodes"] += 1
                     state["returns"].append(float(info["episode"]["r"]) if "episode" in info else float("nan"))
                     state["successes"].append(float(info.get("is_success", 0.0)))
             evaluate_due()
-            if joint:
-                return state["low_level_steps"] < budget_steps
-            return state["episodes"] < config.episodes
+            return within_budget()
 
     if agent == "bc_demo":  # the clone is the policy: no training episode, the curve is its one point
         points = []
     evaluate_due()
-    start = time.perf_counter()
+    clock = {"start": time.perf_counter()}
     if agent != "bc_demo":
         # The callback stops at the budget; the total only bounds a run whose episodes end early (physics blow-ups).
-        model.learn(total_timesteps=2 * config.episodes * per_episode + 1, callback=Progress(), progress_bar=False)
-    train_s = time.perf_counter() - start
+        model.learn(total_timesteps=2 * config.episodes * per_episode + 1, callback=Progress(), progress_bar=False,
+                    reset_num_timesteps=saved is None)
+    train_s = state["train_s"] + time.perf_counter() - clock["start"]
     t = time.perf_counter()
     final = _evaluation(eval_env, act, config.eval_seeds())
     if agent == "bc_demo":
@@ -408,10 +452,13 @@ def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, see
     last = _first(final, config.curve_episodes)
     state["curve"].append(_curve_point(state["episodes"], state["low_level_steps"], last))
     env.close(), eval_env.close()
-    return {"final": final, "curve": state["curve"], "train_episodes": state["episodes"], "clone": clone,
-            "low_level_steps": state["low_level_steps"], "agent_steps": int(model.num_timesteps),
-            "training_returns": state["returns"], "training_successes": state["successes"],
-            "wall_s": {"train_incl_curve": train_s, "curve_eval": state["eval_s"], "final_eval": final_s}}
+    result = {"final": final, "curve": state["curve"], "train_episodes": state["episodes"], "clone": clone,
+              "low_level_steps": state["low_level_steps"], "agent_steps": int(model.num_timesteps),
+              "training_returns": state["returns"], "training_successes": state["successes"],
+              "wall_s": {"train_incl_curve": train_s, "curve_eval": state["eval_s"], "final_eval": final_s}}
+    if state["resumed_from"]:  # only then: an unbroken cell's file reads as it did before checkpoints
+        result["resumed_from_episodes"] = state["resumed_from"]
+    return result
 
 
 def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key: dict) -> dict[str, Any]:
@@ -498,6 +545,8 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
         "machine": machine, "command": command,
     }
     atomic_write_json(path, cell)
+    if agent not in ("ppo", *MIXTURE_AGENTS):  # the SAC checkpoint's work is in the cell's file now
+        checkpoint_path(config, task, robot, agent, seed, key).unlink(missing_ok=True)
     return cell, True
 
 

@@ -97,6 +97,10 @@ class LearnabilityConfig:
     """Folder of the cell files and curves.png."""
     threads: int = 1
     """Torch threads."""
+    checkpoint_every: int = 50
+    """SAC agents: save the model, its replay buffer and the progress every this many training episodes (at an
+    episode's end, under ``<out>/work``; 0: never); a rerun of an unfinished cell resumes from its last checkpoint.
+    Not in the cell key: it changes what a broken run keeps, not what an unbroken one learns."""
     ppo_episodes_per_update: int = 10
     """Whole episodes per PPO rollout (``episodes`` must be a multiple)."""
     sac_learning_starts: int | None = None
@@ -230,6 +234,9 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                          f"({config.eval_episodes}): the curve uses the first of the evaluation seeds")
     if config.threads < 1:
         raise ValueError(f"--threads {config.threads}; pass at least 1")
+    if config.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every {config.checkpoint_every}; pass 0 (no checkpoint) or a number of "
+                         "training episodes")
     if config.skill_action not in SKILL_ACTIONS:
         raise ValueError(f"--skill-action {config.skill_action!r}; expected one of {', '.join(SKILL_ACTIONS)}")
     if config.action_bound is not None:

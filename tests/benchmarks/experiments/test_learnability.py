@@ -115,6 +115,47 @@ def test_cells_are_reproducible_from_their_seeds(tmp_path):
     assert results[0] == results[1]
 
 
+class Interrupted(Exception):
+    """Stands for a run killed mid-training."""
+
+
+def test_an_interrupted_sac_cell_resumes_from_its_last_checkpoint(tmp_path, monkeypatch):
+    config = tiny_config(tmp_path / "learn", agents=("sac_her",), episodes=8, checkpoint_every=3)
+    key = lb.cell_key(config, "Reach", "Sawyer", "sac_her", 0)
+    checkpoint = lb_cells.checkpoint_path(config, "Reach", "Sawyer", "sac_her", 0, key)
+    real, saved = lb_cells.save_sac, []
+
+    def save_then_die(model, path, state):
+        real(model, path, state)
+        saved.append((state["progress"]["episodes"], model.replay_buffer.pos))
+        if len(saved) == 2:
+            raise Interrupted
+
+    monkeypatch.setattr(lb_cells, "save_sac", save_then_die)
+    with pytest.raises(Interrupted):
+        lb.run(config, progress=None)
+    assert saved == [(3, 12), (6, 24)]  # at episodes' ends, every transition of them stored (Reach: 4 skill steps)
+    assert checkpoint.is_file() and not cell_files(Path(config.out))
+    monkeypatch.setattr(lb_cells, "save_sac", real)
+    (cell,) = lb.run(config, progress=None)
+    assert cell["resumed_from_episodes"] == [6] and cell["train_episodes"] == 8
+    assert cell["agent_steps"] == 8 * 4 and cell["low_level_steps"] == 8 * 50  # counters carried over
+    assert [p["episodes"] for p in cell["curve"]] == [0, 3, 6, 8] and len(cell["training_returns"]) == 8
+    assert not checkpoint.exists()  # the cell's file holds the work now
+    unbroken = lb.run(tiny_config(tmp_path / "plain", agents=("sac_her",), episodes=8), progress=None)[0]
+    assert "resumed_from_episodes" not in unbroken and unbroken["curve"][:3] == cell["curve"][:3]
+
+
+def test_a_corrupt_checkpoint_is_refused_with_the_fix(tmp_path):
+    config = tiny_config(tmp_path / "learn", agents=("sac_her",))
+    key = lb.cell_key(config, "Reach", "Sawyer", "sac_her", 0)
+    checkpoint = lb_cells.checkpoint_path(config, "Reach", "Sawyer", "sac_her", 0, key)
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match=f"{checkpoint}.*delete it to start the run afresh"):
+        lb.run(config, progress=None)
+
+
 # ---------------------------------------------------------------------------------- the section
 def synthetic_cell(config, task, robot, agent, seed, success, ret=1.0):
     key = lb.cell_key(config, task, robot, agent, seed)
