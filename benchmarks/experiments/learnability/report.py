@@ -156,6 +156,20 @@ def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
                           rows, "llrrrrrr")
 
 
+def resumed_cells(cells: list[dict]) -> list[str]:
+    """``env agent seed N at E episodes`` of each cell that resumed from a checkpoint (SAC: a list of episode
+    counts; PPO: one count, 0 when it ran unbroken)."""
+    lines = []
+    for c in cells:
+        at = c.get("resumed_from_episodes") or []
+        at = [at] if isinstance(at, int) else at
+        if at:
+            key = c["key"]
+            task, robot = key["env"].split("/")[1].split("-")[:2]
+            lines.append(f"`{task}-{robot}` `{key['agent']}` seed {key['seed']} at {', '.join(map(str, at))} episodes")
+    return lines
+
+
 def learnability_section(config: LearnabilityConfig, cells: list[dict], command: str,
                          curves_link: str | None = None, title: str = TITLE) -> str:
     """The ``learnability`` section (headed ``title``), from the cell files alone."""
@@ -243,6 +257,11 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         "— = not measured."
         "\n\n" + table + "\n\n" + targets + "\n"
     )
+    resumed = resumed_cells(cells)
+    if resumed:
+        text += ("\nResumed from a checkpoint after a run was stopped (the random streams restart there, so these "
+                 "cells' numbers are not those of an unbroken run; *wall / seed* counts the last run only): "
+                 + "; ".join(resumed) + ".\n")
     demo = demo_table(stats)
     if demo:
         text += ("\n**Agents that start from the expert's skills** (`agents.demo_sac`): before any training episode "

@@ -144,6 +144,9 @@ def test_an_interrupted_sac_cell_resumes_from_its_last_checkpoint(tmp_path, monk
     assert not checkpoint.exists()  # the cell's file holds the work now
     unbroken = lb.run(tiny_config(tmp_path / "plain", agents=("sac_her",), episodes=8), progress=None)[0]
     assert "resumed_from_episodes" not in unbroken and unbroken["curve"][:3] == cell["curve"][:3]
+    assert "Resumed from a checkpoint" not in lb.learnability_section(config, [unbroken], "cmd")
+    section = lb.learnability_section(config, [cell], "cmd")
+    assert "Resumed from a checkpoint" in section and "`Reach-Sawyer` `sac_her` seed 0 at 6 episodes" in section
 
 
 def test_a_corrupt_checkpoint_is_refused_with_the_fix(tmp_path):
