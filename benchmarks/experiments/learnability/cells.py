@@ -6,6 +6,7 @@ cell whose file holds the same key, else trains it (:func:`train_sac` or :func:`
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -546,7 +547,10 @@ def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed
     }
     atomic_write_json(path, cell)
     if agent not in ("ppo", *MIXTURE_AGENTS):  # the SAC checkpoint's work is in the cell's file now
-        checkpoint_path(config, task, robot, agent, seed, key).unlink(missing_ok=True)
+        checkpoint = checkpoint_path(config, task, robot, agent, seed, key)
+        checkpoint.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # its folder, unless something else is in it
+            checkpoint.parent.rmdir()
     return cell, True
 
 

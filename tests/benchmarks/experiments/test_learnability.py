@@ -141,7 +141,7 @@ def test_an_interrupted_sac_cell_resumes_from_its_last_checkpoint(tmp_path, monk
     assert cell["resumed_from_episodes"] == [6] and cell["train_episodes"] == 8
     assert cell["agent_steps"] == 8 * 4 and cell["low_level_steps"] == 8 * 50  # counters carried over
     assert [p["episodes"] for p in cell["curve"]] == [0, 3, 6, 8] and len(cell["training_returns"]) == 8
-    assert not checkpoint.exists()  # the cell's file holds the work now
+    assert not checkpoint.parent.exists()  # the cell's file holds the work now
     unbroken = lb.run(tiny_config(tmp_path / "plain", agents=("sac_her",), episodes=8), progress=None)[0]
     assert "resumed_from_episodes" not in unbroken and unbroken["curve"][:3] == cell["curve"][:3]
     assert "Resumed from a checkpoint" not in lb.learnability_section(config, [unbroken], "cmd")
