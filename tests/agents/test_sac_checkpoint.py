@@ -18,7 +18,7 @@ REACH = "SkillEnvs/Reach-Sawyer-Skill-v0"
 
 
 def sac(env, seed: int, **kw) -> SAC:
-    return SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+    return SAC("MultiInputPolicy", env, buffer_size=kw.pop("buffer_size", 1000), replay_buffer_class=HerReplayBuffer,
                replay_buffer_kwargs={"copy_info_dict": True}, learning_starts=8, seed=seed, device="cpu",
                policy_kwargs={"net_arch": kw.pop("net_arch", [32, 32])}, **kw)
 
@@ -86,7 +86,7 @@ def test_vec_normalize_statistics_and_a_fixed_entropy_coefficient_are_kept(tmp_p
         assert vec.obs_rms[key].count == fresh_vec.obs_rms[key].count
     assert float(fresh.ent_coef_tensor) == pytest.approx(0.05)
     with pytest.raises(CheckpointError, match="saved with VecNormalize"):
-        load_sac(sac(gym.make(REACH, skill_action="raw"), 0, ent_coef=0.05), path)
+        load_sac(sac(reach_skill_env, 0, ent_coef=0.05), path)
     with pytest.raises(CheckpointError, match="fixed entropy coefficient"):
         load_sac(sac(fresh_vec, 3), path)  # a tuned coefficient
 
