@@ -32,7 +32,7 @@ import torch
 
 from skill_envs.common import atomic_path
 
-FORMAT = "skill_envs.sac_checkpoint/1"
+FORMAT = "skill_envs.sac_checkpoint/2"  # 2: VecNormalize statistics by name in one dict
 _SEP = "/"
 
 
@@ -122,27 +122,22 @@ def unpack_infos(kinds: dict[str, str], tensors: dict[str, torch.Tensor], n: int
 
 
 # ------------------------------------------------------------------------------------------ buffer
-def _filled(buffer) -> int:
-    return int(buffer.buffer_size if buffer.full else buffer.pos)
-
-
-def _buffer_tensors(buffer) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    n = _filled(buffer)
-    tensors: dict[str, torch.Tensor] = {}
-
-    def put(name: str, array: np.ndarray) -> None:
-        tensors[name] = torch.from_numpy(np.ascontiguousarray(array[:n]))
-
+def _buffer_arrays(buffer) -> list[tuple[str, np.ndarray]]:
+    """``(name, array)`` of every per-row array of an SB3 replay buffer (Dict observations one per key)."""
+    pairs: list[tuple[str, np.ndarray]] = []
     for name in ("observations", "next_observations"):
         stored = getattr(buffer, name, None)
         if isinstance(stored, dict):
-            for key, array in stored.items():
-                put(f"{name}{_SEP}{key}", array)
+            pairs += [(f"{name}{_SEP}{key}", array) for key, array in stored.items()]
         elif stored is not None:
-            put(name, stored)
-    for name in ("actions", "rewards", "dones", "timeouts", "ep_start", "ep_length"):
-        if hasattr(buffer, name):
-            put(name, getattr(buffer, name))
+            pairs.append((name, stored))
+    return pairs + [(name, getattr(buffer, name)) for name in ("actions", "rewards", "dones", "timeouts", "ep_start",
+                                                               "ep_length") if hasattr(buffer, name)]
+
+
+def _buffer_tensors(buffer) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    n = int(buffer.buffer_size if buffer.full else buffer.pos)
+    tensors = {name: torch.from_numpy(np.ascontiguousarray(array[:n])) for name, array in _buffer_arrays(buffer)}
     meta: dict[str, Any] = {"class": type(buffer).__name__, "buffer_size": int(buffer.buffer_size),
                             "n_envs": int(buffer.n_envs), "pos": int(buffer.pos), "full": bool(buffer.full),
                             "rows": n}
@@ -164,15 +159,7 @@ def _restore_buffer(buffer, meta: dict[str, Any], tensors: dict[str, torch.Tenso
         raise CheckpointError(f"{path} holds a replay buffer {theirs}, the model's is {ours}; delete the checkpoint "
                               "to start afresh")
     n = int(meta["rows"])
-    pairs: list[tuple[str, np.ndarray]] = []
-    for name in ("observations", "next_observations"):
-        stored = getattr(buffer, name, None)
-        if isinstance(stored, dict):
-            pairs += [(f"{name}{_SEP}{key}", array) for key, array in stored.items()]
-        elif stored is not None:
-            pairs.append((name, stored))
-    pairs += [(name, getattr(buffer, name)) for name in ("actions", "rewards", "dones", "timeouts", "ep_start",
-                                                         "ep_length") if hasattr(buffer, name)]
+    pairs = _buffer_arrays(buffer)
     for name, array in pairs:  # every check before the first write
         value = tensors.get(name)
         if value is None or tuple(value.shape) != (n, *array.shape[1:]):
@@ -192,8 +179,11 @@ def _restore_buffer(buffer, meta: dict[str, Any], tensors: dict[str, torch.Tenso
 
 
 # ------------------------------------------------------------------------------------------ model
-def _vec_normalize(model):
-    return model.get_vec_normalize_env()
+def _running_stats(vec) -> dict[str, Any]:
+    """``VecNormalize``'s ``RunningMeanStd`` objects by name: one per observation key (``obs:<key>``, or ``obs:``
+    for a flat observation) and ``ret``."""
+    obs = vec.obs_rms if isinstance(vec.obs_rms, dict) else {"": vec.obs_rms}
+    return {f"obs:{key}": rms for key, rms in obs.items()} | {"ret": vec.ret_rms}
 
 
 def save_sac(model, path: str | os.PathLike, state: dict[str, Any] | None = None) -> Path:
@@ -218,13 +208,10 @@ def save_sac(model, path: str | os.PathLike, state: dict[str, Any] | None = None
         data["ent_coef_optimizer"] = model.ent_coef_optimizer.state_dict()
     else:
         data["ent_coef_tensor"] = model.ent_coef_tensor.detach().clone()
-    vec = _vec_normalize(model)
+    vec = model.get_vec_normalize_env()
     if vec is not None:
-        rms = vec.obs_rms if isinstance(vec.obs_rms, dict) else {"": vec.obs_rms}
-        data["vec_normalize"] = {key: {"mean": torch.as_tensor(r.mean), "var": torch.as_tensor(r.var),
-                                       "count": float(r.count)} for key, r in rms.items()}
-        data["vec_normalize_ret"] = {"mean": torch.as_tensor(vec.ret_rms.mean), "var": torch.as_tensor(vec.ret_rms.var),
-                                     "count": float(vec.ret_rms.count)}
+        data["vec_normalize"] = {name: {"mean": torch.as_tensor(r.mean), "var": torch.as_tensor(r.var),
+                                        "count": float(r.count)} for name, r in _running_stats(vec).items()}
     data["meta"] = json.dumps(meta)
     with atomic_path(path) as tmp:
         torch.save(data, tmp)
@@ -253,12 +240,14 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
     return meta, data
 
 
-def load_sac(model, path: str | os.PathLike) -> dict[str, Any]:
+def load_sac(model, path: str | os.PathLike, checkpoint: tuple[dict[str, Any], dict[str, Any]] | None = None
+             ) -> dict[str, Any]:
     """Restores a :func:`save_sac` file into ``model`` (built with the same algorithm, policy, spaces and buffer
-    as the saved one) and returns the caller's ``state``. :class:`CheckpointError` names the fix when the file is
+    as the saved one) and returns the caller's ``state``. ``checkpoint``: what :func:`read_checkpoint` returned for
+    ``path``, if the caller has read it already. :class:`CheckpointError` names the fix when the file is
     unreadable or was written by another kind of model; ``model`` is then unchanged."""
     path = Path(path)
-    meta, data = read_checkpoint(path)
+    meta, data = read_checkpoint(path) if checkpoint is None else checkpoint
     if meta["algorithm"] != type(model).__name__:
         raise CheckpointError(f"{path} holds a {meta['algorithm']}, the model is a {type(model).__name__}; delete "
                               "the checkpoint to start afresh")
@@ -272,7 +261,7 @@ def load_sac(model, path: str | os.PathLike) -> dict[str, Any]:
     if tuned != ("log_ent_coef" in data):
         raise CheckpointError(f"{path} was saved with a {'tuned' if not tuned else 'fixed'} entropy coefficient, the "
                               "model's is the other; delete the checkpoint to start afresh")
-    vec = _vec_normalize(model)
+    vec = model.get_vec_normalize_env()
     if (vec is not None) != ("vec_normalize" in data):
         raise CheckpointError(f"{path} was saved {'without' if vec is not None else 'with'} VecNormalize, the model "
                               "trains the other way; delete the checkpoint to start afresh")
@@ -287,13 +276,9 @@ def load_sac(model, path: str | os.PathLike) -> dict[str, Any]:
     else:
         model.ent_coef_tensor = data["ent_coef_tensor"].to(model.device)
     if vec is not None:
-        rms = vec.obs_rms if isinstance(vec.obs_rms, dict) else {"": vec.obs_rms}
-        for key, r in rms.items():
-            stats = data["vec_normalize"][key]
+        for name, r in _running_stats(vec).items():
+            stats = data["vec_normalize"][name]
             r.mean, r.var, r.count = stats["mean"].numpy().copy(), stats["var"].numpy().copy(), stats["count"]
-        ret = data["vec_normalize_ret"]
-        vec.ret_rms.mean, vec.ret_rms.var = ret["mean"].numpy().copy(), ret["var"].numpy().copy()
-        vec.ret_rms.count = ret["count"]
     counters = meta["counters"]
     model.num_timesteps, model._n_updates = int(counters["num_timesteps"]), int(counters["n_updates"])
     model._episode_num = int(counters["episode_num"])

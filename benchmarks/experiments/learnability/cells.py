@@ -351,10 +351,10 @@ def _resume(model, path: Path, key: dict) -> dict[str, Any] | None:
     one of other settings: the cell starts afresh and overwrites it). An unreadable file raises with the fix."""
     if not path.is_file():
         return None
-    meta, _ = read_checkpoint(path)
-    if meta["state"].get("key") != json.loads(json.dumps(key)):
+    checkpoint = read_checkpoint(path)
+    if checkpoint[0]["state"].get("key") != json.loads(json.dumps(key)):
         return None
-    return load_sac(model, path)
+    return load_sac(model, path, checkpoint)
 
 
 def train_sac(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, key: dict) -> dict[str, Any]:

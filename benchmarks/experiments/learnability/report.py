@@ -165,7 +165,7 @@ def resumed_cells(cells: list[dict]) -> list[str]:
         at = [at] if isinstance(at, int) else at
         if at:
             key = c["key"]
-            task, robot = key["env"].split("/")[1].split("-")[:2]
+            task, robot = parse_env(key["env"])
             lines.append(f"`{task}-{robot}` `{key['agent']}` seed {key['seed']} at {', '.join(map(str, at))} episodes")
     return lines
 
