@@ -24,6 +24,8 @@ from typing import Any, Callable, Sequence
 import torch
 from tqdm import tqdm
 
+from skill_envs.envs.vector.pool import usable_cpus
+
 log = logging.getLogger("skill_bench")
 
 EXECUTORS = ("local", "ray")
@@ -32,10 +34,6 @@ RAY_INSTALL_HINT = 'pip install -e ".[ray]"   (or: pip install "ray>=2.9")'
 
 class ExecutorError(RuntimeError):
     """The executor asked for cannot run here (the message says how to fix it)."""
-
-
-def usable_cpus() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _init_worker() -> None:

@@ -111,6 +111,54 @@ class EffectChartNet(nn.Module):
         return self.forward_net((torch.cat([states, z], -1) - self.forward_shift) * self.forward_scale)
 
 
+class FastClosest:
+    """:meth:`EffectChartNet.closest` in numpy (float64), for acting in an env loop.
+
+    A torch call per skill step cost 0.5-2 ms (its intra-op threads wait on a busy core), more than the skill
+    env's whole budget for the chart; these few products do not. The inputs' standardisation is folded into
+    each network's first layer and only the head's mean columns are kept (the closest rule reads neither the
+    weights nor the spreads). Built from the net's weights when the chart is made."""
+
+    def __init__(self, net: EffectChartNet):
+        def layers(modules, scale, shift):
+            linears = [m for m in modules if isinstance(m, nn.Linear)]
+            out = []
+            for i, m in enumerate(linears):
+                w = m.weight.detach().double().numpy().T.copy()
+                b = m.bias.detach().double().numpy().copy()
+                if i == 0:  # (x - shift) * scale @ w + b = x @ (scale[:, None] * w) + (b - (shift * scale) @ w)
+                    s, t = scale.detach().double().numpy(), shift.detach().double().numpy()
+                    b = b - (t * s) @ w
+                    w = w * s[:, None]
+                out.append((np.ascontiguousarray(w), b))
+            return out
+
+        k, d = net.components, net.z_dim
+        self.inverse = layers([*net.inverse_trunk, net.inverse_head], net.inverse_scale, net.inverse_shift)
+        w, b = self.inverse[-1]
+        self.inverse[-1] = (np.ascontiguousarray(w[:, k:k + k * d]), b[k:k + k * d])
+        self.forward = layers(list(net.forward_net.modules()), net.forward_scale, net.forward_shift)
+        self.components, self.z_dim = k, d
+
+    @staticmethod
+    def _mlp(layers, x):
+        # einsum, not @: OpenBLAS threads these tiny products, which costs milliseconds on a busy machine
+        for i, (w, b) in enumerate(layers):
+            x = np.einsum("bi,ij->bj", x, w) + b
+            if i < len(layers) - 1:
+                x = np.maximum(x, 0.0)
+        return x
+
+    def __call__(self, states: np.ndarray, units: np.ndarray) -> np.ndarray:
+        """Normalised skill states ``(B, state_dim)`` and effects in cap units ``(B, 4)`` -> skills ``(B, z)``."""
+        batch, k = len(states), self.components
+        means = self._mlp(self.inverse, np.concatenate([states, units], 1)).reshape(batch, k, self.z_dim)
+        rows = np.concatenate([np.repeat(states, k, 0), means.reshape(batch * k, self.z_dim)], 1)
+        predicted = self._mlp(self.forward, rows).reshape(batch, k, -1)
+        best = ((predicted - units[:, None, :]) ** 2).sum(-1).argmin(-1)
+        return means[np.arange(batch), best]
+
+
 class EffectChart:
     """The chart of one skill model: ``to_skill(s, a)`` / ``to_action(s, z)`` convert between an action ``a`` in
     ``[-1, 1]^4`` (displacement / ``cap``, then the gripper opening to end with) and a skill."""
@@ -125,6 +173,7 @@ class EffectChart:
         if cap.shape != (EFFECT_DIM,) or not (np.isfinite(cap).all() and (cap > 0).all()):
             raise EffectChartError(f"chart cap {cap.tolist()}: expected {EFFECT_DIM} positive finite effect sizes")
         self.net = net.eval()
+        self._closest = FastClosest(net)  # the weights as they are now: a chart is built once its net is fitted
         self.model = model
         self.cap = cap
         self.model_sha256 = model_sha256
@@ -135,12 +184,15 @@ class EffectChart:
     def robot(self) -> str:
         return self.model.robot
 
-    def _states(self, states) -> torch.Tensor:
+    def _normalised(self, states) -> np.ndarray:
         states = np.asarray(states, dtype=np.float64)
         if states.shape[-1] != self.net.state_dim:
             raise ValueError(f"skill states of shape {states.shape}; expected (..., {self.net.state_dim}) for "
                              f"{self.robot}")
-        return torch.as_tensor(self.model.normaliser.state(states), dtype=torch.float32)
+        return self.model.normaliser.state(states)
+
+    def _states(self, states) -> torch.Tensor:
+        return torch.as_tensor(self._normalised(states), dtype=torch.float32)
 
     def units(self, states, actions) -> np.ndarray:
         """Actions at skill states -> the effects they ask for, in cap units (the networks' coordinates): the
@@ -156,11 +208,13 @@ class EffectChart:
         actions[..., 3] = 2.0 * (states[..., -1] + actions[..., 3] * self.cap[3]) - 1.0
         return actions
 
-    @torch.no_grad()
     def to_skill(self, states, actions) -> np.ndarray:
-        """Actions at skill states -> the chart's skills (float64)."""
-        units = torch.as_tensor(self.units(states, actions), dtype=torch.float32)
-        return self.net.closest(self._states(states), units).double().numpy()
+        """Actions at skill states -> the chart's skills (float64; :meth:`EffectChartNet.closest`, computed in
+        numpy by :class:`FastClosest`)."""
+        normalised, units = self._normalised(states), self.units(states, actions)
+        lead = normalised.shape[:-1]
+        z = self._closest(normalised.reshape(-1, self.net.state_dim), units.reshape(-1, EFFECT_DIM))
+        return z.reshape(*lead, self.net.z_dim)
 
     @torch.no_grad()
     def predicted_units(self, states, z) -> np.ndarray:

@@ -96,9 +96,27 @@ def test_chart_coordinates_depend_on_the_state_and_the_effect(tiny_chart, model)
     with torch.no_grad():
         gap = lambda z: ((chart.net.effect(s_t, z) - u_t) ** 2).sum(-1)
         assert (gap(chart.net.closest(s_t, u_t)) <= gap(chart.net.mode(s_t, u_t)) + 1e-6).all()
-        np.testing.assert_allclose(z, chart.net.closest(s_t, u_t).double().numpy())
+        np.testing.assert_allclose(z, chart.net.closest(s_t, u_t).double().numpy(), rtol=1e-5, atol=1e-5)
     with pytest.raises(ValueError, match=r"expected \(\.\.\., 8\)"):
         chart.to_skill(np.zeros(7), a[0])
+
+
+def test_the_numpy_closest_rule_is_the_networks(tiny_chart):
+    """``to_skill`` runs :class:`FastClosest` (numpy, float64) in place of ``EffectChartNet.closest`` (torch):
+    the same skill for every request, to float32's precision, and leading batch dimensions kept."""
+    chart, _ = tiny_chart
+    rng = np.random.default_rng(0)
+    low, span = chart.model.normaliser.state_min, chart.model.normaliser.span
+    states = low + span * rng.uniform(size=(256, chart.net.state_dim))
+    actions = rng.uniform(-1, 1, size=(256, 4))
+    with torch.no_grad():
+        expected = chart.net.closest(chart._states(states),
+                                     torch.as_tensor(chart.units(states, actions), dtype=torch.float32)).double().numpy()
+    z = chart.to_skill(states, actions)
+    assert z.dtype == np.float64 and z.shape == (256, chart.net.z_dim)
+    np.testing.assert_allclose(z, expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(chart.to_skill(states.reshape(16, 16, -1), actions.reshape(16, 16, 4)),
+                               z.reshape(16, 16, -1))
 
 
 def test_an_effect_action_runs_exactly_the_chart_skill(tiny_chart, tmp_path):
@@ -121,7 +139,7 @@ def test_an_effect_action_runs_exactly_the_chart_skill(tiny_chart, tmp_path):
         back = effect_env.unwrapped.action_from_skill(z)
         np.testing.assert_allclose(back, np.clip(chart.to_action(state, z), -1, 1).astype(np.float32))
         obs_e, r_e, *_ = effect_env.step(a)
-        obs_r, r_r, *_ = raw_env.step(z.astype(np.float32))
+        obs_r, r_r, *_ = raw_env.step(z)  # the float64 skill itself, as the effect env runs it
         np.testing.assert_array_equal(obs_e["observation"], obs_r["observation"])
         assert r_e == r_r
 
