@@ -18,7 +18,11 @@ One **cell** is (env, agent, training seed). Agents:
   from the training budget: ``sac_her_demo`` (SAC + HER with a KL to a clone of the expert's skills), ``bc_demo``
   (that clone alone), ``bc_mixture`` (a Gaussian-mixture clone of the expert's skills, :mod:`agents.skill_clone`)
   and ``bc_mixture_joint`` (the same mixture clone of the expert's *joint* actions on the same expert episodes,
-  acting on the low-level env: the joint-space twin of ``bc_mixture``, as ``sac_her_joint`` is of ``sac_her``).
+  acting on the low-level env: the joint-space twin of ``bc_mixture``, as ``sac_her_joint`` is of ``sac_her``);
+  ``bc_mixture_sil`` / ``bc_mixture_joint_sil`` fit those clones, then train them for the cell's ``episodes`` by
+  success-filtered self-imitation in their own env (:func:`agents.success_finetune.self_improve`; ``--sil-rounds``,
+  ``--sil-validation-episodes``, ``--sil-steps``): RL whose only signal is each episode's final-step success, in
+  skill space and in joint space at equal low-level steps.
 
 Every agent trains ``episodes`` episodes (default 500, the HRL budget) per training seed, and is scored by
 :func:`agents.hrl.evaluate` (the harness's one evaluation) with deterministic actions on ``eval_episodes``
@@ -74,6 +78,7 @@ from benchmarks.experiments.learnability.config import (
                                                        KEY_VERSION,
                                                        OBSERVATION,
                                                        SECTION,
+                                                       SIL_AGENTS,
                                                        SKILL_ACTIONS,
                                                        SKILL_AGENTS,
                                                        TARGETS,
@@ -103,6 +108,7 @@ __all__ = [
     "KEY_VERSION",
     "OBSERVATION",
     "SECTION",
+    "SIL_AGENTS",
     "SKILL_ACTIONS",
     "SKILL_AGENTS",
     "TARGETS",

@@ -39,6 +39,7 @@ from agents.expert_skills import ExpertSkills, collect_expert_actions, load_expe
 from agents.hrl import HRLConfig, evaluate, policy_actor, summary, train_hrl
 from agents.sac_checkpoint import load_sac, read_checkpoint, save_sac
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
+from agents.success_finetune import SELF_IMPROVE_SEED_BASE, VALIDATION_SEED_BASE, SelfImproveConfig, self_improve
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
@@ -49,6 +50,7 @@ from benchmarks.experiments.learnability.config import (
     MIXTURE_AGENTS,
     NORMALIZE_OBS,
     OBSERVATION,
+    SIL_AGENTS,
     LearnabilityConfig,
     check_config,
     parse_env,
@@ -77,12 +79,20 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         data.pop("seed")
         return {"algorithm": "PPO (agents.hrl)", **data}
     if agent in MIXTURE_AGENTS:
-        data = clone_data_key(config, task, robot) if agent == "bc_mixture" else joint_data_key(config, task, robot)
-        return {"algorithm": "mixture-density behaviour cloning (agents.skill_clone)",
-                "components": config.demo_mixture_components, "hidden": list(MixtureCloneConfig().hidden),
-                "goal_frame_features": config.demo_goal_frame,
-                "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
-                "clone_data": data, "training": "none: the clone is the policy"}
+        joint = agent in JOINT_AGENTS
+        data = joint_data_key(config, task, robot) if joint else clone_data_key(config, task, robot)
+        settings = {"algorithm": "mixture-density behaviour cloning (agents.skill_clone)",
+                    "components": config.demo_mixture_components, "hidden": list(MixtureCloneConfig().hidden),
+                    "goal_frame_features": config.demo_goal_frame,
+                    "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
+                    "clone_data": data, "training": "none: the clone is the policy"}
+        if agent in SIL_AGENTS:
+            settings["training"] = {"method": "success-filtered self-imitation (agents.success_finetune."
+                                              "self_improve), the best validated round kept",
+                                    **dataclasses.asdict(sil_config(config)), "seed": "the cell's training seed",
+                                    "episode_seed_base": SELF_IMPROVE_SEED_BASE,
+                                    "validation_seed_base": VALIDATION_SEED_BASE}
+        return settings
     one_episode = episode_length(task)
     if agent not in JOINT_AGENTS:  # an episode in skill steps
         one_episode = -(-one_episode // _skill_length(config.model_path(robot)))
@@ -114,6 +124,13 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
         if agent == "bc_demo":
             settings["training"] = "none: the clone is the policy"
     return settings
+
+
+def sil_config(config: LearnabilityConfig) -> SelfImproveConfig:
+    """The self-imitation of a ``*_sil`` cell: every round is run (``target=1.0``: no early stop below perfect
+    validation), within the cell's ``episodes``."""
+    return SelfImproveConfig(rounds=config.sil_rounds, episodes=config.sil_round_episodes(), steps=config.sil_steps,
+                             validation_episodes=config.sil_validation_episodes, target=1.0)
 
 
 def clone_config(config: LearnabilityConfig) -> CloneConfig:
@@ -490,8 +507,10 @@ def train_ppo(config: LearnabilityConfig, task: str, robot: str, seed: int, key:
 
 def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int,
                   key: dict) -> dict[str, Any]:
-    """A ``bc_mixture`` (``bc_mixture_joint``) cell: the expert data (shared with the other demo agents of the
-    same data key), the mixture clone fitted with the cell's seed, and its evaluation; no training episode."""
+    """A mixture cell: the expert data (shared with the other demo agents of the same data key), the mixture clone
+    fitted with the cell's seed, and its evaluation; no training episode for ``bc_mixture`` / ``bc_mixture_joint``.
+    A ``*_sil`` cell then trains the clone by self-imitation in its env (:func:`sil_config`, the cell's
+    ``episodes``) and is evaluated again: its ``clone`` record is the clone before that training."""
     model = None if agent in JOINT_AGENTS else load_cell_model(config, robot, key["skill_model_sha256"])
     env = make_env(config, task, robot, agent, model)
     settings = key["settings"]
@@ -502,16 +521,31 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str,
                                             settings["goal_frame_features"]))
     report = fit_mixture_clone(clone, data, steps=config.demo_clone_steps, seed=seed)
     fit_s = time.perf_counter() - t
+    act = lambda obs, episode, step: clone.predict(obs, deterministic=True)[0]
     t = time.perf_counter()
-    final = _evaluation(env, lambda obs, episode, step: clone.predict(obs, deterministic=True)[0], config.eval_seeds())
-    final_s = time.perf_counter() - t
+    alone = _evaluation(env, act, config.eval_seeds())
+    alone_s = time.perf_counter() - t
+    clone_record = _clone_record(config, stored, report, fit_s, alone_s) | {
+        "success_rate": alone["success_rate"], "mean_return": alone["mean_return"], "successes": alone["successes"]}
+    curve = [_curve_point(0, 0, _first(alone, config.curve_episodes))]
+    result = {"final": alone, "train_episodes": 0, "low_level_steps": 0, "agent_steps": 0, "training_returns": [],
+              "training_successes": [], "wall_s": {"train_incl_curve": 0.0, "curve_eval": 0.0, "final_eval": alone_s}}
+    if agent in SIL_AGENTS:
+        t = time.perf_counter()
+        trained = self_improve(clone, data, env, sil_config(config), seed=seed)
+        train_s = time.perf_counter() - t
+        t = time.perf_counter()
+        final = _evaluation(env, act, config.eval_seeds())
+        steps = trained.episodes * episode_length(task)
+        per_episode = episode_length(task) if agent in JOINT_AGENTS else env.unwrapped.max_skill_steps
+        curve.append(_curve_point(trained.episodes, steps, _first(final, config.curve_episodes)))
+        result = {"final": final, "train_episodes": trained.episodes, "low_level_steps": steps,
+                  "agent_steps": trained.episodes * int(per_episode),
+                  "training_returns": [], "training_successes": [x for r in trained.round_successes for x in r],
+                  "self_imitation": dataclasses.asdict(trained),
+                  "wall_s": {"train_incl_curve": train_s, "curve_eval": 0.0, "final_eval": time.perf_counter() - t}}
     env.close()
-    clone_record = _clone_record(config, stored, report, fit_s, final_s) | {
-        "success_rate": final["success_rate"], "mean_return": final["mean_return"], "successes": final["successes"]}
-    return {"final": final, "curve": [_curve_point(0, 0, _first(final, config.curve_episodes))],
-            "train_episodes": 0, "clone": clone_record, "low_level_steps": 0, "agent_steps": 0,
-            "training_returns": [], "training_successes": [],
-            "wall_s": {"train_incl_curve": 0.0, "curve_eval": 0.0, "final_eval": final_s}}
+    return result | {"curve": curve, "clone": clone_record}
 
 
 def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, *, command: str = "",

@@ -19,20 +19,28 @@ SECTION = "learnability"
 TITLE = "Learnability: success after a fixed budget, skill space vs joint space"
 """The heading of :data:`SECTION` (``--title`` gives another section its own)."""
 AGENTS = ("sac_her", "ppo", "sac_her_joint", "sac_her_task", "sac_her_demo", "bc_demo", "bc_mixture",
-          "bc_mixture_joint")
+          "bc_mixture_joint", "bc_mixture_sil", "bc_mixture_joint_sil")
 """Every agent; ``sac_her_task`` and the demo agents are opt-in (not in :data:`DEFAULT_AGENTS`)."""
 DEFAULT_AGENTS = ("sac_her", "ppo", "sac_her_joint")
-SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo", "bc_mixture")
+SKILL_AGENTS = ("sac_her", "sac_her_task", "ppo", "sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_sil")
 """Agents that act in skill space (the targets are theirs)."""
-JOINT_AGENTS = ("sac_her_joint", "bc_mixture_joint")
+JOINT_AGENTS = ("sac_her_joint", "bc_mixture_joint", "bc_mixture_joint_sil")
 """Agents that act in joint space, on the low-level twin ``SkillEnvs/<Task>-<Robot>-v0`` (no skill model)."""
-MIXTURE_AGENTS = ("bc_mixture", "bc_mixture_joint")
-"""The mixture clone (:mod:`agents.skill_clone`) alone, in skill space and in joint space."""
-AHEAD_PAIRS = (("sac_her", "sac_her_joint"), ("bc_mixture", "bc_mixture_joint"))
-"""(skill-space agent, its joint-space twin): the same learner and observation, equal low-level steps (SAC + HER)
-or equal expert episodes (the clones, which train no episode)."""
+MIXTURE_AGENTS = ("bc_mixture", "bc_mixture_joint", "bc_mixture_sil", "bc_mixture_joint_sil")
+"""The mixture clone (:mod:`agents.skill_clone`), in skill space and in joint space: alone, or trained on (``_sil``)."""
+SIL_AGENTS = ("bc_mixture_sil", "bc_mixture_joint_sil")
+"""The mixture clone, then ``episodes`` training episodes of success-filtered self-imitation in its own env
+(:func:`agents.success_finetune.self_improve`): rounds of episodes sampled from the clone, whose successful ones
+it then imitates beside its expert data, the best round on validation seeds kept. Its only training signal is the
+episodes' final-step success."""
+AHEAD_PAIRS = (("sac_her", "sac_her_joint"), ("bc_mixture", "bc_mixture_joint"),
+               ("bc_mixture_sil", "bc_mixture_joint_sil"))
+"""(skill-space agent, its joint-space twin): the same learner and observation, equal low-level steps (SAC + HER;
+the self-imitating clones, which also start from equal expert episodes) or equal expert episodes (the clones,
+which train no episode)."""
 OBSERVATION = {"sac_her": "full", "sac_her_task": "task", "ppo": "task", "sac_her_joint": "full",
-               "sac_her_demo": "full", "bc_demo": "full", "bc_mixture": "full", "bc_mixture_joint": "full"}
+               "sac_her_demo": "full", "bc_demo": "full", "bc_mixture": "full", "bc_mixture_joint": "full",
+               "bc_mixture_sil": "full", "bc_mixture_joint_sil": "full"}
 """What each agent observes: ``full`` = task part + proprioception (the env's ``Dict``), ``task`` = the
 robot-agnostic task part (+ goals) only."""
 AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skill space",
@@ -40,15 +48,17 @@ AGENT_LABEL = {"sac_her": "SAC+HER, skill space", "sac_her_task": "SAC+HER, skil
                "sac_her_demo": "SAC+HER, skill space, from the expert's skills",
                "bc_demo": "clone of the expert's skills, no RL",
                "bc_mixture": "mixture-density clone of the expert's skills, no RL",
-               "bc_mixture_joint": "mixture-density clone of the expert's joint actions, no RL"}
+               "bc_mixture_joint": "mixture-density clone of the expert's joint actions, no RL",
+               "bc_mixture_sil": "mixture clone of the expert's skills + success-filtered self-imitation",
+               "bc_mixture_joint_sil": "mixture clone of the expert's joint actions + success-filtered self-imitation"}
 NORMALIZE_OBS = {"wrapper": "stable_baselines3 VecNormalize", "norm_obs": True, "norm_reward": False, "clip_obs": 5.0}
 """``--sac-normalize-obs``: the observation scaling of a SAC cell (its key's ``normalize_obs``)."""
-DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_joint")
+DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_joint", "bc_mixture_sil", "bc_mixture_joint_sil")
 """Agents that start from a clone of the expert's closed-loop skill choices (:mod:`agents.demo_sac`):
 ``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode),
 ``bc_mixture`` a Gaussian-mixture clone alone (:mod:`agents.skill_clone`), ``bc_mixture_joint`` the same clone
-of the expert's joint actions on the same expert episodes (seeds) in the low-level env;
-their expert and DAgger episodes are reported beside the training episodes."""
+of the expert's joint actions on the same expert episodes (seeds) in the low-level env, ``bc_mixture_sil`` /
+``bc_mixture_joint_sil`` those clones trained on by self-imitation (:data:`SIL_AGENTS`); their expert and DAgger episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
 AHEAD_TASKS = ("Push", "Slide")
@@ -162,6 +172,19 @@ class LearnabilityConfig:
     """``sac_her_demo``: a fixed KL coefficient (SAC's ``ent_coef``); 0: tuned toward ``demo_target_kl``."""
     demo_critic_warmup: int = 0
     """``sac_her_demo``: training episodes in which only the critic learns (the clone acts; they count)."""
+    sil_rounds: int = 4
+    """``bc_mixture_sil`` / ``bc_mixture_joint_sil``: rounds of self-imitation. The ``episodes`` budget holds the
+    validations (before the first round and after each) and the rounds' episodes: each round gets
+    ``(episodes - (sil_rounds + 1) * sil_validation_episodes) / sil_rounds`` episodes."""
+    sil_validation_episodes: int = 20
+    """``*_sil``: deterministic episodes on validation seeds (7,000,000+) that choose the round whose weights are
+    kept (they count in the budget)."""
+    sil_steps: int = 2000
+    """``*_sil``: Adam steps of each round's imitation (half of each minibatch from its successful episodes)."""
+
+    def sil_round_episodes(self) -> int:
+        """Episodes of each self-imitation round (see :attr:`sil_rounds`)."""
+        return (self.episodes - (self.sil_rounds + 1) * self.sil_validation_episodes) // max(1, self.sil_rounds)
 
     def __post_init__(self) -> None:
         self.envs = tuple(self.envs) or tuple(SKILL_IDS)
@@ -287,6 +310,16 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                              f"{config.demo_critic_warmup}; pass >= 0 each")
         if not config.demo_target_kl > 0:
             raise ValueError(f"--demo-target-kl {config.demo_target_kl}; pass a positive number (e.g. 1.0)")
+    sil = [a for a in config.agents if a in SIL_AGENTS]
+    if sil:
+        left = config.episodes - (config.sil_rounds + 1) * config.sil_validation_episodes
+        if config.sil_rounds < 1 or config.sil_validation_episodes < 1 or config.sil_steps < 1 \
+                or left < config.sil_rounds or left % config.sil_rounds:
+            raise ValueError(f"{','.join(sil)} with --episodes {config.episodes}, --sil-rounds {config.sil_rounds}, "
+                             f"--sil-validation-episodes {config.sil_validation_episodes}, --sil-steps "
+                             f"{config.sil_steps}: pass rounds, validation episodes and steps >= 1 such that the "
+                             "episodes left after the (rounds + 1) validations split evenly into the rounds (e.g. "
+                             "500 episodes, 4 rounds, 20 validation episodes: 4 rounds of 100)")
     if "ppo" in config.agents:
         if config.ppo_episodes_per_update < 1 or config.episodes % config.ppo_episodes_per_update:
             raise ValueError(f"--episodes {config.episodes} is not a multiple of --ppo-episodes-per-update "
@@ -341,5 +374,5 @@ def check_config(config: LearnabilityConfig) -> None:
 
 
 __all__ = ["AGENTS", "AGENT_LABEL", "AHEAD_PAIRS", "AHEAD_TASKS", "DEFAULT_AGENTS", "DEMO_AGENTS", "EVAL_SEED_BASE",
-           "JOINT_AGENTS", "KEY_VERSION", "MIXTURE_AGENTS", "OBSERVATION", "SECTION", "SKILL_ACTIONS", "SKILL_AGENTS",
-           "TARGETS", "TITLE", "LearnabilityConfig", "check_config", "parse_env", "sb3_ent_coef"]
+           "JOINT_AGENTS", "KEY_VERSION", "MIXTURE_AGENTS", "OBSERVATION", "SECTION", "SIL_AGENTS", "SKILL_ACTIONS",
+           "SKILL_AGENTS", "TARGETS", "TITLE", "LearnabilityConfig", "check_config", "parse_env", "sb3_ent_coef"]

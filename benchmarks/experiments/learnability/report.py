@@ -130,7 +130,7 @@ def _pct(x: float) -> str:
 
 AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:green", "sac_her_joint": "tab:red",
                  "sac_her_demo": "tab:purple", "bc_demo": "tab:gray", "bc_mixture": "tab:brown",
-                 "bc_mixture_joint": "tab:pink"}
+                 "bc_mixture_joint": "tab:pink", "bc_mixture_sil": "tab:orange", "bc_mixture_joint_sil": "tab:olive"}
 """The curve colour of every agent in :data:`AGENTS`."""
 
 
@@ -253,8 +253,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
         f"**Targets (issue 16): {summary}.** A target counts the best skill-space agent; skill vs joint compares "
         "`sac_her` with `sac_her_joint` (same learner and observation, equal low-level steps) and `bc_mixture` with "
         "`bc_mixture_joint` (the same mixture clone and observation fitted on the same expert episodes: their "
-        "skills, encoded by the skill model, or their joint actions; no training step for either); "
-        "— = not measured."
+        "skills, encoded by the skill model, or their joint actions; no training step for either) and "
+        "`bc_mixture_sil` with `bc_mixture_joint_sil` (those two clones, then trained by the same self-imitation for "
+        "equal episodes, so equal low-level steps); — = not measured."
         "\n\n" + table + "\n\n" + targets + "\n"
     )
     resumed = resumed_cells(cells)
@@ -277,7 +278,14 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "across it); `bc_mixture_joint` is the same clone in joint space: fitted on the expert's own "
                  "low-level episodes on the same seeds (closed-loop seeds, then window seeds), every step a pair of "
                  "the observation and the expert's joint action, and acting in the `-v0` env (its expert row is "
-                 "the expert's success in joint space); `sac_her_demo` freezes the `bc_demo` clone as "
+                 "the expert's success in joint space); `bc_mixture_sil` / `bc_mixture_joint_sil` train those clones "
+                 f"for the cell's episodes by success-filtered self-imitation in their own env ("
+                 f"`agents.success_finetune.self_improve`: {config.sil_rounds} rounds of "
+                 f"{config.sil_round_episodes()} episodes sampled from the clone, each followed by "
+                 f"{config.sil_steps} Adam steps on its successful episodes' pairs beside the expert data; the weights "
+                 f"of the best round by deterministic success on {config.sil_validation_episodes} validation seeds, "
+                 "7,000,000+, are kept; the validations count in the episodes; the only signal is each episode's "
+                 "final-step success); `sac_her_demo` freezes the `bc_demo` clone as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")

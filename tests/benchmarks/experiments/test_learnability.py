@@ -210,7 +210,8 @@ def test_section_marks_targets_met_and_missed(tmp_path):
     assert env[("Slide", "BaxterRight")]["ahead"] == {"sac_her": False, "bc_mixture": True}
     assert env[("Reach", "Sawyer")]["ahead"] == {}
     assert checks["per_task"] == {"Reach": True, "Push": False, "Slide": True, "ahead_sac_her": False,
-                                  "ahead_bc_mixture": True, "ahead": False}  # one pair behind: not ahead
+                                  "ahead_bc_mixture": True, "ahead_bc_mixture_sil": None,
+                                  "ahead": False}  # one pair behind: not ahead
 
     section = lb.learnability_section(config, cells, "skill-bench learnability")
     assert "Reach ≥ 90% on every robot ✓; Push ≥ 70% on every robot ✗; Slide ≥ 50% on every robot ✓; " \
@@ -227,7 +228,8 @@ def test_unmeasured_robots_leave_a_target_pending_not_met(tmp_path):
                   ("Push", "Sawyer", "sac_her_joint"): [0.9]})  # equal is not ahead
     checks = lb.target_checks(lb.aggregate(lb.matching_cells(config)))
     assert checks["per_task"] == {"Reach": None, "Push": None, "Slide": None, "ahead_sac_her": False,
-                                  "ahead_bc_mixture": None, "ahead": False}
+                                  "ahead_bc_mixture": None, "ahead_bc_mixture_sil": None,
+                                  "ahead": False}
     section = lb.learnability_section(config, lb.matching_cells(config), "cmd")
     assert "Reach ≥ 90% on every robot pending" in section and "| n=1 |" in section
 
@@ -430,6 +432,42 @@ def test_bc_mixture_joint_clones_the_expert_joint_actions_on_the_same_seeds(tmp_
     assert cell["eval"]["seeds"] == cells["bc_mixture"]["eval"]["seeds"]
     section = read_section(board.read_text(), "learnability")
     assert "| `Reach-Sawyer` | `bc_mixture_joint` | 100% | 2 + 1 + 0 |" in section  # the expert's 3 joint episodes
+
+
+def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tmp_path):
+    """``bc_mixture_sil`` starts from the very clone ``bc_mixture`` fits (same data, same seed), then spends the
+    cell's episodes on validations and self-imitation rounds; its joint twin does the same in joint space."""
+    out, board = tmp_path / "learn", tmp_path / "lb.md"
+    argv = ["learnability", *TINY, "--episodes", "7", "--demo-expert-episodes", "2", "--demo-window-episodes", "1",
+            "--demo-clone-steps", "10", "--agents", "bc_mixture,bc_mixture_sil,bc_mixture_joint_sil",
+            "--sil-rounds", "2", "--sil-validation-episodes", "1", "--sil-steps", "5", "--out", str(out),
+            "--leaderboard", str(board)]
+    assert cli.main(argv) == 0
+    cells = {json.loads(f.read_text())["key"]["agent"]: json.loads(f.read_text()) for f in cell_files(out)}
+    mixture, sil, joint = cells["bc_mixture"], cells["bc_mixture_sil"], cells["bc_mixture_joint_sil"]
+    assert sil["clone"]["successes"] == mixture["eval"]["successes"]  # the clone before training is bc_mixture's
+    assert sil["key"]["settings"]["clone_data"] == mixture["key"]["settings"]["clone_data"]
+    training = sil["key"]["settings"]["training"]
+    assert (training["rounds"], training["episodes"], training["validation_episodes"], training["steps"]) == (2, 2, 1, 5)
+    for cell, length in ((sil, 4), (joint, 50)):  # agent steps per episode: 4 skill steps / 50 joint steps
+        # 3 validations of 1 episode (before the first round and after each) + 2 rounds of 2 episodes
+        assert cell["train_episodes"] == 7 and cell["low_level_steps"] == 7 * 50 and cell["agent_steps"] == 7 * length
+        report = cell["self_imitation"]
+        assert len(report["validation"]) == 3 and [len(r) for r in report["round_successes"]] == [2, 2]
+        assert 0 <= report["kept_round"] <= 2 and report["episodes"] == 7
+        assert cell["training_successes"] == [x for r in report["round_successes"] for x in r]
+        assert [p["episodes"] for p in cell["curve"]] == [0, 7] and [p["low_level_steps"] for p in cell["curve"]] == [0, 350]
+    assert joint["key"]["env"] == "SkillEnvs/Reach-Sawyer-v0" and joint["skill_model"] is None
+    assert joint["key"]["settings"]["clone_data"]["env"] == "SkillEnvs/Reach-Sawyer-v0"
+    section = read_section(board.read_text(), "learnability")
+    assert "`bc_mixture_sil` vs `bc_mixture_joint_sil`" in section and "2 rounds of 2 episodes" in section
+
+
+def test_sil_budget_that_does_not_split_into_rounds_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    fails(["--out", str(tmp_path / "out"), "--agents", "bc_mixture_sil", "--episodes", "500", "--sil-rounds", "3",
+           "--sil-validation-episodes", "21"], capsys, "--sil-rounds 3", "split evenly into the rounds")
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("argv, expected", [
