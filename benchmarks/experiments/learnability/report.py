@@ -23,6 +23,7 @@ from benchmarks.experiments.learnability.config import (
     EVAL_SEED_BASE,
     NORMALIZE_OBS,
     SECTION,
+    SIL_AGENTS,
     SKILL_AGENTS,
     TARGETS,
     TITLE,
@@ -291,6 +292,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "evaluation seeds.\n\n" + demo + "\n")
     if curves_link:
         every = f"every {config.curve_every} episodes" if config.curve_every else "at the end only"
+        sil = sorted({c["key"]["agent"] for c in cells if c["key"]["agent"] in SIL_AGENTS})
+        if sil:  # self_improve has no point between its start and its end
+            every += f"; {', '.join(f'`{a}`' for a in sil)} before and after training only"
         text += (f"\nLearning curves (success on the first {config.curve_episodes} evaluation seeds {every}, "
                  "against low-level steps; mean over seeds, band = min..max):\n\n"
                  f"![Learnability curves]({curves_link})\n")
