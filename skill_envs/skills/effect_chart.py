@@ -117,7 +117,7 @@ class FastClosest:
     A torch call per skill step cost 0.5-2 ms (its intra-op threads wait on a busy core), more than the skill
     env's whole budget for the chart; these few products do not. The inputs' standardisation is folded into
     each network's first layer and only the head's mean columns are kept (the closest rule reads neither the
-    weights nor the spreads). Built from the net's weights when the chart is made."""
+    mixture weights nor the spreads). Built from the net's weights when the chart is made."""
 
     def __init__(self, net: EffectChartNet):
         def layers(modules, scale, shift):
