@@ -110,8 +110,8 @@ def test_the_numpy_closest_rule_is_the_networks(tiny_chart):
     states = low + span * rng.uniform(size=(256, chart.net.state_dim))
     actions = rng.uniform(-1, 1, size=(256, 4))
     with torch.no_grad():
-        expected = chart.net.closest(chart._states(states),
-                                     torch.as_tensor(chart.units(states, actions), dtype=torch.float32)).double().numpy()
+        units = torch.as_tensor(chart.units(states, actions), dtype=torch.float32)
+        expected = chart.net.closest(chart._states(states), units).double().numpy()
     z = chart.to_skill(states, actions)
     assert z.dtype == np.float64 and z.shape == (256, chart.net.z_dim)
     np.testing.assert_allclose(z, expected, rtol=1e-5, atol=1e-5)

@@ -58,7 +58,8 @@ DEMO_AGENTS = ("sac_her_demo", "bc_demo", "bc_mixture", "bc_mixture_joint", "bc_
 ``sac_her_demo`` then trains SAC + HER with a KL to it, ``bc_demo`` is the clone alone (no training episode),
 ``bc_mixture`` a Gaussian-mixture clone alone (:mod:`agents.skill_clone`), ``bc_mixture_joint`` the same clone
 of the expert's joint actions on the same expert episodes (seeds) in the low-level env, ``bc_mixture_sil`` /
-``bc_mixture_joint_sil`` those clones trained on by self-imitation (:data:`SIL_AGENTS`); their expert and DAgger episodes are reported beside the training episodes."""
+``bc_mixture_joint_sil`` those clones trained on by self-imitation (:data:`SIL_AGENTS`); their expert and DAgger
+episodes are reported beside the training episodes."""
 TARGETS = {"Reach": 0.9, "Push": 0.7, "Slide": 0.5}
 """Issue 16: success in skill space after 500 episodes, on every robot."""
 AHEAD_TASKS = ("Push", "Slide")

@@ -448,7 +448,8 @@ def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tm
     assert sil["clone"]["successes"] == mixture["eval"]["successes"]  # the clone before training is bc_mixture's
     assert sil["key"]["settings"]["clone_data"] == mixture["key"]["settings"]["clone_data"]
     training = sil["key"]["settings"]["training"]
-    assert (training["rounds"], training["episodes"], training["validation_episodes"], training["steps"]) == (2, 2, 1, 5)
+    assert (training["rounds"], training["episodes"]) == (2, 2)
+    assert (training["validation_episodes"], training["steps"]) == (1, 5)
     for cell, length in ((sil, 4), (joint, 50)):  # agent steps per episode: 4 skill steps / 50 joint steps
         # 3 validations of 1 episode (before the first round and after each) + 2 rounds of 2 episodes
         assert cell["train_episodes"] == 7 and cell["low_level_steps"] == 7 * 50 and cell["agent_steps"] == 7 * length
@@ -456,7 +457,8 @@ def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tm
         assert len(report["validation"]) == 3 and [len(r) for r in report["round_successes"]] == [2, 2]
         assert 0 <= report["kept_round"] <= 2 and report["episodes"] == 7
         assert cell["training_successes"] == [x for r in report["round_successes"] for x in r]
-        assert [p["episodes"] for p in cell["curve"]] == [0, 7] and [p["low_level_steps"] for p in cell["curve"]] == [0, 350]
+        assert [p["episodes"] for p in cell["curve"]] == [0, 7]
+        assert [p["low_level_steps"] for p in cell["curve"]] == [0, 350]
     assert joint["key"]["env"] == "SkillEnvs/Reach-Sawyer-v0" and joint["skill_model"] is None
     assert joint["key"]["settings"]["clone_data"]["env"] == "SkillEnvs/Reach-Sawyer-v0"
     section = read_section(board.read_text(), "learnability")
