@@ -539,11 +539,11 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str,
         steps = trained.episodes * episode_length(task)
         per_episode = episode_length(task) if agent in JOINT_AGENTS else env.unwrapped.max_skill_steps
         curve.append(_curve_point(trained.episodes, steps, _first(final, config.curve_episodes)))
-        result = {"final": final, "train_episodes": trained.episodes, "low_level_steps": steps,
-                  "agent_steps": trained.episodes * int(per_episode),
-                  "training_returns": [], "training_successes": [x for r in trained.round_successes for x in r],
-                  "self_imitation": dataclasses.asdict(trained),
-                  "wall_s": {"train_incl_curve": train_s, "curve_eval": 0.0, "final_eval": time.perf_counter() - t}}
+        result |= {"final": final, "train_episodes": trained.episodes, "low_level_steps": steps,
+                   "agent_steps": trained.episodes * int(per_episode),
+                   "training_successes": [x for r in trained.round_successes for x in r],
+                   "self_imitation": dataclasses.asdict(trained)}
+        result["wall_s"] |= {"train_incl_curve": train_s, "final_eval": time.perf_counter() - t}
     env.close()
     return result | {"curve": curve, "clone": clone_record}
 

@@ -183,9 +183,13 @@ class LearnabilityConfig:
     sil_steps: int = 2000
     """``*_sil``: Adam steps of each round's imitation (half of each minibatch from its successful episodes)."""
 
+    def sil_rounds_episodes(self) -> int:
+        """The ``episodes`` left for the self-imitation rounds once the ``sil_rounds + 1`` validations are run."""
+        return self.episodes - (self.sil_rounds + 1) * self.sil_validation_episodes
+
     def sil_round_episodes(self) -> int:
         """Episodes of each self-imitation round (see :attr:`sil_rounds`)."""
-        return (self.episodes - (self.sil_rounds + 1) * self.sil_validation_episodes) // max(1, self.sil_rounds)
+        return self.sil_rounds_episodes() // max(1, self.sil_rounds)
 
     def __post_init__(self) -> None:
         self.envs = tuple(self.envs) or tuple(SKILL_IDS)
@@ -313,7 +317,7 @@ def _check_budgets(config: LearnabilityConfig) -> None:
             raise ValueError(f"--demo-target-kl {config.demo_target_kl}; pass a positive number (e.g. 1.0)")
     sil = [a for a in config.agents if a in SIL_AGENTS]
     if sil:
-        left = config.episodes - (config.sil_rounds + 1) * config.sil_validation_episodes
+        left = config.sil_rounds_episodes()
         if config.sil_rounds < 1 or config.sil_validation_episodes < 1 or config.sil_steps < 1 \
                 or left < config.sil_rounds or left % config.sil_rounds:
             raise ValueError(f"{','.join(sil)} with --episodes {config.episodes}, --sil-rounds {config.sil_rounds}, "
