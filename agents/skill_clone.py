@@ -144,18 +144,25 @@ class MixtureClone(nn.Module):
         return D.MixtureSameFamily(D.Categorical(logits=logits), D.Independent(D.Normal(rest[..., :z], std), 1))
 
     @torch.no_grad()
-    def act(self, x: torch.Tensor, deterministic: bool = True, generator: torch.Generator | None = None):
-        """Actions at ``x``: the most probable component's mean (``deterministic``) or a draw from the
-        mixture with ``generator``; clipped to the action box."""
+    def act(self, x: torch.Tensor, deterministic: bool = True, generator: torch.Generator | None = None,
+            noise: float | None = None):
+        """Actions at ``x``, clipped to the action box: the most probable component's mean (``deterministic``);
+        otherwise, with ``generator``, a draw from the mixture (``noise=None``: a component by its weight, then
+        its Gaussian) or the most probable component's mean plus ``noise`` times its standard deviation of
+        Gaussian noise (``noise=0``: the deterministic action)."""
+        if noise is not None and not noise >= 0:
+            raise ValueError(f"noise={noise}: pass a scale >= 0 of the component's standard deviation, or None to "
+                             "draw from the mixture")
         dist = self.distribution(x)
-        if deterministic:
+        base, rows = dist.component_distribution.base_dist, torch.arange(len(x))
+        if deterministic or noise is not None:
             pick = dist.mixture_distribution.logits.argmax(-1)
-            action = dist.component_distribution.base_dist.loc[torch.arange(len(x)), pick]
         else:
             pick = torch.multinomial(dist.mixture_distribution.probs, 1, generator=generator)[:, 0]
-            base, rows = dist.component_distribution.base_dist, torch.arange(len(x))
-            loc = base.loc[rows, pick]
-            action = loc + base.scale[rows, pick] * torch.randn(loc.shape, generator=generator)
+        action = base.loc[rows, pick]
+        if not deterministic and noise != 0:
+            scale = base.scale[rows, pick] * (1.0 if noise is None else noise)
+            action = action + scale * torch.randn(action.shape, generator=generator)
         return torch.maximum(torch.minimum(action, self.high), self.low)
 
     def predict(self, observation: dict, state=None, episode_start=None, deterministic: bool = True):

@@ -45,10 +45,15 @@ class SuccessFinetuneConfig:
     stochastic: bool = True
     """Sample skills from the mixture while collecting (False: its deterministic action)."""
     seed_base: int = FINETUNE_SEED_BASE
+    noise: float | None = None
+    """How a stochastic collection explores (:meth:`MixtureClone.act`): None draws from the clone's mixture; a
+    scale ``s`` adds ``s`` times the most probable component's standard deviation of Gaussian noise to its mean."""
 
     def __post_init__(self):
-        if self.episodes < 1 or self.steps < 0 or self.batch_size < 1 or not self.lr > 0 or not 0 < self.share <= 1:
-            raise ValueError(f"{self}: pass episodes >= 1, steps >= 0, batch_size >= 1, lr > 0 and 0 < share <= 1")
+        if self.episodes < 1 or self.steps < 0 or self.batch_size < 1 or not self.lr > 0 or not 0 < self.share <= 1 \
+                or (self.noise is not None and not self.noise >= 0):
+            raise ValueError(f"{self}: pass episodes >= 1, steps >= 0, batch_size >= 1, lr > 0, 0 < share <= 1 and "
+                             "noise None or >= 0")
 
 
 @dataclass
@@ -64,16 +69,17 @@ class SuccessFinetuneReport:
 
 
 def collect_episodes(env: gym.Env, clone: MixtureClone, seeds: list[int], generator: torch.Generator,
-                     stochastic: bool = True) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], list[float]]:
-    """One episode per seed with the clone acting: per episode the stacked observations it acted on, its
-    actions, and the final step's ``is_success``."""
+                     stochastic: bool = True, noise: float | None = None,
+                     ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], list[float]]:
+    """One episode per seed with the clone acting (``stochastic`` with ``noise``: see :meth:`MixtureClone.act`):
+    per episode the stacked observations it acted on, its actions, and the final step's ``is_success``."""
     observations, actions, successes = [], [], []
     for seed in seeds:
         obs, _ = env.reset(seed=int(seed))
         seen, taken = [], []
         while True:
             with torch.no_grad():
-                action = clone.act(clone.flatten(obs), deterministic=not stochastic, generator=generator)[0].numpy()
+                action = clone.act(clone.flatten(obs), not stochastic, generator, noise)[0].numpy()
             seen.append(obs)
             taken.append(action.astype(np.float32))
             obs, _, terminated, truncated, info = env.step(action)
@@ -101,7 +107,7 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
                          "so that it takes the clone's skills")
     seeds = [config.seed_base + i for i in range(config.episodes)]
     sampler = torch.Generator().manual_seed(seed)
-    observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic)
+    observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic, config.noise)
     won = [i for i, s in enumerate(successes) if s]
     if not won or config.steps == 0:
         return SuccessFinetuneReport(seeds, successes, int(sum(len(actions[i]) for i in won)), 0, float("nan"))
@@ -145,12 +151,14 @@ class SelfImproveConfig:
     steps: int = 2_000
     validation_episodes: int = 50
     target: float = 0.8
+    noise: float | None = None
+    """How the rounds' episodes explore (:attr:`SuccessFinetuneConfig.noise`; None: draws from the mixture)."""
 
     def __post_init__(self):
         if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 1 \
-                or not 0 < self.target <= 1:
-            raise ValueError(f"{self}: pass rounds >= 0, episodes >= 1, steps >= 0, validation_episodes >= 1 and "
-                             "0 < target <= 1")
+                or not 0 < self.target <= 1 or (self.noise is not None and not self.noise >= 0):
+            raise ValueError(f"{self}: pass rounds >= 0, episodes >= 1, steps >= 0, validation_episodes >= 1, "
+                             "0 < target <= 1 and noise None or >= 0")
 
 
 @dataclass
@@ -186,7 +194,8 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
         if max(validation) >= config.target:
             break
         report = success_finetune(clone, data, env, SuccessFinetuneConfig(
-            episodes=config.episodes, steps=config.steps, seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes),
+            episodes=config.episodes, steps=config.steps, seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes,
+            noise=config.noise),
             seed=seed * 1000 + k)
         rounds.append(report.successes)
         validation.append(validate())

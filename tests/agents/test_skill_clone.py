@@ -56,6 +56,34 @@ def test_the_deterministic_action_is_a_mode_not_the_mean():
     assert drawn.shape == (50, 2) and bool((drawn.abs() <= 3.0).all())
 
 
+def test_noise_explores_around_the_deterministic_action():
+    """``noise=s``: the most probable component's mean plus ``s`` of its standard deviation; 0 is the
+    deterministic action, the spread grows with ``s``, the draws are seeded, a negative scale is refused."""
+    data = _bimodal(n_episodes=60)
+    clone = MixtureClone(OBS, ACT, _small())
+    fit_mixture_clone(clone, data, steps=200, seed=0, check_every=100)
+    x = clone.flatten({k: v[:1].repeat(4000, 0) for k, v in data.observations.items()})
+    mode = clone.act(x[:1])[0]
+    with torch.no_grad():
+        dist = clone.distribution(x[:1])
+    pick = int(dist.mixture_distribution.logits.argmax(-1))
+    std = dist.component_distribution.base_dist.scale[0, pick]
+
+    def draw(noise, seed=0):
+        return clone.act(x, deterministic=False, generator=torch.Generator().manual_seed(seed), noise=noise)
+
+    torch.testing.assert_close(draw(0.0), mode.expand(4000, 2))
+    for noise in (0.1, 0.5):
+        drawn = draw(noise)
+        torch.testing.assert_close(drawn.mean(0), mode, atol=4 * noise * float(std.max()) / 4000 ** 0.5 + 1e-4,
+                                   rtol=0)
+        torch.testing.assert_close(drawn.std(0), noise * std, rtol=0.1, atol=1e-4)
+    torch.testing.assert_close(draw(0.5, seed=1), draw(0.5, seed=1))
+    assert not torch.equal(draw(0.5, seed=1), draw(0.5, seed=2))
+    with pytest.raises(ValueError, match="noise=-0.5"):
+        draw(-0.5)
+
+
 def report_nll_of_one_gaussian(data: ExpertSkills) -> float:
     """The NLL per pair of the best single Gaussian that ignores the hidden bit (a broad one around 0)."""
     a = data.actions.astype(np.float64)

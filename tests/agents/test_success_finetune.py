@@ -11,6 +11,7 @@ from agents.expert_skills import collect_expert_skills
 from agents.skill_clone import MixtureClone, MixtureCloneConfig, fit_mixture_clone
 from agents.success_finetune import (
     FINETUNE_SEED_BASE,
+    SELF_IMPROVE_SEED_BASE,
     VALIDATION_SEED_BASE,
     SelfImproveConfig,
     SuccessFinetuneConfig,
@@ -73,6 +74,48 @@ def test_bad_input_is_refused(fitted):
         SuccessFinetuneConfig(share=0.0)
     with pytest.raises(ValueError, match="wrap the env"):
         success_finetune(_clone(state), data, gym.make("SkillEnvs/Reach-BaxterLeft-v0"), SuccessFinetuneConfig(1))
+
+
+class RecordActions(gym.Wrapper):
+    """The env, keeping every action it is sent by the seed of its episode."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.actions, self.seed = {}, None
+
+    def reset(self, *, seed=None, options=None):
+        self.seed = seed
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.actions.setdefault(self.seed, []).append(np.array(action))
+        return self.env.step(action)
+
+
+def test_noise_sets_how_the_episodes_explore(fitted):
+    """``noise=0`` collects the deterministic actions, ``noise > 0`` others; :func:`self_improve` passes its
+    ``noise`` to its rounds (validations stay deterministic); a negative scale is refused."""
+    data, state = fitted
+
+    def collected(config):
+        env = RecordActions(gym.make(ENV))
+        success_finetune(_clone(state), data, env, config, seed=0)
+        return np.concatenate(env.actions[FINETUNE_SEED_BASE])
+
+    deterministic = collected(SuccessFinetuneConfig(episodes=1, steps=0, stochastic=False))
+    np.testing.assert_array_equal(collected(SuccessFinetuneConfig(episodes=1, steps=0, noise=0.0)), deterministic)
+    assert not np.allclose(collected(SuccessFinetuneConfig(episodes=1, steps=0, noise=0.5)), deterministic)
+    env = RecordActions(gym.make(ENV))
+    self_improve(_clone(state), data, env, SelfImproveConfig(rounds=1, episodes=1, steps=0, validation_episodes=1,
+                                                            noise=0.0), seed=0)
+    probe = RecordActions(gym.make(ENV))
+    success_finetune(_clone(state), data, probe, SuccessFinetuneConfig(
+        episodes=1, steps=0, stochastic=False, seed_base=SELF_IMPROVE_SEED_BASE), seed=0)
+    np.testing.assert_array_equal(np.concatenate(env.actions[SELF_IMPROVE_SEED_BASE]),
+                                  np.concatenate(probe.actions[SELF_IMPROVE_SEED_BASE]))
+    for make in (SuccessFinetuneConfig, SelfImproveConfig):
+        with pytest.raises(ValueError, match="noise None or >= 0"):
+            make(noise=-0.1)
 
 
 class SuccessFromSeed(gym.Wrapper):

@@ -87,9 +87,12 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                     "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
                     "clone_data": data, "training": "none: the clone is the policy"}
         if agent in SIL_AGENTS:
+            sil = dataclasses.asdict(sil_config(config))
+            if sil["noise"] is None:  # draws from the mixture: the keys of the cells run before the option existed
+                del sil["noise"]
             settings["training"] = {"method": "success-filtered self-imitation (agents.success_finetune."
                                               "self_improve), the best validated round kept",
-                                    **dataclasses.asdict(sil_config(config)), "seed": "the cell's training seed",
+                                    **sil, "seed": "the cell's training seed",
                                     "episode_seed_base": SELF_IMPROVE_SEED_BASE,
                                     "validation_seed_base": VALIDATION_SEED_BASE}
         return settings
@@ -130,7 +133,7 @@ def sil_config(config: LearnabilityConfig) -> SelfImproveConfig:
     """The self-imitation of a ``*_sil`` cell: every round is run (``target=1.0``: no early stop below perfect
     validation), within the cell's ``episodes``."""
     return SelfImproveConfig(rounds=config.sil_rounds, episodes=config.sil_round_episodes(), steps=config.sil_steps,
-                             validation_episodes=config.sil_validation_episodes, target=1.0)
+                             validation_episodes=config.sil_validation_episodes, target=1.0, noise=config.sil_noise)
 
 
 def clone_config(config: LearnabilityConfig) -> CloneConfig:

@@ -182,6 +182,10 @@ class LearnabilityConfig:
     kept (they count in the budget)."""
     sil_steps: int = 2000
     """``*_sil``: Adam steps of each round's imitation (half of each minibatch from its successful episodes)."""
+    sil_noise: float | None = None
+    """``*_sil``: how the rounds' episodes explore. Unset: skills (joint actions) drawn from the clone's mixture;
+    a scale ``s``: the clone's deterministic action plus ``s`` times its most probable component's standard
+    deviation of Gaussian noise (``agents.skill_clone.MixtureClone.act``)."""
 
     def sil_rounds_episodes(self) -> int:
         """The ``episodes`` left for the self-imitation rounds once the ``sil_rounds + 1`` validations are run."""
@@ -318,6 +322,9 @@ def _check_budgets(config: LearnabilityConfig) -> None:
     sil = [a for a in config.agents if a in SIL_AGENTS]
     if sil:
         left = config.sil_rounds_episodes()
+        if config.sil_noise is not None and not config.sil_noise >= 0:
+            raise ValueError(f"--sil-noise {config.sil_noise}; pass a scale >= 0 of the clone's standard deviation "
+                             "(e.g. 0.5), or leave it out to draw from the clone's mixture")
         if config.sil_rounds < 1 or config.sil_validation_episodes < 1 or config.sil_steps < 1 \
                 or left < config.sil_rounds or left % config.sil_rounds:
             raise ValueError(f"{','.join(sil)} with --episodes {config.episodes}, --sil-rounds {config.sil_rounds}, "

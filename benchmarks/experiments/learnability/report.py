@@ -282,7 +282,10 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  "the expert's success in joint space); `bc_mixture_sil` / `bc_mixture_joint_sil` train those clones "
                  f"for the cell's episodes by success-filtered self-imitation in their own env ("
                  f"`agents.success_finetune.self_improve`: {config.sil_rounds} rounds of "
-                 f"{config.sil_round_episodes()} episodes sampled from the clone, each followed by "
+                 f"{config.sil_round_episodes()} episodes sampled from the clone ("
+                 + ("drawn from its mixture" if config.sil_noise is None else
+                    f"its deterministic action plus {config.sil_noise:g} times the most probable component's "
+                    "standard deviation of Gaussian noise") + "), each followed by "
                  f"{config.sil_steps} Adam steps on its successful episodes' pairs beside the expert data; the weights "
                  f"of the best round by deterministic success on {config.sil_validation_episodes} validation seeds, "
                  "7,000,000+, are kept; the validations count in the episodes; the only signal is each episode's "

@@ -254,6 +254,22 @@ def fails(argv, capsys, *expected):
         assert text in err, f"{text!r} not in {err!r}"
 
 
+def test_sil_noise_enters_the_key_only_when_set(tmp_path, capsys, monkeypatch):
+    """Without ``--sil-noise`` the rounds draw from the mixture and the key is the one of the cells run before the
+    option existed (no ``noise`` entry); a scale is a different cell; a negative one is refused."""
+    config = tiny_config(tmp_path, agents=("bc_mixture_sil",), episodes=7, sil_rounds=2, sil_validation_episodes=1)
+    drawn = lb.cell_key(config, "Push", "Sawyer", "bc_mixture_sil", 0)
+    assert "noise" not in drawn["settings"]["training"] and lb_cells.sil_config(config).noise is None
+    noisy_config = tiny_config(tmp_path, agents=("bc_mixture_sil",), episodes=7, sil_rounds=2,
+                               sil_validation_episodes=1, sil_noise=0.5)
+    noisy = lb.cell_key(noisy_config, "Push", "Sawyer", "bc_mixture_sil", 0)
+    assert noisy["settings"]["training"]["noise"] == 0.5 and lb_cells.sil_config(noisy_config).noise == 0.5
+    assert lb.cell_path(tmp_path, noisy) != lb.cell_path(tmp_path, drawn)
+    monkeypatch.chdir(tmp_path)
+    fails(["--out", str(tmp_path / "out"), "--agents", "bc_mixture_sil", "--sil-noise", "-0.5"], capsys,
+          "--sil-noise -0.5", "pass a scale >= 0")
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["--envs", "SkillEnvs/Reach-sawyer-Skill-v0"], ["--envs", "SkillEnvs/Reach-Sawyer-Skill-v0"]),
     (["--envs", REACH, "SkillEnvs/Reach-Sawyer-v0"], ["--envs names an env twice"]),
