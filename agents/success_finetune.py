@@ -12,7 +12,7 @@ needs no critic within a budget of 50 episodes.
 :func:`self_improve` runs rounds of the same on the strategy's *own* robot (its source robot, before any
 transfer): a strategy cloned from the expert on the task observation alone solves less than the expert, and its
 own successes are data the expert's demonstrations do not hold (the states it reaches). The best round by
-deterministic success on validation seeds is kept.
+deterministic success on validation seeds is kept (without validation seeds: the last round).
 
 Episodes are seeded (``seed_base + i``), sampling and minibatches come from ``torch.Generator``s seeded with
 ``seed``: same seed, same fine-tuned strategy.
@@ -144,7 +144,9 @@ seeds (1M)."""
 class SelfImproveConfig:
     """Rounds of :func:`success_finetune` in the clone's own env, each of ``episodes`` episodes, until the
     deterministic success on ``validation_episodes`` validation seeds reaches ``target`` or ``rounds`` are
-    spent; the weights of the best validated round are kept."""
+    spent; the weights of the best validated round are kept. ``validation_episodes=0``: no validation, every
+    round is run and the last one's weights are kept (each round's own success, on its ``episodes`` episodes,
+    measures the weights of the round before)."""
 
     rounds: int = 3
     episodes: int = 100
@@ -155,17 +157,18 @@ class SelfImproveConfig:
     """How the rounds' episodes explore (:attr:`SuccessFinetuneConfig.noise`; None: draws from the mixture)."""
 
     def __post_init__(self):
-        if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 1 \
+        if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 0 \
                 or not 0 < self.target <= 1 or (self.noise is not None and not self.noise >= 0):
-            raise ValueError(f"{self}: pass rounds >= 0, episodes >= 1, steps >= 0, validation_episodes >= 1, "
+            raise ValueError(f"{self}: pass rounds >= 0, episodes >= 1, steps >= 0, validation_episodes >= 0, "
                              "0 < target <= 1 and noise None or >= 0")
 
 
 @dataclass
 class SelfImproveReport:
-    """Validation success before the first round and after each (``validation[0]``: the clone as given), the
-    successes of each round's episodes, the round whose weights were kept (0: none improved on the clone), and
-    every episode the rounds and validations took (the strategy's training budget on its own robot)."""
+    """Validation success before the first round and after each (``validation[0]``: the clone as given; empty
+    without validation episodes), the successes of each round's episodes, the round whose weights were kept (0:
+    none improved on the clone; the last without validation), and every episode the rounds and validations took
+    (the strategy's training budget on its own robot)."""
 
     validation: list[float]
     round_successes: list[list[float]]
@@ -173,12 +176,23 @@ class SelfImproveReport:
     episodes: int
 
 
+def _round_config(config: SelfImproveConfig, k: int) -> SuccessFinetuneConfig:
+    """Round ``k``'s :func:`success_finetune`: its own seeds (``SELF_IMPROVE_SEED_BASE + k * episodes`` on)."""
+    return SuccessFinetuneConfig(episodes=config.episodes, steps=config.steps, noise=config.noise,
+                                 seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes)
+
+
 def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: SelfImproveConfig | None = None,
                  seed: int = 0) -> SelfImproveReport:
     """Improves ``clone`` in place on its own robot by rounds of success-filtered imitation of its own episodes
     (:func:`success_finetune`, round ``k`` seeded ``seed * 1000 + k``); stops at ``config.target`` validation
-    success. The clone ends with the weights of its best validated round (ties: the earlier)."""
+    success. The clone ends with the weights of its best validated round (ties: the earlier), or of its last
+    round without validation episodes."""
     config = config or SelfImproveConfig()
+    if config.validation_episodes == 0:
+        rounds = [success_finetune(clone, data, env, _round_config(config, k), seed=seed * 1000 + k).successes
+                  for k in range(config.rounds)]
+        return SelfImproveReport([], rounds, config.rounds, config.rounds * config.episodes)
     seeds = [VALIDATION_SEED_BASE + i for i in range(config.validation_episodes)]
     generator = torch.Generator().manual_seed(seed)
 
@@ -193,10 +207,7 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
     for k in range(config.rounds):
         if max(validation) >= config.target:
             break
-        report = success_finetune(clone, data, env, SuccessFinetuneConfig(
-            episodes=config.episodes, steps=config.steps, seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes,
-            noise=config.noise),
-            seed=seed * 1000 + k)
+        report = success_finetune(clone, data, env, _round_config(config, k), seed=seed * 1000 + k)
         rounds.append(report.successes)
         validation.append(validate())
         if validation[-1] > validation[best[1]]:

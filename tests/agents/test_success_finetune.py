@@ -156,3 +156,22 @@ def test_self_improve_keeps_the_best_validated_round_and_stops_at_the_target(fit
     assert all(torch.equal(v, state[k]) for k, v in clone.state_dict().items())
     with pytest.raises(ValueError, match="rounds >= 0"):
         SelfImproveConfig(rounds=-1)
+
+
+def test_self_improve_without_validation_runs_every_round_and_keeps_the_last(fitted):
+    """``validation_episodes=0``: no validation episode (the target cannot stop it), every round is run and the
+    clone ends with the last round's weights: those of two rounds run one by one with the same seeds."""
+    data, state = fitted
+    config = SelfImproveConfig(rounds=2, episodes=2, steps=3, validation_episodes=0, target=0.1)
+    clone, env = _clone(state), RecordActions(ReportSuccess(gym.make(ENV)))
+    report = self_improve(clone, data, env, config, seed=1)
+    assert report.validation == [] and report.kept_round == 2 and report.episodes == 4
+    assert report.round_successes == [[1.0, 1.0], [1.0, 1.0]]
+    assert sorted(env.actions) == [SELF_IMPROVE_SEED_BASE + i for i in range(4)]  # no validation seed
+    by_hand = _clone(state)
+    for k in range(2):
+        success_finetune(by_hand, data, ReportSuccess(gym.make(ENV)), SuccessFinetuneConfig(
+            episodes=2, steps=3, seed_base=SELF_IMPROVE_SEED_BASE + 2 * k), seed=1000 + k)
+    assert all(torch.equal(v, by_hand.state_dict()[k]) for k, v in clone.state_dict().items())
+    with pytest.raises(ValueError, match="validation_episodes >= 0"):
+        SelfImproveConfig(validation_episodes=-1)

@@ -179,7 +179,7 @@ class LearnabilityConfig:
     ``(episodes - (sil_rounds + 1) * sil_validation_episodes) / sil_rounds`` episodes."""
     sil_validation_episodes: int = 20
     """``*_sil``: deterministic episodes on validation seeds (7,000,000+) that choose the round whose weights are
-    kept (they count in the budget)."""
+    kept (they count in the budget); 0: no validation, the last round's weights are kept."""
     sil_steps: int = 2000
     """``*_sil``: Adam steps of each round's imitation (half of each minibatch from its successful episodes)."""
     sil_noise: float | None = None
@@ -325,11 +325,11 @@ def _check_budgets(config: LearnabilityConfig) -> None:
         if config.sil_noise is not None and not config.sil_noise >= 0:
             raise ValueError(f"--sil-noise {config.sil_noise}; pass a scale >= 0 of the clone's standard deviation "
                              "(e.g. 0.5), or leave it out to draw from the clone's mixture")
-        if config.sil_rounds < 1 or config.sil_validation_episodes < 1 or config.sil_steps < 1 \
+        if config.sil_rounds < 1 or config.sil_validation_episodes < 0 or config.sil_steps < 1 \
                 or left < config.sil_rounds or left % config.sil_rounds:
             raise ValueError(f"{','.join(sil)} with --episodes {config.episodes}, --sil-rounds {config.sil_rounds}, "
                              f"--sil-validation-episodes {config.sil_validation_episodes}, --sil-steps "
-                             f"{config.sil_steps}: pass rounds, validation episodes and steps >= 1 such that the "
+                             f"{config.sil_steps}: pass rounds and steps >= 1 and validation episodes >= 0 such that the "
                              "episodes left after the (rounds + 1) validations split evenly into the rounds (e.g. "
                              "500 episodes, 4 rounds, 20 validation episodes: 4 rounds of 100)")
     if "ppo" in config.agents:

@@ -286,10 +286,13 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  + ("drawn from its mixture" if config.sil_noise is None else
                     f"its deterministic action plus {config.sil_noise:g} times the most probable component's "
                     "standard deviation of Gaussian noise") + "), each followed by "
-                 f"{config.sil_steps} Adam steps on its successful episodes' pairs beside the expert data; the weights "
-                 f"of the best round by deterministic success on {config.sil_validation_episodes} validation seeds, "
-                 "7,000,000+, are kept; the validations count in the episodes; the only signal is each episode's "
-                 "final-step success); `sac_her_demo` freezes the `bc_demo` clone as "
+                 f"{config.sil_steps} Adam steps on its successful episodes' pairs beside the expert data; "
+                 + ("the last round's weights are kept, with no validation episode" if not
+                    config.sil_validation_episodes else
+                    f"the weights of the best round by deterministic success on {config.sil_validation_episodes} "
+                    "validation seeds, 7,000,000+, are kept; the validations count in the episodes")
+                 + "; the only signal is each episode's final-step success); `sac_her_demo` freezes the `bc_demo` "
+                 "clone as "
                  "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")

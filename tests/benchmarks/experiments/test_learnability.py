@@ -481,6 +481,24 @@ def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tm
     assert "`bc_mixture_sil` vs `bc_mixture_joint_sil`" in section and "2 rounds of 2 episodes" in section
 
 
+def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(tmp_path):
+    out, board = tmp_path / "learn", tmp_path / "lb.md"
+    argv = ["learnability", *TINY, "--episodes", "4", "--demo-expert-episodes", "2", "--demo-window-episodes", "1",
+            "--demo-clone-steps", "10", "--agents", "bc_mixture_sil", "--sil-rounds", "2",
+            "--sil-validation-episodes", "0", "--sil-steps", "5", "--sil-noise", "0.5", "--out", str(out),
+            "--leaderboard", str(board)]
+    assert cli.main(argv) == 0
+    (cell,) = [json.loads(f.read_text()) for f in cell_files(out)]
+    report = cell["self_imitation"]
+    assert report["validation"] == [] and report["kept_round"] == 2 and report["episodes"] == 4
+    assert [len(r) for r in report["round_successes"]] == [2, 2] and cell["train_episodes"] == 4
+    training = cell["key"]["settings"]["training"]
+    assert (training["validation_episodes"], training["episodes"], training["noise"]) == (0, 2, 0.5)
+    section = read_section(board.read_text(), "learnability")
+    assert "2 rounds of 2 episodes" in section and "the last round's weights are kept" in section
+    assert "plus 0.5 times the most probable component's standard deviation" in section
+
+
 def test_sil_budget_that_does_not_split_into_rounds_is_refused(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     fails(["--out", str(tmp_path / "out"), "--agents", "bc_mixture_sil", "--episodes", "500", "--sil-rounds", "3",
