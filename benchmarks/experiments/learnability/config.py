@@ -329,9 +329,9 @@ def _check_budgets(config: LearnabilityConfig) -> None:
                 or left < config.sil_rounds or left % config.sil_rounds:
             raise ValueError(f"{','.join(sil)} with --episodes {config.episodes}, --sil-rounds {config.sil_rounds}, "
                              f"--sil-validation-episodes {config.sil_validation_episodes}, --sil-steps "
-                             f"{config.sil_steps}: pass rounds and steps >= 1 and validation episodes >= 0 such that the "
-                             "episodes left after the (rounds + 1) validations split evenly into the rounds (e.g. "
-                             "500 episodes, 4 rounds, 20 validation episodes: 4 rounds of 100)")
+                             f"{config.sil_steps}: pass rounds and steps >= 1 and validation episodes >= 0 such "
+                             "that the episodes left after the (rounds + 1) validations split evenly into the rounds "
+                             "(e.g. 500 episodes, 4 rounds, 20 validation episodes: 4 rounds of 100)")
     if "ppo" in config.agents:
         if config.ppo_episodes_per_update < 1 or config.episodes % config.ppo_episodes_per_update:
             raise ValueError(f"--episodes {config.episodes} is not a multiple of --ppo-episodes-per-update "
