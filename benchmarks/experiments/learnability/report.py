@@ -292,8 +292,7 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                     f"the weights of the best round by deterministic success on {config.sil_validation_episodes} "
                     "validation seeds, 7,000,000+, are kept; the validations count in the episodes")
                  + "; the only signal is each episode's final-step success); `sac_her_demo` freezes the `bc_demo` "
-                 "clone as "
-                 "the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
+                 "clone as the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
                  "evaluation seeds.\n\n" + demo + "\n")
     if curves_link:
