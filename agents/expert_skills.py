@@ -258,8 +258,23 @@ def _window_episode(job: tuple) -> tuple[dict, list]:
     skill_env, low = _ENV[name]
     env = skill_env.unwrapped
     demo = record_demo(env_id.replace("-Skill-v0", "-v0"), seed, low, vary=vary, full_episode=True)
-    states, horizon = demo.skill_states, env.skill_length
-    steps = len(states) - 1
+    actions = window_skills(env, demo.skill_states)
+    record = [({k: np.array(v, copy=True) for k, v in low.kept[t].items()}, actions[t])
+              for t in range(len(actions))]
+    return {"success": bool(demo.success)}, record
+
+
+def window_skills(skill_env, states: np.ndarray) -> np.ndarray:
+    """The skill of every window of a low-level path: ``states`` ``(T + 1, state_dim)`` are the robot's skill
+    states along ``T`` low-level steps; row ``t`` of the result is the skill model's encoding of
+    ``states[t : t + H + 1]`` (shorter at the path's end) in ``skill_env``'s action coordinates (raw, whitened, the
+    state prior's or the effect chart's), clipped to its action box: ``(T, action_dim)`` float32."""
+    env = skill_env.unwrapped
+    states = np.asarray(states)
+    if states.ndim != 2 or len(states) < 2 or states.shape[1] != env.skill_model.config.state_dim:
+        raise ValueError(f"states of shape {states.shape}; expected (T + 1, {env.skill_model.config.state_dim}) "
+                         "skill states with T >= 1 low-level steps")
+    horizon, steps = env.skill_length, len(states) - 1
     z = env.skill_model.encode_segments([states[t:t + horizon + 1] for t in range(steps)])  # last ones shorter
     if env.skill_action == "raw":
         actions = z
@@ -269,10 +284,7 @@ def _window_episode(job: tuple) -> tuple[dict, list]:
         actions = env.effect_chart.to_action(states[:steps], z)
     else:
         actions = env.skill_model.prior.to_whitened(z)
-    actions = np.clip(actions, skill_env.action_space.low, skill_env.action_space.high)
-    record = [({k: np.array(v, copy=True) for k, v in low.kept[t].items()}, actions[t].astype(np.float32))
-              for t in range(steps)]
-    return {"success": bool(demo.success)}, record
+    return np.clip(actions, env.action_space.low, env.action_space.high).astype(np.float32)
 
 
 def collect_expert_windows(env_id: str, seeds: list[int], *, skill_action: str = "raw", vary: bool = True,

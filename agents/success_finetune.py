@@ -26,8 +26,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.expert_skills import ExpertSkills
+from agents.expert_skills import ExpertSkills, window_skills
 from agents.skill_clone import MixtureClone
+from skill_envs.envs.skill import SkillEnv
 
 FINETUNE_SEED_BASE = 5_000_000
 """Seeds of the fine-tuning episodes: disjoint from the expert data (2M, 3M, 4M) and evaluation (1M) seeds."""
@@ -48,6 +49,9 @@ class SuccessFinetuneConfig:
     noise: float | None = None
     """How a stochastic collection explores (:meth:`MixtureClone.act`): None draws from the clone's mixture; a
     scale ``s`` adds ``s`` times the most probable component's standard deviation of Gaussian noise to its mean."""
+    relabel: bool = False
+    """Imitate every low-level step of the successful episodes with the skill the robot executed from there
+    (:func:`collect_episodes`' ``relabel``; a skill env only) instead of the skills the clone chose."""
 
     def __post_init__(self):
         if self.episodes < 1 or self.steps < 0 or self.batch_size < 1 or not self.lr > 0 or not 0 < self.share <= 1 \
@@ -68,27 +72,62 @@ class SuccessFinetuneReport:
     final_nll: float
 
 
+def _own_skill_env(env: gym.Env) -> SkillEnv:
+    """The :class:`SkillEnv` under ``env`` when every wrapper keeps its spaces (no translating wrapper: the
+    windows are encoded by the env's own skill model)."""
+    base = env.unwrapped
+    if not isinstance(base, SkillEnv):
+        raise TypeError(f"relabel=True encodes the executed low-level path into skills, but {env} is not a skill env "
+                         f"({type(base).__name__}): pass relabel=False (a joint-space clone's pairs are already every "
+                         "low-level step)")
+    if env.action_space != base.action_space or env.observation_space != base.observation_space:
+        raise ValueError(f"relabel=True needs the skill env's own actions and observations; {env} changes them "
+                         f"({env.action_space} over {base.action_space}): relabel in the clone's own skill env, "
+                         "without a translating wrapper")
+    return base
+
+
 def collect_episodes(env: gym.Env, clone: MixtureClone, seeds: list[int], generator: torch.Generator,
-                     stochastic: bool = True, noise: float | None = None,
+                     stochastic: bool = True, noise: float | None = None, relabel: bool = False,
                      ) -> tuple[list[dict[str, np.ndarray]], list[np.ndarray], list[float]]:
     """One episode per seed with the clone acting (``stochastic`` with ``noise``: see :meth:`MixtureClone.act`):
-    per episode the stacked observations it acted on, its actions, and the final step's ``is_success``."""
+    per episode the stacked observations it acted on, its actions, and the final step's ``is_success``.
+
+    ``relabel`` (a skill env): the pairs are instead every *low-level* step's observation and the skill of the
+    window the robot then executed (:func:`~agents.expert_skills.window_skills` of the episode's skill states;
+    shorter at its end): hindsight relabelling of the skills chosen with the skills run, ``H`` pairs per skill step,
+    as :func:`~agents.expert_skills.collect_expert_windows` makes the expert's."""
+    base = _own_skill_env(env) if relabel else None
+    recording = base.record_low_level if relabel else False
     observations, actions, successes = [], [], []
-    for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        seen, taken = [], []
-        while True:
-            with torch.no_grad():
-                action = clone.act(clone.flatten(obs), not stochastic, generator, noise)[0].numpy()
-            seen.append(obs)
-            taken.append(action.astype(np.float32))
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-        observations.append({k: np.stack([np.asarray(o[k]) for o in seen]) for k in seen[0]})
-        actions.append(np.stack(taken))
-        successes.append(float(info.get("is_success", 0.0)))
+    try:
+        if relabel:
+            base.record_low_level = True
+        for seed in seeds:
+            obs, _ = env.reset(seed=int(seed))
+            seen, taken, path = [], [], []
+            while True:
+                with torch.no_grad():
+                    action = clone.act(clone.flatten(obs), not stochastic, generator, noise)[0].numpy()
+                seen.append(obs)
+                taken.append(action.astype(np.float32))
+                obs, _, terminated, truncated, info = env.step(action)
+                if relabel:  # the observations before the step's later low-level steps (its last: the next obs)
+                    rows, ran = info["low_level_observations"], len(info["skill_states"]) - 1
+                    seen.extend({k: v[i] for k, v in rows.items()} for i in range(ran - 1))
+                    path.append(info["skill_states"][1 if path else 0:])
+                if terminated or truncated:
+                    break
+            if relabel:
+                taken = list(window_skills(base, np.concatenate(path)))
+            observations.append({k: np.stack([np.asarray(o[k]) for o in seen]) for k in seen[0]})
+            actions.append(np.stack(taken))
+            successes.append(float(info.get("is_success", 0.0)))
+    finally:
+        if relabel:
+            base.record_low_level = recording
     return observations, actions, successes
+
 
 
 def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
@@ -107,7 +146,8 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
                          "so that it takes the clone's skills")
     seeds = [config.seed_base + i for i in range(config.episodes)]
     sampler = torch.Generator().manual_seed(seed)
-    observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic, config.noise)
+    observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic, config.noise,
+                                                        config.relabel)
     won = [i for i, s in enumerate(successes) if s]
     if not won or config.steps == 0:
         return SuccessFinetuneReport(seeds, successes, int(sum(len(actions[i]) for i in won)), 0, float("nan"))
@@ -155,6 +195,8 @@ class SelfImproveConfig:
     target: float = 0.8
     noise: float | None = None
     """How the rounds' episodes explore (:attr:`SuccessFinetuneConfig.noise`; None: draws from the mixture)."""
+    relabel: bool = False
+    """The rounds imitate the skills executed from every low-level step (:attr:`SuccessFinetuneConfig.relabel`)."""
 
     def __post_init__(self):
         if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 0 \
@@ -179,7 +221,7 @@ class SelfImproveReport:
 def _round_config(config: SelfImproveConfig, k: int) -> SuccessFinetuneConfig:
     """Round ``k``'s :func:`success_finetune`: its own seeds (``SELF_IMPROVE_SEED_BASE + k * episodes`` on)."""
     return SuccessFinetuneConfig(episodes=config.episodes, steps=config.steps, noise=config.noise,
-                                 seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes)
+                                 relabel=config.relabel, seed_base=SELF_IMPROVE_SEED_BASE + k * config.episodes)
 
 
 def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: SelfImproveConfig | None = None,

@@ -76,7 +76,12 @@ class SkillEnv(gym.Env):
     ``info["eef_positions"]`` hold each low-level step's achieved goal and end-effector position, so
     ``compute_reward`` re-sums them for any desired goal (hindsight relabelling stays exact);
     ``info["low_level_steps"]`` is the number of low-level steps this step ran and
-    ``info["total_low_level_steps"]`` the episode's so far.
+    ``info["total_low_level_steps"]`` the episode's so far. With ``record_low_level=True`` (a keyword, and an
+    attribute that may be switched between episodes) the info also holds the step's path:
+    ``info["low_level_observations"]``, each low-level step's observation (a dict of arrays, one row per
+    low-level step; the last row is the observation returned), and ``info["skill_states"]``, the robot's skill
+    state at the step's start and after each low-level step (``(low_level_steps + 1, state_dim)``): what the
+    skill model encodes, for relabelling a step's stretch with the skill that was executed.
 
     ## Starting State
     As the low-level env's (``reset(seed=...)`` is passed through).
@@ -96,7 +101,7 @@ class SkillEnv(gym.Env):
     the box's half-width in standard deviations (default ``WHITENED_BOUND``, 2: in 16 dimensions about half of a
     Gaussian's samples have some coordinate beyond 2, so a wider box reaches more of the corpus's skills; 3.5 keeps
     99% of a Gaussian's); every other keyword goes to the low-level env
-    (:class:`~skill_envs.envs.manipulation.ManipulationEnv`).
+    (:class:`~skill_envs.envs.manipulation.ManipulationEnv`). ``record_low_level``: see Rewards.
 
     ## Version History
     * v0: initial version.
@@ -110,7 +115,7 @@ class SkillEnv(gym.Env):
                  skill_model: SkillModel | str | os.PathLike | None = None, skill_action: str = "raw",
                  state_prior: StatePrior | str | os.PathLike | None = None,
                  effect_chart: EffectChart | str | os.PathLike | None = None, action_bound: float | None = None,
-                 **low_level_kwargs: Any):
+                 record_low_level: bool = False, **low_level_kwargs: Any):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
         if skill_action not in SKILL_ACTIONS:
@@ -129,9 +134,12 @@ class SkillEnv(gym.Env):
                                                       and np.isfinite(action_bound) and action_bound > 0):
                 raise ValueError(f"action_bound={action_bound!r}; expected a positive finite number of standard "
                                  f"deviations (default {self.WHITENED_BOUND})")
+        if not isinstance(record_low_level, bool):
+            raise TypeError(f"record_low_level={record_low_level!r}; pass True or False")
         self._init_kwargs = {"robot": robot, "task": task, "skill_model": skill_model, "skill_action": skill_action,
                              "state_prior": state_prior, "effect_chart": effect_chart, "action_bound": action_bound,
                              **low_level_kwargs}
+        self.record_low_level = record_low_level
         if skill_model is None:
             model = load_skill_model(robot)
         elif isinstance(skill_model, SkillModel):
@@ -247,6 +255,8 @@ class SkillEnv(gym.Env):
         hidden, prev = None, np.zeros(model.config.state_dim)
         state = env.robot.skill_state(env.data)
         total, achieved, eefs = 0.0, [], []
+        record = self.record_low_level
+        observations, states = [], [state] if record else None
         steps = min(self.skill_length, self.episode_low_level_steps - self._low_level_steps)
         truncated = False
         for _ in range(steps):
@@ -259,6 +269,9 @@ class SkillEnv(gym.Env):
             eefs.append(info["eef_pos"])
             new_state = env.robot.skill_state(env.data)
             prev, state = new_state - state, new_state
+            if record:
+                observations.append(obs)
+                states.append(new_state)
             if broken:
                 truncated = True
                 break
@@ -269,6 +282,9 @@ class SkillEnv(gym.Env):
         info["achieved_goals"] = np.asarray(achieved)
         info["eef_positions"] = np.asarray(eefs)
         info["low_level_reward_sum"] = total
+        if record:
+            info["low_level_observations"] = {k: np.stack([o[k] for o in observations]) for k in obs}
+            info["skill_states"] = np.asarray(states)
         # The GoalEnv contract is exact: reward == compute_reward(achieved, desired, info), bit for bit.
         reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
         return obs, reward, False, truncated, info
@@ -304,7 +320,8 @@ class SkillEnv(gym.Env):
     def __getstate__(self):
         return {"init_kwargs": self._init_kwargs, "low_level": self.low_level,
                 "low_level_steps": self._low_level_steps, "gripper_command": self._gripper_command,
-                "started": self._started, "np_random": self._np_random, "np_random_seed": self._np_random_seed}
+                "started": self._started, "np_random": self._np_random, "np_random_seed": self._np_random_seed,
+                "record_low_level": self.record_low_level}
 
     def __setstate__(self, state):
         kwargs = dict(state["init_kwargs"])
@@ -315,3 +332,4 @@ class SkillEnv(gym.Env):
         self._started = state["started"]
         self._np_random = state["np_random"]
         self._np_random_seed = state["np_random_seed"]
+        self.record_low_level = state.get("record_low_level", False)

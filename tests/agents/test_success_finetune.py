@@ -15,6 +15,8 @@ from agents.success_finetune import (
     VALIDATION_SEED_BASE,
     SelfImproveConfig,
     SuccessFinetuneConfig,
+    _round_config,
+    collect_episodes,
     self_improve,
     success_finetune,
 )
@@ -116,6 +118,40 @@ def test_noise_sets_how_the_episodes_explore(fitted):
     for make in (SuccessFinetuneConfig, SelfImproveConfig):
         with pytest.raises(ValueError, match="noise None or >= 0"):
             make(noise=-0.1)
+
+
+def test_relabel_imitates_the_skill_executed_from_every_low_level_step(fitted):
+    """``relabel``: the same episodes, but one pair per low-level step: the observation there and the skill
+    model's encoding of the next ``H`` executed skill states (checked against a replay of the chosen skills in
+    a recording env); the env's ``record_low_level`` is left as it was; refused off a skill env or through a
+    wrapper that changes the skill env's actions."""
+    data, state = fitted
+    clone, env = _clone(state), gym.make(ENV)
+    chosen = collect_episodes(env, clone, [11], torch.Generator().manual_seed(0))
+    relabelled = collect_episodes(env, clone, [11], torch.Generator().manual_seed(0), relabel=True)
+    assert env.unwrapped.record_low_level is False and relabelled[2] == chosen[2]
+    (obs,), (labels,), horizon = relabelled[0], relabelled[1], env.unwrapped.skill_length
+    steps = env.unwrapped.episode_low_level_steps
+    assert labels.shape == (steps, 16) and all(len(v) == steps for v in obs.values())
+    assert all(np.array_equal(obs[k][::horizon], chosen[0][0][k]) for k in obs)  # the skill steps' observations
+    replay = gym.make(ENV, record_low_level=True)
+    replay.reset(seed=11)
+    path = [replay.step(a)[4]["skill_states"] for a in chosen[1][0]]
+    states = np.concatenate([path[0]] + [p[1:] for p in path[1:]])
+    assert len(states) == steps + 1
+    model = env.unwrapped.skill_model
+    for t in (0, 3, horizon, steps - 1):
+        np.testing.assert_allclose(labels[t], model.encode_segments([states[t:t + horizon + 1]])[0], atol=1e-5)
+    report = success_finetune(_clone(state), data, ReportSuccess(gym.make(ENV)),
+                              SuccessFinetuneConfig(episodes=2, steps=2, batch_size=8, relabel=True), seed=0)
+    assert report.success_pairs == 2 * steps and report.steps == 2
+    assert _round_config(SelfImproveConfig(relabel=True), 1).relabel is True
+    with pytest.raises(TypeError, match="is not a skill env"):
+        collect_episodes(gym.make("SkillEnvs/Reach-BaxterLeft-v0"), clone, [0], torch.Generator(), relabel=True)
+    unit = np.ones(16, np.float32)
+    rescaled = gym.wrappers.RescaleAction(gym.make(ENV), -unit, unit)
+    with pytest.raises(ValueError, match="without a translating wrapper"):
+        collect_episodes(rescaled, clone, [0], torch.Generator(), relabel=True)
 
 
 class SuccessFromSeed(gym.Wrapper):

@@ -108,6 +108,37 @@ def test_episode_ends_with_the_low_level_budget(env_id):
     assert total == info["total_low_level_steps"] == budget
 
 
+def test_record_low_level_holds_each_low_level_step_and_changes_nothing_else():
+    """``record_low_level=True`` adds the step's path to the info: every low-level observation (the last is the
+    one returned) and the skill states from the step's start on; the rollout itself is the same, and the
+    attribute survives a pickle."""
+    env_id, actions = "SkillEnvs/Push-Sawyer-Skill-v0", skills(gym.make("SkillEnvs/Push-Sawyer-Skill-v0"), 2)
+    plain, recorded = gym.make(env_id), gym.make(env_id, record_low_level=True)
+    unwrapped = recorded.unwrapped
+    for env in (plain, recorded):
+        env.reset(seed=4)
+    start = unwrapped._skill_state()
+    for action in actions:
+        first, second = plain.step(action), recorded.step(action)
+        info = second[4]
+        assert_same(first[:4], second[:4])
+        assert set(info) - set(first[4]) == {"low_level_observations", "skill_states"}
+        rows, states, ran = info["low_level_observations"], info["skill_states"], info["low_level_steps"]
+        assert set(rows) == set(second[0]) and all(len(v) == ran for v in rows.values())
+        assert all(np.array_equal(rows[k][-1], second[0][k]) for k in rows)
+        assert np.array_equal(rows["achieved_goal"], info["achieved_goals"])
+        assert states.shape == (ran + 1, unwrapped.skill_model.config.state_dim)
+        assert np.array_equal(states[0], start) and np.array_equal(states[-1], unwrapped._skill_state())
+        start = states[-1]
+    assert pickle.loads(pickle.dumps(unwrapped)).record_low_level is True
+    unwrapped.record_low_level = False
+    assert "skill_states" not in recorded.step(actions[0])[4]
+    with pytest.raises(TypeError, match=r"record_low_level='yes'; pass True or False"):
+        gym.make(env_id, record_low_level="yes")
+    with pytest.raises(ValueError, match="record_low_level=True is not supported by the native vector env"):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", record_low_level=True)
+
+
 def test_bad_actions_and_models_fail_clearly(tmp_path):
     env = gym.make("SkillEnvs/Push-Sawyer-Skill-v0")
     with pytest.raises(ResetNeeded):

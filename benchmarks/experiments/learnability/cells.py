@@ -87,9 +87,11 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                     "clone_fit_steps": config.demo_clone_steps, "clone_fit_seed": "the cell's training seed",
                     "clone_data": data, "training": "none: the clone is the policy"}
         if agent in SIL_AGENTS:
-            sil = dataclasses.asdict(sil_config(config))
+            sil = dataclasses.asdict(sil_config(config, agent))
             if sil["noise"] is None:  # draws from the mixture: the keys of the cells run before the option existed
                 del sil["noise"]
+            if not sil["relabel"]:  # likewise: the skills chosen, as before the option
+                del sil["relabel"]
             settings["training"] = {"method": "success-filtered self-imitation (agents.success_finetune."
                                               "self_improve), the best validated round kept",
                                     **sil, "seed": "the cell's training seed",
@@ -129,11 +131,12 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
     return settings
 
 
-def sil_config(config: LearnabilityConfig) -> SelfImproveConfig:
-    """The self-imitation of a ``*_sil`` cell: every round is run (``target=1.0``: no early stop below perfect
-    validation), within the cell's ``episodes``."""
+def sil_config(config: LearnabilityConfig, agent: str) -> SelfImproveConfig:
+    """The self-imitation of ``agent``'s ``*_sil`` cell: every round is run (``target=1.0``: no early stop below
+    perfect validation), within the cell's ``episodes``; ``--sil-relabel`` for the skill-space agent only."""
     return SelfImproveConfig(rounds=config.sil_rounds, episodes=config.sil_round_episodes(), steps=config.sil_steps,
-                             validation_episodes=config.sil_validation_episodes, target=1.0, noise=config.sil_noise)
+                             validation_episodes=config.sil_validation_episodes, target=1.0, noise=config.sil_noise,
+                             relabel=config.sil_relabel and agent not in JOINT_AGENTS)
 
 
 def clone_config(config: LearnabilityConfig) -> CloneConfig:
@@ -535,7 +538,7 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str,
               "training_successes": [], "wall_s": {"train_incl_curve": 0.0, "curve_eval": 0.0, "final_eval": alone_s}}
     if agent in SIL_AGENTS:
         t = time.perf_counter()
-        trained = self_improve(clone, data, env, sil_config(config), seed=seed)
+        trained = self_improve(clone, data, env, sil_config(config, agent), seed=seed)
         train_s = time.perf_counter() - t
         t = time.perf_counter()
         final = _evaluation(env, act, config.eval_seeds())

@@ -186,6 +186,11 @@ class LearnabilityConfig:
     """``*_sil``: how the rounds' episodes explore. Unset: skills (joint actions) drawn from the clone's mixture;
     a scale ``s``: the clone's deterministic action plus ``s`` times its most probable component's standard
     deviation of Gaussian noise (``agents.skill_clone.MixtureClone.act``)."""
+    sil_relabel: bool = False
+    """``bc_mixture_sil``: imitate every low-level step of the successful episodes with the skill the robot
+    executed from there (hindsight relabelling, ``agents.success_finetune.collect_episodes``), ``H`` pairs per
+    skill step, instead of the skills the clone chose. The joint-space cells' pairs are every low-level step
+    already: they ignore it (their keys stay as they are)."""
 
     def sil_rounds_episodes(self) -> int:
         """The ``episodes`` left for the self-imitation rounds once the ``sil_rounds + 1`` validations are run."""

@@ -41,6 +41,10 @@ class SkillVectorEnv(NativeVectorEnv):
         from skill_envs.skills.model import SkillModel, load_skill_model
 
         _check_num_envs(num_envs)
+        if low_level_kwargs.get("record_low_level"):
+            raise ValueError("record_low_level=True is not supported by the native vector env (its steps are "
+                             "batched); record with gym.make(id, record_low_level=True), or gym.make_vec(..., "
+                             "vectorization_mode='sync')")
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
         if skill_model is None:

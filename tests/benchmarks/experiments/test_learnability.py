@@ -259,15 +259,29 @@ def test_sil_noise_enters_the_key_only_when_set(tmp_path, capsys, monkeypatch):
     option existed (no ``noise`` entry); a scale is a different cell; a negative one is refused."""
     config = tiny_config(tmp_path, agents=("bc_mixture_sil",), episodes=7, sil_rounds=2, sil_validation_episodes=1)
     drawn = lb.cell_key(config, "Push", "Sawyer", "bc_mixture_sil", 0)
-    assert "noise" not in drawn["settings"]["training"] and lb_cells.sil_config(config).noise is None
+    assert "noise" not in drawn["settings"]["training"] and lb_cells.sil_config(config, "bc_mixture_sil").noise is None
     noisy_config = tiny_config(tmp_path, agents=("bc_mixture_sil",), episodes=7, sil_rounds=2,
                                sil_validation_episodes=1, sil_noise=0.5)
     noisy = lb.cell_key(noisy_config, "Push", "Sawyer", "bc_mixture_sil", 0)
-    assert noisy["settings"]["training"]["noise"] == 0.5 and lb_cells.sil_config(noisy_config).noise == 0.5
+    assert noisy["settings"]["training"]["noise"] == 0.5
+    assert lb_cells.sil_config(noisy_config, "bc_mixture_sil").noise == 0.5
     assert lb.cell_path(tmp_path, noisy) != lb.cell_path(tmp_path, drawn)
     monkeypatch.chdir(tmp_path)
     fails(["--out", str(tmp_path / "out"), "--agents", "bc_mixture_sil", "--sil-noise", "-0.5"], capsys,
           "--sil-noise -0.5", "pass a scale >= 0")
+
+
+def test_sil_relabel_enters_the_skill_cells_key_only():
+    """``--sil-relabel`` is a different skill-space cell (``relabel: True`` in its key, none without it: the cells
+    run before the option keep their keys); the joint-space cell has no skills to relabel and keeps its key."""
+    config = tiny_config(Path("."), agents=("bc_mixture_sil",), episodes=7, sil_rounds=2, sil_validation_episodes=1)
+    relabel = dataclasses.replace(config, sil_relabel=True)
+    plain, relabelled = (lb.cell_key(c, "Push", "Sawyer", "bc_mixture_sil", 0) for c in (config, relabel))
+    assert "relabel" not in plain["settings"]["training"] and relabelled["settings"]["training"]["relabel"] is True
+    assert lb_cells.sil_config(relabel, "bc_mixture_sil").relabel is True
+    assert lb_cells.sil_config(relabel, "bc_mixture_joint_sil").relabel is False
+    joint = [lb.cell_key(c, "Push", "Sawyer", "bc_mixture_joint_sil", 0) for c in (config, relabel)]
+    assert joint[0] == joint[1] and "relabel" not in joint[0]["settings"]["training"]
 
 
 @pytest.mark.parametrize("argv, expected", [
@@ -481,12 +495,13 @@ def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tm
     assert "`bc_mixture_sil` vs `bc_mixture_joint_sil`" in section and "2 rounds of 2 episodes" in section
 
 
-def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(tmp_path):
+@pytest.mark.parametrize("relabel", [False, True], ids=["chosen", "relabelled"])
+def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(tmp_path, relabel):
     out, board = tmp_path / "learn", tmp_path / "lb.md"
     argv = ["learnability", *TINY, "--episodes", "4", "--demo-expert-episodes", "2", "--demo-window-episodes", "1",
             "--demo-clone-steps", "10", "--agents", "bc_mixture_sil", "--sil-rounds", "2",
             "--sil-validation-episodes", "0", "--sil-steps", "5", "--sil-noise", "0.5", "--out", str(out),
-            "--leaderboard", str(board)]
+            "--leaderboard", str(board)] + (["--sil-relabel"] if relabel else [])
     assert cli.main(argv) == 0
     (cell,) = [json.loads(f.read_text()) for f in cell_files(out)]
     report = cell["self_imitation"]
@@ -497,6 +512,7 @@ def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(t
     section = read_section(board.read_text(), "learnability")
     assert "2 rounds of 2 episodes" in section and "the last round's weights are kept" in section
     assert "plus 0.5 times the most probable component's standard deviation" in section
+    assert training.get("relabel", False) is relabel and ("hindsight relabelling" in section) is relabel
 
 
 def test_sil_budget_that_does_not_split_into_rounds_is_refused(tmp_path, capsys, monkeypatch):
