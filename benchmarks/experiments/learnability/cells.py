@@ -545,13 +545,34 @@ def train_mixture(config: LearnabilityConfig, task: str, robot: str, agent: str,
         steps = trained.episodes * episode_length(task)
         per_episode = episode_length(task) if agent in JOINT_AGENTS else env.unwrapped.max_skill_steps
         curve.append(_curve_point(trained.episodes, steps, _first(final, config.curve_episodes)))
+        final_s = time.perf_counter() - t
+        t = time.perf_counter()
+        exploring = _exploring_evaluation(config, env, clone, seed)
         result |= {"final": final, "train_episodes": trained.episodes, "low_level_steps": steps,
                    "agent_steps": trained.episodes * int(per_episode),
                    "training_successes": [x for r in trained.round_successes for x in r],
-                   "self_imitation": dataclasses.asdict(trained)}
-        result["wall_s"] |= {"train_incl_curve": train_s, "final_eval": time.perf_counter() - t}
+                   "self_imitation": dataclasses.asdict(trained), "exploring": exploring}
+        result["wall_s"] |= {"train_incl_curve": train_s, "final_eval": final_s,
+                             "exploring_eval": time.perf_counter() - t}
     env.close()
     return result | {"curve": curve, "clone": clone_record}
+
+
+EXPLORING_EVAL_SEED = 8_000_000
+"""Seed of the generator (``+ training seed``) the exploring policy samples from on the evaluation seeds."""
+
+
+def _exploring_evaluation(config: LearnabilityConfig, env: gym.Env, clone: MixtureClone, seed: int) -> dict:
+    """The trained ``*_sil`` clone acting as it explored in its rounds (``--sil-noise``, or drawn from its mixture)
+    on the same evaluation seeds as the deterministic policy; its skills from a generator seeded
+    ``EXPLORING_EVAL_SEED + seed``. Reported beside the deterministic success, never in its place."""
+    generator = torch.Generator().manual_seed(EXPLORING_EVAL_SEED + seed)
+
+    def act(obs, episode, step):
+        with torch.no_grad():
+            return clone.act(clone.flatten(obs), False, generator, config.sil_noise)[0].numpy()
+
+    return _evaluation(env, act, config.eval_seeds())
 
 
 def run_cell(config: LearnabilityConfig, task: str, robot: str, agent: str, seed: int, *, command: str = "",

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure  # the object API: no pyplot backend, safe headless
 
-from benchmarks.experiments.learnability.cells import matching_cells
+from benchmarks.experiments.learnability.cells import EXPLORING_EVAL_SEED, matching_cells
 from benchmarks.experiments.learnability.config import (
     AGENT_LABEL,
     AGENTS,
@@ -135,9 +135,15 @@ AGENT_COLOURS = {"sac_her": "tab:blue", "sac_her_task": "tab:cyan", "ppo": "tab:
 """The curve colour of every agent in :data:`AGENTS`."""
 
 
+EXPLORING_PROSE = (" **exploring**: the trained `*_sil` clone acting as it explored in its rounds (sampled from a "
+                   f"generator seeded {EXPLORING_EVAL_SEED:,} + the training seed) on the same evaluation seeds, "
+                   "beside the deterministic policy whose success is the one reported and compared (—: a cell run "
+                   "before this evaluation existed).")
+
+
 def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
     """Per demo agent and env: the expert data's rounds, the clone alone and the agent after training."""
-    rows = []
+    rows, exploring = [], False
     for (task, robot, agent), s in stats.items():
         clones = [c.get("clone") for c in s["cells"]]
         if agent not in DEMO_AGENTS or not all(clones):
@@ -150,11 +156,17 @@ def demo_table(stats: dict[tuple[str, str, str], dict]) -> str:
                      f"{clones[0]['expert_episodes']} + {windows} + {clones[0]['dagger_episodes']}",
                      _pct(float(np.mean(alone))), ", ".join(_pct(a) for a in alone), _pct(s["success"]),
                      ", ".join(_pct(r) for r in s["rates"])])
+        sampled = [c["exploring"]["success_rate"] for c in s["cells"] if c.get("exploring")]
+        exploring |= bool(sampled)
+        rows[-1].append(f"{_pct(float(np.mean(sampled)))} ({', '.join(_pct(r) for r in sampled)})"
+                        if len(sampled) == len(s["cells"]) else "—")
     if not rows:
         return ""
-    return markdown_table(["env", "agent", "expert, then clone per DAgger round (data episodes)",
-                           "expert + window + DAgger episodes", "clone alone", "per seed", "after training", "per seed"],
-                          rows, "llrrrrrr")
+    header = ["env", "agent", "expert, then clone per DAgger round (data episodes)",
+              "expert + window + DAgger episodes", "clone alone", "per seed", "after training", "per seed"]
+    if not exploring:  # the sections of cells run before the exploring evaluation read as they did
+        return markdown_table(header, [r[:-1] for r in rows], "llrrrrrr")
+    return markdown_table([*header, "after training, exploring (per seed)"], rows, "llrrrrrrr")
 
 
 def resumed_cells(cells: list[dict]) -> list[str]:
@@ -297,7 +309,8 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  + "; the only signal is each episode's final-step success); `sac_her_demo` freezes the `bc_demo` "
                  "clone as the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
-                 "evaluation seeds.\n\n" + demo + "\n")
+                 "evaluation seeds." + (EXPLORING_PROSE if "exploring (per seed)" in demo else "") + "\n\n"
+                 + demo + "\n")
     if curves_link:
         every = f"every {config.curve_every} episodes" if config.curve_every else "at the end only"
         sil = sorted({c["key"]["agent"] for c in cells if c["key"]["agent"] in SIL_AGENTS})

@@ -513,6 +513,9 @@ def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(t
     assert "2 rounds of 2 episodes" in section and "the last round's weights are kept" in section
     assert "plus 0.5 times the most probable component's standard deviation" in section
     assert training.get("relabel", False) is relabel and ("hindsight relabelling" in section) is relabel
+    exploring = cell["exploring"]  # the trained clone as it explored, on the same evaluation seeds
+    assert exploring["seeds"] == cell["eval"]["seeds"] and 0 <= exploring["success_rate"] <= 1
+    assert "after training, exploring (per seed)" in section and "**exploring**: the trained" in section
 
 
 def test_sil_budget_that_does_not_split_into_rounds_is_refused(tmp_path, capsys, monkeypatch):
