@@ -129,7 +129,6 @@ def collect_episodes(env: gym.Env, clone: MixtureClone, seeds: list[int], genera
     return observations, actions, successes
 
 
-
 def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
                      config: SuccessFinetuneConfig | None = None, seed: int = 0) -> SuccessFinetuneReport:
     """Fine-tunes ``clone`` in place: ``config.episodes`` episodes in ``env`` (whose observations and actions

@@ -126,6 +126,7 @@ def test_record_low_level_holds_each_low_level_step_and_changes_nothing_else():
         rows, states, ran = info["low_level_observations"], info["skill_states"], info["low_level_steps"]
         assert set(rows) == set(second[0]) and all(len(v) == ran for v in rows.values())
         assert all(np.array_equal(rows[k][-1], second[0][k]) for k in rows)
+        assert len(np.unique(rows["observation"], axis=0)) == ran  # one fresh observation per low-level step
         assert np.array_equal(rows["achieved_goal"], info["achieved_goals"])
         assert states.shape == (ran + 1, unwrapped.skill_model.config.state_dim)
         assert np.array_equal(states[0], start) and np.array_equal(states[-1], unwrapped._skill_state())
