@@ -256,7 +256,7 @@ class SkillEnv(gym.Env):
         state = env.robot.skill_state(env.data)
         total, achieved, eefs = 0.0, [], []
         record = self.record_low_level
-        observations, states = [], [state]  # kept only when recording
+        observations, states = ([], [state]) if record else (None, None)
         steps = min(self.skill_length, self.episode_low_level_steps - self._low_level_steps)
         truncated = False
         for _ in range(steps):

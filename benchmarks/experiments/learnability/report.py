@@ -309,7 +309,7 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  + "; the only signal is each episode's final-step success); `sac_her_demo` freezes the `bc_demo` "
                  "clone as the prior and trains SAC + HER with a KL to it in place of the entropy (`target_entropy = "
                  f"-{config.demo_target_kl}`). **clone alone**: the clone before any training episode, on the same "
-                 "evaluation seeds." + (EXPLORING_PROSE if "exploring (per seed)" in demo else "") + "\n\n"
+                 "evaluation seeds." + (EXPLORING_PROSE if any(c.get("exploring") for c in cells) else "") + "\n\n"
                  + demo + "\n")
     if curves_link:
         every = f"every {config.curve_every} episodes" if config.curve_every else "at the end only"
