@@ -134,7 +134,14 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
     """Fine-tunes ``clone`` in place: ``config.episodes`` episodes in ``env`` (whose observations and actions
     are the clone's: for another robot, a translating wrapper), then ``config.steps`` Adam steps on the
     successful episodes' pairs mixed with ``data`` (the clone's original data)."""
-    config = config or SuccessFinetuneConfig()
+    return _finetune(clone, data, env, config or SuccessFinetuneConfig(), seed)[0]
+
+
+def _finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: SuccessFinetuneConfig, seed: int,
+              earlier: tuple[torch.Tensor, torch.Tensor] | None = None,
+              ) -> tuple[SuccessFinetuneReport, tuple[torch.Tensor, torch.Tensor] | None]:
+    """:func:`success_finetune`, imitating ``earlier`` successful pairs (inputs, clipped labels) beside this
+    round's; also returns the pairs imitated (``earlier`` and this round's; None when there are none)."""
     missing = sorted(set(clone.keys) - set(data.observations))
     if missing or data.actions.shape[1:] != (clone.action_dim,):
         raise ValueError(f"the original data (keys {sorted(data.observations)}, actions {data.actions.shape[1:]}) are "
@@ -148,10 +155,16 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
     observations, actions, successes = collect_episodes(env, clone, seeds, sampler, config.stochastic, config.noise,
                                                         config.relabel)
     won = [i for i, s in enumerate(successes) if s]
-    if not won or config.steps == 0:
-        return SuccessFinetuneReport(seeds, successes, int(sum(len(actions[i]) for i in won)), 0, float("nan"))
-    new_x = torch.cat([clone.flatten(observations[i]) for i in won])
-    new_y = torch.as_tensor(np.clip(np.concatenate([actions[i] for i in won]), clone.low.numpy(), clone.high.numpy()))
+    pairs = earlier
+    if won:
+        new_x = torch.cat([clone.flatten(observations[i]) for i in won])
+        new_y = torch.as_tensor(np.clip(np.concatenate([actions[i] for i in won]), clone.low.numpy(),
+                                        clone.high.numpy()))
+        pairs = (new_x, new_y) if earlier is None else (torch.cat([earlier[0], new_x]), torch.cat([earlier[1], new_y]))
+    if pairs is None or config.steps == 0:
+        count = 0 if pairs is None else len(pairs[0])
+        return SuccessFinetuneReport(seeds, successes, count, 0, float("nan")), pairs
+    new_x, new_y = pairs
     old_x = clone.flatten(data.observations)
     old_y = torch.as_tensor(np.clip(data.actions, clone.low.numpy(), clone.high.numpy()), dtype=torch.float32)
     n_new = max(1, round(config.share * config.batch_size))
@@ -169,7 +182,7 @@ def success_finetune(clone: MixtureClone, data: ExpertSkills, env: gym.Env,
         optimizer.step()
     with torch.no_grad():
         nll = float(-clone.distribution(new_x).log_prob(new_y).mean())
-    return SuccessFinetuneReport(seeds, successes, len(new_x), config.steps, nll)
+    return SuccessFinetuneReport(seeds, successes, len(new_x), config.steps, nll), pairs
 
 
 SELF_IMPROVE_SEED_BASE = 6_000_000
@@ -196,6 +209,9 @@ class SelfImproveConfig:
     """How the rounds' episodes explore (:attr:`SuccessFinetuneConfig.noise`; None: draws from the mixture)."""
     relabel: bool = False
     """The rounds imitate the skills executed from every low-level step (:attr:`SuccessFinetuneConfig.relabel`)."""
+    accumulate: bool = False
+    """Each round imitates the successful episodes of every round so far, not only its own (a growing buffer of
+    successes, as filtered behaviour cloning keeps one; still half of each minibatch beside the expert data)."""
 
     def __post_init__(self):
         if self.rounds < 0 or self.episodes < 1 or self.steps < 0 or self.validation_episodes < 0 \
@@ -228,11 +244,19 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
     """Improves ``clone`` in place on its own robot by rounds of success-filtered imitation of its own episodes
     (:func:`success_finetune`, round ``k`` seeded ``seed * 1000 + k``); stops at ``config.target`` validation
     success. The clone ends with the weights of its best validated round (ties: the earlier), or of its last
-    round without validation episodes."""
+    round without validation episodes. ``config.accumulate``: each round imitates the successes of the rounds
+    before it too."""
     config = config or SelfImproveConfig()
+    kept = None  # with accumulate: every round's successful pairs so far
+
+    def run_round(k: int) -> list[float]:
+        nonlocal kept
+        report, pairs = _finetune(clone, data, env, _round_config(config, k), seed * 1000 + k, kept)
+        kept = pairs if config.accumulate else None
+        return report.successes
+
     if config.validation_episodes == 0:
-        rounds = [success_finetune(clone, data, env, _round_config(config, k), seed=seed * 1000 + k).successes
-                  for k in range(config.rounds)]
+        rounds = [run_round(k) for k in range(config.rounds)]
         return SelfImproveReport([], rounds, config.rounds, config.rounds * config.episodes)
     seeds = [VALIDATION_SEED_BASE + i for i in range(config.validation_episodes)]
     generator = torch.Generator().manual_seed(seed)
@@ -248,8 +272,7 @@ def self_improve(clone: MixtureClone, data: ExpertSkills, env: gym.Env, config: 
     for k in range(config.rounds):
         if max(validation) >= config.target:
             break
-        report = success_finetune(clone, data, env, _round_config(config, k), seed=seed * 1000 + k)
-        rounds.append(report.successes)
+        rounds.append(run_round(k))
         validation.append(validate())
         if validation[-1] > validation[best[1]]:
             best = (snapshot(), k + 1)

@@ -14,7 +14,9 @@ from agents.success_finetune import (
     SELF_IMPROVE_SEED_BASE,
     VALIDATION_SEED_BASE,
     SelfImproveConfig,
+    SelfImproveReport,
     SuccessFinetuneConfig,
+    _finetune,
     _round_config,
     collect_episodes,
     self_improve,
@@ -211,3 +213,46 @@ def test_self_improve_without_validation_runs_every_round_and_keeps_the_last(fit
     assert all(torch.equal(v, by_hand.state_dict()[k]) for k, v in clone.state_dict().items())
     with pytest.raises(ValueError, match="validation_episodes >= 0"):
         SelfImproveConfig(validation_episodes=-1)
+
+
+class SucceedBelow(gym.Wrapper):
+    """The env with the episodes of seeds below ``limit`` reported as successes at their end, the others not."""
+
+    def __init__(self, env, limit: int):
+        super().__init__(env)
+        self.limit, self.seed = limit, None
+
+    def reset(self, *, seed=None, options=None):
+        self.seed = seed
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated or truncated:
+            info = {**info, "is_success": float(self.seed < self.limit)}
+        return obs, reward, terminated, truncated, info
+
+
+def test_self_improve_accumulate_imitates_the_earlier_rounds_successes(fitted):
+    """Only round 0's episodes succeed. Without ``accumulate`` round 1 has nothing to imitate and the clone ends
+    as round 0 left it; with it, round 1 imitates round 0's pairs again (by hand: ``_finetune`` given them)."""
+    data, state = fitted
+    limit = SELF_IMPROVE_SEED_BASE + 2  # round 0's two seeds
+
+    def improved(accumulate: bool) -> tuple[MixtureClone, SelfImproveReport]:
+        clone = _clone(state)
+        config = SelfImproveConfig(rounds=2, episodes=2, steps=3, validation_episodes=0, accumulate=accumulate)
+        return clone, self_improve(clone, data, SucceedBelow(gym.make(ENV), limit), config, seed=1)
+
+    (plain, plain_report), (grown, grown_report) = improved(False), improved(True)
+    assert plain_report.round_successes == grown_report.round_successes == [[1.0, 1.0], [0.0, 0.0]]
+    first = _clone(state)
+    round0 = SuccessFinetuneConfig(episodes=2, steps=3, seed_base=SELF_IMPROVE_SEED_BASE)
+    report, pairs = _finetune(first, data, SucceedBelow(gym.make(ENV), limit), round0, 1000)
+    assert report.steps == 3 and pairs is not None and len(pairs[0]) == report.success_pairs > 0
+    assert all(torch.equal(v, first.state_dict()[k]) for k, v in plain.state_dict().items())
+    assert not all(torch.equal(v, first.state_dict()[k]) for k, v in grown.state_dict().items())
+    round1 = SuccessFinetuneConfig(episodes=2, steps=3, seed_base=SELF_IMPROVE_SEED_BASE + 2)
+    again, kept = _finetune(first, data, SucceedBelow(gym.make(ENV), limit), round1, 1001, pairs)
+    assert again.success_pairs == len(pairs[0]) and again.steps == 3 and kept is pairs
+    assert all(torch.equal(v, first.state_dict()[k]) for k, v in grown.state_dict().items())

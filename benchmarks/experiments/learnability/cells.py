@@ -92,6 +92,8 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
                 del sil["noise"]
             if not sil["relabel"]:  # likewise: the skills chosen, as before the option
                 del sil["relabel"]
+            if not sil["accumulate"]:  # likewise: each round its own successes only
+                del sil["accumulate"]
             settings["training"] = {"method": "success-filtered self-imitation (agents.success_finetune."
                                               "self_improve), the best validated round kept",
                                     **sil, "seed": "the cell's training seed",
@@ -133,10 +135,12 @@ def agent_settings(config: LearnabilityConfig, agent: str, task: str, robot: str
 
 def sil_config(config: LearnabilityConfig, agent: str) -> SelfImproveConfig:
     """The self-imitation of ``agent``'s ``*_sil`` cell: every round is run (``target=1.0``: no early stop below
-    perfect validation), within the cell's ``episodes``; ``--sil-relabel`` for the skill-space agent only."""
+    perfect validation), within the cell's ``episodes``; ``--sil-relabel`` for the skill-space agent only,
+    ``--sil-accumulate`` for both."""
     return SelfImproveConfig(rounds=config.sil_rounds, episodes=config.sil_round_episodes(), steps=config.sil_steps,
                              validation_episodes=config.sil_validation_episodes, target=1.0, noise=config.sil_noise,
-                             relabel=config.sil_relabel and agent not in JOINT_AGENTS)
+                             relabel=config.sil_relabel and agent not in JOINT_AGENTS,
+                             accumulate=config.sil_accumulate)
 
 
 def clone_config(config: LearnabilityConfig) -> CloneConfig:

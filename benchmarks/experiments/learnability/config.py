@@ -191,6 +191,9 @@ class LearnabilityConfig:
     executed from there (hindsight relabelling, ``agents.success_finetune.collect_episodes``), ``H`` pairs per
     skill step, instead of the skills the clone chose. The joint-space cells' pairs are every low-level step
     already: they ignore it (their keys stay as they are)."""
+    sil_accumulate: bool = False
+    """``*_sil``: each round imitates the successful episodes of every round so far (a growing buffer of
+    successes) instead of its own only."""
 
     def sil_rounds_episodes(self) -> int:
         """The ``episodes`` left for the self-imitation rounds once the ``sil_rounds + 1`` validations are run."""

@@ -298,7 +298,9 @@ def learnability_section(config: LearnabilityConfig, cells: list[dict], command:
                  + ("drawn from its mixture" if config.sil_noise is None else
                     f"its deterministic action plus {config.sil_noise:g} times the most probable component's "
                     "standard deviation of Gaussian noise") + "), each followed by "
-                 f"{config.sil_steps} Adam steps on its successful episodes' pairs beside the expert data"
+                 f"{config.sil_steps} Adam steps on "
+                 + ("the successful episodes' pairs of every round so far" if config.sil_accumulate else
+                    "its successful episodes' pairs") + " beside the expert data"
                  + (" (in skill space every low-level step's observation and the skill the robot executed from "
                     "there, encoded by the skill model: hindsight relabelling of the skills chosen)"
                     if config.sil_relabel else "") + "; "

@@ -284,6 +284,18 @@ def test_sil_relabel_enters_the_skill_cells_key_only():
     assert joint[0] == joint[1] and "relabel" not in joint[0]["settings"]["training"]
 
 
+@pytest.mark.parametrize("agent", ["bc_mixture_sil", "bc_mixture_joint_sil"])
+def test_sil_accumulate_enters_either_space_s_key_only_when_set(agent):
+    """``--sil-accumulate`` is a different cell in either space (``accumulate: True`` in its key); without it the
+    key is the one the cells run before the option have."""
+    config = tiny_config(Path("."), agents=(agent,), episodes=7, sil_rounds=2, sil_validation_episodes=1)
+    grown = dataclasses.replace(config, sil_accumulate=True)
+    plain, accumulated = (lb.cell_key(c, "Push", "Sawyer", agent, 0) for c in (config, grown))
+    assert "accumulate" not in plain["settings"]["training"]
+    assert accumulated["settings"]["training"]["accumulate"] is True
+    assert lb_cells.sil_config(grown, agent).accumulate is True and lb_cells.sil_config(config, agent).accumulate is False
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["--envs", "SkillEnvs/Reach-sawyer-Skill-v0"], ["--envs", "SkillEnvs/Reach-Sawyer-Skill-v0"]),
     (["--envs", REACH, "SkillEnvs/Reach-Sawyer-v0"], ["--envs names an env twice"]),
