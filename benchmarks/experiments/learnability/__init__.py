@@ -23,8 +23,8 @@ One **cell** is (env, agent, training seed). Agents:
   success-filtered self-imitation in their own env (:func:`agents.success_finetune.self_improve`; ``--sil-rounds``,
   ``--sil-validation-episodes`` (0: keep the last round), ``--sil-steps``, ``--sil-noise`` (explore around the
   deterministic action instead of drawing from the mixture), ``--sil-relabel`` (imitate the skills executed from
-  every low-level step), ``--sil-accumulate`` (each round imitates every round's successes so far)): RL whose only signal is each episode's final-step success, in skill space and in joint
-  space at equal low-level steps.
+  every low-level step), ``--sil-accumulate`` (each round imitates every round's successes so far)): RL whose
+  only signal is each episode's final-step success, in skill space and in joint space at equal low-level steps.
 
 Every agent trains ``episodes`` episodes (default 500, the HRL budget) per training seed, and is scored by
 :func:`agents.hrl.evaluate` (the harness's one evaluation) with deterministic actions on ``eval_episodes``

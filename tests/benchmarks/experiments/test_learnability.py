@@ -293,7 +293,8 @@ def test_sil_accumulate_enters_either_space_s_key_only_when_set(agent):
     plain, accumulated = (lb.cell_key(c, "Push", "Sawyer", agent, 0) for c in (config, grown))
     assert "accumulate" not in plain["settings"]["training"]
     assert accumulated["settings"]["training"]["accumulate"] is True
-    assert lb_cells.sil_config(grown, agent).accumulate is True and lb_cells.sil_config(config, agent).accumulate is False
+    assert lb_cells.sil_config(grown, agent).accumulate is True
+    assert lb_cells.sil_config(config, agent).accumulate is False
 
 
 @pytest.mark.parametrize("argv, expected", [
@@ -507,13 +508,15 @@ def test_sil_agents_train_the_clones_by_self_imitation_for_the_cells_episodes(tm
     assert "`bc_mixture_sil` vs `bc_mixture_joint_sil`" in section and "2 rounds of 2 episodes" in section
 
 
-@pytest.mark.parametrize("relabel", [False, True], ids=["chosen", "relabelled"])
-def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(tmp_path, relabel):
+@pytest.mark.parametrize("relabel, accumulate", [(False, False), (True, False), (False, True)],
+                         ids=["chosen", "relabelled", "accumulated"])
+def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(tmp_path, relabel, accumulate):
     out, board = tmp_path / "learn", tmp_path / "lb.md"
     argv = ["learnability", *TINY, "--episodes", "4", "--demo-expert-episodes", "2", "--demo-window-episodes", "1",
             "--demo-clone-steps", "10", "--agents", "bc_mixture_sil", "--sil-rounds", "2",
             "--sil-validation-episodes", "0", "--sil-steps", "5", "--sil-noise", "0.5", "--out", str(out),
-            "--leaderboard", str(board)] + (["--sil-relabel"] if relabel else [])
+            "--leaderboard", str(board)] + (["--sil-relabel"] if relabel else []) \
+        + (["--sil-accumulate"] if accumulate else [])
     assert cli.main(argv) == 0
     (cell,) = [json.loads(f.read_text()) for f in cell_files(out)]
     report = cell["self_imitation"]
@@ -525,6 +528,9 @@ def test_sil_without_validation_spends_the_budget_on_rounds_and_keeps_the_last(t
     assert "2 rounds of 2 episodes" in section and "the last round's weights are kept" in section
     assert "plus 0.5 times the most probable component's standard deviation" in section
     assert training.get("relabel", False) is relabel and ("hindsight relabelling" in section) is relabel
+    assert training.get("accumulate", False) is accumulate
+    assert ("pairs of every round so far" in section) is accumulate
+    assert ("on its successful episodes' pairs" in section) is not accumulate
     exploring = cell["exploring"]  # the trained clone as it explored, on the same evaluation seeds
     assert exploring["seeds"] == cell["eval"]["seeds"] and 0 <= exploring["success_rate"] <= 1
     assert "after training, exploring (per seed)" in section and "**exploring**: the trained" in section
