@@ -80,16 +80,22 @@ def test_bad_input_is_refused(fitted):
         success_finetune(_clone(state), data, gym.make("SkillEnvs/Reach-BaxterLeft-v0"), SuccessFinetuneConfig(1))
 
 
-class RecordActions(gym.Wrapper):
-    """The env, keeping every action it is sent by the seed of its episode."""
+class SeedOfEpisode(gym.Wrapper):
+    """The env, remembering the seed its current episode was reset with (``self.seed``)."""
 
-    def __init__(self, env):
-        super().__init__(env)
-        self.actions, self.seed = {}, None
+    seed = None
 
     def reset(self, *, seed=None, options=None):
         self.seed = seed
         return self.env.reset(seed=seed, options=options)
+
+
+class RecordActions(SeedOfEpisode):
+    """The env, keeping every action it is sent by the seed of its episode."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.actions = {}
 
     def step(self, action):
         self.actions.setdefault(self.seed, []).append(np.array(action))
@@ -156,17 +162,13 @@ def test_relabel_imitates_the_skill_executed_from_every_low_level_step(fitted):
         collect_episodes(rescaled, clone, [0], torch.Generator(), relabel=True)
 
 
-class SuccessFromSeed(gym.Wrapper):
+class SuccessFromSeed(SeedOfEpisode):
     """Episodes on validation seeds succeed once the clone's ``head`` has changed (a stand-in for a strategy
     that improved); the rounds' own episodes always succeed, so each round has pairs to imitate."""
 
     def __init__(self, env, state):
         super().__init__(env)
-        self.state, self.clone, self.seed = state, None, None
-
-    def reset(self, *, seed=None, options=None):
-        self.seed = seed
-        return self.env.reset(seed=seed, options=options)
+        self.state, self.clone = state, None
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -215,16 +217,12 @@ def test_self_improve_without_validation_runs_every_round_and_keeps_the_last(fit
         SelfImproveConfig(validation_episodes=-1)
 
 
-class SucceedBelow(gym.Wrapper):
+class SucceedBelow(SeedOfEpisode):
     """The env with the episodes of seeds below ``limit`` reported as successes at their end, the others not."""
 
     def __init__(self, env, limit: int):
         super().__init__(env)
-        self.limit, self.seed = limit, None
-
-    def reset(self, *, seed=None, options=None):
-        self.seed = seed
-        return self.env.reset(seed=seed, options=options)
+        self.limit = limit
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
